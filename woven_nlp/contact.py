@@ -1,0 +1,309 @@
+"""Hertz contact at a warp/weft crossing (paper §2, Eqs. 3-9, Appendix A).
+
+Two bodies with principal curvatures (C1, C1') and (C2, C2'), the planes of
+C1 and C2 at the angle psi, pressed together by the normal force N, touch on
+an ellipse of semi-axes a >= b carrying the pressure (Eq. 3)
+
+    p(x, y) = p_m sqrt(1 - x^2/a^2 - y^2/b^2),   p_m = 3 N / (2 pi a b),
+
+    a = m (3 pi N (k1 + k2) / (4 (A + B)))^(1/3),   b = n (same)^(1/3),
+
+with k_i = (1 - nu_i^2) / (pi E_i) (Eqs. 4, 6, A.2). The coefficients m(tau),
+n(tau) are computed from the complete elliptic integrals (never from a
+printed table), tau from the curvatures (Eq. 5, A.3). The patch is discretised
+into NR strips whose shares of N are the integrals of p over each strip
+(Eqs. 8, 9). All quantities are SI.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import NamedTuple
+
+import numpy as np
+
+_AGM_MAX_ITERATIONS = 64
+_ROOT_MAX_ITERATIONS = 200
+_NO_HERTZ = "Hertz solution does not exist"
+
+
+class HertzEllipse(NamedTuple):
+    """Hertz contact ellipse: semi-axes a >= b [m], peak pressure p_m [Pa], tau [rad]."""
+
+    a: float
+    b: float
+    peak_pressure: float
+    tau: float
+
+
+def complete_elliptic_integrals(k_prime: float) -> tuple[float, float, float]:
+    """Complete elliptic integrals K(e), E(e) and (K - E)/e^2, by the AGM.
+
+    e is the modulus, k' = sqrt(1 - e^2) the complementary modulus, 0 < k' <= 1:
+
+        K(e) = int_0^{pi/2} dt / sqrt(1 - e^2 sin^2 t) = pi / (2 M(1, k')),
+        E(e) = int_0^{pi/2} sqrt(1 - e^2 sin^2 t) dt
+             = K (1 - sum_{n>=0} 2^(n-1) c_n^2),
+
+    M the arithmetic-geometric mean of a_0 = 1, b_0 = k', and c_0 = e,
+    c_{n+1} = (a_n - b_n)/2 = c_n^2 / (4 a_{n+1}). The last form has no
+    cancellation, so (K - E)/e^2 = K sum_n 2^(n-1) (c_n/e)^2 stays accurate as
+    e -> 0 (limit pi/4). Returns (K, E, (K - E)/e^2).
+    """
+    k_prime = float(k_prime)
+    if not 0.0 < k_prime <= 1.0:
+        raise ValueError(f"complementary modulus k' must lie in (0, 1], got {k_prime!r}")
+    e_squared = (1.0 - k_prime) * (1.0 + k_prime)
+    e = math.sqrt(e_squared)
+    a, b = 1.0, k_prime
+    c_over_e = 1.0  # c_0 / e
+    weighted_sum = 0.5  # sum_n 2^(n-1) (c_n / e)^2, n = 0 term
+    weight = 0.5
+    for _ in range(_AGM_MAX_ITERATIONS):
+        a_next = 0.5 * (a + b)
+        c = c_over_e * e  # c_n
+        c_over_e = c_over_e * c / (4.0 * a_next)  # c_{n+1} / e
+        b = math.sqrt(a * b)
+        a = a_next
+        weight *= 2.0
+        term = weight * c_over_e * c_over_e
+        weighted_sum += term
+        if term <= 1e-17 * weighted_sum and abs(a - b) <= 1e-15 * a:
+            break
+    else:  # pragma: no cover - the AGM converges quadratically
+        raise RuntimeError("AGM did not converge")
+    big_k = 0.5 * math.pi / a
+    k_minus_e_over_e2 = big_k * weighted_sum
+    big_e = big_k - k_minus_e_over_e2 * e_squared
+    return big_k, big_e, k_minus_e_over_e2
+
+
+def _shape_relation(log_k_prime: float) -> tuple[float, float]:
+    """ln f and d ln f / d ln k' for f(k') = k'^2 (K - E) / (E e^2).
+
+    f = A/(A + B) = sin^2(tau/2) for the Hertz ellipse of axis ratio k' = b/a.
+    With Q = (K - E)/e^2: dE/d ln k' = k'^2 Q and dQ/d ln k' = (2 k'^2 Q - E)/e^2,
+    so d ln f / d ln k' = 2 + (2 k'^2 Q - E)/(e^2 Q) - f.
+    """
+    k_prime = math.exp(log_k_prime)
+    _, big_e, q = complete_elliptic_integrals(k_prime)
+    k2 = k_prime * k_prime
+    log_f = 2.0 * log_k_prime + math.log(q) - math.log(big_e)  # k'^2 may underflow
+    e_squared = (1.0 - k_prime) * (1.0 + k_prime)
+    if e_squared > 1e-6:
+        dq = (2.0 * k2 * q - big_e) / e_squared
+    else:  # series: Q = pi/4 (1 + 3 e^2/8 + ...), E = pi/2 (1 - e^2/4 - ...)
+        dq = -3.0 * math.pi / 16.0
+    slope = 2.0 + dq / q - math.exp(log_f)
+    return log_f, slope
+
+
+def _axis_ratio(sin2_half_tau: float) -> float:
+    """k' = b/a solving sin^2(tau/2) = k'^2 (K - E)/(E e^2) (Hertz; Appendix A).
+
+    Newton's method in ln k', safeguarded by bisection on a bracket
+    [ln k'_lo, 0]; f increases monotonically from 0 (k' -> 0) to 1/2 (k' = 1).
+    """
+    target = float(sin2_half_tau)
+    if target >= 0.5:
+        return 1.0
+    if not target > 0.0:
+        raise ValueError(f"tau too small for a Hertz ellipse: sin^2(tau/2) = {target!r}")
+    log_target = math.log(target)
+    # Asymptotics as k' -> 0: f ~ k'^2 (ln(4/k') - 1); start from it.
+    hi = 0.0
+    guess = 0.5 * log_target
+    lo = guess
+    while _shape_relation(lo)[0] >= log_target:
+        lo -= 1.0 + abs(lo)
+        if lo < -740.0:  # pragma: no cover - any float target > 0 is met by k' > 1e-170
+            raise ValueError(f"tau too small: sin^2(tau/2) = {target!r}")
+    t = min(max(guess, lo), hi)
+    for _ in range(_ROOT_MAX_ITERATIONS):
+        log_f, slope = _shape_relation(t)
+        residual = log_f - log_target
+        if residual > 0.0:
+            hi = t
+        else:
+            lo = t
+        step = -residual / slope
+        # A step in ln k' is a relative change of k'; f carries a few ulp of noise.
+        tolerance = max(1e-15, 8.0 * math.ulp(t))
+        if abs(step) <= tolerance or hi - lo <= tolerance:
+            t += step
+            break
+        t_new = t + step
+        t = t_new if lo < t_new < hi else 0.5 * (lo + hi)  # bisect if Newton leaves
+    else:  # pragma: no cover
+        raise RuntimeError("Hertz axis ratio did not converge")
+    return min(math.exp(t), 1.0)
+
+
+def _coefficients_from_axis_ratio(k_prime: float) -> tuple[float, float]:
+    """m = (2E/(pi k'^2))^(1/3), n = (2 E k'/pi)^(1/3) from the axis ratio k' = b/a."""
+    if k_prime >= 1.0:
+        return 1.0, 1.0
+    _, big_e, _ = complete_elliptic_integrals(k_prime)
+    m = (2.0 * big_e / math.pi) ** (1.0 / 3.0) / k_prime ** (2.0 / 3.0)  # k'^2 may underflow
+    n = (2.0 * big_e * k_prime / math.pi) ** (1.0 / 3.0)
+    return m, n
+
+
+def hertz_coefficients(tau: float) -> tuple[float, float]:
+    """Hertz coefficients (m, n) of Eq. 4 / A.2 for the angle tau [rad] of Eq. 5.
+
+    cos tau = (B - A)/(A + B), 0 < tau <= pi/2. The axis ratio k' = b/a,
+    e^2 = 1 - k'^2, solves
+
+        A/(A + B) = sin^2(tau/2) = k'^2 (K(e) - E(e)) / (E(e) e^2),
+
+    and then m = (2 E / (pi k'^2))^(1/3), n = (2 E k' / pi)^(1/3), so that
+    a = m (3 pi N (k1 + k2) / (4 (A + B)))^(1/3) and b = n (same)^(1/3).
+    tau = pi/2 (A = B) gives the circle m = n = 1.
+    """
+    tau = float(tau)
+    half_pi = 0.5 * math.pi
+    if not 0.0 < tau <= half_pi:
+        raise ValueError(f"tau must lie in (0, pi/2], got {tau!r}")
+    if tau == half_pi:
+        return 1.0, 1.0
+    return _coefficients_from_axis_ratio(_axis_ratio(math.sin(0.5 * tau) ** 2))
+
+
+def _check_elastic(modulus: float, poisson: float) -> None:
+    if not modulus > 0.0:
+        raise ValueError(f"elastic modulus must be positive, got {modulus!r}")
+    if not abs(poisson) < 1.0:
+        raise ValueError(f"|Poisson ratio| must be < 1 (k = (1 - nu^2)/(pi E) > 0), got {poisson!r}")
+
+
+def hertz_ellipse(
+    force: float,
+    curvatures: tuple[float, float, float, float],
+    psi: float,
+    E1: float,
+    nu1: float,
+    E2: float,
+    nu2: float,
+) -> HertzEllipse:
+    """Hertz contact ellipse of two bodies pressed by the normal force N [N].
+
+    curvatures = (C1, C1', C2, C2') [1/m], the principal curvatures of body 1
+    and body 2 (positive = convex towards the other body), psi [rad] the angle
+    between the planes of C1 and C2. With S = C1 + C1' + C2 + C2' (Eq. 5, A.3):
+
+        A + B = S/2,
+        cos tau = R/S,  R = sqrt((C1-C1')^2 + (C2-C2')^2 + 2(C1-C1')(C2-C2') cos 2psi),
+        a = m(tau) (3 pi N (k1 + k2) / (4 (A + B)))^(1/3),   b = n(tau) (...)^(1/3),
+        k_i = (1 - nu_i^2)/(pi E_i),   p_m = 3 N / (2 pi a b)      (Eqs. 3, 4, 6).
+
+    R^2 is evaluated as (d1 - d2)^2 + 4 d1 d2 cos^2 psi (d_i = C_i - C_i'), and
+    sin^2(tau/2) = (S - R)/(2S) through S^2 - R^2 = 16 A B
+    = 4[(C1 + C2')(C1' + C2) - d1 d2 cos^2 psi], without cancellation.
+
+    The Hertz solution exists only if both principal relative curvatures are
+    positive (A > 0 and B > 0, hence S > 0); otherwise ValueError is raised.
+    N = 0 gives a = b = p_m = 0. Returns HertzEllipse(a, b, peak_pressure, tau).
+    """
+    force = float(force)
+    if not force >= 0.0:
+        raise ValueError(f"normal force must be >= 0, got {force!r}")
+    _check_elastic(E1, nu1)
+    _check_elastic(E2, nu2)
+    c1, c1p, c2, c2p = (float(c) for c in curvatures)
+    total = c1 + c1p + c2 + c2p
+    if not total > 0.0:
+        raise ValueError(
+            f"{_NO_HERTZ}: curvature sum C1 + C1' + C2 + C2' = {total!r} <= 0"
+        )
+    d1 = c1 - c1p
+    d2 = c2 - c2p
+    cos_psi = math.cos(psi)
+    r = math.sqrt(max((d1 - d2) ** 2 + 4.0 * d1 * d2 * cos_psi * cos_psi, 0.0))
+    four_ab = (c1 + c2p) * (c1p + c2) - d1 * d2 * cos_psi * cos_psi  # = 4 A B
+    if not four_ab > 0.0 or r >= total:
+        raise ValueError(
+            f"{_NO_HERTZ}: a principal relative curvature is <= 0 (4AB = {four_ab!r})"
+        )
+    s_minus_r = 4.0 * four_ab / (total + r)
+    tau = 2.0 * math.atan2(math.sqrt(s_minus_r), math.sqrt(total + r))
+    m, n = _coefficients_from_axis_ratio(_axis_ratio(0.5 * s_minus_r / total))
+    if force == 0.0:
+        return HertzEllipse(0.0, 0.0, 0.0, tau)
+    k_sum = (1.0 - nu1 * nu1) / (math.pi * E1) + (1.0 - nu2 * nu2) / (math.pi * E2)
+    scale = (3.0 * math.pi * force * k_sum / (2.0 * total)) ** (1.0 / 3.0)
+    a = m * scale
+    b = n * scale
+    return HertzEllipse(a, b, 3.0 * force / (2.0 * math.pi * a * b), tau)
+
+
+def crossed_yarn_ellipse(
+    force: float,
+    diameter_warp: float,
+    crimp_curvature_warp: float,
+    diameter_weft: float,
+    crimp_curvature_weft: float,
+    E_warp: float,
+    nu_warp: float,
+    E_weft: float,
+    nu_weft: float,
+) -> tuple[float, float]:
+    """Semi-axes (a_along_warp, a_along_weft) [m] of the warp/weft contact ellipse.
+
+    MODEL.md §3, psi = 90 deg: warp C1 = 2/D_warp (cross-section, along the
+    weft), C1' = -kappa_warp (crimp, along the warp); weft C2 = 2/D_weft (along
+    the warp), C2' = -kappa_weft (along the weft). kappa >= 0 is the centre-line
+    curvature of a yarn bent around the other (concave on the touching side).
+    Relative curvatures: along the warp C1' + C2 = 2/D_weft - kappa_warp, along
+    the weft C1 + C2' = 2/D_warp - kappa_weft; Hertz's major semi-axis a lies
+    along the direction of the smaller one. ValueError if the Hertz solution
+    does not exist (a relative curvature <= 0).
+    """
+    c1 = 2.0 / float(diameter_warp)
+    c1p = -float(crimp_curvature_warp)
+    c2 = 2.0 / float(diameter_weft)
+    c2p = -float(crimp_curvature_weft)
+    ellipse = hertz_ellipse(
+        force, (c1, c1p, c2, c2p), 0.5 * math.pi, E_warp, nu_warp, E_weft, nu_weft
+    )
+    along_warp = c1p + c2
+    along_weft = c1 + c2p
+    if along_warp <= along_weft:
+        return ellipse.a, ellipse.b
+    return ellipse.b, ellipse.a
+
+
+def _check_points(points: int) -> int:
+    if isinstance(points, bool) or not isinstance(points, numbers.Integral):
+        raise ValueError(f"number of contact points must be an integer, got {points!r}")
+    points = int(points)
+    if points < 1:
+        raise ValueError(f"number of contact points must be >= 1, got {points}")
+    return points
+
+
+def strip_weights(points: int) -> np.ndarray:
+    """Shares w_p of the normal force carried by the NR contact points (Eq. 9).
+
+    The Hertz pressure integrated across the ellipse gives the load per unit
+    length along the axis, (3N/4)(1 - xi^2) in units of the semi-axis, so the
+    strip [xi_p-, xi_p+] of width 2/NR (strips covering [-1, 1]) carries
+
+        w_p = F(xi_p+) - F(xi_p-),   F(xi) = 3/4 (xi - xi^3/3),   sum_p w_p = 1.
+    """
+    points = _check_points(points)
+    edges = np.linspace(-1.0, 1.0, points + 1)
+    cumulative = 0.75 * (edges - edges**3 / 3.0)
+    return np.diff(cumulative)
+
+
+def patch_offsets(points: int) -> np.ndarray:
+    """Offsets of the NR contact points in units of the semi-axis (Eq. 8).
+
+    xi_p = 2 (p - (NR + 1)/2) / NR, p = 1..NR: the centres of the NR strips of
+    width 2/NR covering [-1, 1].
+    """
+    points = _check_points(points)
+    p = np.arange(1, points + 1, dtype=float)
+    return 2.0 * (p - 0.5 * (points + 1)) / points
