@@ -1,0 +1,20 @@
+"""woven_nlp: plain-weave fabric mechanics as one CasADi/IPOPT energy minimisation.
+
+Chaouachi, Rahali & Ganghoffer, Composites Part B 66 (2014) 368-380; the
+physics as implemented is defined in MODEL.md (see the README).
+
+>>> import woven_nlp
+>>> scene = woven_nlp.presets.get("glass-case1")
+>>> result = woven_nlp.sweep(scene)          # doctest: +SKIP
+"""
+
+from . import contact, fourier, kawabata, presets
+from .loadpath import SweepError, build_problem, sweep
+from .results import SweepResult
+from .scene import Scene, SceneError, load_scene, loads_scene
+
+__version__ = "0.1.0"
+
+
+__all__ = ["Scene", "SceneError", "SweepError", "SweepResult", "build_problem", "contact",
+           "fourier", "kawabata", "load_scene", "loads_scene", "presets", "sweep"]

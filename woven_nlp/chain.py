@@ -1,0 +1,213 @@
+"""One yarn half-wave as a chain of straight segments (paper Appendix C, MODEL.md §2).
+
+The half-wave runs from the crossing where the yarn lies on top (its crown)
+to the next crossing, where it lies underneath (its trough). In a periodic
+fabric under uniform load it is point-symmetric about its midpoint (a 180°
+turn about the weft-parallel axis through the midpoint maps the fabric onto
+itself), so only its first half carries unknowns: the second half repeats the
+segments in reverse order. Each reduced segment therefore has a multiplicity
+(2, or 1 for the middle segment of an odd ``segments_per_half_wave``).
+
+Segments, from the crown (node 0, on the crossing) on:
+
+* the contact patch: with NR points, the points are nodes. NR odd: one point
+  on the crossing node and (NR-1)/2 segments of length 2a/NR; NR even: a
+  half segment a/NR from the crossing to the first point, then NR/2 - 1
+  segments of 2a/NR. Either way the patch takes (NR-1)a/NR of arc length at
+  each end of the half-wave. NR = 1 (punctual): no patch segments.
+* ``segments_per_half_wave`` regular segments sharing what is left of the
+  rest arc length S per half-wave, S - 2(NR-1)a/NR, so that S is conserved
+  when a changes.
+
+With reference lengths ℓ⁰ᵢ, angles θᵢ (positive = descending from the crown)
+and nodal axial displacements uᵢ (u₀ = 0 on the crossing by mirror symmetry),
+the current lengths are ℓᵢ = ℓ⁰ᵢ + uᵢ − uᵢ₋₁ and, summed over the whole
+half-wave (multiplicities mᵢ):
+
+* projected length  X = Σ mᵢ ℓᵢ cos θᵢ, rise h = Σ mᵢ ℓᵢ sin θᵢ;
+* flexural displacement Δu_f = Σ mᵢ ℓ⁰ᵢ cos θᵢ − X⁰ and extensional
+  Δu_ex = Σ mᵢ (ℓᵢ − ℓ⁰ᵢ) cos θᵢ, so Δu_f + Δu_ex = X − X⁰ exactly (Eq. 12;
+  on an unchanged mesh Δu_f = Σ ℓ⁰ᵢ(cos θᵢ − cos θ⁰ᵢ));
+* extension energy U_ext = Σ mᵢ ½ (EA/ℓ⁰ᵢ)(uᵢ − uᵢ₋₁)² (Eq. C.3);
+* bending energy U_bend = Σ_nodes ½ (B/ℓ̄)(Δθ)² (Eq. C.4), ℓ̄ the mean of
+  the two adjacent reference lengths: the crossing kink between −θ₁ and θ₁
+  counts once per half-wave (half at the crown, half at the trough), the
+  interior nodes twice, and the midpoint node is straight by symmetry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .contact import strip_weights
+
+
+@dataclass(frozen=True)
+class HalfWaveLayout:
+    """Which reduced segments exist and where the patch points sit."""
+
+    segments_per_half_wave: int
+    points: int
+
+    @property
+    def patch_segments(self) -> int:
+        """Segments inside the patch on the reduced chain (from the crown)."""
+        nr = self.points
+        return (nr - 1) // 2 if nr % 2 else nr // 2
+
+    @property
+    def reduced_regular(self) -> int:
+        return (self.segments_per_half_wave + 1) // 2
+
+    @property
+    def size(self) -> int:
+        """Number of reduced segments (= angle unknowns = displacement unknowns)."""
+        return self.patch_segments + self.reduced_regular
+
+    @property
+    def multiplicity(self) -> np.ndarray:
+        m = np.full(self.size, 2.0)
+        if self.segments_per_half_wave % 2:
+            m[-1] = 1.0
+        return m
+
+    def patch_point_weights(self) -> list[tuple[int, float]]:
+        """(node, weight) of the crown patch points; weights sum to 1.
+
+        Mirror pairs of Eq. 8's points at ±offset fall on one reduced node and
+        add their Hertz shares (Eq. 9); an odd NR has its middle point on the
+        crossing node 0.
+        """
+        nr = self.points
+        w = strip_weights(nr)
+        if nr % 2:
+            c = (nr - 1) // 2
+            return [(0, float(w[c]))] + [(k, float(2.0 * w[c + k])) for k in range(1, c + 1)]
+        c = nr // 2
+        return [(k, float(2.0 * w[c + k - 1])) for k in range(1, c + 1)]
+
+    def reference_lengths(self, arc_length, semi_axis):
+        """ℓ⁰ of the reduced segments for rest arc length S and patch semi-axis a."""
+        nr, n_reg = self.points, self.segments_per_half_wave
+        patch = []
+        if nr > 1:
+            step = 2.0 * semi_axis / nr
+            patch = [step] * self.patch_segments
+            if nr % 2 == 0:
+                patch[0] = 0.5 * step
+        regular = (arc_length - 2.0 * (nr - 1) * semi_axis / nr) / n_reg
+        return ca.vertcat(*patch, *([regular] * self.reduced_regular))
+
+
+@dataclass
+class HalfWave:
+    """Symbolic kinematics and energies of one reduced half-wave."""
+
+    layout: HalfWaveLayout
+    angles: ca.SX
+    displacements: ca.SX
+    rest_lengths: ca.SX
+    lengths: ca.SX
+    projected_length: ca.SX
+    rise: ca.SX
+    arc_length: ca.SX
+    inextensible_projection: ca.SX
+    extensional_projection: ca.SX
+    bending_energy: ca.SX
+    extension_energy: ca.SX
+    drops: ca.SX  # z_0 - z_j at nodes j = 1..size
+
+
+def half_wave(layout: HalfWaveLayout, angles, displacements, arc_length, semi_axis,
+              axial_stiffness, bending_stiffness) -> HalfWave:
+    """Build the half-wave expressions (see the module docstring for the formulas)."""
+    m = ca.DM(layout.multiplicity)
+    l0 = layout.reference_lengths(arc_length, semi_axis)
+    u_prev = ca.vertcat(0, displacements[:-1])
+    du = displacements - u_prev
+    l = l0 + du
+    c, s = ca.cos(angles), ca.sin(angles)
+    ext = ca.sum1(m * 0.5 * axial_stiffness / l0 * du**2)
+    kink0 = 2.0 * bending_stiffness * angles[0] ** 2 / l0[0]
+    n = layout.size
+    if n > 1:
+        lbar = 0.5 * (l0[:-1] + l0[1:])
+        dth = angles[1:] - angles[:-1]
+        bend = kink0 + ca.sum1(bending_stiffness / lbar * dth**2)  # 2 × ½ B/ℓ̄ Δθ²
+    else:
+        bend = kink0
+    return HalfWave(
+        layout=layout,
+        angles=angles,
+        displacements=displacements,
+        rest_lengths=l0,
+        lengths=l,
+        projected_length=ca.sum1(m * l * c),
+        rise=ca.sum1(m * l * s),
+        arc_length=ca.sum1(m * l),
+        inextensible_projection=ca.sum1(m * l0 * c),
+        extensional_projection=ca.sum1(m * du * c),
+        bending_energy=bend,
+        extension_energy=ext,
+        drops=ca.cumsum(l * s),
+    )
+
+
+def patch_mean_drop(hw: HalfWave):
+    """Σ_p w_p (z_0 − z_p): Hertz-weighted mean depth of the patch points below the crown."""
+    total = 0
+    for node, weight in hw.layout.patch_point_weights():
+        if node > 0:
+            total = total + weight * hw.drops[node - 1]
+    return total
+
+
+def crimp_curvature(hw: HalfWave, semi_axis):
+    """Mean crimp curvature over the patch, κ = θ(a)/a (distributed contact).
+
+    The turning angle across the patch [−a, a] is 2θ(a) (θ is odd about the
+    crossing), over its length 2a. θ(a) is interpolated linearly between the
+    midpoints of the last patch segment and the first regular segment, which
+    bracket arc position a whenever the regular segments are longer than 2a/NR.
+    """
+    j = hw.layout.patch_segments
+    l0, th = hw.rest_lengths, hw.angles
+    mids = ca.cumsum(l0) - 0.5 * l0
+    t = (semi_axis - mids[j - 1]) / (mids[j] - mids[j - 1])
+    return (th[j - 1] + t * (th[j] - th[j - 1])) / semi_axis
+
+
+def angle_at_arc(angles: np.ndarray, rest_lengths: np.ndarray, arc: float) -> float:
+    """θ at arc position ``arc`` from the crown: linear between segment midpoints,
+    θ = 0 on the crossing (the chain is odd about it)."""
+    l0 = np.asarray(rest_lengths, float)
+    mids = np.concatenate([[0.0], np.cumsum(l0) - 0.5 * l0])
+    return float(np.interp(arc, mids, np.concatenate([[0.0], np.asarray(angles, float)])))
+
+
+def sinusoid_angles(rest_lengths: np.ndarray, spacing: float, rise: float) -> np.ndarray:
+    """Starting angles: the sinusoid z = (h/2) cos(πx/s) sampled at the segment midpoints.
+
+    The reduced segments cover the first half of the half-wave; arc positions
+    are mapped to x through the sinusoid's own arc length, scaled so the
+    chain's half arc length spans x in [0, s/2].
+    """
+    x = np.linspace(0.0, spacing, 4001)
+    slope = 0.5 * rise * np.pi / spacing * np.sin(np.pi * x / spacing)
+    ds = np.sqrt(1.0 + slope**2)
+    arc = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(x))])
+    ends = np.cumsum(rest_lengths)
+    mids = (ends - 0.5 * np.asarray(rest_lengths)) * (0.5 * arc[-1]) / max(ends[-1], 1e-300)
+    xm = np.interp(mids, arc, x)
+    return np.arctan(0.5 * rise * np.pi / spacing * np.sin(np.pi * xm / spacing))
+
+
+def sinusoid_arc_length(spacing: float, rise: float) -> float:
+    """Arc length of z = (h/2) cos(πx/s) over one half-wave x in [0, s]."""
+    x = np.linspace(0.0, spacing, 4001)
+    slope = 0.5 * rise * np.pi / spacing * np.sin(np.pi * x / spacing)
+    ds = np.sqrt(1.0 + slope**2)
+    return float(np.sum(0.5 * (ds[1:] + ds[:-1]) * np.diff(x)))

@@ -1,0 +1,148 @@
+"""Command line: ``woven-nlp presets | sweep | sensitivity`` (also ``python -m woven_nlp``).
+
+Exit status: 0 success; 2 bad input (one line on stderr, nothing written);
+3 the sweep stopped early (partial CSV of the converged increments written,
+the message names the load that failed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+from . import presets
+from .scene import Scene, SceneError, load_scene
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 2, 3
+
+
+class InputError(Exception):
+    """Bad input from the command line (reported as one line, exit 2)."""
+
+
+def _parse_value(text: str):
+    """A --set value read as a TOML value (bare words become strings)."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def add_scene_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", nargs="?", help="scene file (TOML)")
+    p.add_argument("--preset", help="a built-in scene (see `woven-nlp presets`)")
+    p.add_argument("--contact-points", type=int, metavar="N", help="contact.points (NR; 1 = punctual)")
+    p.add_argument("--load-max", type=float, metavar="P", help="load.warp_max_N")
+    p.add_argument("--steps", type=int, metavar="K", help="load.steps")
+    p.add_argument("--alpha", type=float, metavar="A", help="load.biaxial_ratio")
+    p.add_argument("--segments", type=int, metavar="S", help="discretization.segments_per_half_wave")
+    p.add_argument("--domain", metavar="KIND", help="domain.kind")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any scene key by its dotted name (value read as TOML)")
+
+
+def resolve_scene(args) -> Scene:
+    if args.scene and args.preset:
+        raise InputError("give a scene file or --preset, not both")
+    if args.preset:
+        scene = presets.get(args.preset)
+    elif args.scene:
+        scene = load_scene(args.scene)
+    else:
+        raise InputError("no scene: give a scene file or --preset NAME")
+    overrides = {}
+    for key, attr in (("contact.points", "contact_points"), ("load.warp_max_N", "load_max"),
+                      ("load.steps", "steps"), ("load.biaxial_ratio", "alpha"),
+                      ("discretization.segments_per_half_wave", "segments"),
+                      ("domain.kind", "domain")):
+        value = getattr(args, attr)
+        if value is not None:
+            overrides[key] = value
+    for item in args.set:
+        if "=" not in item:
+            raise InputError(f"--set expects KEY=VALUE (got {item!r})")
+        key, value = item.split("=", 1)
+        overrides[key.strip()] = _parse_value(value.strip())
+    return scene.with_values(overrides) if overrides else scene
+
+
+def cmd_presets(args) -> int:
+    for name in presets.names():
+        print(f"{name:14s} {presets.description(name)}")
+    return EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    from .plotting import plot_sweep
+    from .loadpath import sweep
+
+    scene = resolve_scene(args)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    result = sweep(scene, progress=None if not args.quiet else False)
+    out.mkdir(parents=True, exist_ok=True)
+    scene.write(out / "scene.toml")
+    result.to_csv(out / "sweep.csv")
+    fig = plot_sweep(result)
+    fig.savefig(out / "sweep.png", dpi=110)
+    if not args.quiet:
+        print(result.table())
+    wall = time.perf_counter() - t0
+    print(f"{result.summary()}; wall {wall:.2f} s; wrote {out}/sweep.csv, sweep.png, scene.toml")
+    if not result.complete:
+        print(f"error: sweep stopped early: {result.stopped}", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit status 2."""
+
+    def error(self, message):
+        print(f"error: {self.prog}: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(
+        prog="woven-nlp",
+        description="Plain-weave fabric under uniaxial and biaxial tension: "
+                    "energy minimisation with Hertz contact and Kawabata compression.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress and diagnostics")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
+    p = sub.add_parser("presets", help="list the built-in scenes")
+    p.set_defaults(func=cmd_presets)
+    p = sub.add_parser("sweep", help="solve a load sweep; write CSV, figure and resolved scene")
+    add_scene_options(p)
+    p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
+    p.add_argument("--quiet", action="store_true", help="only the summary line")
+    p.set_defaults(func=cmd_sweep)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse already printed its one-line usage error
+        return EXIT_BAD_INPUT if exc.code else EXIT_OK
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    from .loadpath import SweepError
+
+    try:
+        return args.func(args)
+    except (SceneError, InputError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SweepError as exc:
+        print(f"error: the sweep could not start: {exc}", file=sys.stderr)
+        return EXIT_STOPPED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

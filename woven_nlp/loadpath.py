@@ -1,0 +1,423 @@
+"""The load sweep: rest state, increments, patch-size consistency, step cutting.
+
+1. Rest state (P = 0, MODEL.md §2): the rest arc lengths S_wa, S_we are
+   found so that the load-free equilibrium has the scene's spacings,
+   X_wa(S) = weft_spacing and X_we(S) = warp_spacing (secant iteration on S,
+   the NLP solved at each iterate). The sinusoid of amplitude D/2 is only the
+   starting guess. S is then fixed for the whole sweep.
+2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each warm-started
+   from the last converged state (primal and multipliers).
+3. Distributed contact (NR > 1): the patch semi-axes a enter the NLP as
+   parameters and are made consistent with the Hertz ellipse of the
+   computed reaction force and crimp curvature (MODEL.md §3) by the fixed
+   point a ← a_Hertz(N(a), κ(a)), started from a linear extrapolation of the
+   previous increments, until |Δa| ≤ ``PATCH_TOL``·a.
+4. A failed increment is retried in halved steps (at most ``MAX_CUTS``
+   halvings); if it still fails the sweep stops, keeps every converged
+   increment and names the load that failed and IPOPT's status.
+
+Works are integrated by the trapezoid rule over every converged state
+(increments and sub-steps): W_ext = ∫ P dΔu over both yarn families and
+W_patch = ∫ (∂𝓛/∂a) da (MODEL.md §6).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .chain import angle_at_arc, sinusoid_angles, sinusoid_arc_length
+from .contact import crossed_yarn_ellipse
+from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
+from .kkt import KKT
+from .kawabata import compression_from_force
+from .nlp import DEFAULT_TOL, Solution, Solver
+from .results import SweepResult
+from .scene import Scene, SceneError
+
+log = logging.getLogger(__name__)
+
+#: Relative tolerance of the patch-size fixed point.
+PATCH_TOL = 1e-9
+MAX_PATCH_ITERATIONS = 60
+#: Relative tolerance of the rest spacings X(S) = spacing.
+REST_TOL = 1e-11
+MAX_REST_ITERATIONS = 60
+MAX_CUTS = 5
+
+
+class SweepError(RuntimeError):
+    """The sweep could not start (e.g. the rest state has no solution)."""
+
+
+@dataclass
+class State:
+    """A converged equilibrium: load, patch, solution and its outputs (one cell, SI)."""
+
+    load_warp: float
+    load_weft: float
+    semi_axes: np.ndarray
+    solution: Solution
+    values: dict
+    dlda: np.ndarray
+    patch_iterations: int
+    iterations: int
+    seconds: float
+
+
+@dataclass
+class Problem:
+    """A scene's model and solver, built once, plus its rest state."""
+
+    scene: Scene
+    model: UnitCell
+    solver: Solver
+    arc_lengths: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    rest_projection: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    build_seconds: float = 0.0
+
+    def __post_init__(self):
+        self.kkt = KKT(self.model)
+        self._a_columns = [PARAMETERS.index("semi_axis_warp_m"),
+                           PARAMETERS.index("semi_axis_weft_m")]
+
+    @property
+    def distributed(self) -> bool:
+        return self.scene.contact.points > 1
+
+    def parameters(self, load_warp, load_weft, semi_axes, arc_lengths=None, targets=None):
+        s = self.arc_lengths if arc_lengths is None else arc_lengths
+        x0 = self.rest_projection if targets is None else targets
+        a = semi_axes if self.distributed else (0.0, 0.0)
+        return self.model.parameter_vector(
+            load_warp_N=load_warp, load_weft_N=load_weft,
+            semi_axis_warp_m=a[0], semi_axis_weft_m=a[1],
+            arc_warp_m=s[0], arc_weft_m=s[1],
+            rest_projection_warp_m=x0[0], rest_projection_weft_m=x0[1],
+        )
+
+    # ----------------------------------------------------------------- Hertz
+    def _ellipse(self, force, kappa):
+        sc = self.scene
+        try:
+            return np.array(crossed_yarn_ellipse(
+                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
+                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio))
+        except ValueError as exc:
+            raise SweepError(f"at N = {force:.6g} N: {exc}") from None
+
+    def _crimp_curvatures(self, x, p, a):
+        """Mean crimp curvature over the patch of each yarn, κ = θ(a)/a (chain.crimp_curvature).
+
+        Positive when the yarn bends around the other one (a concave contact
+        surface). Distributed contact: the model's expression at the NLP's a;
+        punctual: the same definition on floats at the reported a.
+        """
+        if self.distributed:
+            return np.asarray(self.model.curvature(x, p)[0]).ravel()
+        views = self.model.unpack(x)
+        l0 = [np.asarray(v).ravel() for v in self.model.reference_lengths(p)]
+        return np.array([angle_at_arc(views["angle_warp"], l0[0], a[0]) / a[0],
+                         angle_at_arc(views["angle_weft"], l0[1], a[1]) / a[1]])
+
+    def hertz_semi_axes(self, values: dict, x: np.ndarray, p: np.ndarray,
+                        guess: np.ndarray) -> np.ndarray:
+        """Semi-axes (along warp, along weft) of the Hertz ellipse of a solved state.
+
+        For distributed contact this is the map a ↦ a_Hertz(N(a), κ(a)) at the
+        a the NLP was solved with; for punctual contact (a only reported) the
+        small fixed point in a is run here on floats.
+        """
+        n = max(values["reaction_N"], 0.0)
+        if n == 0.0:
+            return np.zeros(2)
+        if self.distributed:
+            return self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, guess), 0.0))
+        # punctual: start from the ellipse without crimp curvature (a fixed,
+        # path-independent start) and iterate, damped, to the consistent ellipse
+        a = self._ellipse(n, np.zeros(2))
+        for _ in range(200):
+            new = self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, a), 0.0))
+            if np.all(np.abs(new - a) <= PATCH_TOL * new):
+                return new
+            a = 0.5 * (a + new)
+        raise SweepError(f"the reported Hertz ellipse did not converge at N = {n:.6g} N")
+
+    def patch_newton_step(self, sol: Solution, p, values, a):
+        """Newton step on F(a) = a_Hertz(N(a), κ(a)) − a, derivatives by the KKT.
+
+        dN/da and dθ/da come from the exact parametric sensitivity of the NLP
+        (:mod:`woven_nlp.kkt`); ∂a_Hertz/∂N = a/(3N) exactly (a ∝ N^(1/3) at fixed
+        curvature) and ∂a_Hertz/∂κ by central differences of the closed form.
+        """
+        n = values["reaction_N"]
+        kappa, dk_dx, dk_da = (np.asarray(m) for m in self.model.curvature(sol.x, p))
+        kappa = kappa.ravel()
+        h = self._ellipse(n, kappa)
+        sens = self.kkt.sensitivity(sol.x, sol.lam_x, sol.lam_g, p, columns=self._a_columns)
+        dn_da = -sens.dlam_g_dp[0] * FORCE_UNIT_N
+        dkappa_da = dk_dx @ sens.dx_dp + dk_da
+        dh_dkappa = np.zeros((2, 2))
+        for i in range(2):
+            step = 1e-6 * max(abs(kappa[i]), 2.0 / self.scene.warp.diameter_m)
+            kp, km = kappa.copy(), kappa.copy()
+            kp[i] += step
+            km[i] -= step
+            dh_dkappa[:, i] = (self._ellipse(n, kp) - self._ellipse(n, km)) / (2 * step)
+        jac = np.outer(h / (3.0 * n), dn_da) + dh_dkappa @ dkappa_da - np.eye(2)
+        residual = h - a
+        try:
+            step = -np.linalg.solve(jac, residual)
+        except np.linalg.LinAlgError:
+            step = 0.5 * residual
+        return residual, step
+
+    # ----------------------------------------------------------------- solves
+    def evaluate(self, sol: Solution, p: np.ndarray) -> dict:
+        out = self.model.outputs(x=sol.x, p=p, lam_g=sol.lam_g)
+        return {k: float(v) for k, v in out.items()}
+
+    def solve_consistent(self, load_warp, load_weft, a_start, warm: State | None,
+                         arc_lengths=None, targets=None):
+        """Solve at one load with the patch size made consistent; None on failure."""
+        a = np.array(a_start, dtype=float)
+        x0 = warm.solution.x if warm else self.initial_guess()
+        lam_x = warm.solution.lam_x if warm else None
+        lam_g = warm.solution.lam_g if warm else None
+        iters, seconds = 0, 0.0
+        for it in range(1, MAX_PATCH_ITERATIONS + 1):
+            p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
+            sol = self.solver.solve(p, x0, lam_x, lam_g)
+            iters += sol.iterations
+            seconds += sol.seconds
+            if not sol.success:
+                return sol, None
+            values = self.evaluate(sol, p)
+            if values["min_stretch"] <= 0.0 or values["max_angle_rad"] >= 0.5 * math.pi:
+                # (ℓ, θ) and (−ℓ, θ + π) describe the same segment: a negative
+                # length or a vertical segment is a folded yarn, never a result
+                sol.success, sol.status = False, "Folded_Yarn"
+                return sol, None
+            x0, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
+            if not self.distributed:
+                # punctual: the ellipse is only reported; where Hertz has no
+                # solution it is reported as NaN and the row says why
+                try:
+                    a = self.hertz_semi_axes(values, sol.x, p, a)
+                except SweepError as exc:
+                    log.warning("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
+                    a = np.full(2, np.nan)
+                break
+            if values["reaction_N"] <= 0.0:
+                raise SweepError("the contact opened (N = 0): no Hertz patch to spread the "
+                                 "reaction over; use punctual contact for this scene")
+            try:
+                residual, step = self.patch_newton_step(sol, p, values, a)
+            except SweepError as exc:
+                sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
+                return sol, None
+            if np.all(np.abs(residual) <= PATCH_TOL * a):
+                break
+            # keep the patch positive: never more than halve a in one step
+            a = np.maximum(a + step, 0.5 * a)
+        else:
+            sol.success, sol.status = False, "Patch_Size_Not_Consistent"
+            return sol, None
+        dlda = np.asarray(self.model.patch_derivative(sol.x, p, sol.lam_g)).ravel()
+        if not self.distributed:
+            dlda = np.zeros(2)
+        state = State(load_warp, load_weft, a, sol, values, dlda, it, iters, seconds)
+        return sol, state
+
+    def initial_guess(self) -> np.ndarray:
+        sc, m = self.scene, self.model
+        x = np.zeros(m.x.numel())
+        p = self.parameters(0.0, 0.0, self._a_guess, self.arc_lengths,
+                            (sc.weave.weft_spacing_m, sc.weave.warp_spacing_m))
+        l0_wa, l0_we = (np.asarray(v).ravel() for v in m.reference_lengths(p))
+        x[m.slices["angle_warp"]] = sinusoid_angles(l0_wa, sc.weave.weft_spacing_m,
+                                                    sc.warp.diameter_m)
+        x[m.slices["angle_weft"]] = sinusoid_angles(l0_we, sc.weave.warp_spacing_m,
+                                                    sc.weft.diameter_m)
+        if "compression" in m.slices:
+            n = self._n_guess
+            x[m.slices["compression"]] = [
+                compression_from_force(n, sc.warp.kawabata_C_m, sc.warp.kawabata_K_m_per_N,
+                                       sc.weft.diameter_m) / sc.warp.kawabata_C_m,
+                compression_from_force(n, sc.weft.kawabata_C_m, sc.weft.kawabata_K_m_per_N,
+                                       sc.warp.diameter_m) / sc.weft.kawabata_C_m,
+            ]
+        return x
+
+    # ----------------------------------------------------------------- rest
+    def solve_rest(self) -> State:
+        """The load-free equilibrium with the scene's spacings (MODEL.md §2)."""
+        sc = self.scene
+        targets = np.array([sc.weave.weft_spacing_m, sc.weave.warp_spacing_m])
+        rises = np.array([sc.warp.diameter_m, sc.weft.diameter_m])
+        s = np.array([sinusoid_arc_length(targets[0], rises[0]),
+                      sinusoid_arc_length(targets[1], rises[1])])
+        # Beam estimate of the interlacing force: a half-wave with level ends
+        # rises h = (N/2) s³ / (12 B) under the crossing shear N/2.
+        compliance = targets**3 / (24.0 * np.array([sc.warp.bending_stiffness_Nm2,
+                                                    sc.weft.bending_stiffness_Nm2]))
+        self._n_guess = float(rises.sum() / compliance.sum())
+        kappa = 0.5 * rises * (math.pi / targets) ** 2
+        try:
+            a = np.array(crossed_yarn_ellipse(
+                self._n_guess, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
+                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio))
+        except ValueError as exc:
+            raise SweepError(f"rest state: {exc}") from None
+        self._a_guess = a
+        self.arc_lengths = s
+        slope = np.ones(2)
+        warm, prev = None, None
+        for it in range(1, MAX_REST_ITERATIONS + 1):
+            self._check_patch_fits(a, s)
+            sol, state = self.solve_consistent(0.0, 0.0, a, warm, s, targets)
+            if state is None:
+                raise SweepError(f"rest state: IPOPT failed ({sol.status}) at iteration {it}")
+            x = np.array([state.values["projected_warp_m"], state.values["projected_weft_m"]])
+            resid = targets - x
+            if np.all(np.abs(resid) <= REST_TOL * targets):
+                break
+            if prev is not None:
+                ds, dx = s - prev[0], x - prev[1]
+                ok = np.abs(ds) > 0
+                slope[ok] = np.where(np.abs(dx[ok] / ds[ok]) > 0.1, dx[ok] / ds[ok], slope[ok])
+            prev = (s.copy(), x)
+            s = s + resid / slope
+            a, warm = state.semi_axes, state
+        else:
+            raise SweepError("rest state: the spacings were not reached "
+                             f"(residual {resid} m after {MAX_REST_ITERATIONS} iterations)")
+        self.arc_lengths = s
+        self.rest_projection = x
+        # Re-evaluate with the final rest projection so that Δu = 0 at rest.
+        p = self.parameters(0.0, 0.0, state.semi_axes)
+        state.values = self.evaluate(state.solution, p)
+        return state
+
+    def _check_patch_fits(self, a, s):
+        if self.distributed:
+            nr = self.scene.contact.points
+            for name, ai, si in (("warp", a[0], s[0]), ("weft", a[1], s[1])):
+                if 2.0 * (nr - 1) * ai / nr >= 0.9 * si:
+                    raise SweepError(
+                        f"the Hertz patch along the {name} ({2 * ai:.3g} m) does not fit "
+                        f"in its half-wave ({si:.3g} m)")
+
+
+def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra) -> Problem:
+    """Model and solver of ``scene``, built once (no rest state yet)."""
+    kind = scene.domain.kind
+    if kind not in ("auto", "unit-cell"):
+        raise SceneError(f"domain.kind = {kind!r} is not available yet; use 'unit-cell' or 'auto'")
+    if not scene.load.uniform:
+        raise SceneError("load.warp_factors / load.weft_factors other than 1 need a patch domain, "
+                         "which is not available yet")
+    t0 = time.perf_counter()
+    model = build_unit_cell(scene)
+    solver = Solver(model, tol=tol, **ipopt_extra)
+    return Problem(scene, model, solver, build_seconds=time.perf_counter() - t0)
+
+
+def _progress(k, steps, load, stream):
+    if stream is not None:
+        stream.write(f"\r  increment {k}/{steps}  P_warp = {load:.4g} N ")
+        stream.flush()
+
+
+def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = None,
+          problem: Problem | None = None, loads=None) -> SweepResult:
+    """Solve the scene's load path; every reported row is a converged equilibrium.
+
+    ``loads`` (optional) replaces the path k·ΔP by explicit warp loads
+    (the first must be 0). ``progress``: a progress line on stderr (default:
+    when stderr is a terminal and the sweep is long).
+    """
+    t_start = time.perf_counter()
+    problem = problem or build_problem(scene, tol=tol)
+    sc = scene
+    alpha = sc.load.biaxial_ratio
+    if loads is None:
+        loads = [k * sc.load.warp_max_N / sc.load.steps for k in range(sc.load.steps + 1)]
+    loads = [float(v) for v in loads]
+    if loads[0] != 0.0:
+        raise ValueError("the load path must start at 0")
+    stream = sys.stderr if (progress or (progress is None and sys.stderr.isatty()
+                                         and len(loads) > 200)) else None
+
+    rest = problem.solve_rest()
+    result = SweepResult(scene=sc, arc_lengths_m=problem.arc_lengths.copy(),
+                         rest_projection_m=problem.rest_projection.copy(),
+                         build_seconds=problem.build_seconds)
+    result.add(rest, works=(0.0, 0.0))
+    history = [rest]
+    w_ext, w_patch = 0.0, 0.0
+    cells = sc.weave.warp_count * sc.weave.weft_count
+
+    def accept(state: State):
+        nonlocal w_ext, w_patch
+        prev = history[-1]
+        v, pv = state.values, prev.values
+        w_ext += cells * (0.5 * (state.load_warp + prev.load_warp) * (v["du_warp_m"] - pv["du_warp_m"])
+                          + 0.5 * (state.load_weft + prev.load_weft) * (v["du_weft_m"] - pv["du_weft_m"]))
+        w_patch += cells * float(np.dot(0.5 * (state.dlda + prev.dlda),
+                                        state.semi_axes - prev.semi_axes))
+        history.append(state)
+
+    def predict_axes(load):
+        if len(history) >= 2 and history[-1].load_warp != history[-2].load_warp:
+            h1, h0 = history[-1], history[-2]
+            t = (load - h1.load_warp) / (h1.load_warp - h0.load_warp)
+            guess = h1.semi_axes + t * (h1.semi_axes - h0.semi_axes)
+            return np.where(guess > 0, guess, h1.semi_axes)
+        return history[-1].semi_axes
+
+    for k, target in enumerate(loads[1:], start=1):
+        _progress(k, len(loads) - 1, target, stream)
+        start = history[-1].load_warp
+        step = target - start
+        cuts, load = 0, start
+        failure = None
+        iters = patch_iters = 0
+        seconds = 0.0
+        while load != target:
+            trial = target if abs(step) >= abs(target - load) else load + step
+            sol, state = problem.solve_consistent(trial, alpha * trial, predict_axes(trial),
+                                                  history[-1])
+            iters += sol.iterations
+            seconds += sol.seconds
+            if state is None:
+                if cuts >= MAX_CUTS:
+                    failure = (trial, sol.status)
+                    break
+                cuts += 1
+                step *= 0.5
+                log.info("increment %d: IPOPT %s at P = %.6g N, halving the step", k,
+                         sol.status, trial)
+                continue
+            patch_iters += state.patch_iterations
+            accept(state)
+            load = trial
+        if failure is not None:
+            result.stop(f"no converged equilibrium ({failure[1]}) at P_warp = {failure[0]:.6g} N "
+                        f"after {MAX_CUTS} step halvings; increments up to "
+                        f"P_warp = {history[-1].load_warp:.6g} N converged", failure[0])
+            break
+        state = history[-1]
+        state.iterations, state.patch_iterations, state.seconds = iters, patch_iters, seconds
+        result.add(state, works=(w_ext, w_patch))
+    if stream is not None:
+        stream.write("\n")
+    result.wall_seconds = time.perf_counter() - t_start
+    return result

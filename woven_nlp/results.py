@@ -1,0 +1,164 @@
+"""SweepResult: one row per converged increment, in scene units (MODEL.md §6, §7).
+
+Displacements are for a whole yarn of the scene (a warp has weft_count
+half-waves), energies and works for the whole scene (warp_count × weft_count
+unit cells), so that every domain reports the same columns.
+
+* ``du_*_m`` = X − X⁰ of the yarn, split into ``*_flex_m`` (inextensible
+  projection, Σ ℓ⁰ cos θ − X⁰) and ``*_ext_m`` (Σ (ℓ − ℓ⁰) cos θ);
+* ``strain_*`` = Δu / X⁰; ``crimp_*`` = current arc length / projected − 1;
+* ``reaction_N``: the contact multiplier of one crossing; ``contact_a_m``
+  the Hertz semi-axis along the warp, ``contact_b_m`` along the weft,
+  ``contact_area_m2`` = π a b;
+* ``work_external_J`` = ∫ P dΔu (both families), ``work_patch_J`` =
+  ∫ (∂𝓛/∂a) da, cumulative from zero load; the ledger
+  ΔU = W_ext + W_patch holds to O(ΔP²).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .scene import Scene
+
+COLUMNS = (
+    "load_warp_N", "load_weft_N",
+    "du_warp_m", "du_warp_flex_m", "du_warp_ext_m",
+    "du_weft_m", "du_weft_flex_m", "du_weft_ext_m",
+    "strain_warp", "strain_weft",
+    "reaction_N", "contact_a_m", "contact_b_m", "contact_area_m2",
+    "compression_warp_m", "compression_weft_m",
+    "energy_bending_J", "energy_extension_J", "energy_compression_J",
+    "work_external_J", "work_patch_J",
+    "crimp_warp", "crimp_weft",
+    "iterations", "patch_iterations", "solve_time_s", "status",
+)
+#: Columns that vary from run to run (wall-clock times).
+TIMING_COLUMNS = ("solve_time_s",)
+
+
+@dataclass
+class SweepResult:
+    scene: Scene
+    arc_lengths_m: np.ndarray
+    rest_projection_m: np.ndarray
+    build_seconds: float = 0.0
+    wall_seconds: float = 0.0
+    rows: list[dict] = field(default_factory=list)
+    states: list = field(default_factory=list, repr=False)
+    stopped: str | None = None
+    failed_load_N: float | None = None
+
+    # ----------------------------------------------------------------- filling
+    def add(self, state, works: tuple[float, float]) -> None:
+        sc = self.scene
+        v = state.values
+        cells = sc.weave.warp_count * sc.weave.weft_count
+        n_wa, n_we = sc.weave.weft_count, sc.weave.warp_count  # half-waves per yarn
+        x0_wa, x0_we = self.rest_projection_m
+        a, b = (float(t) for t in state.semi_axes)
+        row = {
+            "load_warp_N": state.load_warp,
+            "load_weft_N": state.load_weft,
+            "du_warp_m": n_wa * v["du_warp_m"],
+            "du_warp_flex_m": n_wa * v["du_warp_flex_m"],
+            "du_warp_ext_m": n_wa * v["du_warp_ext_m"],
+            "du_weft_m": n_we * v["du_weft_m"],
+            "du_weft_flex_m": n_we * v["du_weft_flex_m"],
+            "du_weft_ext_m": n_we * v["du_weft_ext_m"],
+            "strain_warp": v["du_warp_m"] / x0_wa,
+            "strain_weft": v["du_weft_m"] / x0_we,
+            "reaction_N": v["reaction_N"],
+            "contact_a_m": a,
+            "contact_b_m": b,
+            "contact_area_m2": math.pi * a * b,
+            "compression_warp_m": v["compression_warp_m"],
+            "compression_weft_m": v["compression_weft_m"],
+            "energy_bending_J": cells * v["energy_bending_J"],
+            "energy_extension_J": cells * v["energy_extension_J"],
+            "energy_compression_J": cells * v["energy_compression_J"],
+            "work_external_J": works[0],
+            "work_patch_J": works[1],
+            "crimp_warp": v["arc_warp_m"] / v["projected_warp_m"] - 1.0,
+            "crimp_weft": v["arc_weft_m"] / v["projected_weft_m"] - 1.0,
+            "iterations": state.iterations,
+            "patch_iterations": state.patch_iterations,
+            "solve_time_s": state.seconds,
+            "status": "converged" if math.isfinite(a) else "converged; no Hertz ellipse",
+        }
+        self.rows.append(row)
+        self.states.append(state)
+
+    def stop(self, message: str, load: float) -> None:
+        self.stopped = message
+        self.failed_load_N = load
+
+    # ----------------------------------------------------------------- access
+    @property
+    def complete(self) -> bool:
+        return self.stopped is None
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def column(self, name: str) -> np.ndarray:
+        if name not in COLUMNS:
+            raise KeyError(f"unknown column {name!r}")
+        return np.array([r[name] for r in self.rows])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.column(name)
+
+    @property
+    def rest_crimp(self) -> tuple[float, float]:
+        """Crimp of warp and weft at rest, S/spacing − 1 (an output of the model)."""
+        return (self.rows[0]["crimp_warp"], self.rows[0]["crimp_weft"])
+
+    @property
+    def total_energy_J(self) -> np.ndarray:
+        return (self.column("energy_bending_J") + self.column("energy_extension_J")
+                + self.column("energy_compression_J"))
+
+    def ledger_error(self) -> np.ndarray:
+        """ΔU − (W_ext + W_patch) at each increment (J, whole scene)."""
+        u = self.total_energy_J
+        return (u - u[0]) - (self.column("work_external_J") + self.column("work_patch_J"))
+
+    # ----------------------------------------------------------------- output
+    def to_csv(self, path: str | Path, timings: bool = True) -> None:
+        """Write the rows; ``timings=False`` leaves out the wall-clock columns
+        (then two runs of the same scene write identical files)."""
+        cols = [c for c in COLUMNS if timings or c not in TIMING_COLUMNS]
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for r in self.rows:
+                w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in cols])
+
+    def table(self, every: int | None = None) -> str:
+        """A short text table: load, strain, reaction, contact area, iterations."""
+        n = len(self.rows)
+        every = every or max(1, (n - 1) // 10)
+        lines = [f"{'P_warp [N]':>11} {'strain_warp':>12} {'N [N]':>10} "
+                 f"{'area [mm2]':>11} {'iters':>6}"]
+        for i, r in enumerate(self.rows):
+            if i % every and i != n - 1:
+                continue
+            lines.append(f"{r['load_warp_N']:11.4g} {r['strain_warp']:12.5g} "
+                         f"{r['reaction_N']:10.4g} {1e6 * r['contact_area_m2']:11.4g} "
+                         f"{r['iterations']:6d}")
+        return "\n".join(lines)
+
+    def summary(self) -> str:
+        cw, cf = self.rest_crimp
+        its = sum(r["iterations"] for r in self.rows)
+        state = "complete" if self.complete else f"STOPPED: {self.stopped}"
+        return (f"{self.scene.name}: {len(self.rows) - 1} increments, {state}; "
+                f"rest crimp warp {100 * cw:.3f} %, weft {100 * cf:.3f} %; "
+                f"{its} IPOPT iterations; build {self.build_seconds:.3f} s, "
+                f"total {self.wall_seconds:.3f} s")
