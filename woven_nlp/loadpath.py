@@ -353,8 +353,9 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
     loads = [float(v) for v in loads]
     if loads[0] != 0.0:
         raise ValueError("the load path must start at 0")
-    stream = sys.stderr if (progress or (progress is None and sys.stderr.isatty()
-                                         and len(loads) > 200)) else None
+    # progress line: asked for, or by default on a terminal once the sweep has run 1 s
+    stream = sys.stderr if (progress or (progress is None and sys.stderr.isatty())) else None
+    show_after = 0.0 if progress else 1.0
 
     rest = problem.solve_rest()
     result = SweepResult(scene=sc, arc_lengths_m=problem.arc_lengths.copy(),
@@ -384,7 +385,8 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         return history[-1].semi_axes
 
     for k, target in enumerate(loads[1:], start=1):
-        _progress(k, len(loads) - 1, target, stream)
+        if time.perf_counter() - t_start >= show_after:
+            _progress(k, len(loads) - 1, target, stream)
         start = history[-1].load_warp
         step = target - start
         cuts, load = 0, start
@@ -417,7 +419,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         state = history[-1]
         state.iterations, state.patch_iterations, state.seconds = iters, patch_iters, seconds
         result.add(state, works=(w_ext, w_patch))
-    if stream is not None:
+    if stream is not None and time.perf_counter() - t_start >= show_after:
         stream.write("\n")
     result.wall_seconds = time.perf_counter() - t_start
     return result
