@@ -12,9 +12,11 @@ from . import contact, fourier, kawabata, presets
 from .loadpath import SweepError, build_problem, sweep
 from .results import SweepResult
 from .scene import Scene, SceneError, load_scene, loads_scene
+from .sensitivities import SensitivityResult, sensitivity
 
 __version__ = "0.1.0"
 
 
-__all__ = ["Scene", "SceneError", "SweepError", "SweepResult", "build_problem", "contact",
-           "fourier", "kawabata", "load_scene", "loads_scene", "presets", "sweep"]
+__all__ = ["Scene", "SceneError", "SensitivityResult", "SweepError", "SweepResult",
+           "build_problem", "contact", "fourier", "kawabata", "load_scene", "loads_scene",
+           "presets", "sensitivity", "sweep"]

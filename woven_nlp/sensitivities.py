@@ -584,5 +584,8 @@ def _columns(problem, result, outputs, vals, dvals, axes, daxes, dp_all, dl_dp, 
         col_v[name] = reported
     values = np.stack([col_v[o] for o in outputs], axis=1)
     jac = np.stack([col_d[o] for o in outputs], axis=1)
+    for i in range(rows):
+        if reasons[i]:
+            jac[i] = np.nan
     return {"values": values, "jacobian": jac, "flags": flags, "reasons": reasons,
             "dp_dparam": dp_all, "lagrangian_dp": dl_dp, "notes": notes}

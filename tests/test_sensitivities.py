@@ -1,0 +1,204 @@
+"""Sensitivities of sweep results: against central differences of whole sweeps, the envelope
+theorem, and the flags at degenerate points.
+
+The reference derivatives are central differences of independent sweeps of perturbed
+scenes (nothing of the KKT machinery is shared); the envelope theorem compares the total
+derivative of V* with the Lagrangian's explicit partial derivative, a different formula.
+"""
+
+import copy
+
+import numpy as np
+import pytest
+
+import woven_nlp
+import woven_nlp.loadpath as loadpath
+from woven_nlp import presets
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.scene import SceneError
+from woven_nlp.sensitivities import OUTPUTS, sensitivity
+
+#: IPOPT tolerance of the differenced sweeps (tight: their noise is divided by the step).
+FD_TOL = 1e-12
+#: Relative step of the central differences: truncation O(h²) ≈ 1e-8, noise ≈ 1e-12/h.
+FD_STEP = 1e-4
+#: Agreement asked for (the central-difference error above is far below it).
+AGREEMENT = 1e-4
+
+PARAMS = ["warp.tensile_modulus_Pa", "weft.bending_stiffness_Nm2", "warp.kawabata_K_m_per_N",
+          "weft.diameter_m", "weave.weft_spacing_m", "warp.transverse_modulus_Pa",
+          "load.biaxial_ratio", "load.warp_max_N"]
+
+
+@pytest.fixture(autouse=True)
+def tight_fixed_points(monkeypatch):
+    # the patch-size and rest-state fixed points stop at 1e-9 and 1e-11 by default; their
+    # residuals, divided by the step, would swamp the differences
+    monkeypatch.setattr(loadpath, "PATCH_TOL", 1e-13)
+    monkeypatch.setattr(loadpath, "REST_TOL", 1e-13)
+
+
+def pet(**values):
+    # PET: the Kawabata compressions stay far from their limit (1 − ξ ≥ 0.05)
+    base = {"load.steps": 3, "discretization.segments_per_half_wave": 8,
+            "load.biaxial_ratio": 0.3}
+    base.update({k.replace("__", "."): v for k, v in values.items()})
+    return presets.get("pet").with_values(base)
+
+
+def central_difference(scene, key, outputs):
+    v = getattr(getattr(scene, key.split(".")[0]), key.split(".")[1])
+    h = FD_STEP * abs(v)
+    up = sweep(scene.with_values({key: v + h}), tol=FD_TOL)
+    down = sweep(scene.with_values({key: v - h}), tol=FD_TOL)
+    return {o: (column(up, o) - column(down, o)) / (2 * h) for o in outputs}
+
+
+def column(result, name):
+    if name == "potential_J":  # V* of the whole scene, from the solver's own outputs
+        cells = result.scene.weave.warp_count * result.scene.weave.weft_count
+        return np.array([cells * st.values["potential_J"] for st in result.states])
+    return result[name]
+
+
+def assert_agrees(sens, key, fd):
+    for o in sens.outputs:
+        exact = sens.d(o, key)
+        scale = np.max(np.abs(fd[o]))
+        # relative to the size of this derivative along the path (entries at rest may be 0)
+        assert np.all(np.abs(exact - fd[o]) <= AGREEMENT * scale + 1e-300), (key, o, exact, fd[o])
+
+
+@pytest.fixture(scope="module", params=[1, 15], ids=["1R", "15R"])
+def pet_sens(request):
+    sc = pet(contact__points=request.param)
+    problem = build_problem(sc, tol=FD_TOL)
+    loadpath.PATCH_TOL, loadpath.REST_TOL = 1e-13, 1e-13  # module fixture: set by hand
+    try:
+        result = sweep(sc, tol=FD_TOL, problem=problem)
+    finally:
+        loadpath.PATCH_TOL, loadpath.REST_TOL = 1e-9, 1e-11
+    return sc, problem, sensitivity(sc, PARAMS, result=result, problem=problem)
+
+
+@pytest.mark.parametrize("key", PARAMS)
+def test_every_entry_agrees_with_central_differences_of_sweeps(pet_sens, key):
+    sc, _, sens = pet_sens
+    assert all(not f for f in sens.flags)  # a regular scene: no degenerate point
+    assert sens.outputs == list(OUTPUTS)
+    assert_agrees(sens, key, central_difference(sc, key, sens.outputs))
+
+
+def test_biaxial_ratio_at_zero_has_the_weft_load_term():
+    # at α = 0 the model omits the weft load (it is 0); d/dα must still see it.
+    # α < 0 would compress the weft: one-sided second-order difference instead
+    sc = pet(contact__points=15, load__biaxial_ratio=0.0)
+    sens = sensitivity(sc, ["load.biaxial_ratio"], ["du_weft_m", "strain_warp", "reaction_N"],
+                       tol=FD_TOL)
+    h = 1e-4
+    r0, r1, r2 = (sweep(sc.with_values({"load.biaxial_ratio": k * h}), tol=FD_TOL)
+                  for k in (0, 1, 2))
+    for o in sens.outputs:
+        fd = (-3 * column(r0, o) + 4 * column(r1, o) - column(r2, o)) / (2 * h)  # error O(h²)
+        exact = sens.d(o, "load.biaxial_ratio")
+        assert np.all(np.abs(exact - fd) <= AGREEMENT * np.max(np.abs(fd))), (o, exact, fd)
+    assert np.max(np.abs(sens.d("du_weft_m", "load.biaxial_ratio"))) > 0
+
+
+def test_envelope_theorem(pet_sens):
+    # dV*/dθ (through the KKT solution) = ∂𝓛/∂p · dp/dθ (explicit partial, no dx/dθ)
+    sc, _, sens = pet_sens
+    cells = sc.weave.warp_count * sc.weave.weft_count
+    for i in range(len(sens.flags)):
+        explicit = cells * sens.lagrangian_dp[i] @ sens.dp_dparam[i]
+        total = sens.jacobian[i, sens.outputs.index("potential_J")]
+        scale = np.abs(cells * sens.lagrangian_dp[i]) @ np.abs(sens.dp_dparam[i])
+        # the two differ by ∇ₓ𝓛·dx/dθ, zero to IPOPT's stationarity tolerance
+        np.testing.assert_allclose(total, explicit, rtol=1e-7, atol=1e-9 * np.max(scale))
+
+
+def test_normalised_is_the_log_derivative(pet_sens):
+    sc, _, sens = pet_sens
+    for o in ("strain_warp", "reaction_N", "contact_area_m2", "energy_bending_J"):
+        for k in PARAMS:
+            value = getattr(getattr(sc, k.split(".")[0]), k.split(".")[1])
+            y = sens.result[o]
+            nz = y != 0
+            expect = sens.d(o, k)[nz] * value / y[nz]
+            np.testing.assert_allclose(sens.normalised(o, k)[nz], expect, rtol=1e-14)
+    # displacements are 0 at rest: the log derivative is undefined there
+    assert np.isnan(sens.normalised("du_warp_m", "warp.tensile_modulus_Pa")[0])
+
+
+def test_near_the_kawabata_limit_the_barrier_state_is_flagged_and_differentiated():
+    # K 10× larger: K N/L_c ≫ 1, the compressions sit within 1e-8 of ξ = 1, where IPOPT's
+    # bound multiplier carries part of the reaction. The rows say so, and the derivatives
+    # are given (those of the reported states; they depend on the solver tolerance)
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 8,
+        "warp.kawabata_K_m_per_N": 2.32e-2, "weft.kawabata_K_m_per_N": 2.32e-2})
+    key = "warp.tensile_modulus_Pa"
+    sens = sensitivity(sc, [key], ["du_warp_m", "reaction_N", "compression_warp_m"], tol=FD_TOL)
+    # within 1e-9 of the bound it counts as active (kkt.BOUND_ACTIVE_TOL), else barrier zone
+    assert all(any(f.startswith(("kawabata_barrier(warp", "kawabata_limit(warp")) for f in fl)
+               for fl in sens.flags)
+    assert not any(sens.reasons)
+    assert np.all(np.isfinite(sens.jacobian))
+    active = [all(f.startswith("kawabata_limit") for f in fl) for fl in sens.flags]
+    # held at the limit ξ = 1 − ε: d(compression)/dE = 0 exactly where the bound is active
+    assert np.all(sens.d("compression_warp_m", key)[active] == 0.0)
+
+
+def test_weakly_active_bound_gives_nan_with_a_reason():
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 8,
+        "warp.kawabata_K_m_per_N": 2.32e-2, "weft.kawabata_K_m_per_N": 2.32e-2})
+    problem = build_problem(sc)
+    result = sweep(sc, problem=problem)
+    # the same states with the bound multiplier of row 1 set to 0: a weakly active bound
+    weak = copy.deepcopy(result)
+    sl = problem.model.slices["compression"]
+    weak.states[1].solution.x[sl] = problem.model.ubx[sl]
+    weak.states[1].solution.lam_x[sl] = 0.0
+    sens = sensitivity(sc, ["warp.bending_stiffness_Nm2"], result=weak, problem=problem)
+    assert "weakly_active" in sens.flags[1] and "one-sided" in sens.reasons[1][0]
+    assert np.all(np.isnan(sens.jacobian[1]))
+    assert np.all(np.isfinite(sens.jacobian[0]))
+    # the external work is a path integral: the gap carries on (punctual W_patch ≡ 0)
+    assert np.isnan(sens.d("work_external_J", "warp.bending_stiffness_Nm2")[2])
+
+
+def test_barrier_zone_of_the_kawabata_limit_is_flagged():
+    # glass: the compressions approach ξ = 1; IPOPT's bound multiplier z then carries
+    # z·L/C of the reaction; flagged exactly where that share exceeds 1e-6
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "load.steps": 3, "discretization.segments_per_half_wave": 8})
+    problem = build_problem(sc)
+    result = sweep(sc, problem=problem)
+    sens = sensitivity(sc, ["warp.tensile_modulus_Pa"], result=result, problem=problem)
+    sl = problem.model.slices["compression"]
+    for st, fl in zip(result.states, sens.flags):
+        share = st.solution.lam_x[sl][0] * problem.model.length_unit_m / sc.warp.kawabata_C_m
+        share /= st.values["reaction_N"]
+        assert any(f.startswith("kawabata_barrier(warp") for f in fl) == (share > 1e-6)
+    assert any(fl for fl in sens.flags)
+
+
+def test_public_function_and_bad_keys():
+    assert woven_nlp.sensitivity is sensitivity
+    sc = pet()
+    for bad in ("load.steps", "contact.points", "warp.colour", "name"):
+        with pytest.raises(SceneError):
+            sensitivity(sc, [bad])
+    with pytest.raises(SceneError):
+        sensitivity(sc, ["warp.tensile_modulus_Pa"], outputs=["iterations"])
+
+
+def test_csv_columns(pet_sens, tmp_path):
+    _, _, sens = pet_sens
+    path = tmp_path / "s.csv"
+    sens.to_csv(path)
+    header = path.read_text().splitlines()[0].split(",")
+    assert "d_strain_warp__d_warp.tensile_modulus_Pa" in header
+    assert "dln_reaction_N__dln_weave.weft_spacing_m" in header
+    assert len(path.read_text().splitlines()) == len(sens.result) + 1
