@@ -202,3 +202,33 @@ def test_csv_columns(pet_sens, tmp_path):
     assert "d_strain_warp__d_warp.tensile_modulus_Pa" in header
     assert "dln_reaction_N__dln_weave.weft_spacing_m" in header
     assert len(path.read_text().splitlines()) == len(sens.result) + 1
+
+
+def test_cli_writes_csv_figure_and_scene(tmp_path, capsys):
+    import csv
+
+    from woven_nlp.cli import main
+
+    out = tmp_path / "s"
+    rc = main(["sensitivity", "--preset", "pet", "--steps", "2", "--segments", "6",
+               "--param", "warp.tensile_modulus_Pa", "--param", "load.biaxial_ratio",
+               "--output", "strain_warp", "--output", "reaction_N", "--out", str(out)])
+    assert rc == 0
+    rows = list(csv.DictReader(open(out / "sensitivity.csv")))
+    assert len(rows) == 3
+    assert {"d_strain_warp__d_warp.tensile_modulus_Pa", "d_reaction_N__d_load.biaxial_ratio",
+            "dln_strain_warp__dln_warp.tensile_modulus_Pa"} <= set(rows[0])
+    assert (out / "sensitivity.png").stat().st_size > 10_000
+    assert "points = 15" in (out / "scene.toml").read_text()
+    assert "derivatives of 2 columns in 2 parameters" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args", [["--param", "load.steps"], ["--param", "warp.E"],
+                                  ["--param", "warp.tensile_modulus_Pa", "--output", "status"],
+                                  []])
+def test_cli_bad_input_exit_2_nothing_written(tmp_path, args):
+    from woven_nlp.cli import main
+
+    out = tmp_path / "s"
+    assert main(["sensitivity", "--preset", "pet", "--steps", "2", *args, "--out", str(out)]) == 2
+    assert not out.exists()

@@ -99,6 +99,33 @@ def cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def cmd_sensitivity(args) -> int:
+    from .plotting import plot_sensitivity
+    from .sensitivities import sensitivity
+
+    scene = resolve_scene(args)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    sens = sensitivity(scene, args.param, args.output or None)
+    out.mkdir(parents=True, exist_ok=True)
+    scene.write(out / "scene.toml")
+    sens.to_csv(out / "sensitivity.csv")
+    fig = plot_sensitivity(sens)
+    fig.savefig(out / "sensitivity.png", dpi=110)
+    flagged = sum(bool(f) for f in sens.flags)
+    print(f"{sens.result.summary()}; derivatives of {len(sens.outputs)} columns in "
+          f"{len(sens.params)} parameters in {sens.seconds_derivatives:.2f} s "
+          f"(sweep {sens.seconds_sweep:.2f} s); {flagged} flagged increments; "
+          f"wall {time.perf_counter() - t0:.2f} s; wrote {out}/sensitivity.csv, "
+          "sensitivity.png, scene.toml")
+    for note in sens.notes:
+        print(f"note: {note}")
+    if not sens.result.complete:
+        print(f"error: sweep stopped early: {sens.result.stopped}", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr and exit status 2."""
 
@@ -121,6 +148,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
     p.add_argument("--quiet", action="store_true", help="only the summary line")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("sensitivity", help="derivatives of the sweep's results in scene "
+                                           "parameters; write CSV, figure and resolved scene")
+    add_scene_options(p)
+    p.add_argument("--param", action="append", required=True, metavar="KEY",
+                   help="a real-valued scene key, e.g. warp.tensile_modulus_Pa (repeatable)")
+    p.add_argument("--output", action="append", default=[], metavar="COLUMN",
+                   help="a result column to differentiate (repeatable; default all)")
+    p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
+    p.set_defaults(func=cmd_sensitivity)
     return parser
 
 

@@ -57,3 +57,61 @@ def plot_sweep(result):
         title += "  — STOPPED EARLY"
     fig.suptitle(title)
     return fig
+
+
+def plot_sensitivity(sens, outputs=None, max_panels: int = 6):
+    """Normalised sensitivities d ln y / d ln p against the warp load, one panel per output
+    (default: the first ``max_panels`` of the result's outputs), one line per parameter;
+    rows with a degenerate point are marked. Returns the Figure."""
+    outputs = list(outputs or sens.outputs[:max_panels])
+    n = len(outputs)
+    cols = min(3, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.8 * rows), squeeze=False,
+                             constrained_layout=True)
+    load = sens.loads
+    flagged = np.array([bool(f) for f in sens.flags])
+    for ax, out in zip(axes.ravel(), outputs):
+        for k, param in enumerate(sens.params):
+            ax.plot(load, sens.normalised(out, param), f"C{k % 10}-", marker=".", lw=1.2,
+                    label=param)
+        if np.any(flagged):
+            for x in load[flagged]:
+                ax.axvline(x, color="0.8", lw=0.8, zorder=0)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_xlabel("warp tension P_wa [N]")
+        ax.set_ylabel("d ln y / d ln p")
+        ax.set_title(out)
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    axes.ravel()[0].legend(fontsize=7)
+    title = f"{sens.scene.name}: normalised sensitivities (NR = {sens.scene.contact.points})"
+    if np.any(flagged):
+        title += "; grey lines: flagged increments (see the CSV)"
+    fig.suptitle(title)
+    return fig
+
+
+def plot_parameter_ranking(ranking: dict, title: str = ""):
+    """Horizontal bars of |d ln y / d ln p| per parameter, one group per load.
+
+    ``ranking``: {label (e.g. "P = 5 N"): {parameter: value}}. Returns the Figure."""
+    labels = list(ranking)
+    params = sorted({p for r in ranking.values() for p in r},
+                    key=lambda p: -max(abs(r.get(p, 0.0)) for r in ranking.values()))
+    fig, ax = plt.subplots(figsize=(8, 0.35 * len(params) * len(labels) + 1.5),
+                           constrained_layout=True)
+    height = 0.8 / len(labels)
+    y = np.arange(len(params))
+    for k, lab in enumerate(labels):
+        v = [ranking[lab].get(p, np.nan) for p in params]
+        ax.barh(y + k * height, np.abs(v), height, color=f"C{k}", label=lab)
+    ax.set_yticks(y + 0.4 - 0.5 * height, params, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel("|d ln(strain_warp) / d ln p|")
+    ax.grid(alpha=0.3, axis="x")
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    return fig
