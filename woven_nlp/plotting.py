@@ -94,24 +94,27 @@ def plot_sensitivity(sens, outputs=None, max_panels: int = 6):
 
 
 def plot_parameter_ranking(ranking: dict, title: str = ""):
-    """Horizontal bars of |d ln y / d ln p| per parameter, one group per load.
+    """Horizontal bars of |d ln y / d ln p| per parameter (hatched: negative), one per load.
 
     ``ranking``: {label (e.g. "P = 5 N"): {parameter: value}}. Returns the Figure."""
     labels = list(ranking)
     params = sorted({p for r in ranking.values() for p in r},
                     key=lambda p: -max(abs(r.get(p, 0.0)) for r in ranking.values()))
-    fig, ax = plt.subplots(figsize=(8, 0.35 * len(params) * len(labels) + 1.5),
-                           constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(8, 0.3 * len(params) + 1.6), constrained_layout=True)
     height = 0.8 / len(labels)
     y = np.arange(len(params))
     for k, lab in enumerate(labels):
-        v = [ranking[lab].get(p, np.nan) for p in params]
-        ax.barh(y + k * height, np.abs(v), height, color=f"C{k}", label=lab)
+        v = np.array([ranking[lab].get(p, np.nan) for p in params])
+        bars = ax.barh(y + k * height, np.abs(v), height, color=f"C{k}", label=lab)
+        for bar, value in zip(bars, v):
+            if value < 0:
+                bar.set_hatch("///")
+                bar.set_edgecolor("white")
     ax.set_yticks(y + 0.4 - 0.5 * height, params, fontsize=8)
     ax.invert_yaxis()
     ax.set_xscale("log")
     ax.set_xlabel("|d ln(strain_warp) / d ln p|")
     ax.grid(alpha=0.3, axis="x")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, title="hatched: negative", title_fontsize=7)
     ax.set_title(title)
     return fig

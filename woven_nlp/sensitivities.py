@@ -42,10 +42,11 @@ Degenerate points (one flag string per increment; never silent):
 
 * ``kawabata_limit``: a compression bound is strictly active (positive
   multiplier): the compression is held at the limit, derivatives are two-sided;
-* ``kawabata_barrier``: the bound multiplier carries more than
-  ``BARRIER_SHARE`` of the reaction: the reported state is IPOPT's barrier
-  solution near the limit, and so are its derivatives (they depend on the
-  solver tolerance);
+* ``kawabata_barrier``: IPOPT's bound multiplier carries more than
+  ``BARRIER_SHARE`` of the reaction: the reported compression is that of
+  IPOPT's barrier solution near the limit, and so are its derivatives; the
+  compressions and the compression energy there depend on the solver
+  tolerance (the reaction and the geometry barely do: d ≈ C either way);
 * ``weakly_active`` (bound at the limit with zero multiplier, or gap closed
   with zero reaction: the contact about to open): the derivative is
   one-sided; NaN is returned, with the reason;
