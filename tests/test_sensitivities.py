@@ -232,3 +232,22 @@ def test_cli_bad_input_exit_2_nothing_written(tmp_path, args):
     out = tmp_path / "s"
     assert main(["sensitivity", "--preset", "pet", "--steps", "2", *args, "--out", str(out)]) == 2
     assert not out.exists()
+
+
+def _script(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_scripts_run(tmp_path, capsys):
+    _script("sensitivity_study").main(["--steps", "4", "--presets", "pet", "--out", str(tmp_path)])
+    assert (tmp_path / "sensitivity-study-pet.png").stat().st_size > 10_000
+    _script("bench_sensitivity").main(["--preset", "pet", "--steps", "2", "--repeat", "1"])
+    out = capsys.readouterr().out
+    assert "weft.diameter_m" in out and "ratio" in out
