@@ -251,3 +251,18 @@ def test_scripts_run(tmp_path, capsys):
     _script("bench_sensitivity").main(["--preset", "pet", "--steps", "2", "--repeat", "1"])
     out = capsys.readouterr().out
     assert "weft.diameter_m" in out and "ratio" in out
+
+
+def test_work_derivatives_withheld_where_the_trapezoid_sum_has_unkept_sub_steps():
+    sc = pet(contact__points=1)
+    problem = build_problem(sc)
+    result = sweep(sc, problem=problem)
+    # as if the sweep had cut the second increment: its work holds a sub-step not kept
+    cut = copy.deepcopy(result)
+    for row in cut.rows[2:]:
+        row["work_external_J"] *= 1.0 + 1e-6
+    sens = sensitivity(sc, ["warp.tensile_modulus_Pa"], result=cut, problem=problem)
+    w = sens.d("work_external_J", "warp.tensile_modulus_Pa")
+    assert np.all(np.isfinite(w[:2])) and np.all(np.isnan(w[2:]))
+    assert np.all(np.isfinite(sens.d("strain_warp", "warp.tensile_modulus_Pa")))
+    assert "cut a step before row 2" in sens.notes[0]

@@ -547,12 +547,8 @@ def _columns(problem, result, outputs, vals, dvals, axes, daxes, dp_all, dl_dp, 
     duw, duf = dvals[:, _L["du_warp_m"]], dvals[:, _L["du_weft_m"]]
     lam = vals[:, [_L["dlda_warp"], _L["dlda_weft"]]]
     dlam = dvals[:, [_L["dlda_warp"], _L["dlda_weft"]]]
-    if not problem.distributed:
-        lam, dlam = np.zeros_like(lam), np.zeros_like(dlam)
     w_ext, w_patch = np.zeros(rows), np.zeros(rows)
     dw_ext, dw_patch = np.zeros((rows, n_t)), np.zeros((rows, n_t))
-    pa = np.where(np.isfinite(axes), axes, 0.0) if not problem.distributed else axes
-    dpa = np.zeros_like(daxes) if not problem.distributed else daxes
     for i in range(1, rows):
         w_ext[i] = w_ext[i - 1] + cells * (0.5 * (pw[i] + pw[i - 1]) * (uw[i] - uw[i - 1])
                                            + 0.5 * (pf[i] + pf[i - 1]) * (uf[i] - uf[i - 1]))
@@ -561,15 +557,16 @@ def _columns(problem, result, outputs, vals, dvals, axes, daxes, dp_all, dl_dp, 
             + 0.5 * (pw[i] + pw[i - 1]) * (duw[i] - duw[i - 1])
             + 0.5 * (dpf[i] + dpf[i - 1]) * (uf[i] - uf[i - 1])
             + 0.5 * (pf[i] + pf[i - 1]) * (duf[i] - duf[i - 1]))
-        w_patch[i] = w_patch[i - 1] + cells * float(
-            np.dot(0.5 * (lam[i] + lam[i - 1]), pa[i] - pa[i - 1])) if problem.distributed else 0.0
-        if problem.distributed:
+        if problem.distributed:  # punctual: a is only reported, W_patch ≡ 0
+            w_patch[i] = w_patch[i - 1] + cells * float(
+                np.dot(0.5 * (lam[i] + lam[i - 1]), axes[i] - axes[i - 1]))
             dw_patch[i] = dw_patch[i - 1] + cells * (
-                0.5 * (dlam[i] + dlam[i - 1]).T @ (pa[i] - pa[i - 1])
-                + 0.5 * (lam[i] + lam[i - 1]) @ (dpa[i] - dpa[i - 1]))
+                0.5 * (dlam[i] + dlam[i - 1]).T @ (axes[i] - axes[i - 1])
+                + 0.5 * (lam[i] + lam[i - 1]) @ (daxes[i] - daxes[i - 1]))
     col_v["work_external_J"], col_d["work_external_J"] = w_ext, dw_ext
     col_v["work_patch_J"], col_d["work_patch_J"] = w_patch, dw_patch
     notes = []
+    invalid = [bool(r) for r in reasons]  # the state itself has no derivative
     for name in WORK_COLUMNS:
         reported = result[name]
         scale = max(np.max(np.abs(reported)), 1e-300)
@@ -586,7 +583,7 @@ def _columns(problem, result, outputs, vals, dvals, axes, daxes, dp_all, dl_dp, 
     values = np.stack([col_v[o] for o in outputs], axis=1)
     jac = np.stack([col_d[o] for o in outputs], axis=1)
     for i in range(rows):
-        if reasons[i]:
+        if invalid[i]:
             jac[i] = np.nan
     return {"values": values, "jacobian": jac, "flags": flags, "reasons": reasons,
             "dp_dparam": dp_all, "lagrangian_dp": dl_dp, "notes": notes}
