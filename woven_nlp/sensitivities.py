@@ -53,10 +53,12 @@ Degenerate points (one flag string per increment; never silent):
 * ``contact_open``: N = 0 with an open gap: derivatives valid, no patch;
 * ``no_hertz``: no Hertz ellipse (punctual report): a, b, area are NaN.
 
-CasADi's own ``nlpsol`` sensitivities are not used (they misbehave for NLPs
-without constraints and at degenerate active sets, casadi/casadi#2891,
-#2545); the KKT system is assembled and solved here with the active set in
-plain view.
+CasADi's own ``nlpsol`` sensitivities are not used (reported to fail for NLPs
+without constraints, casadi/casadi#2891, and in simple bound- or
+equality-constrained cases, #2660, #2545); the KKT system is assembled and
+solved here with the active set in plain view, and a weakly active set, where
+the derivative is one-sided and which side a solver returns depends on its
+tolerance, is reported instead of answered.
 """
 
 from __future__ import annotations
