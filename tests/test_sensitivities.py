@@ -266,3 +266,23 @@ def test_work_derivatives_withheld_where_the_trapezoid_sum_has_unkept_sub_steps(
     assert np.all(np.isfinite(w[:2])) and np.all(np.isnan(w[2:]))
     assert np.all(np.isfinite(sens.d("strain_warp", "warp.tensile_modulus_Pa")))
     assert "cut a step before row 2" in sens.notes[0]
+
+
+@pytest.mark.parametrize("kappa", [(800.0, 300.0), (300.0, 800.0), (500.0, 500.0 + 1e-3),
+                                   (0.0, 1500.0), (3000.0, 10.0)])
+def test_hertz_jacobian_against_differences_of_the_closed_form(kappa):
+    from woven_nlp.contact import crossed_yarn_ellipse
+    from woven_nlp.sensitivities import hertz_jacobian
+
+    args = np.array([2.5, 0.58e-3, kappa[0], 0.45e-3, kappa[1], 1.8e9, 0.8, 2.5e9, 0.4])
+    a, jac = hertz_jacobian(args)
+    np.testing.assert_allclose(a, crossed_yarn_ellipse(*args), rtol=0)
+    for i in range(len(args)):
+        h = 1e-5 * (abs(args[i]) if i not in (2, 4) else 4000.0)
+        up, down = args.copy(), args.copy()
+        up[i] += h
+        down[i] -= h
+        fd = (np.array(crossed_yarn_ellipse(*up)) - np.array(crossed_yarn_ellipse(*down))) / (2 * h)
+        # central differences, relative step 1e-5: truncation ~1e-10, rounding ~1e-10
+        np.testing.assert_allclose(jac[:, i], fd, rtol=1e-7, atol=1e-8 * np.max(np.abs(jac[:, i])),
+                                   err_msg=str(i))
