@@ -286,3 +286,15 @@ def test_hertz_jacobian_against_differences_of_the_closed_form(kappa):
         # central differences, relative step 1e-5: truncation ~1e-10, rounding ~1e-10
         np.testing.assert_allclose(jac[:, i], fd, rtol=1e-7, atol=1e-8 * np.max(np.abs(jac[:, i])),
                                    err_msg=str(i))
+
+
+def test_contact_about_to_open_gives_nan_with_a_reason():
+    sc = pet(contact__points=1)
+    problem = build_problem(sc)
+    result = sweep(sc, problem=problem)
+    # gap closed (g = 0 at the solution) but zero reaction: the contact may open either way
+    weak = copy.deepcopy(result)
+    weak.states[2].solution.lam_g[:] = 0.0
+    sens = sensitivity(sc, ["weft.diameter_m"], result=weak, problem=problem)
+    assert "weakly_active" in sens.flags[2] and "about to open" in sens.reasons[2][0]
+    assert np.all(np.isnan(sens.jacobian[2])) and np.all(np.isfinite(sens.jacobian[:2]))
