@@ -73,11 +73,12 @@ def assert_agrees(sens, key, fd):
 def pet_sens(request):
     sc = pet(contact__points=request.param)
     problem = build_problem(sc, tol=FD_TOL)
-    loadpath.PATCH_TOL, loadpath.REST_TOL = 1e-13, 1e-13  # module fixture: set by hand
+    saved = loadpath.PATCH_TOL, loadpath.REST_TOL  # module fixture: set by hand
+    loadpath.PATCH_TOL, loadpath.REST_TOL = 1e-13, 1e-13
     try:
         result = sweep(sc, tol=FD_TOL, problem=problem)
     finally:
-        loadpath.PATCH_TOL, loadpath.REST_TOL = 1e-9, 1e-11
+        loadpath.PATCH_TOL, loadpath.REST_TOL = saved
     return sc, problem, sensitivity(sc, PARAMS, result=result, problem=problem)
 
 

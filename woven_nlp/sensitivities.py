@@ -49,7 +49,9 @@ Degenerate points (one flag string per increment; never silent):
   with zero reaction: the contact about to open): the derivative is
   one-sided; NaN is returned, with the reason;
 * ``contact_open``: N = 0 with an open gap: derivatives valid, no patch;
-* ``no_hertz``: no Hertz ellipse (punctual report): a, b, area are NaN.
+* ``no_hertz``: no Hertz ellipse (punctual report): a, b, area are NaN;
+* ``crimp_curvature_clamped``: a crimp curvature κ ≤ 0 enters Hertz as 0
+  (loadpath.Problem.hertz_semi_axes), so ∂a/∂κ is taken as 0 there.
 
 CasADi's own ``nlpsol`` sensitivities are not used (reported to fail for NLPs
 without constraints, casadi/casadi#2891, and in simple bound- or
@@ -441,6 +443,10 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
     t1 = time.perf_counter()
     out = _differentiate(problem, result, seeds, outputs)
     t2 = time.perf_counter()
+    flagged = sum(bool(f) for f in out["flags"])
+    log.info("%s: derivatives of %d columns in %d parameters at %d increments in %.3f s; "
+             "%d flagged", scene.name, len(outputs), len(params), len(out["flags"]), t2 - t1,
+             flagged)
     return SensitivityResult(scene=scene, params=params, outputs=outputs, result=result,
                              seconds_sweep=t1 - t0, seconds_derivatives=t2 - t1, **out)
 
