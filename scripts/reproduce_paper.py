@@ -21,7 +21,8 @@ Glass and carbon use the presets' load range, P_wa = 0 … 20 N per warp yarn
 (the paper's range is not stated in the text); PET 0 … 5 N per warp yarn.
 Full mode: the presets' 50 increments and 48 segments per half-wave (the
 default 12 segments has a discretisation error of ~1e-3 of Δu, larger than
-the 1R/15R difference); quick mode: 8 increments, 24 segments.
+the 1R/15R difference); quick mode (a smoke test, too coarse for the 1R/15R
+comparison): 6 increments, 12 segments.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ FABRICS = ("glass-case1", "glass-case2", "carbon-case1", "carbon-case2")
 CONTACT_POINTS = (1, 15)
 SETTINGS = {
     "full": {"load.steps": 50, "discretization.segments_per_half_wave": 48},
-    "quick": {"load.steps": 8, "discretization.segments_per_half_wave": 24},
+    "quick": {"load.steps": 6, "discretization.segments_per_half_wave": 12},
 }
 COLOURS = {"glass": "C0", "carbon": "C3", "pet": "C2"}
 DPI = 100
@@ -276,7 +277,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="paper-out", help="output folder (default paper-out)")
     parser.add_argument("--quick", action="store_true",
-                        help="8 increments, 24 segments (smoke test)")
+                        help="6 increments, 12 segments (smoke test)")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
