@@ -273,6 +273,41 @@ def summary(results) -> list[str]:
     return lines
 
 
+def _max_rel(a, b) -> float:
+    """max |b/a − 1| over the loaded increments (row 0 is the rest state)."""
+    return float(np.max(np.abs(b[1:] / a[1:] - 1.0)))
+
+
+def checks(results, quick: bool) -> list[str]:
+    """Case-to-case changes, and (full mode) K alone and the NR = 7/15/31 convergence."""
+    lines = []
+    cols = ("reaction_N", "contact_area_m2", "du_warp_ext_m", "du_warp_m")
+    for family in ("glass", "carbon"):
+        r1, r2 = results[f"{family}-case1", 15], results[f"{family}-case2", 15]
+        lines.append(f"{family} 15R, case1 -> case2 (K, E_T, nu as Table 1), max relative change: "
+                     + ", ".join(f"{c} {_max_rel(r1[c], r2[c]):.2e}" for c in cols))
+    if quick:
+        return lines
+    settings = SETTINGS["full"]
+    for family in ("glass", "carbon"):
+        base = results[f"{family}-case1", 15]
+        k = woven_nlp.presets.get(f"{family}-case2").warp.kawabata_K_m_per_N
+        scene = base.scene.with_values({"warp.kawabata_K_m_per_N": k,
+                                        "weft.kawabata_K_m_per_N": k})
+        only_k = woven_nlp.sweep(scene, progress=False)
+        lines.append(f"{family} 15R, case1 with case2's K only, max relative change: "
+                     + ", ".join(f"{c} {_max_rel(base[c], only_k[c]):.2e}" for c in cols))
+        by_nr = {15: base}
+        for nr in (7, 31):
+            scene = woven_nlp.presets.get(f"{family}-case1").with_values(
+                {**settings, "contact.points": nr})
+            by_nr[nr] = woven_nlp.sweep(scene, progress=False)
+        lines.append(f"{family}-case1 NR convergence, max relative change 7->15 / 15->31: "
+                     + ", ".join(f"{c} {_max_rel(by_nr[15][c], by_nr[7][c]):.2e} / "
+                                 f"{_max_rel(by_nr[15][c], by_nr[31][c]):.2e}" for c in cols))
+    return lines
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="paper-out", help="output folder (default paper-out)")
@@ -286,7 +321,7 @@ def main(argv=None) -> int:
     t1 = time.perf_counter()
     paths = [figure(results, out) for figure in FIGURES]
     t2 = time.perf_counter()
-    print("\n".join(summary(results)))
+    print("\n".join(summary(results) + checks(results, args.quick)))
     print(f"{len(results)} sweeps in {t1 - t0:.1f} s, {len(paths)} figures in {t2 - t1:.1f} s; "
           f"written to {out}/ ({'quick' if args.quick else 'full'} settings: "
           f"{SETTINGS['quick' if args.quick else 'full']})")
