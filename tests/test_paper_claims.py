@@ -7,8 +7,9 @@ what the model does and docs/paper-results.md says so.
 
 Settings: 10 increments over the presets' 0 … 20 N per warp yarn, 24
 segments per half-wave (the default 12 has a discretisation error of ~1e-3
-of Δu, larger than the 1R/15R difference of claims 5–6), 48 where a mesh
-check or the NR convergence needs it. Sweeps are shared through a cache.
+of Δu, larger than the 1R/15R difference of claims 5–6), 48 segments (and 5
+increments) where a mesh check or the NR convergence needs it. Sweeps are
+shared through a cache.
 """
 
 import csv
@@ -26,24 +27,28 @@ import woven_nlp
 STEPS = 10
 SEGMENTS = 24
 FINE = 48
+FINE_STEPS = 5  # the mesh and NR checks need fewer load points, not fewer properties
 GLASS, CARBON = ("glass-case1", "glass-case2"), ("carbon-case1", "carbon-case2")
 FAMILIES = {"glass": GLASS, "carbon": CARBON}
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "reproduce_paper.py"
 
 
 @functools.lru_cache(maxsize=None)
-def _sweep(name, points, segments, overrides):
+def _sweep(name, points, segments, steps, overrides):
     scene = woven_nlp.presets.get(name).with_values({
-        "contact.points": points, "load.steps": STEPS,
+        "contact.points": points, "load.steps": steps,
         "discretization.segments_per_half_wave": segments, **dict(overrides)})
     result = woven_nlp.sweep(scene, progress=False)
     assert result.complete, result.stopped
     return result
 
 
-def run(name, points=15, segments=SEGMENTS, **overrides):
-    """A cached sweep of preset ``name``; ``overrides`` use ``__`` for the dot."""
-    return _sweep(name, points, segments,
+def run(name, points=15, segments=SEGMENTS, steps=None, **overrides):
+    """A cached sweep of preset ``name``; ``overrides`` use ``__`` for the dot.
+
+    ``steps`` defaults to STEPS, FINE_STEPS on the 48-segment mesh."""
+    steps = steps or (FINE_STEPS if segments == FINE else STEPS)
+    return _sweep(name, points, segments, steps,
                   tuple(sorted((k.replace("__", "."), v) for k, v in overrides.items())))
 
 
@@ -210,7 +215,9 @@ def test_claim5_flexural_displacement_depends_little_on_contact_distribution(nam
         diffs[seg] = (d1 - d15)[1:]
         assert np.all(diffs[seg] > 0)                      # 1R uncrimps slightly more
         assert np.all(diffs[seg] < 5e-3 * d15[1:])          # but < 0.5 %: a line width on a plot
-    assert np.all(np.abs(diffs[FINE] - diffs[SEGMENTS]) < 0.5 * diffs[FINE])
+    # the 48-segment loads (every 4 N) are every second 24-segment load (every 2 N)
+    coarse = diffs[SEGMENTS][STEPS // FINE_STEPS - 1::STEPS // FINE_STEPS]
+    assert np.all(np.abs(diffs[FINE] - coarse) < 0.5 * diffs[FINE])
 
 
 # ---------------------------------------------------------------- claim 6
@@ -260,7 +267,7 @@ def test_claim8_fifteen_contact_points_are_enough(name, column):
     and the NR error shrinks at least 3× from 7 → 15 to 15 → 31 (strip quadrature of
     the Hertz pressure converges like 1/NR²: 4.3× expected)."""
     q = {nr: run(name, nr, FINE)[column][1:] for nr in (7, 15, 31)}
-    coarse_mesh = run(name, 15, 12)[column][1:]
+    coarse_mesh = run(name, 15, 12, steps=FINE_STEPS)[column][1:]
     change = np.abs(q[31] - q[15])
     assert np.all(change < 5e-3 * np.abs(q[31]))     # invisible on a figure
     assert np.all(change < np.abs(coarse_mesh - q[15]))
