@@ -186,7 +186,7 @@ def test_claim4_extensional_displacement_insensitive_to_compression(family):
     case1, case2 = (run(n) for n in FAMILIES[family])
     rigid = run(FAMILIES[family][0], contact__compression=False)
     assert rel_change(case1["du_warp_ext_m"], case2["du_warp_ext_m"]) < 1e-3  # the 0.1 %
-    assert rel_change(case1["du_warp_ext_m"], rigid["du_warp_ext_m"]) < 1e-3
+    assert rel_change(case1["du_warp_ext_m"], rigid["du_warp_ext_m"]) < 1e-3  # same 0.1 %
 
 
 # ---------------------------------------------------------------- claim 5
@@ -232,7 +232,7 @@ def test_claim6_punctual_contact_is_not_stiffer_and_the_curves_approach(name):
     one, fifteen = run(name, 1), run(name, 15)
     gap = (one["du_warp_m"] - fifteen["du_warp_m"])[1:] / fifteen["du_warp_m"][1:]
     assert np.all(gap > 0)
-    assert np.all(gap < 5e-3)
+    assert np.all(gap < 5e-3)  # < 0.5 %: within a line width on the paper's plot
     assert gap[-1] < np.max(gap)
 
 
