@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import stability
 from .chain import angle_at_arc, sinusoid_angles, sinusoid_arc_length
 from .contact import crossed_yarn_ellipse
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
@@ -274,8 +275,13 @@ class Problem:
                 self._n_guess, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
                 sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
                 sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio))
-        except ValueError as exc:
-            raise SweepError(f"rest state: {exc}") from None
+        except ValueError:
+            # the sinusoid's crimp curvature exceeds what Hertz allows (tight weaves):
+            # start from the ellipse of straight yarns; the patch iteration decides
+            a = np.array(crossed_yarn_ellipse(
+                self._n_guess, sc.warp.diameter_m, 0.0, sc.weft.diameter_m, 0.0,
+                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio))
         self._a_guess = a
         self.arc_lengths = s
         slope = np.ones(2)
@@ -397,6 +403,11 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
                                                   history[-1])
             iters += sol.iterations
             seconds += sol.seconds
+            if state is not None and stability.compressed(trial, alpha * trial):
+                # compression: a state that is unstable or has lost contact ends the branch
+                why = stability.inadmissibility(problem, state)
+                if why:
+                    state, sol.status = None, why
             if state is None:
                 if cuts >= MAX_CUTS:
                     failure = (trial, sol.status)
@@ -409,6 +420,10 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
             patch_iters += state.patch_iterations
             accept(state)
             load = trial
+        if failure is not None and stability.compressed(failure[0], alpha * failure[0]):
+            end = stability.locate_branch_end(problem, history[-1], failure[0], alpha)
+            result.stop(end.message, end.critical_load_N)
+            break
         if failure is not None:
             result.stop(f"no converged equilibrium ({failure[1]}) at P_warp = {failure[0]:.6g} N "
                         f"after {MAX_CUTS} step halvings; increments up to "
