@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from conftest import LEDGER_CASES, LEDGER_STEPS, run, scene
+from physics_support import LEDGER_CASES, LEDGER_STEPS, run, scene
 from woven_nlp.energy import FORCE_UNIT_N, PARAMETERS
 from woven_nlp.kkt import lagrangian_gradient
 from woven_nlp.nlp import DEFAULT_TOL

@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from conftest import GLASS, EvaluationLog, run, scene
+from physics_support import GLASS, EvaluationLog, run, scene
 from woven_nlp.loadpath import SweepError, build_problem, sweep
 from woven_nlp.nlp import ipopt_options
 from woven_nlp.scene import SceneError

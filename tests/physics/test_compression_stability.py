@@ -1,0 +1,103 @@
+"""In-plane compression (P < 0): right before the branch ends, a clear stop where it ends.
+
+Before the end the unit cell is compared with the beam-column sine series of
+Appendix B (woven_nlp.fourier), an independent linear theory valid for small
+crimp. Where it ends, the critical load is compared with the closed-form
+elastica of the warp once the contact has unloaded.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from physics_support import GLASS, run, scene
+from woven_nlp import fourier, stability
+from woven_nlp.contact import complete_elliptic_integrals
+
+B = GLASS.warp.bending_stiffness_Nm2
+SPACING = GLASS.weave.weft_spacing_m
+#: π²B/s²: Euler load of the simply supported span s between two zero-moment midpoints.
+EULER_SPAN_N = math.pi**2 * B / SPACING**2
+
+
+def test_compression_before_buckling_matches_the_beam_column_series(check):
+    """Small crimp (D/10, EA × 1e4 so the arc length keeps), rigid punctual contact.
+
+    The yarn between two midpoints (zero moment by point symmetry) is a simply
+    supported span s with the crossing force N at its middle and the end load
+    P: the series gives its deflection there, which must be h/2 of the NLP.
+    """
+    sc = scene(contact__points=1, contact__compression=False,
+               warp__diameter_m=0.058e-3, weft__diameter_m=0.058e-3,
+               warp__tensile_modulus_Pa=1.9e13, weft__tensile_modulus_Pa=1.9e13,
+               discretization__segments_per_half_wave=48)
+    loads = [0.0, -0.5 * EULER_SPAN_N, -0.75 * EULER_SPAN_N]
+    _, r = run(sc, loads=loads)
+    assert r.complete
+    worst = 0.0
+    for st in r.states:
+        v = st.values
+        w = fourier.yarn_deflection(0.5 * SPACING, SPACING, B, 1, v["reaction_N"], 4001,
+                                    axial_load=st.load_warp)
+        worst = max(worst, abs(w / (0.5 * v["rise_warp_m"]) - 1))
+    assert r.states[-1].values["rise_warp_m"] > 1.3 * r.states[0].values["rise_warp_m"]
+    # linear theory misses O(slope²) ≈ (N s²/16B)² ≈ 4e-3; the 48-segment chain ~1e-3
+    check("h/2 vs the sine series (B.2 with P < 0) at P/P_E = 0, −0.5, −0.75", worst, 5e-3)
+
+
+@pytest.mark.parametrize("points", [1, 15])
+def test_compressed_sweep_stops_with_a_status_and_the_critical_load(points, check):
+    problem, r = run(scene(contact__points=points, load__warp_max_N=-2.5, load__steps=10))
+    assert not r.complete
+    assert "compressed branch ends" in r.stopped and "critical load" in r.stopped
+    assert any(f"({status}:" in r.stopped for status in stability.REASONS)
+    crit = r.failed_load_N
+    assert -2.5 < crit < r.rows[-1]["load_warp_N"]  # beyond every reported row
+    # every reported row is an admissible equilibrium: contact held, no vertical
+    # segment, and a positive definite reduced Hessian (a strict local minimum)
+    for st in r.states:
+        assert st.values["reaction_N"] > 0 and st.values["max_angle_rad"] < 0.5 * math.pi
+        assert stability.min_reduced_eigenvalue(problem, st) > 0
+    bracket = [float(t) for t in r.stopped.split("bracket [")[1].split("]")[0].split(",")]
+    check("width of the critical-load bracket (÷|P_crit|)",
+          abs(bracket[1] - bracket[0]) / abs(crit), 2 * stability.CRITICAL_LOAD_RTOL)
+
+
+def guided_elastica_load(rise, arc, bending):
+    """Load of the half-wave elastica with horizontal ends (two inflectional quarter-waves).
+
+    With k = sin(α/2), α the angle at the inflection: arc = 2K(k)/λ,
+    rise = 4k/λ, λ = √(P/B), so rise/arc = 2k/K(k) and P = B (2K(k)/arc)².
+    """
+    def big_k(k):
+        return complete_elliptic_integrals(math.sqrt(1 - k * k))[0]
+
+    lo, hi = 1e-9, 1 - 1e-12
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if 2 * mid / big_k(mid) < rise / arc else (lo, mid)
+    k = 0.5 * (lo + hi)
+    return bending * (2 * big_k(k) / arc) ** 2, math.degrees(2 * math.asin(k))
+
+
+def test_critical_load_between_the_fold_and_the_contact_loss_elastica(check):
+    """Rigid punctual glass, EA × 1000: as N → 0 the warp is a free guided elastica.
+
+    Its inflection turns vertical (α = 90°) at P₉₀ = 4K(1/√2)² B/S², and it
+    would reach the rise 2D that loses contact with a flat weft at P_CL > P₉₀.
+    The chain stops where a segment turns vertical with N small but > 0:
+    the critical load lies between the two.
+    """
+    sc = scene(contact__points=1, contact__compression=False, load__warp_max_N=-2.5,
+               load__steps=10, warp__tensile_modulus_Pa=1.9e12, weft__tensile_modulus_Pa=1.9e12)
+    _, r = run(sc)
+    s = r.arc_lengths_m[0]
+    p90 = B * (2 * complete_elliptic_integrals(math.sqrt(0.5))[0] / s) ** 2
+    p_cl, angle = guided_elastica_load(2 * GLASS.warp.diameter_m, s, B)
+    assert angle > 90.0  # contact would be lost only after the fold
+    crit = -r.failed_load_N
+    # a 12-segment chain reads the angle at segment midpoints, half a segment from
+    # the inflection: the fold load moves by 2e-3 between 12 and 48 segments (measured)
+    check("P_crit below P₉₀ (relative, must be ≤ 2e-3)", max(0.0, 1 - crit / p90), 2e-3)
+    check("P_crit above P_CL (relative, must be 0)", max(0.0, crit / p_cl - 1), 0.0)
