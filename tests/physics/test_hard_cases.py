@@ -91,8 +91,8 @@ def test_stiff_weft_bends_as_a_linear_beam(check):
         v = st.values
         beam = v["reaction_N"] * v["projected_weft_m"] ** 3 / (24 * b)
         worst = max(worst, abs(v["rise_weft_m"] / beam - 1))
-    # the 12-segment chain under a point load: 1.5 % measured against the series
-    # (tests/physics/test_compression_stability.py), second order in the segment length
+    # the 12-segment chain under a point load: 1.5 % measured against the sine series
+    # (48 segments: 2e-3), second order in the segment length
     check("weft rise vs N s³/(24 B)", worst, 3e-2)
     assert np.all(np.diff(r["crimp_weft"]) > 0) and np.all(np.diff(r["crimp_warp"]) < 0)
 
@@ -143,7 +143,7 @@ def test_four_segments_converge_within_their_discretisation_error(points, check)
     predicted = 8 * e12  # du4 − du12 ≈ (9 − 1) e12
     ratio = (du[4] - du[12]) / predicted
     # measured ≈ 0.9: 4 segments are pre-asymptotic; a factor 2 either way is second order
-    check("(du₄ − du₁₂) / (8 e₁₂) − 1", abs(np.log2(ratio)), 1.0)
+    check("|log₂((du₄ − du₁₂) / (8 e₁₂))|, e₁₂ by Richardson", abs(np.log2(ratio)), 1.0)
 
 
 def test_contact_that_would_pull_opens(check):
