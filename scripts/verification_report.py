@@ -99,6 +99,17 @@ def render(outcomes: list[Outcome], seconds: float) -> str:
         "and its tolerance) and the named checks of `tests/test_loadpath.py`.",
         "Do not edit by hand: rerun the script.",
         "",
+        "Scope. The default domain is the periodic unit cell: one point-symmetric",
+        "half-wave of each yarn. Its point symmetry is built into the unknowns and is",
+        "not checked against an unreduced half-wave here. The stability test",
+        "(`woven_nlp/stability.py`: smallest eigenvalue of the Hessian of the Lagrangian",
+        "on the null space of the active constraints) sees only the modes that repeat",
+        "from cell to cell with that symmetry; long-wave buckling of a whole yarn or",
+        "wrinkling of the fabric is not in the model. Under in-plane compression the",
+        "measured branch stays stable in those modes and ends where a segment turns",
+        "vertical (the warp's inflection reaches 90°) just before the contact unloads;",
+        "the sweep stops there with status and critical load.",
+        "",
         f"Run: Python {platform.python_version()}, {len(outcomes)} tests, "
         f"{sum(o.outcome == 'passed' for o in outcomes)} passed, {seconds:.1f} s wall.",
         "",
@@ -125,7 +136,7 @@ def render(outcomes: list[Outcome], seconds: float) -> str:
 def collect(select: str | None = None) -> tuple[list[Outcome], float, int]:
     collector = Collector()
     args = [str(PHYSICS), *(str(ROOT / k) for k in EXTERNAL), "-q", "-p", "no:cacheprovider",
-            "--rootdir", str(ROOT)]
+            "--rootdir", str(ROOT), "--ignore", str(PHYSICS / "test_verification_report.py")]
     if select:
         args += ["-k", select]
     t0 = time.perf_counter()

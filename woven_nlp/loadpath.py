@@ -422,8 +422,9 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
             load = trial
         if failure is not None and stability.compressed(failure[0], alpha * failure[0]):
             end = stability.locate_branch_end(problem, history[-1], failure[0], alpha)
-            result.stop(end.message, end.critical_load_N)
-            break
+            if end is not None:
+                result.stop(end.message, end.critical_load_N)
+                break
         if failure is not None:
             result.stop(f"no converged equilibrium ({failure[1]}) at P_warp = {failure[0]:.6g} N "
                         f"after {MAX_CUTS} step halvings; increments up to "

@@ -133,18 +133,19 @@ def _trial(problem, load, alpha, stable):
 
 
 def locate_branch_end(problem, stable, bad_load: float, alpha: float,
-                      rtol: float = CRITICAL_LOAD_RTOL) -> BranchEnd:
+                      rtol: float = CRITICAL_LOAD_RTOL) -> BranchEnd | None:
     """Bisect the load between the admissible state ``stable`` and ``bad_load``.
 
     Every trial is warm-started from the last admissible state, so the
     bisection follows the branch and never jumps to another one. Returns the
     midpoint of the final bracket as the critical load and the status of its
-    inadmissible end.
+    inadmissible end; None when ``bad_load`` has an admissible equilibrium
+    after all (nothing to locate).
     """
     lo, hi = stable.load_warp, float(bad_load)
     _, status = _trial(problem, hi, alpha, stable)
     if status == "admissible":
-        raise ValueError(f"the load {hi!r} N has an admissible equilibrium: nothing to locate")
+        return None
     for _ in range(MAX_BISECTIONS):
         if abs(hi - lo) <= rtol * max(abs(lo), abs(hi)):
             break
