@@ -230,3 +230,59 @@ def test_rigid_vertical_translation_changes_nothing(punctual_and_distributed, ch
     # a rigid (zero-energy) mode would sit at round-off, ~1e-16 ‖H‖; 1e-9 ‖H‖ is far above it
     assert ev[0] > 1e-9 * ev[-1]
 
+
+
+def full_half_wave_under_dead_loads(arc, segments, ea, bending, load, force, rest_projection, x0):
+    """Minimise an unreduced half-wave (crown to trough, no point symmetry imposed).
+
+    Written here independently of woven_nlp.chain: ``segments`` equal segments
+    of S/n, angles θ₁..θₙ and nodal displacements u₁..uₙ (u₀ = 0 on the crown),
+    mirror planes at both crossings (the neighbour segments are −θ₁ and −θₙ, the
+    kink 2θ shared by two half-waves), the end load P and the crossing force N
+    shared by the two half-waves at each crossing, as dead loads::
+
+        V = Σ_interior ½ B/ℓ⁰ (θᵢ₊₁ − θᵢ)² + B θ₁²/ℓ⁰ + B θₙ²/ℓ⁰ + Σ ½ EA/ℓ⁰ (uᵢ − uᵢ₋₁)²
+            − P (X − X⁰) − (N/2) h,   X = Σ ℓᵢ cos θᵢ,  h = Σ ℓᵢ sin θᵢ.
+    """
+    n = segments
+    l0 = arc / n
+    th, u = ca.SX.sym("th", n), ca.SX.sym("u", n)
+    du = u - ca.vertcat(0, u[:-1])
+    ell = l0 + du
+    bend = ca.sum1(0.5 * bending / l0 * (th[1:] - th[:-1]) ** 2) + bending * (th[0] ** 2 + th[-1] ** 2) / l0
+    ext = ca.sum1(0.5 * ea / l0 * du**2)
+    proj, rise = ca.sum1(ell * ca.cos(th)), ca.sum1(ell * ca.sin(th))
+    v = bend + ext - load * (proj - rest_projection) - 0.5 * force * rise
+    x = ca.vertcat(th, u)
+    solver = ca.nlpsol("full", "ipopt", {"x": x, "f": v / (arc * abs(load) + 1e-300)},
+                       {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                        "ipopt.tol": 1e-12})
+    sol = np.asarray(solver(x0=x0)["x"]).ravel()
+    assert solver.stats()["success"], solver.stats()["return_status"]
+    out = ca.Function("out", [x], [rise, proj])(sol)
+    return sol[:n], float(out[0]), float(out[1])
+
+
+def test_point_symmetry_of_the_half_wave_from_an_unreduced_computation(check):
+    """The unit cell imposes point symmetry about the midpoint; an unreduced half-wave
+    under the same end load and crossing force, started from an asymmetric guess,
+    must find it by itself and reproduce the unit cell's rise and projection."""
+    n = 12
+    sc = scene(contact__points=1, contact__compression=False,
+               discretization__segments_per_half_wave=n)
+    problem, r = run(sc, loads=[0.0, 5.0, 10.0])
+    st = r.states[-1]
+    m = problem.model
+    ea = sc.warp.tensile_modulus_Pa * np.pi * sc.warp.diameter_m**2 / 4
+    reduced = m.unpack(st.solution.x)["angle_warp"]
+    rng = np.random.default_rng(368)
+    guess = np.concatenate([reduced, reduced[::-1]])  # n even: no middle segment
+    guess = guess * (1 + 0.3 * rng.uniform(-1, 1, n))  # break the symmetry
+    th, rise, proj = full_half_wave_under_dead_loads(
+        r.arc_lengths_m[0], n, ea, sc.warp.bending_stiffness_Nm2, st.load_warp,
+        st.values["reaction_N"], r.rest_projection_m[0], np.concatenate([guess, np.zeros(n)]))
+    asym = np.max(np.abs(th - th[::-1])) / np.max(np.abs(th))
+    check("unreduced half-wave: max |θᵢ − θₙ₊₁₋ᵢ| / max |θ|", asym, 1e-7)
+    check("unreduced half-wave: rise vs the unit cell's", abs(rise / st.values["rise_warp_m"] - 1), 1e-7)
+    check("unreduced half-wave: projection vs the unit cell's",
+          abs(proj / st.values["projected_warp_m"] - 1), 1e-9)
