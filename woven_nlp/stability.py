@@ -81,6 +81,17 @@ def reduced_hessian_eigenvalues(problem, state) -> np.ndarray:
 
     Units of the scaled NLP (energy in N·L over the squared unknowns).
     """
+    return reduced_hessian(problem, state)[0]
+
+
+def softest_mode(problem, state) -> tuple[float, np.ndarray]:
+    """μ_min and its mode as a unit direction in the NLP unknowns (zero on bounds)."""
+    values, vectors = reduced_hessian(problem, state)
+    return float(values[0]), vectors[:, 0]
+
+
+def reduced_hessian(problem, state) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) of Zᵀ H Z and the eigenvectors mapped to x, Z·v."""
     sol = state.solution
     p = problem.parameters(state.load_warp, state.load_weft, state.semi_axes)
     h, jg, _, _ = (np.asarray(m) for m in problem.kkt.function(sol.x, p, sol.lam_g))
@@ -97,7 +108,10 @@ def reduced_hessian_eigenvalues(problem, state) -> np.ndarray:
         z = vt[rank:].T
     else:
         z = np.eye(h_ff.shape[0])
-    return np.linalg.eigvalsh(z.T @ h_ff @ z)
+    values, vectors = np.linalg.eigh(z.T @ h_ff @ z)
+    modes = np.zeros((sol.x.size, values.size))
+    modes[free] = z @ vectors
+    return values, modes
 
 
 def min_reduced_eigenvalue(problem, state) -> float:

@@ -101,3 +101,28 @@ def test_critical_load_between_the_fold_and_the_contact_loss_elastica(check):
     # the inflection: the fold load moves by 2e-3 between 12 and 48 segments (measured)
     check("P_crit below P₉₀ (relative, must be ≤ 2e-3)", max(0.0, 1 - crit / p90), 2e-3)
     check("P_crit above P_CL (relative, must be 0)", max(0.0, crit / p_cl - 1), 0.0)
+
+
+@pytest.mark.parametrize("points", [1, 15])
+def test_reduced_hessian_is_the_lagrangian_curvature_along_admissible_directions(points, check):
+    """μ_min of stability.py equals 2 (𝓛(x + t z) − 𝓛(x)) / t² along its mode z, z ⊥ ∇g_𝒜.
+
+    A finite difference of the Lagrangian's values, independent of the
+    null-space and eigenvalue computation, at a compressed state (P = −1 N).
+    """
+    import casadi as ca
+
+    problem, r = run(scene(contact__points=points), loads=[0.0, -0.5, -1.0])
+    st, m = r.states[-1], problem.model
+    mu, z = stability.softest_mode(problem, st)
+    assert mu > 0
+    p = problem.parameters(st.load_warp, st.load_weft, st.semi_axes)
+    lam = ca.SX.sym("lam", 1)
+    fun = ca.Function("L", [m.x, m.p, lam], [m.f + lam * m.g, ca.jacobian(m.g, m.x)])
+    x, lam_g = st.solution.x, st.solution.lam_g
+    jac = np.asarray(fun(x, p, lam_g)[1]).ravel()
+    assert abs(jac @ z) < 1e-12 * np.linalg.norm(jac)  # keeps the contact active to first order
+    t = 1e-4  # central second difference: O(t²) truncation, round-off 1e-16 |𝓛| / t²
+    lp, l0, lm = (float(fun(x + s * t * z, p, lam_g)[0]) for s in (1, 0, -1))
+    curvature = (lp - 2 * l0 + lm) / t**2
+    check("μ_min vs the second difference of 𝓛 along its mode", abs(curvature / mu - 1), 1e-4)
