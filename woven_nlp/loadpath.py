@@ -15,6 +15,11 @@
 4. A failed increment is retried in halved steps (at most ``MAX_CUTS``
    halvings); if it still fails the sweep stops, keeps every converged
    increment and names the load that failed and IPOPT's status.
+5. Under compression (a negative tension) every increment is also checked by
+   :mod:`woven_nlp.stability` (contact held, reduced Hessian positive
+   definite); where the branch ends the sweep stops with that module's status
+   and the critical load, bisected between the last admissible load and the
+   first inadmissible one (``SweepResult.failed_load_N``).
 
 Works are integrated by the trapezoid rule over every converged state
 (increments and sub-steps): W_ext = ∫ P dΔu over both yarn families and

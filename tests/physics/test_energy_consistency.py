@@ -1,4 +1,4 @@
-"""Energy consistency of the unit cell: ledger, envelope theorem, exact derivatives, KKT, invariances.
+"""Energy consistency of the unit cell: ledger, envelope theorem, derivatives, KKT, invariances.
 
 Each check compares with a second, independent computation: a convergence
 rate, a finite difference, the symbolic expressions evaluated here, or a
@@ -55,8 +55,8 @@ def test_ledger_without_patch_work_does_not_close(ledger_runs, check):
                     r20.ledger_error()[-1] + r20["work_patch_J"][-1])
     # the extrapolated limits keep an O(ΔP⁴) remainder, measured below 1e-3 ΔU
     check("Richardson limit of the ledger miss (÷ΔU)", abs(with_patch) / (u[-1] - u[0]), 1e-3)
-    check("limit of the miss without W_patch vs W_patch", abs(without / r20["work_patch_J"][-1] - 1),
-          0.05)
+    check("limit of the miss without W_patch vs W_patch",
+          abs(without / r20["work_patch_J"][-1] - 1), 0.05)
 
 
 # --------------------------------------------------------------------------- 2. envelope
@@ -101,7 +101,8 @@ def random_states(model, rng, count):
         x = np.zeros(n)
         for name, sl in model.slices.items():
             k = sl.stop - sl.start
-            x[sl] = {"angle_warp": rng.uniform(-0.6, 0.6, k), "angle_weft": rng.uniform(-0.6, 0.6, k),
+            x[sl] = {"angle_warp": rng.uniform(-0.6, 0.6, k),
+                     "angle_weft": rng.uniform(-0.6, 0.6, k),
                      "displacement_warp": rng.uniform(-1e-3, 1e-3, k),
                      "displacement_weft": rng.uniform(-1e-3, 1e-3, k),
                      "compression": rng.uniform(0.05, 0.95, k)}[name]
@@ -225,7 +226,8 @@ def test_rigid_vertical_translation_changes_nothing(punctual_and_distributed, ch
         gap = mean_gap - (sc.warp.diameter_m / 2 + sc.weft.diameter_m / 2 - comp)
         worst = max(worst, abs(gap / m.length_unit_m - g[0]))
     # round-off of heights of order |c| ≤ 12.5 m against 1e-3 m features
-    check("gap from shifted absolute heights vs the model's gap (×L)", worst, 1e-12 * 12.5 / 1.375e-3)
+    check("gap from shifted absolute heights vs the model's gap (×L)", worst,
+          1e-12 * 12.5 / 1.375e-3)
     ev = reduced_hessian_eigenvalues(problem, r.states[0])
     # a rigid (zero-energy) mode would sit at round-off, ~1e-16 ‖H‖; 1e-9 ‖H‖ is far above it
     assert ev[0] > 1e-9 * ev[-1]
@@ -249,7 +251,8 @@ def full_half_wave_under_dead_loads(arc, segments, ea, bending, load, force, res
     th, u = ca.SX.sym("th", n), ca.SX.sym("u", n)
     du = u - ca.vertcat(0, u[:-1])
     ell = l0 + du
-    bend = ca.sum1(0.5 * bending / l0 * (th[1:] - th[:-1]) ** 2) + bending * (th[0] ** 2 + th[-1] ** 2) / l0
+    bend = (ca.sum1(0.5 * bending / l0 * (th[1:] - th[:-1]) ** 2)
+            + bending * (th[0] ** 2 + th[-1] ** 2) / l0)
     ext = ca.sum1(0.5 * ea / l0 * du**2)
     proj, rise = ca.sum1(ell * ca.cos(th)), ca.sum1(ell * ca.sin(th))
     v = bend + ext - load * (proj - rest_projection) - 0.5 * force * rise
@@ -283,6 +286,7 @@ def test_point_symmetry_of_the_half_wave_from_an_unreduced_computation(check):
         st.values["reaction_N"], r.rest_projection_m[0], np.concatenate([guess, np.zeros(n)]))
     asym = np.max(np.abs(th - th[::-1])) / np.max(np.abs(th))
     check("unreduced half-wave: max |θᵢ − θₙ₊₁₋ᵢ| / max |θ|", asym, 1e-7)
-    check("unreduced half-wave: rise vs the unit cell's", abs(rise / st.values["rise_warp_m"] - 1), 1e-7)
+    check("unreduced half-wave: rise vs the unit cell's",
+          abs(rise / st.values["rise_warp_m"] - 1), 1e-7)
     check("unreduced half-wave: projection vs the unit cell's",
           abs(proj / st.values["projected_warp_m"] - 1), 1e-9)

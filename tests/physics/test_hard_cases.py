@@ -57,7 +57,8 @@ def test_very_large_load_spends_the_crimp_and_never_more(points, check):
 
 
 def test_biaxial_crimp_interchange_follows_the_tensions(check):
-    """α = 1: equal crimps; α = 2: the weft, pulled harder, straightens more; α = 0: weft gains crimp."""
+    """α = 1: equal crimps; α = 2: the weft, pulled harder, straightens more;
+    α = 0: the weft gains crimp."""
     runs = {a: run(scene(contact__points=15, load__steps=8, load__biaxial_ratio=a))[1]
             for a in (0.0, 1.0, 2.0)}
     assert all(r.complete for r in runs.values())
@@ -110,7 +111,8 @@ def test_nearly_jammed_weave_converges_and_overtight_is_rejected(check):
     tight = dict(weave__warp_spacing_m=1.05 * d, weave__weft_spacing_m=1.05 * d)
     _, r = run(scene(contact__points=1, load__steps=5, **tight))
     assert r.complete
-    check("rest projection vs spacing (1.05 D)", abs(r.rest_projection_m[0] / (1.05 * d) - 1), 1e-10)
+    check("rest projection vs spacing (1.05 D)",
+          abs(r.rest_projection_m[0] / (1.05 * d) - 1), 1e-10)
     assert r.rest_crimp[0] > 0.3  # the yarn wraps the crossing yarn
     # the crimp curvature exceeds what Hertz allows: the rows say so, a is NaN
     assert all(row["status"] == "converged; no Hertz ellipse" for row in r.rows)

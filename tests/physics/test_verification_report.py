@@ -46,8 +46,8 @@ def test_render_lists_every_check_with_its_error_and_tolerance():
     rows = [report.Outcome("tests/physics/test_x.py::test_a", "passed",
                            [{"compared_with": "closed form |x|", "error": 1.5e-9,
                              "tolerance": 1e-8}]),
-            report.Outcome("tests/test_loadpath.py::test_path_independence_one_increment_equals_fifty[1]",
-                           "passed")]
+            report.Outcome("tests/test_loadpath.py::"
+                           "test_path_independence_one_increment_equals_fifty[1]", "passed")]
     text = report.render(rows, 1.0)
     assert "| `test_a` | closed form \\|x\\| | 1.5e-09 | 1e-08 | passed |" in text
     assert "one increment 0 → 20 N vs fifty increments" in text
