@@ -126,3 +126,47 @@ def test_reduced_hessian_is_the_lagrangian_curvature_along_admissible_directions
     lp, l0, lm = (float(fun(x + s * t * z, p, lam_g)[0]) for s in (1, 0, -1))
     curvature = (lp - 2 * l0 + lm) / t**2
     check("μ_min vs the second difference of 𝓛 along its mode", abs(curvature / mu - 1), 1e-4)
+
+
+def test_unstable_at_the_euler_load_of_a_straight_half_wave(check):
+    """The reduced-Hessian test finds the Euler load π²B/S² of a straight half-wave.
+
+    With the contact offset made negative (as in the unilateral test) straight
+    yarns clear each other: θ = 0 with the uniform axial strain P/EA is then a
+    KKT point (checked) at every compression, stable below the Euler load of
+    the guided half-wave, π²B/S² (mode θ ∝ sin(πs/S), point-symmetric), and a
+    saddle above it. μ_min is bisected for its sign change.
+    """
+    from woven_nlp.kkt import lagrangian_gradient
+    from woven_nlp.loadpath import State
+    from woven_nlp.nlp import Solution
+
+    sc = scene(contact__points=1, contact__compression=False, load__steps=1,
+               discretization__segments_per_half_wave=24)
+    problem, r = run(sc)
+    m = problem.model
+    ea = sc.warp.tensile_modulus_Pa * math.pi * sc.warp.diameter_m**2 / 4
+    euler = math.pi**2 * B / r.arc_lengths_m[0] ** 2
+    grad = lagrangian_gradient(m)
+
+    def straight(load):
+        p = problem.parameters(load, 0.0, np.zeros(2))
+        l0 = np.asarray(m.reference_lengths(p)[0]).ravel()
+        x = np.zeros(m.x.numel())
+        x[m.slices["displacement_warp"]] = np.cumsum(l0) * load / ea / m.length_unit_m
+        assert np.max(np.abs(np.asarray(grad(x, p, 0.0)))) < 1e-12  # a KKT point, λ = 0
+        sol = Solution(x, np.zeros_like(x), np.zeros(1), 0.0, True, "straight", 0, 0.0)
+        values = problem.evaluate(sol, p)
+        values["reaction_N"] = 1.0  # classify on the Hessian alone
+        return State(load, 0.0, np.zeros(2), sol, values, np.zeros(2), 0, 0, 0.0)
+
+    assert stability.inadmissibility(problem, straight(-0.9 * euler)) is None
+    assert stability.inadmissibility(problem, straight(-1.1 * euler)) == "Unstable"
+    lo, hi = -0.9 * euler, -1.1 * euler
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stability.min_reduced_eigenvalue(problem, straight(mid)) > 0 \
+            else (lo, mid)
+    # a 24-segment chain (O(h²), 0.3 % at 12 segments) with the strain P/EA ≈ 3e-3
+    # shortening S: measured within 0.1 – 0.8 % for 12 – 48 segments
+    check("critical load of the straight half-wave vs π²B/S²", abs(-lo / euler - 1), 1e-2)
