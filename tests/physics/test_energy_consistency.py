@@ -31,7 +31,7 @@ def test_ledger_closes_at_second_order_in_the_load_step(case, ledger_runs, check
     # the trapezoid error is c ΔP² (1 + O(ΔP²)): the rate tends to 2 and its
     # deviation shrinks with the step; 0.1 covers the measured 10 → 20 deviation
     # of the J-shaped uniaxial case (largest curvature of Δu(P) at the first step)
-    check(f"rate 2 of the ledger miss, steps {LEDGER_STEPS[1]}→{LEDGER_STEPS[2]}",
+    check(f"|rate − 2| of the ledger miss, steps {LEDGER_STEPS[1]}→{LEDGER_STEPS[2]}",
           abs(rates[-1] - 2.0), 0.1)
     assert abs(rates[-1] - 2.0) <= abs(rates[0] - 2.0) + 1e-3
     _, last = runs[-1]
