@@ -37,7 +37,7 @@ from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
 from .nlp import DEFAULT_TOL, Solution, Solver
-from .results import SweepResult
+from .results import SweepResult, unit_cell_row
 from .scene import Scene, SceneError
 
 log = logging.getLogger(__name__)
@@ -306,6 +306,25 @@ class Problem:
         state.values = self.evaluate(state.solution, p)
         return state
 
+    # ----------------------------------------------------------------- results
+    kind = "unit-cell"
+    reason = ""
+
+    def row_values(self, state: State) -> dict:
+        """The per-scene physics columns (results.unit_cell_row)."""
+        return unit_cell_row(self.scene, state, self.rest_projection)
+
+    def work_increment(self, prev: State, state: State) -> tuple[float, float]:
+        """Trapezoid increments of W_ext and W_patch for the whole scene (cells copies)."""
+        sc = self.scene
+        cells = sc.weave.warp_count * sc.weave.weft_count
+        v, pv = state.values, prev.values
+        w_ext = cells * (0.5 * (state.load_warp + prev.load_warp) * (v["du_warp_m"] - pv["du_warp_m"])
+                         + 0.5 * (state.load_weft + prev.load_weft) * (v["du_weft_m"] - pv["du_weft_m"]))
+        w_patch = cells * float(np.dot(0.5 * (state.dlda + prev.dlda),
+                                       state.semi_axes - prev.semi_axes))
+        return w_ext, w_patch
+
     def _check_patch_fits(self, a, s):
         if self.distributed:
             nr = self.scene.contact.points
@@ -316,18 +335,23 @@ class Problem:
                         f"in its half-wave ({si:.3g} m)")
 
 
-def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra) -> Problem:
-    """Model and solver of ``scene``, built once (no rest state yet)."""
-    kind = scene.domain.kind
-    if kind not in ("auto", "unit-cell"):
-        raise SceneError(f"domain.kind = {kind!r} is not available yet; use 'unit-cell' or 'auto'")
-    if not scene.load.uniform:
-        raise SceneError("load.warp_factors / load.weft_factors other than 1 need a patch domain, "
-                         "which is not available yet")
+def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra):
+    """Model and solver of ``scene`` in its domain (domains.choose_domain), built once
+    (no rest state yet): a :class:`Problem` for the unit cell, a
+    :class:`woven_nlp.patch_problem.PatchProblem` for a patch."""
+    from .domains import choose_domain
+
+    kind, reason = choose_domain(scene)
+    if kind != "unit-cell":
+        from .patch_problem import PatchProblem
+
+        return PatchProblem(scene, kind, tol=tol, reason=reason, **ipopt_extra)
     t0 = time.perf_counter()
     model = build_unit_cell(scene)
     solver = Solver(model, tol=tol, **ipopt_extra)
-    return Problem(scene, model, solver, build_seconds=time.perf_counter() - t0)
+    problem = Problem(scene, model, solver, build_seconds=time.perf_counter() - t0)
+    problem.reason = reason
+    return problem
 
 
 def _progress(k, steps, load, stream):
@@ -359,20 +383,16 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
     rest = problem.solve_rest()
     result = SweepResult(scene=sc, arc_lengths_m=problem.arc_lengths.copy(),
                          rest_projection_m=problem.rest_projection.copy(),
-                         build_seconds=problem.build_seconds)
-    result.add(rest, works=(0.0, 0.0))
+                         build_seconds=problem.build_seconds, domain=problem.kind)
+    result.add(rest, works=(0.0, 0.0), physics=problem.row_values(rest))
     history = [rest]
     w_ext, w_patch = 0.0, 0.0
-    cells = sc.weave.warp_count * sc.weave.weft_count
 
     def accept(state: State):
         nonlocal w_ext, w_patch
-        prev = history[-1]
-        v, pv = state.values, prev.values
-        w_ext += cells * (0.5 * (state.load_warp + prev.load_warp) * (v["du_warp_m"] - pv["du_warp_m"])
-                          + 0.5 * (state.load_weft + prev.load_weft) * (v["du_weft_m"] - pv["du_weft_m"]))
-        w_patch += cells * float(np.dot(0.5 * (state.dlda + prev.dlda),
-                                        state.semi_axes - prev.semi_axes))
+        d_ext, d_patch = problem.work_increment(history[-1], state)
+        w_ext += d_ext
+        w_patch += d_patch
         history.append(state)
 
     def predict_axes(load):
@@ -416,7 +436,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
             break
         state = history[-1]
         state.iterations, state.patch_iterations, state.seconds = iters, patch_iters, seconds
-        result.add(state, works=(w_ext, w_patch))
+        result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
     if stream is not None:
         stream.write("\n")
     result.wall_seconds = time.perf_counter() - t_start

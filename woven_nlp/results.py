@@ -42,12 +42,44 @@ COLUMNS = (
 TIMING_COLUMNS = ("solve_time_s",)
 
 
+def unit_cell_row(scene: Scene, state, rest_projection_m) -> dict:
+    """The per-scene physics columns of a unit-cell state: displacements × half-waves
+    per yarn, energies × warp_count · weft_count."""
+    v = state.values
+    cells = scene.weave.warp_count * scene.weave.weft_count
+    n_wa, n_we = scene.weave.weft_count, scene.weave.warp_count  # half-waves per yarn
+    x0_wa, x0_we = rest_projection_m
+    a, b = (float(t) for t in state.semi_axes)
+    return {
+        "du_warp_m": n_wa * v["du_warp_m"],
+        "du_warp_flex_m": n_wa * v["du_warp_flex_m"],
+        "du_warp_ext_m": n_wa * v["du_warp_ext_m"],
+        "du_weft_m": n_we * v["du_weft_m"],
+        "du_weft_flex_m": n_we * v["du_weft_flex_m"],
+        "du_weft_ext_m": n_we * v["du_weft_ext_m"],
+        "strain_warp": v["du_warp_m"] / x0_wa,
+        "strain_weft": v["du_weft_m"] / x0_we,
+        "reaction_N": v["reaction_N"],
+        "contact_a_m": a,
+        "contact_b_m": b,
+        "contact_area_m2": math.pi * a * b,
+        "compression_warp_m": v["compression_warp_m"],
+        "compression_weft_m": v["compression_weft_m"],
+        "energy_bending_J": cells * v["energy_bending_J"],
+        "energy_extension_J": cells * v["energy_extension_J"],
+        "energy_compression_J": cells * v["energy_compression_J"],
+        "crimp_warp": v["arc_warp_m"] / v["projected_warp_m"] - 1.0,
+        "crimp_weft": v["arc_weft_m"] / v["projected_weft_m"] - 1.0,
+    }
+
+
 @dataclass
 class SweepResult:
     scene: Scene
     arc_lengths_m: np.ndarray
     rest_projection_m: np.ndarray
     build_seconds: float = 0.0
+    domain: str = "unit-cell"
     wall_seconds: float = 0.0
     rows: list[dict] = field(default_factory=list)
     states: list = field(default_factory=list, repr=False)
@@ -55,43 +87,24 @@ class SweepResult:
     failed_load_N: float | None = None
 
     # ----------------------------------------------------------------- filling
-    def add(self, state, works: tuple[float, float]) -> None:
-        sc = self.scene
-        v = state.values
-        cells = sc.weave.warp_count * sc.weave.weft_count
-        n_wa, n_we = sc.weave.weft_count, sc.weave.warp_count  # half-waves per yarn
-        x0_wa, x0_we = self.rest_projection_m
-        a, b = (float(t) for t in state.semi_axes)
-        row = {
-            "load_warp_N": state.load_warp,
-            "load_weft_N": state.load_weft,
-            "du_warp_m": n_wa * v["du_warp_m"],
-            "du_warp_flex_m": n_wa * v["du_warp_flex_m"],
-            "du_warp_ext_m": n_wa * v["du_warp_ext_m"],
-            "du_weft_m": n_we * v["du_weft_m"],
-            "du_weft_flex_m": n_we * v["du_weft_flex_m"],
-            "du_weft_ext_m": n_we * v["du_weft_ext_m"],
-            "strain_warp": v["du_warp_m"] / x0_wa,
-            "strain_weft": v["du_weft_m"] / x0_we,
-            "reaction_N": v["reaction_N"],
-            "contact_a_m": a,
-            "contact_b_m": b,
-            "contact_area_m2": math.pi * a * b,
-            "compression_warp_m": v["compression_warp_m"],
-            "compression_weft_m": v["compression_weft_m"],
-            "energy_bending_J": cells * v["energy_bending_J"],
-            "energy_extension_J": cells * v["energy_extension_J"],
-            "energy_compression_J": cells * v["energy_compression_J"],
+    def add(self, state, works: tuple[float, float], physics: dict | None = None) -> None:
+        """One row: ``physics`` the per-scene columns of the domain (default: the unit
+        cell's, scaled to the scene by :func:`unit_cell_row`)."""
+        if physics is None:
+            physics = unit_cell_row(self.scene, state, self.rest_projection_m)
+        a, b = physics["contact_a_m"], physics["contact_b_m"]
+        row = {"load_warp_N": state.load_warp, "load_weft_N": state.load_weft}
+        row.update(physics)
+        row.update({
             "work_external_J": works[0],
             "work_patch_J": works[1],
-            "crimp_warp": v["arc_warp_m"] / v["projected_warp_m"] - 1.0,
-            "crimp_weft": v["arc_weft_m"] / v["projected_weft_m"] - 1.0,
             "iterations": state.iterations,
             "patch_iterations": state.patch_iterations,
             "solve_time_s": state.seconds,
-            "status": "converged" if math.isfinite(a) else "converged; no Hertz ellipse",
-        }
-        self.rows.append(row)
+            "status": "converged" if math.isfinite(a) and math.isfinite(b)
+            else "converged; no Hertz ellipse",
+        })
+        self.rows.append({c: row[c] for c in COLUMNS})
         self.states.append(state)
 
     def stop(self, message: str, load: float) -> None:

@@ -1,0 +1,83 @@
+"""Which domain a scene is solved on, and why (MODEL.md §7): the smallest exact model.
+
+* ``unit-cell``: one reduced half-wave per yarn family and their crossing
+  (:mod:`woven_nlp.energy`); exact for a uniform load on a periodic fabric,
+  where all warps are alike and so are all wefts.
+* ``periodic-patch``: all warp_count × weft_count yarns, periodic in x and y
+  (:mod:`woven_nlp.patch`); needed as soon as the yarns carry different
+  loads.
+* ``finite-patch``: the paper's set of yarns of projected length L, ends on
+  the mid-plane, load at the ends (:mod:`woven_nlp.patch`).
+
+``kind = "auto"`` picks the unit cell when every load factor is 1 and the
+periodic patch otherwise. Every builder leaves out what the scene does not
+use: no compression unknowns when compression is off, no patch-point
+segments when NR = 1, no weft-load term when α = 0.
+"""
+
+from __future__ import annotations
+
+from .scene import Scene, SceneError
+
+
+def _non_uniform(scene: Scene) -> str:
+    parts = []
+    for name, factors in (("warp", scene.load.warp_factors), ("weft", scene.load.weft_factors)):
+        if factors is not None:
+            odd = [i for i, f in enumerate(factors) if f != 1.0]
+            if odd:
+                parts.append(f"{name} factors differ from 1 at {name}s {odd}")
+    return "; ".join(parts)
+
+
+def choose_domain(scene: Scene) -> tuple[str, str]:
+    """(kind, reason): the domain ``scene`` is solved on and a one-line reason."""
+    kind = scene.domain.kind
+    uneven = _non_uniform(scene)
+    if kind == "auto":
+        if uneven:
+            return "periodic-patch", (f"auto: {uneven}, so the yarns are not all alike and only "
+                                      "a patch of every yarn is exact")
+        return "unit-cell", ("auto: uniform load on a periodic fabric, all warps alike and all "
+                             "wefts alike: one half-wave of each and their crossing are exact")
+    if kind == "unit-cell" and uneven:
+        raise SceneError(f"domain.kind = 'unit-cell' needs a uniform load ({uneven}); "
+                         "use 'periodic-patch' or 'auto'")
+    return kind, f"domain.kind = {kind!r} set in the scene"
+
+
+def nlp_size(problem) -> dict[str, int]:
+    """Variables, constraints and non-zeros of the Lagrangian's Hessian (lower triangle,
+    as IPOPT stores it) of a built problem."""
+    solver = problem.solver.cold
+    hess = solver.get_function("nlp_hess_l").sparsity_out(0)
+    return {"variables": int(problem.model.x.numel()),
+            "constraints": int(problem.model.g.numel()),
+            "hessian_nonzeros": int(hess.nnz_lower() if hess.is_square() else hess.nnz())}
+
+
+def explain(problem) -> str:
+    """The chosen domain, why, and the NLP size (``woven-nlp sweep --explain``)."""
+    sc = problem.scene
+    size = nlp_size(problem)
+    m = problem.model
+    unknowns = {k: s.stop - s.start for k, s in m.slices.items()}
+    parts = ", ".join(f"{k} {n}" for k, n in unknowns.items())
+    omitted = []
+    if not sc.contact.compression:
+        omitted.append("compression unknowns (rigid sections)")
+    if sc.contact.points == 1:
+        omitted.append("patch-point segments (punctual contact)")
+    if sc.load.biaxial_ratio == 0.0:
+        omitted.append("weft load term (alpha = 0)")
+    lines = [
+        f"domain: {problem.kind} ({sc.weave.warp_count} warps × {sc.weave.weft_count} wefts "
+        "in the scene)",
+        f"why: {problem.reason}",
+        f"NLP: {size['variables']} variables, {size['constraints']} constraints, "
+        f"{size['hessian_nonzeros']} Hessian non-zeros (lower triangle)",
+        f"unknowns: {parts}",
+        f"left out: {', '.join(omitted) if omitted else 'nothing'}",
+        f"build: {problem.build_seconds:.3f} s",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,460 @@
+r"""The energy of a patch of whole yarns: periodic patch and finite patch (MODEL.md §7).
+
+Warps k = 0..K−1 run along x, wefts j = 0..J−1 along y (K = warp_count,
+J = weft_count); warp k lies on top at crossing (j, k) when j + k is even.
+Every yarn is a chain of its own (paper Appendix C, MODEL.md §2) with its
+own angles θ, nodal axial displacements u (u = 0 at the first node: no axial
+rigid motion) and, in the periodic patch, its own height z₀ of the first
+node; every crossing has its own contact condition, its own compressions
+ξ_wa, ξ_we (when compression is on) and its own patch semi-axes a_wa, a_we
+(NLP parameters, MODEL.md §3)::
+
+    V = Σ_yarns [ Σ_nodes ½ (B/ℓ̄)(Δθ)² + Σ_i ½ (EA/ℓ⁰ᵢ)(uᵢ₊₁ − uᵢ)² ]      (Eqs. C.3, C.4)
+      + Σ_crossings [ U_c(d_wa; L_c = D_we) + U_c(d_we; L_c = D_wa) ]        (Eq. C.5)
+      − P_wa Σ_k f_k (X_k − X⁰_k) − α P_wa Σ_j f_j (X_j − X⁰_j)             (Eqs. 12, 14)
+
+subject to, at every crossing (warp on top, σ = +1; weft on top, σ = −1),
+
+    g = σ (z̄_wa − z̄_we) − (R_wa + R_we − d_wa − d_we) ≥ 0,   z̄ = Σ_p w_p z_p   (Eqs. 8, 9)
+
+z̄ the Hertz-weighted mean height of the yarn's patch points (the crossing
+node alone when punctual), and per yarn the closure z_end = z_start
+(periodic) or z_end = 0 = z_start (finite: ends on the mid-plane); in the
+periodic patch the mean of the yarns' first-node heights is 0 (the vertical
+rigid translation is removed). f_k are the scene's per-yarn load factors.
+
+Discretisation (same as the unit cell, :mod:`woven_nlp.chain`): each
+half-wave between crossings j and j+1 is the palindromic segment list of
+the unit cell's point-symmetric half-wave, patch segments of 2a/NR at both
+ends (a the semi-axis of that crossing along the yarn; NR even: a half
+segment a/NR on each side of the crossing node) and segments_per_half_wave
+regular segments sharing S − (NR−1)(a_j + a_{j+1})/NR, so that S is
+conserved per half-wave. Periodic yarn: J (warp) or K (weft) half-waves in a
+closed chain, bending counted at every node. Finite yarn (projected length
+L, crossings at (j + ½)·spacing): the end pieces run from the mid-plane to
+the first and last crossing, each the unit cell's reduced half-wave (arc
+S/2; regular length (S − 2(NR−1)a/NR)/segments), pinned at the end (no
+bending term there); segments_per_half_wave must then be even, so that the
+end is a node of the unit cell's mesh.
+
+Build cost: one yarn's energy and kinematics is a ``ca.Function`` built once
+per family and applied to all yarns by ``Function.map``; the mapped MX graph
+is expanded to SX in C++ (no Python loop over yarns or crossings), so the
+build is about linear in the number of crossings.
+
+Scaling as the unit cell: x holds θ, u/L, z₀/L, ξ (L = weft spacing), the
+objective is V/(1 N·L) and the constraints g/L, so the gap multipliers are
+the reaction forces in newtons.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from . import kawabata
+from .contact import strip_weights
+from .energy import FORCE_UNIT_N, XI_MARGIN, YARN_KEYS
+from .scene import Scene, SceneError
+
+
+# --------------------------------------------------------------------------- layout
+@dataclass(frozen=True)
+class YarnLayout:
+    """Segments of one whole yarn: reference lengths ℓ⁰ = s_coef·S + a_coef·a, crossing nodes,
+    Hertz weights of the patch points and the segments that bracket arc ±a at each crossing."""
+
+    crossings: int
+    segments_per_half_wave: int
+    points: int
+    periodic: bool
+    s_coef: np.ndarray          # (M,)
+    a_coef: np.ndarray          # (M, crossings)
+    crossing_nodes: np.ndarray  # (crossings,)
+    weights: np.ndarray         # (crossings, M + 1): z̄ = weights @ z_nodes
+    after: np.ndarray           # (crossings, ps + 1) segment indices from the crossing on
+    before: np.ndarray          # (crossings, ps + 1) segment indices back from the crossing
+
+    @property
+    def size(self) -> int:
+        return self.s_coef.size
+
+    @property
+    def patch_segments(self) -> int:
+        nr = self.points
+        return (nr - 1) // 2 if nr % 2 else nr // 2
+
+    def reference_lengths(self, arc_length, semi_axes):
+        """ℓ⁰ (floats or CasADi) for rest arc S per half-wave and the crossings' semi-axes."""
+        return self.s_coef * arc_length + self.a_coef @ semi_axes if isinstance(
+            semi_axes, np.ndarray) else ca.DM(self.s_coef) * arc_length + ca.mtimes(
+            ca.DM(self.a_coef), semi_axes)
+
+
+def _patch_side(points: int) -> list[float]:
+    """Patch segment lengths in units of a, from the crossing node outwards."""
+    nr = points
+    if nr == 1:
+        return []
+    if nr % 2:
+        return [2.0 / nr] * ((nr - 1) // 2)
+    return [1.0 / nr] + [2.0 / nr] * (nr // 2 - 1)
+
+
+def yarn_layout(crossings: int, segments: int, points: int, periodic: bool) -> YarnLayout:
+    """Layout of a periodic or finite yarn (module docstring)."""
+    n, nr = crossings, points
+    q = (nr - 1) / nr
+    side = _patch_side(nr)
+    ps = len(side)
+    rows_s, rows_a = [], []
+
+    def patch(j, reverse):
+        for c in (side[::-1] if reverse else side):
+            rows_s.append(0.0)
+            r = np.zeros(n)
+            r[j] = c
+            rows_a.append(r)
+
+    def regular(j1, j2, count):
+        for _ in range(count):
+            rows_s.append(1.0 / segments)
+            r = np.zeros(n)
+            r[j1] -= q / segments
+            r[j2] -= q / segments
+            rows_a.append(r)
+
+    period = 2 * ps + segments
+    if periodic:
+        for j in range(n):
+            patch(j, False)
+            regular(j, (j + 1) % n, segments)
+            patch((j + 1) % n, True)
+        nodes = np.arange(n) * period
+    else:
+        if segments % 2:
+            raise SceneError("domain.kind = 'finite-patch' needs an even "
+                             "discretization.segments_per_half_wave: the yarn ends sit at "
+                             "half-wave midpoints, which are nodes only for an even count")
+        regular(0, 0, segments // 2)
+        patch(0, True)
+        for j in range(n - 1):
+            patch(j, False)
+            regular(j, j + 1, segments)
+            patch(j + 1, True)
+        patch(n - 1, False)
+        regular(n - 1, n - 1, segments // 2)
+        nodes = segments // 2 + ps + np.arange(n) * period
+    m = len(rows_s)
+    weights = np.zeros((n, m + 1))
+    w = strip_weights(nr)
+    for j, c in enumerate(nodes):
+        if nr % 2:
+            mid = (nr - 1) // 2
+            offsets = {off: w[mid + off] for off in range(-mid, mid + 1)}
+        else:
+            half = nr // 2
+            offsets = {i: w[half + i - 1] for i in range(1, half + 1)}
+            offsets.update({-i: w[half - i] for i in range(1, half + 1)})
+        for off, wt in offsets.items():
+            weights[j, (c + off) % m if periodic else c + off] += wt
+    after = np.array([[(c + i) % m for i in range(ps + 1)] for c in nodes])
+    before = np.array([[(c - 1 - i) % m for i in range(ps + 1)] for c in nodes])
+    return YarnLayout(n, segments, nr, periodic, np.array(rows_s), np.array(rows_a), nodes,
+                      weights, after, before)
+
+
+# --------------------------------------------------------------------------- one yarn
+YARN_OUTPUTS = ("bending", "extension", "projected", "inextensible", "extensional", "arc",
+                "closure", "patch_height", "turning", "min_stretch", "max_angle", "rest_lengths")
+
+
+def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
+    """Energies and kinematics of one yarn as a ``ca.Function`` (SX), to be mapped over yarns.
+
+    Inputs θ (M), u/L (M; u₀ = 0 before them), z₀/L, a (crossings), S, EA, B.
+    ``turning`` is (θ(+a) − θ(−a))/(2a) at each crossing, θ interpolated
+    between the midpoints of the last patch segment and the first regular
+    one on each side (chain.crimp_curvature); zero for punctual contact.
+    """
+    m, n = layout.size, layout.crossings
+    th, u = ca.SX.sym("theta", m), ca.SX.sym("u", m)
+    z0, a = ca.SX.sym("z0"), ca.SX.sym("a", n)
+    arc, ea, bend_k = ca.SX.sym("S"), ca.SX.sym("EA"), ca.SX.sym("B")
+    l0 = layout.reference_lengths(arc, a)
+    disp = length_unit_m * u
+    du = disp - ca.vertcat(0, disp[:-1])
+    l = l0 + du
+    c, s = ca.cos(th), ca.sin(th)
+    ext = ca.sum1(0.5 * ea / l0 * du**2)
+    if layout.periodic:
+        th_prev, l0_prev = ca.vertcat(th[-1], th[:-1]), ca.vertcat(l0[-1], l0[:-1])
+        bend = ca.sum1(bend_k / (l0 + l0_prev) * (th - th_prev) ** 2)  # ½ B/ℓ̄ Δθ², ℓ̄ = mean
+    else:
+        bend = ca.sum1(bend_k / (l0[1:] + l0[:-1]) * (th[1:] - th[:-1]) ** 2)
+    z = length_unit_m * z0 - ca.vertcat(0, ca.cumsum(l * s))
+    zbar = ca.mtimes(ca.DM(layout.weights), z)
+    ps = layout.patch_segments
+    turning = ca.SX.zeros(n)
+    if ps > 0:
+        for j in range(n):
+            sides = []
+            for idx in (layout.after[j], layout.before[j]):
+                seg = l0[list(idx)]
+                mids = ca.cumsum(seg) - 0.5 * seg
+                t = (a[j] - mids[ps - 1]) / (mids[ps] - mids[ps - 1])
+                sides.append(th[int(idx[ps - 1])] + t * (th[int(idx[ps])] - th[int(idx[ps - 1])]))
+            turning[j] = (sides[0] - sides[1]) / (2.0 * a[j])
+    values = [bend, ext, ca.sum1(l * c), ca.sum1(l0 * c), ca.sum1(du * c), ca.sum1(l),
+              z[-1] - z[0], zbar, turning, ca.mmin(l / l0), ca.mmax(ca.fabs(th)), l0]
+    return ca.Function("yarn", [th, u, z0, a, arc, ea, bend_k], values,
+                       ["theta", "u", "z0", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
+
+
+def turning_at(theta, l0, layout: YarnLayout, semi_axes) -> np.ndarray:
+    """(θ(+a) − θ(−a))/(2a) at each crossing on floats, θ linear between segment midpoints
+    and equal to the mean of its two segments on the crossing node (punctual reporting)."""
+    theta, l0 = np.asarray(theta, float), np.asarray(l0, float)
+    out = np.empty(layout.crossings)
+    m = layout.size
+    reach = layout.segments_per_half_wave + 2 * layout.patch_segments
+    for j, c in enumerate(layout.crossing_nodes):
+        node_theta = 0.5 * (theta[c % m] + theta[(c - 1) % m]) if (
+            layout.periodic or 0 < c < m) else theta[c]
+        sides = []
+        for idx in (np.arange(c, c + reach), np.arange(c - 1, c - 1 - reach, -1)):
+            if not layout.periodic:
+                idx = idx[(idx >= 0) & (idx < m)]
+            idx = idx % m
+            seg = l0[idx]
+            mids = np.concatenate([[0.0], np.cumsum(seg) - 0.5 * seg])
+            sides.append(np.interp(semi_axes[j], mids, np.concatenate([[node_theta], theta[idx]])))
+        out[j] = (sides[0] - sides[1]) / (2.0 * semi_axes[j])
+    return out
+
+
+# --------------------------------------------------------------------------- the patch
+MATERIALS = tuple(f"{t}.{k}" for t in ("warp", "weft") for k in YARN_KEYS)
+
+
+@dataclass
+class PatchModel:
+    """Symbolic NLP of a periodic or finite patch: x, p, f, g, bounds and named Functions."""
+
+    scene: Scene
+    kind: str
+    layout_warp: YarnLayout
+    layout_weft: YarnLayout
+    length_unit_m: float
+    x: ca.SX
+    p: ca.SX
+    f: ca.SX
+    g: ca.SX
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    slices: dict[str, slice]
+    p_slices: dict[str, slice]
+    g_slices: dict[str, slice]
+    outputs: ca.Function
+    patch_derivative: ca.Function
+    curvature: ca.Function
+    yarn_values: ca.Function
+    sign: np.ndarray          # (J, K): +1 where the warp is on top
+
+    @property
+    def periodic(self) -> bool:
+        return self.kind == "periodic-patch"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.scene.weave.weft_count, self.scene.weave.warp_count
+
+    def unpack(self, x) -> dict[str, np.ndarray]:
+        """Named views of a decision vector (angles as (M, yarns) matrices, SI units)."""
+        x = np.asarray(x, float).ravel()
+        j, k = self.shape
+        shapes = {"angle_warp": (self.layout_warp.size, k), "displacement_warp": (self.layout_warp.size, k),
+                  "height_warp": (1, k), "angle_weft": (self.layout_weft.size, j),
+                  "displacement_weft": (self.layout_weft.size, j), "height_weft": (1, j),
+                  "compression_warp": (j, k), "compression_weft": (j, k)}
+        out = {}
+        for name, sl in self.slices.items():
+            v = x[sl].reshape(shapes[name], order="F")
+            if name.startswith(("displacement", "height")):
+                v = v * self.length_unit_m
+            out[name] = v
+        return out
+
+    def parameter_vector(self, load_warp, load_weft, semi_axes, arc_lengths, targets) -> np.ndarray:
+        """p from the loads, semi-axes [vec a_wa; vec a_we] (J×K, column-major), S and X⁰."""
+        sc = self.scene
+        values = {"load": [load_warp, load_weft], "semi_axes": semi_axes, "arc": arc_lengths,
+                  "rest_projection": targets,
+                  "materials": [getattr(getattr(sc, name.split(".")[0]), name.split(".")[1])
+                                for name in MATERIALS]}
+        p = np.empty(self.p.numel())
+        for name, sl in self.p_slices.items():
+            p[sl] = np.asarray(values[name], float).ravel()
+        return p
+
+
+def build_patch(scene: Scene, kind: str) -> PatchModel:
+    """The ``kind`` ('periodic-patch' or 'finite-patch') NLP of ``scene`` (module docstring)."""
+    if kind not in ("periodic-patch", "finite-patch"):
+        raise ValueError(f"not a patch domain: {kind!r}")
+    periodic = kind == "periodic-patch"
+    w = scene.weave
+    K, J = w.warp_count, w.weft_count
+    if periodic and (K % 2 or J % 2):
+        raise SceneError("domain.kind = 'periodic-patch' needs even weave.warp_count and "
+                         f"weave.weft_count (the plain weave repeats every 2 yarns; got {K} × {J})")
+    nr, n_seg = scene.contact.points, scene.discretization.segments_per_half_wave
+    lay_wa = yarn_layout(J, n_seg, nr, periodic)
+    lay_we = yarn_layout(K, n_seg, nr, periodic)
+    unit = w.weft_spacing_m
+    f_wa = yarn_function(lay_wa, unit).map(K)
+    f_we = yarn_function(lay_we, unit).map(J)
+
+    # parameters
+    pm = {"load": ca.MX.sym("load", 2), "a_wa": ca.MX.sym("a_wa", J, K),
+          "a_we": ca.MX.sym("a_we", J, K), "arc": ca.MX.sym("arc", 2),
+          "x0_wa": ca.MX.sym("x0_wa", K), "x0_we": ca.MX.sym("x0_we", J),
+          "mat": ca.MX.sym("materials", len(MATERIALS))}
+    p_mx = ca.vertcat(pm["load"], ca.vec(pm["a_wa"]), ca.vec(pm["a_we"]), pm["arc"],
+                      pm["x0_wa"], pm["x0_we"], pm["mat"])
+    n_c = J * K
+    p_slices = {"load": slice(0, 2), "semi_axes": slice(2, 2 + 2 * n_c),
+                "arc": slice(2 + 2 * n_c, 4 + 2 * n_c),
+                "rest_projection": slice(4 + 2 * n_c, 4 + 2 * n_c + K + J),
+                "materials": slice(4 + 2 * n_c + K + J, 4 + 2 * n_c + K + J + len(MATERIALS))}
+    mat = {name: pm["mat"][i] for i, name in enumerate(MATERIALS)}
+
+    # unknowns
+    parts = [("angle_warp", ca.MX.sym("th_wa", lay_wa.size, K)),
+             ("displacement_warp", ca.MX.sym("u_wa", lay_wa.size, K))]
+    if periodic:
+        parts.append(("height_warp", ca.MX.sym("z_wa", 1, K)))
+    parts += [("angle_weft", ca.MX.sym("th_we", lay_we.size, J)),
+              ("displacement_weft", ca.MX.sym("u_we", lay_we.size, J))]
+    if periodic:
+        parts.append(("height_weft", ca.MX.sym("z_we", 1, J)))
+    if scene.contact.compression:
+        parts += [("compression_warp", ca.MX.sym("xi_wa", J, K)),
+                  ("compression_weft", ca.MX.sym("xi_we", J, K))]
+    sym = dict(parts)
+    slices, start = {}, 0
+    for name, s in parts:
+        slices[name] = slice(start, start + s.numel())
+        start += s.numel()
+    x_mx = ca.vertcat(*(ca.vec(s) for _, s in parts))
+
+    def family(tag, fn, th, u, z, a, arc):
+        d = mat[f"{tag}.diameter_m"]
+        ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
+        res = fn(theta=th, u=u, z0=z, a=a, S=arc, EA=ea, B=mat[f"{tag}.bending_stiffness_Nm2"])
+        return res
+
+    zeros_k, zeros_j = ca.MX.zeros(1, K), ca.MX.zeros(1, J)
+    wa = family("warp", f_wa, sym["angle_warp"], sym["displacement_warp"],
+                sym.get("height_warp", zeros_k), pm["a_wa"], pm["arc"][0])
+    we = family("weft", f_we, sym["angle_weft"], sym["displacement_weft"],
+                sym.get("height_weft", zeros_j), pm["a_we"].T, pm["arc"][1])
+
+    sign = np.where((np.add.outer(np.arange(J), np.arange(K)) % 2) == 0, 1.0, -1.0)
+    sg = ca.DM(sign)
+    d_wa = d_we = ca.MX.zeros(J, K)
+    u_comp = ca.MX(0)
+    if scene.contact.compression:
+        c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
+        d_wa, d_we = c_wa * sym["compression_warp"], c_we * sym["compression_weft"]
+        u_comp = ca.sum1(ca.vec(kawabata.compression_energy_scaled(
+            sym["compression_warp"], c_wa, mat["warp.kawabata_K_m_per_N"], mat["weft.diameter_m"])
+            + kawabata.compression_energy_scaled(
+            sym["compression_weft"], c_we, mat["weft.kawabata_K_m_per_N"], mat["warp.diameter_m"])))
+    r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
+    gap = sg * (wa["patch_height"] - we["patch_height"].T) - (r_sum - d_wa - d_we)
+
+    factors_wa = np.asarray(scene.load.warp_factors or [1.0] * K, float)
+    factors_we = np.asarray(scene.load.weft_factors or [1.0] * J, float)
+    du_wa = wa["projected"].T - pm["x0_wa"]
+    du_we = we["projected"].T - pm["x0_we"]
+    work = pm["load"][0] * ca.dot(ca.DM(factors_wa), du_wa)
+    if scene.load.biaxial_ratio != 0.0:
+        work = work + pm["load"][1] * ca.dot(ca.DM(factors_we), du_we)
+    u_bend = ca.sum2(wa["bending"]) + ca.sum2(we["bending"])
+    u_ext = ca.sum2(wa["extension"]) + ca.sum2(we["extension"])
+    potential = u_bend + u_ext + u_comp - work
+
+    scale = FORCE_UNIT_N * unit
+    g_parts = [("gap", ca.vec(gap) / unit), ("closure_warp", wa["closure"].T / unit),
+               ("closure_weft", we["closure"].T / unit)]
+    if periodic:
+        g_parts.append(("mean_height", (ca.sum2(sym["height_warp"]) + ca.sum2(sym["height_weft"]))
+                        / (K + J)))
+    g_slices, start = {}, 0
+    for name, e in g_parts:
+        g_slices[name] = slice(start, start + e.numel())
+        start += e.numel()
+    g_mx = ca.vertcat(*(e for _, e in g_parts))
+
+    # expand the mapped MX graph to SX in C++ (no Python loop over yarns)
+    core = ca.Function("patch_core", [x_mx, p_mx], [potential / scale, g_mx]).expand()
+    x = ca.SX.sym("x", x_mx.numel())
+    p = ca.SX.sym("p", p_mx.numel())
+    f, g = core(x, p)
+
+    n = x.numel()
+    lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
+    for name in ("compression_warp", "compression_weft"):
+        if name in slices:
+            lbx[slices[name]], ubx[slices[name]] = 0.0, 1.0 - XI_MARGIN
+    lbg, ubg = np.zeros(g.numel()), np.zeros(g.numel())
+    ubg[g_slices["gap"]] = np.inf
+
+    lam_mx = ca.MX.sym("lam_g", g_mx.numel())
+    lag = potential / scale + ca.dot(lam_mx, g_mx)
+    a_all = ca.vertcat(ca.vec(pm["a_wa"]), ca.vec(pm["a_we"]))
+    dlda = ca.vertcat(ca.gradient(lag, pm["a_wa"]), ca.gradient(lag, pm["a_we"])) * scale
+    reaction = -lam_mx[g_slices["gap"]] * FORCE_UNIT_N
+    named = {
+        "reaction_N": reaction,
+        "projected_warp_m": wa["projected"].T, "projected_weft_m": we["projected"].T,
+        "du_warp_m": du_wa, "du_weft_m": du_we,
+        "du_warp_flex_m": wa["inextensible"].T - pm["x0_wa"],
+        "du_weft_flex_m": we["inextensible"].T - pm["x0_we"],
+        "du_warp_ext_m": wa["extensional"].T, "du_weft_ext_m": we["extensional"].T,
+        "arc_warp_m": wa["arc"].T, "arc_weft_m": we["arc"].T,
+        "compression_warp_m": ca.vec(d_wa), "compression_weft_m": ca.vec(d_we),
+        "energy_bending_J": u_bend, "energy_extension_J": u_ext,
+        "energy_compression_J": u_comp, "potential_J": potential,
+        "gap_m": ca.vec(gap),
+        "min_stretch": ca.mmin(ca.horzcat(wa["min_stretch"], we["min_stretch"])),
+        "max_angle_rad": ca.mmax(ca.horzcat(wa["max_angle"], we["max_angle"])),
+    }
+    out_fn = ca.Function("outputs", [x_mx, p_mx, lam_mx], list(named.values()),
+                         ["x", "p", "lam_g"], list(named)).expand()
+    patch_derivative = ca.Function("patch_derivative", [x_mx, p_mx, lam_mx], [dlda],
+                                   ["x", "p", "lam_g"], ["dL_da"]).expand()
+    kappa = ca.vertcat(ca.vec(sg * wa["turning"]), ca.vec(-sg * we["turning"].T))
+    # derivatives along the uniform change of all a_wa and of all a_we (patch Newton)
+    seed = np.zeros((p_mx.numel(), 2))
+    seed[p_slices["semi_axes"].start:p_slices["semi_axes"].start + n_c, 0] = 1.0
+    seed[p_slices["semi_axes"].start + n_c:p_slices["semi_axes"].stop, 1] = 1.0
+    curvature = ca.Function("curvature", [x_mx, p_mx],
+                            [kappa, ca.jacobian(kappa, x_mx), ca.jtimes(kappa, p_mx, ca.DM(seed))],
+                            ["x", "p"], ["kappa", "dkappa_dx", "dkappa_da_uniform"]).expand()
+    yarn_values = ca.Function("yarn_values", [x_mx, p_mx],
+                              [wa["rest_lengths"], we["rest_lengths"]],
+                              ["x", "p"], ["warp", "weft"]).expand()
+    del a_all
+    return PatchModel(
+        scene=scene, kind=kind, layout_warp=lay_wa, layout_weft=lay_we, length_unit_m=unit,
+        x=x, p=p, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,
+        p_slices=p_slices, g_slices=g_slices, outputs=out_fn,
+        patch_derivative=patch_derivative, curvature=curvature, yarn_values=yarn_values,
+        sign=sign,
+    )

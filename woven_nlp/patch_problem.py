@@ -1,0 +1,360 @@
+"""Rest state, patch-size consistency and per-scene results of a patch (MODEL.md §2, §3, §7).
+
+Rest arc length S: S is a material constant of the woven fabric (MODEL.md
+§2), the arc per half-wave whose load-free equilibrium has the scene's
+spacings. In a uniform periodic fabric that is exactly the unit cell's
+condition, so both patches take the unit cell's S (solved first, cheaply).
+The periodic patch at P = 0 is then the unit cell repeated; the finite
+patch's yarns end on the mid-plane at half-wave midpoints, their end pieces
+carry S/2, and since the unit cell's half-wave is point-symmetric about its
+midpoint (z = 0 there, no bending moment), the pinned ends reproduce the
+unit cell exactly under uniform load. The finite patch departs from the
+periodic patch only where the ends are not inflection points of the
+periodic solution: under non-uniform loads, where the pin holds the end on
+the mid-plane.
+
+Patch-size consistency (distributed contact): every crossing c has its own
+semi-axes a_c = (a_wa, a_we), made consistent with the Hertz ellipse of its
+reaction and crimp curvatures, F_c(a) = a_Hertz(N_c(a), κ_c(a)) − a_c = 0.
+The Jacobian is block-sparse, each crossing's F depending mostly on its own
+a; the Newton uses, for every crossing, the 2 × 2 block of F_c along the
+uniform change of all a_wa and of all a_we (two columns of the exact KKT
+sensitivity, one sparse factorisation per iteration). Under uniform load this
+is exactly the unit cell's Newton; under non-uniform load it is a
+quasi-Newton step converging to the same ``PATCH_TOL``.
+
+Per-scene values (the CSV columns, results.COLUMNS): displacements, strains
+and crimps are the mean over the yarns of a family (each for the whole yarn),
+reaction, semi-axes and compressions the mean over crossings, contact area
+the mean of π a b, energies and works the sum over the patch. Under uniform
+load every yarn and crossing is alike and these equal the unit cell's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from .contact import crossed_yarn_ellipse
+from .energy import FORCE_UNIT_N
+from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
+from .nlp import DEFAULT_TOL, Solution, Solver
+from .patch import PatchModel, build_patch, turning_at
+from .scene import Domain, Scene
+
+log = logging.getLogger(__name__)
+
+
+class PatchProblem:
+    """A patch's model and solver, built once, plus its rest state (same interface as
+    :class:`woven_nlp.loadpath.Problem` for :func:`woven_nlp.loadpath.sweep`)."""
+
+    def __init__(self, scene: Scene, kind: str, tol: float = DEFAULT_TOL, reason: str = "",
+                 **ipopt_extra):
+        from .loadpath import build_problem  # the unit cell gives S and the starting state
+
+        t0 = time.perf_counter()
+        self.scene, self.kind, self.reason = scene, kind, reason
+        self.model: PatchModel = build_patch(scene, kind)
+        self.solver = Solver(self.model, tol=tol, **ipopt_extra)
+        self._kkt = _sparse_kkt(self.model)
+        uniform = dataclasses.replace(
+            scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
+            domain=Domain("unit-cell"))
+        self.cell = build_problem(uniform, tol=tol, **ipopt_extra)
+        j, k = self.model.shape
+        self.factors_warp = np.asarray(scene.load.warp_factors or [1.0] * k, float)
+        self.factors_weft = np.asarray(scene.load.weft_factors or [1.0] * j, float)
+        self.arc_lengths = np.zeros(2)
+        self.rest_projection = np.zeros(k + j)
+        self.build_seconds = time.perf_counter() - t0
+
+    @property
+    def distributed(self) -> bool:
+        return self.scene.contact.points > 1
+
+    @property
+    def crossings(self) -> int:
+        j, k = self.model.shape
+        return j * k
+
+    def parameters(self, load_warp, load_weft, semi_axes, arc_lengths=None, targets=None):
+        s = self.arc_lengths if arc_lengths is None else arc_lengths
+        x0 = self.rest_projection if targets is None else targets
+        a = semi_axes if self.distributed else np.zeros(2 * self.crossings)
+        return self.model.parameter_vector(load_warp, load_weft, a, s, x0)
+
+    def evaluate(self, sol: Solution, p) -> dict:
+        out = self.model.outputs(x=sol.x, p=p, lam_g=sol.lam_g)
+        return {k: (float(v) if v.numel() == 1 else np.asarray(v).ravel()) for k, v in out.items()}
+
+    # ----------------------------------------------------------------- Hertz
+    def _ellipses(self, force, kappa):
+        """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists)."""
+        from .loadpath import SweepError
+
+        sc, n = self.scene, self.crossings
+        out = np.empty(2 * n)
+        for c in range(n):
+            try:
+                out[c], out[n + c] = crossed_yarn_ellipse(
+                    force[c], sc.warp.diameter_m, kappa[c], sc.weft.diameter_m, kappa[n + c],
+                    sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                    sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio)
+            except ValueError as exc:
+                raise SweepError(f"at N = {force[c]:.6g} N (crossing {c}): {exc}") from None
+        return out
+
+    def _punctual_curvatures(self, x, p, a):
+        m = self.model
+        views = m.unpack(x)
+        l0_wa, l0_we = (np.asarray(v) for v in m.yarn_values(x, p))
+        j, k = m.shape
+        a_wa, a_we = a[:j * k].reshape(j, k, order="F"), a[j * k:].reshape(j, k, order="F")
+        t_wa = np.column_stack([turning_at(views["angle_warp"][:, q], l0_wa[:, q], m.layout_warp,
+                                           a_wa[:, q]) for q in range(k)])
+        t_we = np.column_stack([turning_at(views["angle_weft"][:, q], l0_we[:, q], m.layout_weft,
+                                           a_we[q, :]) for q in range(j)])
+        return np.concatenate([(m.sign * t_wa).ravel(order="F"),
+                               (-m.sign * t_we.T).ravel(order="F")])
+
+    def _reported_axes(self, values, x, p):
+        """Punctual contact: the Hertz ellipse of each crossing, a small fixed point on floats."""
+        from .loadpath import PATCH_TOL, SweepError
+
+        n = np.maximum(values["reaction_N"], 0.0)
+        if np.any(n == 0.0):
+            raise SweepError("a contact opened (N = 0)")
+        a = self._ellipses(n, np.zeros(2 * self.crossings))
+        for _ in range(200):
+            new = self._ellipses(n, np.maximum(self._punctual_curvatures(x, p, a), 0.0))
+            if np.all(np.abs(new - a) <= PATCH_TOL * new):
+                return new
+            a = 0.5 * (a + new)
+        raise SweepError("the reported Hertz ellipses did not converge")
+
+    def _sensitivity(self, sol: Solution, p):
+        """dx/dā and dλ_g/dā along the two uniform directions, from one sparse KKT solve."""
+        h, jg, lxp, gp = self._kkt(sol.x, p, sol.lam_g)
+        m = self.model
+        near_lb = np.isfinite(m.lbx) & (sol.x - m.lbx <= BOUND_ACTIVE_TOL)
+        near_ub = np.isfinite(m.ubx) & (m.ubx - sol.x <= BOUND_ACTIVE_TOL)
+        free = (~(near_lb | near_ub)).astype(float)
+        act = ((np.abs(sol.lam_g) > MULTIPLIER_ACTIVE_TOL) | (m.lbg == m.ubg)).astype(float)
+        nx, ng = free.size, act.size
+        pf = ca.DM(ca.Sparsity.diag(nx), free)
+        pa = ca.DM(ca.Sparsity.diag(ng), act)
+        kkt = ca.blockcat([[ca.mtimes([pf, h, pf]) + ca.DM(ca.Sparsity.diag(nx), 1.0 - free),
+                            ca.mtimes([pf, jg.T, pa])],
+                           [ca.mtimes([pa, jg, pf]), ca.DM(ca.Sparsity.diag(ng), 1.0 - act)]])
+        rhs = -ca.vertcat(ca.mtimes(pf, lxp), ca.mtimes(pa, gp))
+        sol_ = np.asarray(ca.solve(kkt, rhs, "csparse"))
+        return sol_[:nx], sol_[nx:]
+
+    def patch_newton_step(self, sol: Solution, p, values, a):
+        """Block-diagonal Newton step on F_c(a) = a_Hertz(N_c, κ_c) − a_c (module docstring)."""
+        m, n = self.model, self.crossings
+        force = values["reaction_N"]
+        kappa, dk_dx, dk_da = m.curvature(sol.x, p)
+        kappa = np.asarray(kappa).ravel()
+        h = self._ellipses(force, kappa)
+        dx, dlam = self._sensitivity(sol, p)
+        dn = -dlam[m.g_slices["gap"]] * FORCE_UNIT_N                     # (n, 2)
+        dkap = np.asarray(ca.mtimes(dk_dx, ca.DM(dx))) + np.asarray(dk_da)  # (2n, 2)
+        dh_dk = np.zeros((2 * n, 2))  # column i: d(a_wa, a_we)/d κ_i at each crossing
+        floor = 2.0 / self.scene.warp.diameter_m
+        for i in range(2):
+            step = 1e-6 * np.maximum(np.abs(kappa[i * n:(i + 1) * n]), floor)
+            kp, km = kappa.copy(), kappa.copy()
+            kp[i * n:(i + 1) * n] += step
+            km[i * n:(i + 1) * n] -= step
+            dh_dk[:, i] = (self._ellipses(force, kp) - self._ellipses(force, km)) / np.tile(
+                2 * step, 2)
+        residual = h - a
+        step = np.empty(2 * n)
+        for c in range(n):
+            rows = [c, n + c]
+            hc = h[rows]
+            jac = (np.outer(hc / (3.0 * force[c]), dn[c]) + dh_dk[rows] @ dkap[rows]
+                   - np.eye(2))
+            try:
+                step[rows] = -np.linalg.solve(jac, residual[rows])
+            except np.linalg.LinAlgError:
+                step[rows] = 0.5 * residual[rows]
+        return residual, step
+
+    # ----------------------------------------------------------------- solves
+    def solve_consistent(self, load_warp, load_weft, a_start, warm, arc_lengths=None,
+                         targets=None):
+        """Solve at one load with every crossing's patch size consistent; None on failure."""
+        from .loadpath import MAX_PATCH_ITERATIONS, PATCH_TOL, State, SweepError
+
+        a = np.array(a_start, dtype=float)
+        x0 = warm.solution.x if warm else self._guess
+        lam_x = warm.solution.lam_x if warm else None
+        lam_g = warm.solution.lam_g if warm else None
+        iters, seconds = 0, 0.0
+        for it in range(1, MAX_PATCH_ITERATIONS + 1):
+            p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
+            sol = self.solver.solve(p, x0, lam_x, lam_g)
+            iters += sol.iterations
+            seconds += sol.seconds
+            if not sol.success:
+                return sol, None
+            values = self.evaluate(sol, p)
+            if values["min_stretch"] <= 0.0 or values["max_angle_rad"] >= 0.5 * math.pi:
+                sol.success, sol.status = False, "Folded_Yarn"
+                return sol, None
+            x0, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
+            if not self.distributed:
+                try:
+                    a = self._reported_axes(values, sol.x, p)
+                except SweepError as exc:
+                    log.warning("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
+                    a = np.full(2 * self.crossings, np.nan)
+                break
+            if np.any(values["reaction_N"] <= 0.0):
+                raise SweepError("a contact opened (N = 0): no Hertz patch to spread the "
+                                 "reaction over; use punctual contact for this scene")
+            try:
+                residual, step = self.patch_newton_step(sol, p, values, a)
+            except SweepError as exc:
+                sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
+                return sol, None
+            if np.all(np.abs(residual) <= PATCH_TOL * a):
+                break
+            a = np.maximum(a + step, 0.5 * a)
+        else:
+            sol.success, sol.status = False, "Patch_Size_Not_Consistent"
+            return sol, None
+        dlda = np.asarray(self.model.patch_derivative(sol.x, p, sol.lam_g)).ravel()
+        if not self.distributed:
+            dlda = np.zeros(2 * self.crossings)
+        return sol, State(load_warp, load_weft, a, sol, values, dlda, it, iters, seconds)
+
+    # ----------------------------------------------------------------- rest
+    def solve_rest(self):
+        """Rest state: the unit cell's S (module docstring), the patch solved at P = 0."""
+        from .loadpath import SweepError
+
+        cell_rest = self.cell.solve_rest()
+        self.arc_lengths = self.cell.arc_lengths.copy()
+        j, k = self.model.shape
+        sc = self.scene
+        targets = np.concatenate([np.full(k, j * sc.weave.weft_spacing_m),
+                                  np.full(j, k * sc.weave.warp_spacing_m)])
+        self._guess = self._tile(cell_rest)
+        a0 = np.repeat(np.asarray(cell_rest.semi_axes, float), self.crossings)
+        sol, state = self.solve_consistent(0.0, 0.0, a0, None, self.arc_lengths, targets)
+        if state is None:
+            raise SweepError(f"rest state of the {self.kind}: IPOPT failed ({sol.status})")
+        self.rest_projection = np.concatenate([state.values["projected_warp_m"],
+                                               state.values["projected_weft_m"]])
+        p = self.parameters(0.0, 0.0, state.semi_axes)
+        state.values = self.evaluate(state.solution, p)
+        return state
+
+    def _tile(self, cell_state) -> np.ndarray:
+        """Starting point: the unit cell's rest half-wave repeated over every yarn."""
+        cell, m = self.cell.model, self.model
+        views = cell.unpack(cell_state.solution.x)
+        odd = self.scene.discretization.segments_per_half_wave % 2
+        j, k = m.shape
+        x = np.zeros(m.x.numel())
+
+        def chain(theta_r, u_r, signs, layout):
+            du_r = np.diff(np.concatenate([[0.0], u_r]))
+            th_hw = np.concatenate([theta_r, theta_r[::-1][odd:]])
+            du_hw = np.concatenate([du_r, du_r[::-1][odd:]])
+            half = len(theta_r)
+            if layout.periodic:
+                th = np.concatenate([s * th_hw for s in signs])
+                du = np.tile(du_hw, len(signs))
+            else:
+                th = np.concatenate([-signs[0] * theta_r[::-1]]
+                                    + [s * th_hw for s in signs[:-1]] + [signs[-1] * theta_r])
+                du = np.concatenate([du_r[::-1]] + [du_hw] * (len(signs) - 1) + [du_r])
+            assert th.size == layout.size and half > 0
+            return th, np.cumsum(du) / m.length_unit_m
+
+        rise = {"warp": cell_state.values["rise_warp_m"], "weft": cell_state.values["rise_weft_m"]}
+        for tag, count, signs_of in (("warp", k, lambda q: m.sign[:, q]),
+                                     ("weft", j, lambda q: -m.sign[q, :])):
+            layout = m.layout_warp if tag == "warp" else m.layout_weft
+            ths, us, zs = [], [], []
+            for q in range(count):
+                s = signs_of(q)
+                th, u = chain(views[f"angle_{tag}"], views[f"displacement_{tag}"], s, layout)
+                ths.append(th)
+                us.append(u)
+                zs.append(0.5 * s[0] * rise[tag] / m.length_unit_m)
+            x[m.slices[f"angle_{tag}"]] = np.concatenate(ths)
+            x[m.slices[f"displacement_{tag}"]] = np.concatenate(us)
+            if f"height_{tag}" in m.slices:
+                x[m.slices[f"height_{tag}"]] = zs
+        if "compression" in views:
+            x[m.slices["compression_warp"]] = views["compression"][0]
+            x[m.slices["compression_weft"]] = views["compression"][1]
+        return x
+
+    # ----------------------------------------------------------------- results
+    def row_values(self, state) -> dict:
+        """The per-scene physics columns of results.COLUMNS (module docstring)."""
+        v = state.values
+        j, k = self.model.shape
+        x0_wa, x0_we = self.rest_projection[:k], self.rest_projection[k:]
+        n = self.crossings
+        a, b = state.semi_axes[:n], state.semi_axes[n:]
+        return {
+            "du_warp_m": float(np.mean(v["du_warp_m"])),
+            "du_warp_flex_m": float(np.mean(v["du_warp_flex_m"])),
+            "du_warp_ext_m": float(np.mean(v["du_warp_ext_m"])),
+            "du_weft_m": float(np.mean(v["du_weft_m"])),
+            "du_weft_flex_m": float(np.mean(v["du_weft_flex_m"])),
+            "du_weft_ext_m": float(np.mean(v["du_weft_ext_m"])),
+            "strain_warp": float(np.mean(v["du_warp_m"] / x0_wa)),
+            "strain_weft": float(np.mean(v["du_weft_m"] / x0_we)),
+            "reaction_N": float(np.mean(v["reaction_N"])),
+            "contact_a_m": float(np.mean(a)),
+            "contact_b_m": float(np.mean(b)),
+            "contact_area_m2": float(np.mean(math.pi * a * b)),
+            "compression_warp_m": float(np.mean(v["compression_warp_m"])),
+            "compression_weft_m": float(np.mean(v["compression_weft_m"])),
+            "energy_bending_J": v["energy_bending_J"],
+            "energy_extension_J": v["energy_extension_J"],
+            "energy_compression_J": v["energy_compression_J"],
+            "crimp_warp": float(np.mean(v["arc_warp_m"] / v["projected_warp_m"] - 1.0)),
+            "crimp_weft": float(np.mean(v["arc_weft_m"] / v["projected_weft_m"] - 1.0)),
+        }
+
+    def work_increment(self, prev, state) -> tuple[float, float]:
+        """Trapezoid increments of W_ext = Σ_yarns ∫ P dΔu and W_patch = Σ_c ∫ (∂𝓛/∂a) da."""
+        v, pv = state.values, prev.values
+        w = (0.5 * (state.load_warp + prev.load_warp) * np.dot(self.factors_warp,
+                                                                v["du_warp_m"] - pv["du_warp_m"])
+             + 0.5 * (state.load_weft + prev.load_weft) * np.dot(self.factors_weft,
+                                                                  v["du_weft_m"] - pv["du_weft_m"]))
+        wp = float(np.dot(0.5 * (state.dlda + prev.dlda), state.semi_axes - prev.semi_axes))
+        return float(w), wp
+
+
+def _sparse_kkt(model: PatchModel) -> ca.Function:
+    """H, J_g and the derivatives of ∇ₓ𝓛 and g along the two uniform semi-axis directions."""
+    x, p, f, g = model.x, model.p, model.f, model.g
+    lam = ca.SX.sym("lam_g", g.numel())
+    lag = f + ca.dot(lam, g)
+    grad = ca.gradient(lag, x)
+    n_c = model.shape[0] * model.shape[1]
+    start = model.p_slices["semi_axes"].start
+    seed = np.zeros((p.numel(), 2))
+    seed[start:start + n_c, 0] = 1.0
+    seed[start + n_c:start + 2 * n_c, 1] = 1.0
+    seed = ca.DM(seed)
+    return ca.Function("patch_kkt", [x, p, lam],
+                       [ca.hessian(lag, x)[0], ca.jacobian(g, x), ca.jtimes(grad, p, seed),
+                        ca.jtimes(g, p, seed)], ["x", "p", "lam_g"], ["H", "Jg", "Lxp", "gp"])
