@@ -78,12 +78,17 @@ def cmd_presets(args) -> int:
 
 def cmd_sweep(args) -> int:
     from .plotting import plot_sweep
-    from .loadpath import sweep
+    from .loadpath import build_problem, sweep
 
     scene = resolve_scene(args)
     out = Path(args.out)
     t0 = time.perf_counter()
-    result = sweep(scene, progress=None if not args.quiet else False)
+    problem = build_problem(scene)
+    if args.explain:
+        from .domains import explain
+
+        print(explain(problem), flush=True)
+    result = sweep(scene, progress=None if not args.quiet else False, problem=problem)
     out.mkdir(parents=True, exist_ok=True)
     scene.write(out / "scene.toml")
     result.to_csv(out / "sweep.csv")
@@ -120,6 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_options(p)
     p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
     p.add_argument("--quiet", action="store_true", help="only the summary line")
+    p.add_argument("--explain", action="store_true",
+                   help="print the chosen domain, why, and the NLP size before solving")
     p.set_defaults(func=cmd_sweep)
     return parser
 

@@ -47,13 +47,13 @@ def choose_domain(scene: Scene) -> tuple[str, str]:
 
 
 def nlp_size(problem) -> dict[str, int]:
-    """Variables, constraints and non-zeros of the Lagrangian's Hessian (lower triangle,
-    as IPOPT stores it) of a built problem."""
+    """Variables, constraints and non-zeros of the Lagrangian's Hessian (the triangle
+    CasADi gives IPOPT) of a built problem."""
     solver = problem.solver.cold
     hess = solver.get_function("nlp_hess_l").sparsity_out(0)
     return {"variables": int(problem.model.x.numel()),
             "constraints": int(problem.model.g.numel()),
-            "hessian_nonzeros": int(hess.nnz_lower() if hess.is_square() else hess.nnz())}
+            "hessian_nonzeros": int(hess.nnz())}
 
 
 def explain(problem) -> str:
@@ -75,7 +75,7 @@ def explain(problem) -> str:
         "in the scene)",
         f"why: {problem.reason}",
         f"NLP: {size['variables']} variables, {size['constraints']} constraints, "
-        f"{size['hessian_nonzeros']} Hessian non-zeros (lower triangle)",
+        f"{size['hessian_nonzeros']} Hessian non-zeros (one triangle)",
         f"unknowns: {parts}",
         f"left out: {', '.join(omitted) if omitted else 'nothing'}",
         f"build: {problem.build_seconds:.3f} s",
