@@ -4,8 +4,7 @@ Warps k = 0..K−1 run along x, wefts j = 0..J−1 along y (K = warp_count,
 J = weft_count); warp k lies on top at crossing (j, k) when j + k is even.
 Every yarn is a chain of its own (paper Appendix C, MODEL.md §2) with its
 own angles θ, nodal axial displacements u (u = 0 at the first node: no axial
-rigid motion) and, in the periodic patch, its own height z₀ of the first
-node; every crossing has its own contact condition, its own compressions
+rigid motion) and its own heights z at its crossing nodes; every crossing has its own contact condition, its own compressions
 ξ_wa, ξ_we (when compression is on) and its own patch semi-axes a_wa, a_we
 (NLP parameters, MODEL.md §3)::
 
@@ -17,11 +16,14 @@ subject to, at every crossing (warp on top, σ = +1; weft on top, σ = −1),
 
     g = σ (z̄_wa − z̄_we) − (R_wa + R_we − d_wa − d_we) ≥ 0,   z̄ = Σ_p w_p z_p   (Eqs. 8, 9)
 
-z̄ the Hertz-weighted mean height of the yarn's patch points (the crossing
-node alone when punctual), and per yarn the closure z_end = z_start
-(periodic) or z_end = 0 = z_start (finite: ends on the mid-plane); in the
-periodic patch the mean of the yarns' first-node heights is 0 (the vertical
-rigid translation is removed). f_k are the scene's per-yarn load factors.
+z̄ = z_c − Σ_p w_p Σ_{c→p} ℓ sin θ the Hertz-weighted mean height of the
+yarn's patch points (the crossing node alone when punctual), and for every
+piece of a yarn between two crossings (or between an end on the mid-plane,
+z = 0, and a crossing: the finite patch) the chain condition
+z_next = z_prev − Σ_piece ℓ sin θ. Heights at the crossings as unknowns keep
+every constraint local to one piece (a sparse, banded KKT matrix). In the
+periodic patch the mean height of the yarns' first crossing nodes is 0 (the
+vertical rigid translation is removed). f_k are the scene's per-yarn load factors.
 
 Discretisation (same as the unit cell, :mod:`woven_nlp.chain`): each
 half-wave between crossings j and j+1 is the palindromic segment list of
@@ -42,7 +44,7 @@ per family and applied to all yarns by ``Function.map``; the mapped MX graph
 is expanded to SX in C++ (no Python loop over yarns or crossings), so the
 build is about linear in the number of crossings.
 
-Scaling as the unit cell: x holds θ, u/L, z₀/L, ξ (L = weft spacing), the
+Scaling as the unit cell: x holds θ, u/L, z/L, ξ (L = weft spacing), the
 objective is V/(1 N·L) and the constraints g/L, so the gap multipliers are
 the reaction forces in newtons.
 """
@@ -76,6 +78,9 @@ class YarnLayout:
     weights: np.ndarray         # (crossings, M + 1): z̄ = weights @ z_nodes
     after: np.ndarray           # (crossings, ps + 1) segment indices from the crossing on
     before: np.ndarray          # (crossings, ps + 1) segment indices back from the crossing
+    drops: np.ndarray           # (crossings, M): z̄_j = z_j − drops @ (ℓ sin θ)
+    pieces: np.ndarray          # (pieces, M): 1 on the segments of each piece between heights
+    piece_ends: tuple           # ((start crossing | -1 for an end on the mid-plane, end ...), ...)
 
     @property
     def size(self) -> int:
@@ -162,8 +167,27 @@ def yarn_layout(crossings: int, segments: int, points: int, periodic: bool) -> Y
             weights[j, (c + off) % m if periodic else c + off] += wt
     after = np.array([[(c + i) % m for i in range(ps + 1)] for c in nodes])
     before = np.array([[(c - 1 - i) % m for i in range(ps + 1)] for c in nodes])
+    # z_p − z_c = −Σ_{c ≤ i < p} ℓᵢ sin θᵢ after the crossing, +Σ_{p ≤ i < c} before it
+    drops = np.zeros((n, m))
+    for j, c in enumerate(nodes):
+        for node in range(m + 1):
+            wt = weights[j, node]
+            if wt == 0.0:
+                continue
+            off = (node - c + m // 2) % m - m // 2 if periodic else node - c
+            for i in range(c, c + off):
+                drops[j, i % m] += wt
+            for i in range(c + off, c):
+                drops[j, i % m] -= wt
+    bounds = [(-1, 0, 0, nodes[0])] if not periodic else []
+    bounds += [(j, j + 1, nodes[j], nodes[j + 1]) for j in range(n - 1)]
+    bounds += [(n - 1, 0, nodes[-1], m)] if periodic else [(n - 1, -1, nodes[-1], m)]
+    pieces = np.zeros((len(bounds), m))
+    for r, (_, _, lo, hi) in enumerate(bounds):
+        pieces[r, lo:hi] = 1.0
     return YarnLayout(n, segments, nr, periodic, np.array(rows_s), np.array(rows_a), nodes,
-                      weights, after, before)
+                      weights, after, before, drops, pieces,
+                      tuple((a, b) for a, b, _, _ in bounds))
 
 
 # --------------------------------------------------------------------------- one yarn
@@ -174,14 +198,17 @@ YARN_OUTPUTS = ("bending", "extension", "projected", "inextensible", "extensiona
 def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
     """Energies and kinematics of one yarn as a ``ca.Function`` (SX), to be mapped over yarns.
 
-    Inputs θ (M), u/L (M; u₀ = 0 before them), z₀/L, a (crossings), S, EA, B.
+    Inputs θ (M), u/L (M; u₀ = 0 before them), z/L at the crossing nodes, a (crossings),
+    S, EA, B. ``closure`` holds one condition per piece between two heights (a
+    half-wave, or an end piece from the mid-plane z = 0): z_end − z_start + Σ ℓ sin θ = 0,
+    so that every constraint involves only the segments of one piece.
     ``turning`` is (θ(+a) − θ(−a))/(2a) at each crossing, θ interpolated
     between the midpoints of the last patch segment and the first regular
     one on each side (chain.crimp_curvature); zero for punctual contact.
     """
     m, n = layout.size, layout.crossings
     th, u = ca.SX.sym("theta", m), ca.SX.sym("u", m)
-    z0, a = ca.SX.sym("z0"), ca.SX.sym("a", n)
+    zc, a = ca.SX.sym("z", n), ca.SX.sym("a", n)
     arc, ea, bend_k = ca.SX.sym("S"), ca.SX.sym("EA"), ca.SX.sym("B")
     l0 = layout.reference_lengths(arc, a)
     disp = length_unit_m * u
@@ -194,8 +221,12 @@ def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
         bend = ca.sum1(bend_k / (l0 + l0_prev) * (th - th_prev) ** 2)  # ½ B/ℓ̄ Δθ², ℓ̄ = mean
     else:
         bend = ca.sum1(bend_k / (l0[1:] + l0[:-1]) * (th[1:] - th[:-1]) ** 2)
-    z = length_unit_m * z0 - ca.vertcat(0, ca.cumsum(l * s))
-    zbar = ca.mtimes(ca.DM(layout.weights), z)
+    rise = l * s
+    zc_m = length_unit_m * zc
+    zbar = zc_m - ca.mtimes(ca.DM(layout.drops), rise)
+    start = ca.vertcat(*(zc_m[i] if i >= 0 else 0 for i, _ in layout.piece_ends))
+    end = ca.vertcat(*(zc_m[i] if i >= 0 else 0 for _, i in layout.piece_ends))
+    closure = end - start + ca.mtimes(ca.DM(layout.pieces), rise)
     ps = layout.patch_segments
     turning = ca.SX.zeros(n)
     if ps > 0:
@@ -208,9 +239,9 @@ def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
                 sides.append(th[int(idx[ps - 1])] + t * (th[int(idx[ps])] - th[int(idx[ps - 1])]))
             turning[j] = (sides[0] - sides[1]) / (2.0 * a[j])
     values = [bend, ext, ca.sum1(l * c), ca.sum1(l0 * c), ca.sum1(du * c), ca.sum1(l),
-              z[-1] - z[0], zbar, turning, ca.mmin(l / l0), ca.mmax(ca.fabs(th)), l0]
-    return ca.Function("yarn", [th, u, z0, a, arc, ea, bend_k], values,
-                       ["theta", "u", "z0", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
+              closure, zbar, turning, ca.mmin(l / l0), ca.mmax(ca.fabs(th)), l0]
+    return ca.Function("yarn", [th, u, zc, a, arc, ea, bend_k], values,
+                       ["theta", "u", "z", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
 
 
 def turning_at(theta, l0, layout: YarnLayout, semi_axes) -> np.ndarray:
@@ -278,8 +309,8 @@ class PatchModel:
         x = np.asarray(x, float).ravel()
         j, k = self.shape
         shapes = {"angle_warp": (self.layout_warp.size, k), "displacement_warp": (self.layout_warp.size, k),
-                  "height_warp": (1, k), "angle_weft": (self.layout_weft.size, j),
-                  "displacement_weft": (self.layout_weft.size, j), "height_weft": (1, j),
+                  "height_warp": (j, k), "angle_weft": (self.layout_weft.size, j),
+                  "displacement_weft": (self.layout_weft.size, j), "height_weft": (k, j),
                   "compression_warp": (j, k), "compression_weft": (j, k)}
         out = {}
         for name, sl in self.slices.items():
@@ -335,13 +366,11 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
 
     # unknowns
     parts = [("angle_warp", ca.MX.sym("th_wa", lay_wa.size, K)),
-             ("displacement_warp", ca.MX.sym("u_wa", lay_wa.size, K))]
-    if periodic:
-        parts.append(("height_warp", ca.MX.sym("z_wa", 1, K)))
-    parts += [("angle_weft", ca.MX.sym("th_we", lay_we.size, J)),
-              ("displacement_weft", ca.MX.sym("u_we", lay_we.size, J))]
-    if periodic:
-        parts.append(("height_weft", ca.MX.sym("z_we", 1, J)))
+             ("displacement_warp", ca.MX.sym("u_wa", lay_wa.size, K)),
+             ("height_warp", ca.MX.sym("z_wa", J, K)),
+             ("angle_weft", ca.MX.sym("th_we", lay_we.size, J)),
+             ("displacement_weft", ca.MX.sym("u_we", lay_we.size, J)),
+             ("height_weft", ca.MX.sym("z_we", K, J))]
     if scene.contact.compression:
         parts += [("compression_warp", ca.MX.sym("xi_wa", J, K)),
                   ("compression_weft", ca.MX.sym("xi_we", J, K))]
@@ -355,14 +384,12 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     def family(tag, fn, th, u, z, a, arc):
         d = mat[f"{tag}.diameter_m"]
         ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
-        res = fn(theta=th, u=u, z0=z, a=a, S=arc, EA=ea, B=mat[f"{tag}.bending_stiffness_Nm2"])
-        return res
+        return fn(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=mat[f"{tag}.bending_stiffness_Nm2"])
 
-    zeros_k, zeros_j = ca.MX.zeros(1, K), ca.MX.zeros(1, J)
-    wa = family("warp", f_wa, sym["angle_warp"], sym["displacement_warp"],
-                sym.get("height_warp", zeros_k), pm["a_wa"], pm["arc"][0])
-    we = family("weft", f_we, sym["angle_weft"], sym["displacement_weft"],
-                sym.get("height_weft", zeros_j), pm["a_we"].T, pm["arc"][1])
+    wa = family("warp", f_wa, sym["angle_warp"], sym["displacement_warp"], sym["height_warp"],
+                pm["a_wa"], pm["arc"][0])
+    we = family("weft", f_we, sym["angle_weft"], sym["displacement_weft"], sym["height_weft"],
+                pm["a_we"].T, pm["arc"][1])
 
     sign = np.where((np.add.outer(np.arange(J), np.arange(K)) % 2) == 0, 1.0, -1.0)
     sg = ca.DM(sign)
@@ -390,11 +417,11 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     potential = u_bend + u_ext + u_comp - work
 
     scale = FORCE_UNIT_N * unit
-    g_parts = [("gap", ca.vec(gap) / unit), ("closure_warp", wa["closure"].T / unit),
-               ("closure_weft", we["closure"].T / unit)]
-    if periodic:
-        g_parts.append(("mean_height", (ca.sum2(sym["height_warp"]) + ca.sum2(sym["height_weft"]))
-                        / (K + J)))
+    g_parts = [("gap", ca.vec(gap) / unit), ("closure_warp", ca.vec(wa["closure"]) / unit),
+               ("closure_weft", ca.vec(we["closure"]) / unit)]
+    if periodic:  # the mean height of the first crossing node of every yarn is 0
+        g_parts.append(("mean_height", (ca.sum2(sym["height_warp"][0, :])
+                                        + ca.sum2(sym["height_weft"][0, :])) / (K + J)))
     g_slices, start = {}, 0
     for name, e in g_parts:
         g_slices[name] = slice(start, start + e.numel())

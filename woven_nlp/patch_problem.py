@@ -153,7 +153,10 @@ class PatchProblem:
                             ca.mtimes([pf, jg.T, pa])],
                            [ca.mtimes([pa, jg, pf]), ca.DM(ca.Sparsity.diag(ng), 1.0 - act)]])
         rhs = -ca.vertcat(ca.mtimes(pf, lxp), ca.mtimes(pa, gp))
-        sol_ = np.asarray(ca.solve(kkt, rhs, "csparse"))
+        # sparse LU on the AMD-permuted matrix (unpermuted, the fill makes it ~10× slower)
+        perm = kkt.sparsity().amd()
+        sol_ = np.zeros((nx + ng, 2))
+        sol_[perm] = np.asarray(ca.solve(kkt[perm, perm], rhs[perm, :], "csparse"))
         return sol_[:nx], sol_[nx:]
 
     def patch_newton_step(self, sol: Solution, p, values, a):
@@ -292,11 +295,10 @@ class PatchProblem:
                 th, u = chain(views[f"angle_{tag}"], views[f"displacement_{tag}"], s, layout)
                 ths.append(th)
                 us.append(u)
-                zs.append(0.5 * s[0] * rise[tag] / m.length_unit_m)
+                zs.append(0.5 * s * rise[tag] / m.length_unit_m)
             x[m.slices[f"angle_{tag}"]] = np.concatenate(ths)
             x[m.slices[f"displacement_{tag}"]] = np.concatenate(us)
-            if f"height_{tag}" in m.slices:
-                x[m.slices[f"height_{tag}"]] = zs
+            x[m.slices[f"height_{tag}"]] = np.concatenate(zs)
         if "compression" in views:
             x[m.slices["compression_warp"]] = views["compression"][0]
             x[m.slices["compression_weft"]] = views["compression"][1]

@@ -1,0 +1,176 @@
+"""Domains (MODEL.md §7): the patches against the unit cell, per-yarn loads, the automatic choice.
+
+Independent references: the unit cell (a different NLP, one reduced
+half-wave per family) for the patches under uniform load; the mirror
+symmetry of the scene and the vertical statics of every yarn for a
+non-uniform load; closed-form unknown counts for the builder.
+"""
+
+import runpy
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from woven_nlp import presets
+from woven_nlp.cli import main
+from woven_nlp.domains import choose_domain, nlp_size
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.nlp import DEFAULT_TOL
+from woven_nlp.results import COLUMNS
+from woven_nlp.scene import SceneError
+
+GLASS = presets.get("glass-case1")
+#: solver bookkeeping, not physics: these columns differ between two different NLPs
+BOOKKEEPING = ("iterations", "patch_iterations", "solve_time_s", "status")
+
+
+def scene(warps=4, wefts=4, **values):
+    base = {"weave.warp_count": warps, "weave.weft_count": wefts, "load.steps": 3}
+    base.update({k.replace("__", "."): v for k, v in values.items()})
+    return GLASS.with_values(base)
+
+
+def assert_same_csv(a, b):
+    for col in COLUMNS:
+        if col in BOOKKEEPING:
+            continue
+        x, y = a[col], b[col]
+        # 1e-8 relative to the column's scale: both are IPOPT solutions at tol 1e-10 and
+        # patch sizes consistent to 1e-9 (loadpath.PATCH_TOL) of the same discrete equations
+        scale = max(np.max(np.abs(x)), 1e-300)
+        assert np.max(np.abs(x - y)) <= 1e-8 * scale, col
+
+
+@pytest.mark.parametrize("warps, wefts, points, compression, alpha", [
+    (4, 4, 1, True, 0.0),
+    (4, 4, 15, False, 1.0),
+    (6, 4, 15, True, 0.0),
+    (6, 4, 1, False, 1.0),
+], ids=["4x4-1R-comp-uni", "4x4-15R-rigid-bi", "6x4-15R-comp-uni", "6x4-1R-rigid-bi"])
+def test_periodic_patch_reproduces_the_unit_cell(warps, wefts, points, compression, alpha):
+    sc = scene(warps, wefts, contact__points=points, contact__compression=compression,
+               load__biaxial_ratio=alpha)
+    cell = sweep(sc)
+    patch = sweep(sc.with_values({"domain.kind": "periodic-patch"}))
+    assert cell.domain == "unit-cell" and patch.domain == "periodic-patch"
+    assert cell.complete and patch.complete
+    assert_same_csv(cell, patch)
+
+
+@pytest.mark.parametrize("warps, wefts, points", [(4, 4, 15), (6, 4, 1)])
+def test_finite_patch_equals_the_unit_cell_under_uniform_load(warps, wefts, points):
+    # The ends sit on the mid-plane at half-wave midpoints, where the periodic solution is
+    # point-symmetric (z = 0, no moment): the pinned ends reproduce it exactly, at every count.
+    sc = scene(warps, wefts, contact__points=points, load__biaxial_ratio=0.5)
+    cell = sweep(sc)
+    finite = sweep(sc.with_values({"domain.kind": "finite-patch"}))
+    assert finite.domain == "finite-patch" and finite.complete
+    assert_same_csv(cell, finite)
+
+
+@pytest.fixture(scope="module")
+def one_warp_pulled():
+    factors = [1.0] * 6
+    factors[2] = 2.0
+    sc = scene(6, 4, contact__points=15, load__warp_factors=factors, load__warp_max_N=10.0)
+    problem = build_problem(sc)
+    return problem, sweep(sc, problem=problem)
+
+
+def test_one_warp_pulled_harder_is_symmetric_about_it(one_warp_pulled):
+    problem, result = one_warp_pulled
+    assert problem.kind == "periodic-patch" and result.complete
+    st = result.states[-1]
+    v = st.values
+    j, k = problem.model.shape
+    mirror = [(2 - d) % k for d in range(k)]  # warp 2 − d  ↔  warp 2 + d (periodic in y)
+    per_warp = {"du": v["du_warp_m"], "arc": v["arc_warp_m"],
+                "N": v["reaction_N"].reshape(j, k, order="F"),
+                "a": st.semi_axes[:j * k].reshape(j, k, order="F")}
+    for name, arr in per_warp.items():
+        arr = np.atleast_2d(arr)
+        # mirror images solve mirror equations: equal to the solver tolerance
+        np.testing.assert_allclose(arr[:, [(2 + d) % k for d in range(k)]], arr[:, mirror],
+                                   rtol=1e-6, err_msg=name)
+
+
+def test_one_warp_pulled_harder_shares_load_as_statics_requires(one_warp_pulled):
+    problem, result = one_warp_pulled
+    v = result.states[-1].values
+    j, k = problem.model.shape
+    crimp = v["arc_warp_m"] / v["projected_warp_m"] - 1.0
+    others = np.delete(np.arange(k), 2)
+    assert np.all(crimp[2] < crimp[others])                 # it straightens more
+    assert np.all(v["du_warp_m"][2] > v["du_warp_m"][others])
+    n = v["reaction_N"].reshape(j, k, order="F")
+    # the straighter, harder-pulled warp presses hardest on the wefts; its neighbours next
+    assert np.all(n[:, 2] > n[:, 1]) and np.all(n[:, 1] > n[:, 0])
+    # vertical statics of every yarn: its crossing forces, up and down, balance
+    sign = problem.model.sign
+    tol = 100 * DEFAULT_TOL * n.sum()  # IPOPT stationarity in the heights, summed over crossings
+    assert np.all(np.abs((sign * n).sum(axis=0)) <= tol)    # each warp
+    assert np.all(np.abs((sign * n).sum(axis=1)) <= tol)    # each weft
+
+
+@pytest.mark.parametrize("name", presets.names())
+def test_auto_picks_the_unit_cell_for_every_preset(name):
+    assert choose_domain(presets.get(name))[0] == "unit-cell"
+
+
+def test_auto_picks_a_patch_as_soon_as_one_factor_differs():
+    sc = scene(4, 4, load__weft_factors=[1.0, 1.0, 1.0, 1.0 + 1e-9])
+    assert choose_domain(sc)[0] == "periodic-patch"
+    with pytest.raises(SceneError, match="uniform load"):
+        choose_domain(sc.with_values({"domain.kind": "unit-cell"}))
+
+
+def test_builder_leaves_out_what_the_scene_does_not_use():
+    n_seg = 12
+    sc = scene(4, 6, contact__points=1, contact__compression=False, load__biaxial_ratio=0.0,
+               domain__kind="periodic-patch", discretization__segments_per_half_wave=n_seg)
+    problem = build_problem(sc)
+    m = problem.model
+    k, j = 4, 6
+    assert not any(name.startswith("compression") for name in m.slices)
+    count = {name: s.stop - s.start for name, s in m.slices.items()}
+    # punctual: every half-wave is n_seg regular segments, no patch segments
+    assert count["angle_warp"] == count["displacement_warp"] == k * j * n_seg
+    assert count["angle_weft"] == count["displacement_weft"] == j * k * n_seg
+    assert count["height_warp"] == count["height_weft"] == j * k
+    assert nlp_size(problem)["variables"] == 4 * j * k * n_seg + 2 * j * k
+    # contacts + one chain condition per half-wave + the mean height
+    assert m.g.numel() == j * k + 2 * j * k + 1
+    load_weft = m.p[m.p_slices["load"].start + 1]
+    assert not ca.depends_on(m.f, load_weft)  # no weft load term at alpha = 0
+    biaxial = build_problem(sc.with_values({"load.biaxial_ratio": 1.0})).model
+    assert ca.depends_on(biaxial.f, biaxial.p[biaxial.p_slices["load"].start + 1])
+    cell = build_problem(sc.with_values({"domain.kind": "auto"})).model
+    assert "compression" not in cell.slices
+    assert cell.x.numel() == 4 * (n_seg // 2)  # two reduced chains: θ and u of n_seg/2 segments
+
+
+def test_sweep_explain_prints_domain_reason_and_size(tmp_path, capsys):
+    rc = main(["sweep", "--preset", "glass-case1", "--steps", "1", "--contact-points", "1",
+               "--set", "load.warp_factors=[1,1,2,1]", "--set", "weave.warp_count=4",
+               "--set", "weave.weft_count=4", "--explain", "--quiet", "--out", str(tmp_path)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "domain: periodic-patch" in out and "warp factors differ from 1 at warps [2]" in out
+    problem = build_problem(GLASS.with_values({"contact.points": 1, "weave.warp_count": 4,
+                                               "weave.weft_count": 4,
+                                               "load.warp_factors": [1, 1, 2, 1]}))
+    size = nlp_size(problem)
+    assert (f"NLP: {size['variables']} variables, {size['constraints']} constraints, "
+            f"{size['hessian_nonzeros']} Hessian non-zeros") in out
+    header = (tmp_path / "sweep.csv").read_text().splitlines()[0]
+    assert header == ",".join(COLUMNS)
+
+
+def test_bench_patch_scaling_smoke(capsys):
+    path = Path(__file__).parents[1] / "scripts" / "bench_patch_scaling.py"
+    bench = runpy.run_path(str(path))["main"]
+    bench(["--sizes", "2", "4", "--steps", "1", "--points", "1", "--no-paper"])
+    out = capsys.readouterr().out
+    assert "growth exponent" in out and "4x4" in out
