@@ -49,7 +49,7 @@ def choose_domain(scene: Scene) -> tuple[str, str]:
 def nlp_size(problem) -> dict[str, int]:
     """Variables, constraints and non-zeros of the Lagrangian's Hessian (the triangle
     CasADi gives IPOPT) of a built problem."""
-    solver = problem.solver.cold
+    solver = problem.solver.warm
     hess = solver.get_function("nlp_hess_l").sparsity_out(0)
     return {"variables": int(problem.model.x.numel()),
             "constraints": int(problem.model.g.numel()),

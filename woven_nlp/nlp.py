@@ -66,11 +66,12 @@ def ipopt_options(tol: float = DEFAULT_TOL, warm: bool = True, **extra) -> dict:
 class Solver:
     """``nlpsol`` of a model (anything with x, p, f, g and bounds), cold and warm."""
 
-    def __init__(self, model, tol: float = DEFAULT_TOL, **ipopt_extra):
+    def __init__(self, model, tol: float = DEFAULT_TOL, cold: bool = True, **ipopt_extra):
+        """``cold=False``: only the warm-start solver (every solve gets multipliers)."""
         t0 = time.perf_counter()
         problem = {"x": model.x, "p": model.p, "f": model.f, "g": model.g}
         self.cold = ca.nlpsol("woven_cold", "ipopt", problem,
-                              ipopt_options(tol, warm=False, **ipopt_extra))
+                              ipopt_options(tol, warm=False, **ipopt_extra)) if cold else None
         self.warm = ca.nlpsol("woven_warm", "ipopt", problem,
                               ipopt_options(tol, warm=True, **ipopt_extra))
         self.lbx, self.ubx = model.lbx, model.ubx
@@ -82,6 +83,8 @@ class Solver:
         x0 = np.clip(np.asarray(x0, float), self.lbx, self.ubx)
         args = dict(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         solver = self.cold
+        if solver is None and (lam_x0 is None or lam_g0 is None):
+            raise ValueError("this solver is warm-start only: give lam_x0 and lam_g0")
         if lam_x0 is not None and lam_g0 is not None:
             solver = self.warm
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)

@@ -61,8 +61,9 @@ class PatchProblem:
         t0 = time.perf_counter()
         self.scene, self.kind, self.reason = scene, kind, reason
         self.model: PatchModel = build_patch(scene, kind)
-        self.solver = Solver(self.model, tol=tol, **ipopt_extra)
-        self._kkt = _sparse_kkt(self.model)
+        # warm-start only: the rest state starts from the unit cell's solution and multipliers
+        self.solver = Solver(self.model, tol=tol, cold=False, **ipopt_extra)
+        self._kkt_p = None
         uniform = dataclasses.replace(
             scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
             domain=Domain("unit-cell"))
@@ -140,8 +141,13 @@ class PatchProblem:
 
     def _sensitivity(self, sol: Solution, p):
         """dx/dā and dλ_g/dā along the two uniform directions, from one sparse KKT solve."""
-        h, jg, lxp, gp = self._kkt(sol.x, p, sol.lam_g)
         m = self.model
+        if self._kkt_p is None:  # built on first use: punctual contact never needs it
+            self._kkt_p = _parametric_derivatives(m)
+        h_upper = self.solver.warm.get_function("nlp_hess_l")(sol.x, p, 1.0, sol.lam_g)
+        h = h_upper + h_upper.T - ca.diag(ca.diag(h_upper))
+        jg = self.solver.warm.get_function("nlp_jac_g")(sol.x, p)[1]
+        lxp, gp = self._kkt_p(sol.x, p, sol.lam_g)
         near_lb = np.isfinite(m.lbx) & (sol.x - m.lbx <= BOUND_ACTIVE_TOL)
         near_ub = np.isfinite(m.ubx) & (m.ubx - sol.x <= BOUND_ACTIVE_TOL)
         free = (~(near_lb | near_ub)).astype(float)
@@ -198,9 +204,7 @@ class PatchProblem:
         from .loadpath import MAX_PATCH_ITERATIONS, PATCH_TOL, State, SweepError
 
         a = np.array(a_start, dtype=float)
-        x0 = warm.solution.x if warm else self._guess
-        lam_x = warm.solution.lam_x if warm else None
-        lam_g = warm.solution.lam_g if warm else None
+        x0, lam_x, lam_g = warm.solution.x, warm.solution.lam_x, warm.solution.lam_g
         iters, seconds = 0, 0.0
         for it in range(1, MAX_PATCH_ITERATIONS + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
@@ -251,9 +255,9 @@ class PatchProblem:
         sc = self.scene
         targets = np.concatenate([np.full(k, j * sc.weave.weft_spacing_m),
                                   np.full(j, k * sc.weave.warp_spacing_m)])
-        self._guess = self._tile(cell_rest)
         a0 = np.repeat(np.asarray(cell_rest.semi_axes, float), self.crossings)
-        sol, state = self.solve_consistent(0.0, 0.0, a0, None, self.arc_lengths, targets)
+        start = self._tile(cell_rest, a0, targets)
+        sol, state = self.solve_consistent(0.0, 0.0, a0, start, self.arc_lengths, targets)
         if state is None:
             raise SweepError(f"rest state of the {self.kind}: IPOPT failed ({sol.status})")
         self.rest_projection = np.concatenate([state.values["projected_warp_m"],
@@ -262,8 +266,36 @@ class PatchProblem:
         state.values = self.evaluate(state.solution, p)
         return state
 
-    def _tile(self, cell_state) -> np.ndarray:
-        """Starting point: the unit cell's rest half-wave repeated over every yarn."""
+    def _tile(self, cell_state, semi_axes, targets):
+        """Warm start of the rest state: the unit cell's rest half-wave repeated over every
+        yarn, its contact and bound multipliers at every crossing, and the chain conditions'
+        multipliers by least squares on the Lagrangian's stationarity."""
+        from .loadpath import State
+
+        m = self.model
+        x = self._tile_primal(cell_state)
+        cell = self.cell.model
+        lam_x = np.zeros(x.size)
+        lam_g = np.zeros(m.g.numel())
+        lam_g[m.g_slices["gap"]] = cell_state.solution.lam_g[0]
+        if "compression" in cell.slices:
+            cx = cell_state.solution.lam_x[cell.slices["compression"]]
+            lam_x[m.slices["compression_warp"]] = cx[0]
+            lam_x[m.slices["compression_weft"]] = cx[1]
+        p = self.parameters(0.0, 0.0, semi_axes, self.arc_lengths, targets)
+        grad = np.asarray(self.solver.warm.get_function("nlp_grad_f")(x, p)[1]).ravel()
+        jac = self.solver.warm.get_function("nlp_jac_g")(x, p)[1]
+        rest = np.flatnonzero(m.lbg == m.ubg)
+        j_r = jac[list(rest), :]
+        residual = grad + np.asarray(ca.mtimes(jac.T, ca.DM(lam_g))).ravel() + lam_x
+        normal = ca.mtimes(j_r, j_r.T)
+        lam_g[rest] = -np.asarray(ca.solve(normal, ca.mtimes(j_r, ca.DM(residual)),
+                                           "csparse")).ravel()
+        sol = Solution(x, lam_x, lam_g, 0.0, True, "tiled", 0, 0.0)
+        return State(0.0, 0.0, semi_axes, sol, {}, np.zeros(0), 0, 0, 0.0)
+
+    def _tile_primal(self, cell_state) -> np.ndarray:
+        """The unit cell's rest half-wave repeated over every yarn."""
         cell, m = self.cell.model, self.model
         views = cell.unpack(cell_state.solution.x)
         odd = self.scene.discretization.segments_per_half_wave % 2
@@ -345,8 +377,9 @@ class PatchProblem:
         return float(w), wp
 
 
-def _sparse_kkt(model: PatchModel) -> ca.Function:
-    """H, J_g and the derivatives of ∇ₓ𝓛 and g along the two uniform semi-axis directions."""
+def _parametric_derivatives(model: PatchModel) -> ca.Function:
+    """The derivatives of ∇ₓ𝓛 and g along the two uniform semi-axis directions (the KKT
+    matrix itself comes from the IPOPT solver's own Hessian and Jacobian functions)."""
     x, p, f, g = model.x, model.p, model.f, model.g
     lam = ca.SX.sym("lam_g", g.numel())
     lag = f + ca.dot(lam, g)
@@ -357,6 +390,6 @@ def _sparse_kkt(model: PatchModel) -> ca.Function:
     seed[start:start + n_c, 0] = 1.0
     seed[start + n_c:start + 2 * n_c, 1] = 1.0
     seed = ca.DM(seed)
-    return ca.Function("patch_kkt", [x, p, lam],
-                       [ca.hessian(lag, x)[0], ca.jacobian(g, x), ca.jtimes(grad, p, seed),
-                        ca.jtimes(g, p, seed)], ["x", "p", "lam_g"], ["H", "Jg", "Lxp", "gp"])
+    return ca.Function("patch_parametric", [x, p, lam],
+                       [ca.jtimes(grad, p, seed), ca.jtimes(g, p, seed)],
+                       ["x", "p", "lam_g"], ["Lxp", "gp"])
