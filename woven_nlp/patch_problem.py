@@ -19,9 +19,11 @@ reaction and crimp curvatures, F_c(a) = a_Hertz(N_c(a), κ_c(a)) − a_c = 0.
 The Jacobian is block-sparse, each crossing's F depending mostly on its own
 a; the Newton uses, for every crossing, the 2 × 2 block of F_c along the
 uniform change of all a_wa and of all a_we (two columns of the exact KKT
-sensitivity, one sparse factorisation per iteration). Under uniform load this
-is exactly the unit cell's Newton; under non-uniform load it is a
-quasi-Newton step converging to the same ``PATCH_TOL``.
+sensitivity, one sparse factorisation). The blocks are reused, across
+iterates and increments, while each step cuts the residual tenfold (chord steps; the sparse
+KKT factorisation is the expensive part), recomputed otherwise. Under
+uniform load the blocks are exactly the unit cell's Newton Jacobian; either
+way the iteration stops at the same ``PATCH_TOL`` as the unit cell's.
 
 Per-scene values (the CSV columns, results.COLUMNS): displacements, strains
 and crimps are the mean over the yarns of a family (each for the whole yarn),
@@ -49,6 +51,10 @@ from .scene import Domain, Scene
 
 log = logging.getLogger(__name__)
 
+#: The patch Jacobian of the first iterate is reused (chord steps) while each step cuts the
+#: residual at least by this factor; otherwise it is recomputed by the KKT sensitivity.
+CHORD_RATE = 0.1
+
 
 class PatchProblem:
     """A patch's model and solver, built once, plus its rest state (same interface as
@@ -64,6 +70,7 @@ class PatchProblem:
         # warm-start only: the rest state starts from the unit cell's solution and multipliers
         self.solver = Solver(self.model, tol=tol, cold=False, **ipopt_extra)
         self._kkt_p = None
+        self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
         uniform = dataclasses.replace(
             scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
             domain=Domain("unit-cell"))
@@ -165,13 +172,13 @@ class PatchProblem:
         sol_[perm] = np.asarray(ca.solve(kkt[perm, perm], rhs[perm, :], "csparse"))
         return sol_[:nx], sol_[nx:]
 
-    def patch_newton_step(self, sol: Solution, p, values, a):
-        """Block-diagonal Newton step on F_c(a) = a_Hertz(N_c, κ_c) − a_c (module docstring)."""
+    def patch_jacobian(self, sol: Solution, p, values, kappa, h) -> np.ndarray:
+        """(n, 2, 2) blocks ∂F_c/∂(ā_wa, ā_we) along the uniform directions (module docstring):
+        dN/dā and dθ/dā by the exact KKT sensitivity, ∂a_Hertz/∂N = a/(3N) exactly,
+        ∂a_Hertz/∂κ by central differences of the closed form."""
         m, n = self.model, self.crossings
         force = values["reaction_N"]
-        kappa, dk_dx, dk_da = m.curvature(sol.x, p)
-        kappa = np.asarray(kappa).ravel()
-        h = self._ellipses(force, kappa)
+        _, dk_dx, dk_da = m.curvature(sol.x, p)
         dx, dlam = self._sensitivity(sol, p)
         dn = -dlam[m.g_slices["gap"]] * FORCE_UNIT_N                     # (n, 2)
         dkap = np.asarray(ca.mtimes(dk_dx, ca.DM(dx))) + np.asarray(dk_da)  # (2n, 2)
@@ -184,18 +191,32 @@ class PatchProblem:
             km[i * n:(i + 1) * n] -= step
             dh_dk[:, i] = (self._ellipses(force, kp) - self._ellipses(force, km)) / np.tile(
                 2 * step, 2)
+        blocks = np.empty((n, 2, 2))
+        for c in range(n):
+            rows = [c, n + c]
+            blocks[c] = (np.outer(h[rows] / (3.0 * force[c]), dn[c]) + dh_dk[rows] @ dkap[rows]
+                         - np.eye(2))
+        return blocks
+
+    def patch_newton_step(self, sol: Solution, p, values, a, blocks=None):
+        """Block-diagonal (quasi-)Newton step on F_c(a) = a_Hertz(N_c, κ_c) − a_c.
+
+        ``blocks`` from an earlier iterate are reused (chord steps) when given; returns
+        (residual, step, blocks)."""
+        n = self.crossings
+        kappa = np.asarray(self.model.curvature(sol.x, p)[0]).ravel()
+        h = self._ellipses(values["reaction_N"], kappa)
+        if blocks is None:
+            blocks = self.patch_jacobian(sol, p, values, kappa, h)
         residual = h - a
         step = np.empty(2 * n)
         for c in range(n):
             rows = [c, n + c]
-            hc = h[rows]
-            jac = (np.outer(hc / (3.0 * force[c]), dn[c]) + dh_dk[rows] @ dkap[rows]
-                   - np.eye(2))
             try:
-                step[rows] = -np.linalg.solve(jac, residual[rows])
+                step[rows] = -np.linalg.solve(blocks[c], residual[rows])
             except np.linalg.LinAlgError:
                 step[rows] = 0.5 * residual[rows]
-        return residual, step
+        return residual, step, blocks
 
     # ----------------------------------------------------------------- solves
     def solve_consistent(self, load_warp, load_weft, a_start, warm, arc_lengths=None,
@@ -206,6 +227,7 @@ class PatchProblem:
         a = np.array(a_start, dtype=float)
         x0, lam_x, lam_g = warm.solution.x, warm.solution.lam_x, warm.solution.lam_g
         iters, seconds = 0, 0.0
+        blocks, last = self._blocks, np.inf
         for it in range(1, MAX_PATCH_ITERATIONS + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
             sol = self.solver.solve(p, x0, lam_x, lam_g)
@@ -229,10 +251,16 @@ class PatchProblem:
                 raise SweepError("a contact opened (N = 0): no Hertz patch to spread the "
                                  "reaction over; use punctual contact for this scene")
             try:
-                residual, step = self.patch_newton_step(sol, p, values, a)
+                residual, step, blocks = self.patch_newton_step(sol, p, values, a, blocks)
+                size = np.max(np.abs(residual) / a)
+                if size > CHORD_RATE * last and size > PATCH_TOL:
+                    # the reused Jacobian no longer contracts well: refresh it
+                    residual, step, blocks = self.patch_newton_step(sol, p, values, a)
+                last = size
             except SweepError as exc:
                 sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
                 return sol, None
+            self._blocks = blocks
             if np.all(np.abs(residual) <= PATCH_TOL * a):
                 break
             a = np.maximum(a + step, 0.5 * a)
