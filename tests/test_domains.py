@@ -134,7 +134,7 @@ def test_builder_leaves_out_what_the_scene_does_not_use():
     m = problem.model
     k, j = 4, 6
     assert not any(name.startswith("compression") for name in m.slices)
-    count = {name: s.stop - s.start for name, s in m.slices.items()}
+    count = {name: len(idx) for name, idx in m.slices.items()}
     # punctual: every half-wave is n_seg regular segments, no patch segments
     assert count["angle_warp"] == count["displacement_warp"] == k * j * n_seg
     assert count["angle_weft"] == count["displacement_weft"] == j * k * n_seg

@@ -61,7 +61,8 @@ def explain(problem) -> str:
     sc = problem.scene
     size = nlp_size(problem)
     m = problem.model
-    unknowns = {k: s.stop - s.start for k, s in m.slices.items()}
+    unknowns = {k: (s.stop - s.start if isinstance(s, slice) else len(s))
+                for k, s in m.slices.items()}
     parts = ", ".join(f"{k} {n}" for k, n in unknowns.items())
     omitted = []
     if not sc.contact.compression:

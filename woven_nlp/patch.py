@@ -287,7 +287,7 @@ class PatchModel:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    slices: dict[str, slice]
+    slices: dict[str, np.ndarray]  # indices into x, in the column-major order of each matrix
     p_slices: dict[str, slice]
     g_slices: dict[str, slice]
     outputs: ca.Function
@@ -313,8 +313,8 @@ class PatchModel:
                   "displacement_weft": (self.layout_weft.size, j), "height_weft": (k, j),
                   "compression_warp": (j, k), "compression_weft": (j, k)}
         out = {}
-        for name, sl in self.slices.items():
-            v = x[sl].reshape(shapes[name], order="F")
+        for name, idx in self.slices.items():
+            v = x[idx].reshape(shapes[name], order="F")
             if name.startswith(("displacement", "height")):
                 v = v * self.length_unit_m
             out[name] = v
@@ -375,11 +375,27 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
         parts += [("compression_warp", ca.MX.sym("xi_wa", J, K)),
                   ("compression_weft", ca.MX.sym("xi_we", J, K))]
     sym = dict(parts)
+    # x holds, yarn after yarn, [θ; u/L; z/L] of that yarn (then ξ crossing by crossing):
+    # coupled unknowns sit close together, which keeps CasADi's sparsity detection cheap
+    groups = [("angle_warp", "displacement_warp", "height_warp"),
+              ("angle_weft", "displacement_weft", "height_weft")]
+    if scene.contact.compression:
+        groups.append(("compression_warp", "compression_weft"))
     slices, start = {}, 0
-    for name, s in parts:
-        slices[name] = slice(start, start + s.numel())
-        start += s.numel()
-    x_mx = ca.vertcat(*(ca.vec(s) for _, s in parts))
+    for names in groups:
+        rows = sum(sym[nm].shape[0] for nm in names)
+        cols = sym[names[0]].shape[1]
+        offset = 0
+        for nm in names:
+            r, c = sym[nm].shape
+            # column-major order of the named matrix
+            slices[nm] = (start + np.arange(c)[:, None] * rows + offset
+                          + np.arange(r)[None, :]).ravel()
+            offset += r
+        start += rows * cols
+    x_mx = ca.MX.sym("x", start)
+    sym = {nm: ca.reshape(x_mx[[int(i) for i in idx]], sym[nm].shape)
+           for nm, idx in slices.items()}
 
     def family(tag, fn, th, u, z, a, arc):
         d = mat[f"{tag}.diameter_m"]
