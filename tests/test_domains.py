@@ -70,6 +70,26 @@ def test_finite_patch_equals_the_unit_cell_under_uniform_load(warps, wefts, poin
     assert_same_csv(cell, finite)
 
 
+def test_finite_patch_differs_from_the_periodic_one_near_the_ends_only():
+    # One warp pulled harder: the wefts' pinned ends (z = 0 on the mid-plane) are no
+    # longer inflection points of the periodic solution; the difference is largest at the
+    # edge warps and decays into the middle of the patch.
+    k = 8
+    factors = [1.0] * k
+    factors[3] = 2.0
+    base = scene(k, 4, contact__points=1, load__steps=2, load__warp_factors=factors,
+                 load__warp_max_N=10.0)
+    n = {}
+    for kind in ("periodic-patch", "finite-patch"):
+        r = sweep(base.with_values({"domain.kind": kind}))
+        assert r.complete
+        n[kind] = r.states[-1].values["reaction_N"].reshape(4, k, order="F")
+    diff = np.abs(n["finite-patch"] - n["periodic-patch"]).max(axis=0)
+    left, right = diff[: k // 2], diff[k // 2:][::-1]   # from each edge warp inwards
+    assert np.all(np.diff(left) < 0) and np.all(np.diff(right) < 0)
+    assert diff[[0, -1]].min() > 50 * diff[[3, 4]].max()
+
+
 @pytest.fixture(scope="module")
 def one_warp_pulled():
     factors = [1.0] * 6

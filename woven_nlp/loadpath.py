@@ -16,6 +16,10 @@
    halvings); if it still fails the sweep stops, keeps every converged
    increment and names the load that failed and IPOPT's status.
 
+The sweep is the same for every domain (:mod:`woven_nlp.domains`): the
+unit cell's :class:`Problem` here, a patch's
+:class:`woven_nlp.patch_problem.PatchProblem` with the same methods.
+
 Works are integrated by the trapezoid rule over every converged state
 (increments and sub-steps): W_ext = ∫ P dΔu over both yarn families and
 W_patch = ∫ (∂𝓛/∂a) da (MODEL.md §6).

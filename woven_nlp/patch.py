@@ -92,10 +92,8 @@ class YarnLayout:
         return (nr - 1) // 2 if nr % 2 else nr // 2
 
     def reference_lengths(self, arc_length, semi_axes):
-        """ℓ⁰ (floats or CasADi) for rest arc S per half-wave and the crossings' semi-axes."""
-        return self.s_coef * arc_length + self.a_coef @ semi_axes if isinstance(
-            semi_axes, np.ndarray) else ca.DM(self.s_coef) * arc_length + ca.mtimes(
-            ca.DM(self.a_coef), semi_axes)
+        """ℓ⁰ = s_coef·S + a_coef·a (CasADi) for rest arc S per half-wave and the semi-axes."""
+        return ca.DM(self.s_coef) * arc_length + ca.mtimes(ca.DM(self.a_coef), semi_axes)
 
 
 def _patch_side(points: int) -> list[float]:
@@ -460,7 +458,6 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
 
     lam_mx = ca.MX.sym("lam_g", g_mx.numel())
     lag = potential / scale + ca.dot(lam_mx, g_mx)
-    a_all = ca.vertcat(ca.vec(pm["a_wa"]), ca.vec(pm["a_we"]))
     dlda = ca.vertcat(ca.gradient(lag, pm["a_wa"]), ca.gradient(lag, pm["a_we"])) * scale
     reaction = -lam_mx[g_slices["gap"]] * FORCE_UNIT_N
     named = {
@@ -493,7 +490,6 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     yarn_values = ca.Function("yarn_values", [x_mx, p_mx],
                               [wa["rest_lengths"], we["rest_lengths"]],
                               ["x", "p"], ["warp", "weft"]).expand()
-    del a_all
     return PatchModel(
         scene=scene, kind=kind, layout_warp=lay_wa, layout_weft=lay_we, length_unit_m=unit,
         x=x, p=p, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,

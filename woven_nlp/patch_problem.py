@@ -334,7 +334,6 @@ class PatchProblem:
             du_r = np.diff(np.concatenate([[0.0], u_r]))
             th_hw = np.concatenate([theta_r, theta_r[::-1][odd:]])
             du_hw = np.concatenate([du_r, du_r[::-1][odd:]])
-            half = len(theta_r)
             if layout.periodic:
                 th = np.concatenate([s * th_hw for s in signs])
                 du = np.tile(du_hw, len(signs))
@@ -342,7 +341,6 @@ class PatchProblem:
                 th = np.concatenate([-signs[0] * theta_r[::-1]]
                                     + [s * th_hw for s in signs[:-1]] + [signs[-1] * theta_r])
                 du = np.concatenate([du_r[::-1]] + [du_hw] * (len(signs) - 1) + [du_r])
-            assert th.size == layout.size and half > 0
             return th, np.cumsum(du) / m.length_unit_m
 
         rise = {"warp": cell_state.values["rise_warp_m"], "weft": cell_state.values["rise_weft_m"]}

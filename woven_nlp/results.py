@@ -2,7 +2,10 @@
 
 Displacements are for a whole yarn of the scene (a warp has weft_count
 half-waves), energies and works for the whole scene (warp_count × weft_count
-unit cells), so that every domain reports the same columns.
+unit cells), so that every domain reports the same columns. A patch reports
+means over its yarns (displacements, strains, crimps) and crossings (reaction,
+semi-axes, compressions; contact area the mean of π a b), sums for energies
+and works (:mod:`woven_nlp.patch_problem`).
 
 * ``du_*_m`` = X − X⁰ of the yarn, split into ``*_flex_m`` (inextensible
   projection, Σ ℓ⁰ cos θ − X⁰) and ``*_ext_m`` (Σ (ℓ − ℓ⁰) cos θ);
