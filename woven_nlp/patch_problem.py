@@ -131,19 +131,36 @@ class PatchProblem:
         return np.concatenate([(m.sign * t_wa).ravel(order="F"),
                                (-m.sign * t_we.T).ravel(order="F")])
 
-    def _reported_axes(self, values, x, p):
-        """Punctual contact: the Hertz ellipse of each crossing, a small fixed point on floats."""
+    def _reported_axes(self, values, x, p, guess):
+        """Punctual contact: the Hertz ellipse of each crossing, the fixed point
+        a = a_Hertz(N, κ(a)) on floats (per-semi-axis secant steps, damped steps where the
+        secant slope is unreliable), started from ``guess`` (the predicted semi-axes) when
+        it is usable, else from the ellipse without crimp curvature."""
         from .loadpath import PATCH_TOL, SweepError
 
         n = np.maximum(values["reaction_N"], 0.0)
         if np.any(n == 0.0):
             raise SweepError("a contact opened (N = 0)")
-        a = self._ellipses(n, np.zeros(2 * self.crossings))
+        guess = np.asarray(guess, float)
+        usable = guess.shape == (2 * self.crossings,) and np.all(np.isfinite(guess) & (guess > 0))
+        a = guess if usable else self._ellipses(n, np.zeros(2 * self.crossings))
+        prev = None
         for _ in range(200):
             new = self._ellipses(n, np.maximum(self._punctual_curvatures(x, p, a), 0.0))
-            if np.all(np.abs(new - a) <= PATCH_TOL * new):
+            resid = new - a
+            if np.all(np.abs(resid) <= PATCH_TOL * new):
                 return new
-            a = 0.5 * (a + new)
+            step = 0.5 * resid
+            if prev is not None:
+                # secant on each semi-axis where the slope of F(a) = a_Hertz − a is a
+                # clear descent (F' < −0.1); the damped step elsewhere
+                da, dr = a - prev[0], resid - prev[1]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    slope = np.where(da != 0.0, dr / da, 0.0)
+                ok = np.isfinite(slope) & (slope < -0.1)
+                step[ok] = -resid[ok] / slope[ok]
+            prev = (a, resid)
+            a = np.maximum(a + step, 0.5 * a)
         raise SweepError("the reported Hertz ellipses did not converge")
 
     def _sensitivity(self, sol: Solution, p):
@@ -242,7 +259,7 @@ class PatchProblem:
             x0, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
             if not self.distributed:
                 try:
-                    a = self._reported_axes(values, sol.x, p)
+                    a = self._reported_axes(values, sol.x, p, a)
                 except SweepError as exc:
                     log.warning("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
                     a = np.full(2 * self.crossings, np.nan)
