@@ -42,7 +42,7 @@ from .kkt import KKT
 from .kawabata import compression_from_force
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .results import SweepResult, unit_cell_row
-from .scene import Scene, SceneError
+from .scene import Scene
 
 log = logging.getLogger(__name__)
 
