@@ -194,3 +194,15 @@ def test_bench_patch_scaling_smoke(capsys):
     bench(["--sizes", "2", "4", "--steps", "1", "--points", "1", "--no-paper"])
     out = capsys.readouterr().out
     assert "growth exponent" in out and "4x4" in out
+
+
+def test_patch_domains_refuse_what_only_the_unit_cell_can_check():
+    import woven_nlp
+
+    patch = presets.get("glass-case1").with_values(
+        {"contact.points": 1, "weave.warp_count": 4, "weave.weft_count": 4,
+         "domain.kind": "periodic-patch", "load.steps": 2})
+    with pytest.raises(SceneError, match="compression"):
+        woven_nlp.sweep(patch.with_values({"load.warp_max_N": -1.0}))
+    with pytest.raises(SceneError, match="unit cell"):
+        woven_nlp.sensitivity(patch, params=["warp.tensile_modulus_Pa"], outputs=["du_warp_m"])

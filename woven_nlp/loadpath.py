@@ -48,7 +48,7 @@ from .kkt import KKT
 from .kawabata import compression_from_force
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .results import SweepResult, unit_cell_row
-from .scene import Scene
+from .scene import Scene, SceneError
 
 log = logging.getLogger(__name__)
 
@@ -357,6 +357,9 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra):
     from .domains import choose_domain
 
     kind, reason = choose_domain(scene)
+    if kind != "unit-cell" and (scene.load.warp_max_N < 0 or scene.load.biaxial_ratio < 0):
+        raise SceneError(f"in-plane compression (load < 0) is checked for stability on the "
+                         f"unit cell only; domain {kind!r} cannot say where its yarns buckle")
     if kind != "unit-cell":
         from .patch_problem import PatchProblem
 

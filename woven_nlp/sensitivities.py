@@ -437,6 +437,10 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
     t0 = time.perf_counter()
     if result is None:
         problem = problem or build_problem(scene, tol=tol)
+    if not isinstance(problem, Problem):
+        raise SceneError(f"sensitivities are computed on the periodic unit cell; this scene "
+                         f"is solved on a {problem.kind} ({problem.reason})")
+    if result is None:
         result = sweep(scene, tol=tol, problem=problem, progress=False)
     elif problem is None:
         raise ValueError("a given result needs the problem it was solved with")
