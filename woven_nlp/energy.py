@@ -27,6 +27,13 @@ The whole scene holds warp_count × weft_count copies of the cell (as many
 warp half-waves as crossings), which is how energies are reported; a yarn of
 the scene has weft_count (warp) or warp_count (weft) half-waves.
 
+Compression unknown (``compression_variable``): ``"ratio"`` (the default,
+MODEL.md §4) is ξ itself with the bound 0 ≤ ξ ≤ 1 − ε; ``"exponential"`` is
+η ≥ 0 with ξ = 1 − e^(−η), which never reaches the log limit, has no upper
+bound to saturate, and turns the energy and the law into
+
+    U_c = (L_c C / K) [1 − (1 + η) e^(−η)],    N_kawabata = (L_c / K) η.
+
 Numerics: the decision vector is x = [θ_wa, u_wa/L, θ_we, u_we/L, ξ_wa, ξ_we]
 (L = weft spacing), the objective V/(1 N · L) and the constraint g/L, so the
 multiplier of g is N in newtons. Every physical constant is an NLP parameter,
@@ -48,6 +55,9 @@ from .scene import Scene
 #: ξ ≤ 1 − ε: keeps ln(1 − ξ) ≥ ln ε finite; beyond the Kawabata force (L_c/K)·ln(1/ε)
 #: the bound is active and its multiplier carries the rest of the reaction.
 XI_MARGIN = 1e-12
+
+#: Parametrisations of the compression unknown (module docstring).
+COMPRESSION_VARIABLES = ("ratio", "exponential")
 
 #: Force unit of the scaled NLP (the multiplier of g is in these units).
 FORCE_UNIT_N = 1.0
@@ -89,6 +99,12 @@ class UnitCell:
     curvature: ca.Function
     warp: HalfWave
     weft: HalfWave
+    compression_variable: str = "ratio"
+
+    def compression_unknown(self, xi):
+        """The compression unknowns at the scaled compressions ξ = d/C."""
+        xi = np.asarray(xi, dtype=float)
+        return xi if self.compression_variable == "ratio" else -np.log1p(-xi)
 
     @property
     def compression(self) -> bool:
@@ -122,8 +138,15 @@ def _params() -> dict[str, ca.SX]:
     return {name: ca.SX.sym(name) for name in PARAMETERS}
 
 
-def build_unit_cell(scene: Scene) -> UnitCell:
+def _compression_exponential(eta, C, K, contact_length):
+    """d = C (1 − e^(−η)) and U_c = (L_c C/K) [1 − (1 + η) e^(−η)] (Eq. C.5 with ξ = 1 − e^(−η))."""
+    return -C * ca.expm1(-eta), (contact_length * C / K) * (-ca.expm1(-eta) - eta * ca.exp(-eta))
+
+
+def build_unit_cell(scene: Scene, compression_variable: str = "ratio") -> UnitCell:
     """The unit cell of ``scene`` as symbolic expressions (module docstring)."""
+    if compression_variable not in COMPRESSION_VARIABLES:
+        raise ValueError(f"compression_variable must be one of {COMPRESSION_VARIABLES}")
     nr = scene.contact.points
     n_seg = scene.discretization.segments_per_half_wave
     lw, lf = HalfWaveLayout(n_seg, nr), HalfWaveLayout(n_seg, nr)
@@ -158,12 +181,18 @@ def build_unit_cell(scene: Scene) -> UnitCell:
     u_comp = ca.SX(0)
     if xi is not None:
         c_wa, c_we = prm["warp.kawabata_C_m"], prm["weft.kawabata_C_m"]
-        compression_wa, compression_we = c_wa * xi[0], c_we * xi[1]
-        u_comp = kawabata.compression_energy_scaled(
-            xi[0], c_wa, prm["warp.kawabata_K_m_per_N"], prm["weft.diameter_m"]
-        ) + kawabata.compression_energy_scaled(
-            xi[1], c_we, prm["weft.kawabata_K_m_per_N"], prm["warp.diameter_m"]
-        )
+        k_wa, k_we = prm["warp.kawabata_K_m_per_N"], prm["weft.kawabata_K_m_per_N"]
+        if compression_variable == "ratio":
+            compression_wa, compression_we = c_wa * xi[0], c_we * xi[1]
+            u_comp = (kawabata.compression_energy_scaled(xi[0], c_wa, k_wa, prm["weft.diameter_m"])
+                      + kawabata.compression_energy_scaled(xi[1], c_we, k_we,
+                                                           prm["warp.diameter_m"]))
+        else:
+            compression_wa, u_wa = _compression_exponential(xi[0], c_wa, k_wa,
+                                                            prm["weft.diameter_m"])
+            compression_we, u_we = _compression_exponential(xi[1], c_we, k_we,
+                                                            prm["warp.diameter_m"])
+            u_comp = u_wa + u_we
 
     gap = (0.5 * wa.rise - patch_mean_drop(wa) + 0.5 * we.rise - patch_mean_drop(we)
            - (r_wa + r_we - compression_wa - compression_we))
@@ -184,7 +213,8 @@ def build_unit_cell(scene: Scene) -> UnitCell:
     lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
     if xi is not None:
         lbx[slices["compression"]] = 0.0
-        ubx[slices["compression"]] = 1.0 - XI_MARGIN
+        if compression_variable == "ratio":
+            ubx[slices["compression"]] = 1.0 - XI_MARGIN
     lbg, ubg = np.zeros(1), np.full(1, np.inf)
 
     lam_g = ca.SX.sym("lam_g", 1)
@@ -238,4 +268,5 @@ def build_unit_cell(scene: Scene) -> UnitCell:
         x=x, p=p, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,
         outputs=outputs, patch_derivative=patch_derivative,
         reference_lengths=reference_lengths, curvature=curvature, warp=wa, weft=we,
+        compression_variable=compression_variable,
     )

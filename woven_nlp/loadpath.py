@@ -121,10 +121,15 @@ class Problem:
         """
         if self.distributed:
             return np.asarray(self.model.curvature(x, p)[0]).ravel()
+        return self._punctual_curvatures(x, p)(a)
+
+    def _punctual_curvatures(self, x, p):
+        """a ↦ κ(a) of a solved punctual state (the chain's angles evaluated once)."""
         views = self.model.unpack(x)
         l0 = [np.asarray(v).ravel() for v in self.model.reference_lengths(p)]
-        return np.array([angle_at_arc(views["angle_warp"], l0[0], a[0]) / a[0],
-                         angle_at_arc(views["angle_weft"], l0[1], a[1]) / a[1]])
+        th = (views["angle_warp"], views["angle_weft"])
+        return lambda a: np.array([angle_at_arc(th[0], l0[0], a[0]) / a[0],
+                                   angle_at_arc(th[1], l0[1], a[1]) / a[1]])
 
     def hertz_semi_axes(self, values: dict, x: np.ndarray, p: np.ndarray,
                         guess: np.ndarray) -> np.ndarray:
@@ -140,13 +145,20 @@ class Problem:
         if self.distributed:
             return self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, guess), 0.0))
         # punctual: start from the ellipse without crimp curvature (a fixed,
-        # path-independent start) and iterate, damped, to the consistent ellipse
+        # path-independent start) and iterate to the consistent ellipse, plainly
+        # while the map contracts, damped by half once a step fails to shrink
+        kappa = self._punctual_curvatures(x, p)
         a = self._ellipse(n, np.zeros(2))
+        relax, last = 1.0, np.inf
         for _ in range(200):
-            new = self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, a), 0.0))
-            if np.all(np.abs(new - a) <= PATCH_TOL * new):
+            new = self._ellipse(n, np.maximum(kappa(a), 0.0))
+            change = np.max(np.abs(new - a) / new)
+            if change <= PATCH_TOL:
                 return new
-            a = 0.5 * (a + new)
+            if change >= last:
+                relax = 0.5
+            last = change
+            a = a + relax * (new - a)
         raise SweepError(f"the reported Hertz ellipse did not converge at N = {n:.6g} N")
 
     def patch_newton_step(self, sol: Solution, p, values, a):
@@ -247,12 +259,12 @@ class Problem:
                                                     sc.weft.diameter_m)
         if "compression" in m.slices:
             n = self._n_guess
-            x[m.slices["compression"]] = [
+            x[m.slices["compression"]] = m.compression_unknown([
                 compression_from_force(n, sc.warp.kawabata_C_m, sc.warp.kawabata_K_m_per_N,
                                        sc.weft.diameter_m) / sc.warp.kawabata_C_m,
                 compression_from_force(n, sc.weft.kawabata_C_m, sc.weft.kawabata_K_m_per_N,
                                        sc.warp.diameter_m) / sc.weft.kawabata_C_m,
-            ]
+            ])
         return x
 
     # ----------------------------------------------------------------- rest
@@ -316,8 +328,14 @@ class Problem:
                         f"in its half-wave ({si:.3g} m)")
 
 
-def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra) -> Problem:
-    """Model and solver of ``scene``, built once (no rest state yet)."""
+def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: str = "ratio",
+                  **solver_options) -> Problem:
+    """Model and solver of ``scene``, built once (no rest state yet).
+
+    ``compression_variable`` chooses the compression unknown
+    (:func:`woven_nlp.energy.build_unit_cell`); ``solver_options`` go to
+    :class:`woven_nlp.nlp.Solver` (graph, jit, warm_start, IPOPT options).
+    """
     kind = scene.domain.kind
     if kind not in ("auto", "unit-cell"):
         raise SceneError(f"domain.kind = {kind!r} is not available yet; use 'unit-cell' or 'auto'")
@@ -325,8 +343,8 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra) -> Prob
         raise SceneError("load.warp_factors / load.weft_factors other than 1 need a patch domain, "
                          "which is not available yet")
     t0 = time.perf_counter()
-    model = build_unit_cell(scene)
-    solver = Solver(model, tol=tol, **ipopt_extra)
+    model = build_unit_cell(scene, compression_variable)
+    solver = Solver(model, tol=tol, **solver_options)
     return Problem(scene, model, solver, build_seconds=time.perf_counter() - t0)
 
 

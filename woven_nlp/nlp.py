@@ -8,6 +8,14 @@ the parameter vector p, the starting point and the starting multipliers.
 IPOPT relaxes variable bounds by default (``bound_relax_factor`` = 1e-8);
 here it is 0 and the original bounds are honoured, so the compression ξ never
 reaches the Kawabata log limit ξ = 1, not even in a trial step.
+
+Formulation choices (measured against each other by
+``scripts/bench_speed_vs_error.py``): the expression graph handed to
+``nlpsol`` (``graph="SX"``, the default, or ``"MX"``: the SX expressions
+wrapped in one call node), C code generation of the derivatives (``jit``,
+compiled once per scene by the system C compiler), and the warm start
+(``warm_start``: the previous increment's multipliers and IPOPT's warm-start
+options, or only the previous primal point).
 """
 
 from __future__ import annotations
@@ -47,6 +55,9 @@ def ipopt_options(tol: float = DEFAULT_TOL, warm: bool = True, **extra) -> dict:
         "ipopt.bound_relax_factor": 0.0,
         "ipopt.honor_original_bounds": "yes",
         "ipopt.max_iter": 200,
+        # the adaptive barrier update re-centres mu from the warm start's own
+        # complementarity: ~1.7 instead of ~7.8 iterations per increment (glass, NR = 15)
+        "ipopt.mu_strategy": "adaptive",
     }
     if warm:
         opts.update({
@@ -63,16 +74,39 @@ def ipopt_options(tol: float = DEFAULT_TOL, warm: bool = True, **extra) -> dict:
     return opts
 
 
+#: nlpsol options that compile the derivatives to C (CasADi's shell compiler).
+JIT_OPTIONS = {"jit": True, "compiler": "shell",
+               "jit_options": {"flags": ["-O1"], "verbose": False}}
+
+
+def _problem(model, graph: str) -> dict:
+    """The nlpsol problem dict of a model as SX expressions or as one MX call node."""
+    if graph == "SX":
+        return {"x": model.x, "p": model.p, "f": model.f, "g": model.g}
+    if graph == "MX":
+        fg = ca.Function("fg", [model.x, model.p], [model.f, model.g])
+        x, p = ca.MX.sym("x", model.x.numel()), ca.MX.sym("p", model.p.numel())
+        f, g = fg(x, p)
+        return {"x": x, "p": p, "f": f, "g": g}
+    raise ValueError(f"graph must be 'SX' or 'MX', got {graph!r}")
+
+
 class Solver:
     """``nlpsol`` of a model (anything with x, p, f, g and bounds), cold and warm."""
 
-    def __init__(self, model, tol: float = DEFAULT_TOL, **ipopt_extra):
+    def __init__(self, model, tol: float = DEFAULT_TOL, *, graph: str = "SX",
+                 jit: bool = False, warm_start: bool = True, **ipopt_extra):
         t0 = time.perf_counter()
-        problem = {"x": model.x, "p": model.p, "f": model.f, "g": model.g}
+        problem = _problem(model, graph)
+        compile_opts = dict(JIT_OPTIONS) if jit else {}
         self.cold = ca.nlpsol("woven_cold", "ipopt", problem,
-                              ipopt_options(tol, warm=False, **ipopt_extra))
-        self.warm = ca.nlpsol("woven_warm", "ipopt", problem,
-                              ipopt_options(tol, warm=True, **ipopt_extra))
+                              {**ipopt_options(tol, warm=False, **ipopt_extra), **compile_opts})
+        if warm_start:
+            self.warm = ca.nlpsol("woven_warm", "ipopt", problem,
+                                  {**ipopt_options(tol, warm=True, **ipopt_extra),
+                                   **compile_opts})
+        else:
+            self.warm = self.cold
         self.lbx, self.ubx = model.lbx, model.ubx
         self.lbg, self.ubg = model.lbg, model.ubg
         self.build_seconds = time.perf_counter() - t0
