@@ -57,8 +57,9 @@ SEGMENT_LADDER = (4, 8, 12, 16, 24, 32, 48, 64, 96, 128)
 POINT_LADDER = (1, 3, 7, 15, 31)
 REFERENCE_SEGMENTS = 256
 REFERENCE_POINTS_FOR_NR_LADDER = 63
-#: IPOPT tolerance of the references (tighter than the default 1e-10).
-REFERENCE_TOL = 1e-12
+#: IPOPT tolerance of the references (tighter than the default 1e-10; at 1e-12 the
+#: 256-segment punctual sweep stops on Search_Direction_Becomes_Too_Small).
+REFERENCE_TOL = 1e-11
 CURVES = ("du_warp_m", "reaction_N", "compression_warp_m")
 
 
@@ -357,7 +358,8 @@ def main(argv=None):
     jit = False if args.smoke else jit_available()
 
     configs = ladder(args.smoke, default_segments, jit)
-    refs = references(args.smoke, sorted({c.points for c in configs}))
+    refs = references(args.smoke, sorted({c.points for c in configs
+                                           if not c.label.startswith("NR=")}))
     ref_nr = Config(f"reference NR={REFERENCE_POINTS_FOR_NR_LADDER}",
                     3 if args.smoke else REFERENCE_POINTS_FOR_NR_LADDER,
                     refs[1].segments, tol=REFERENCE_TOL)

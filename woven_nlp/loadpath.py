@@ -144,21 +144,46 @@ class Problem:
             return np.zeros(2)
         if self.distributed:
             return self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, guess), 0.0))
-        # punctual: start from the ellipse without crimp curvature (a fixed,
-        # path-independent start) and iterate to the consistent ellipse, plainly
-        # while the map contracts, damped by half once a step fails to shrink
+        # punctual: solve F(a) = a_Hertz(N, κ(a)) − a = 0 by Newton with a
+        # forward-difference Jacobian, from the caller's guess (the previous
+        # increments' extrapolation) or, without one, from the ellipse without
+        # crimp curvature; a step that does not shrink |F| is replaced by the
+        # damped fixed-point step a + F/2
         kappa = self._punctual_curvatures(x, p)
-        a = self._ellipse(n, np.zeros(2))
-        relax, last = 1.0, np.inf
+
+        def residual(a):
+            """F(a), or None where a trial a has no Hertz ellipse."""
+            if not np.all(a > 0):
+                return None
+            try:
+                return self._ellipse(n, np.maximum(kappa(a), 0.0)) - a
+            except SweepError:
+                return None
+
+        guess = np.asarray(guess, float)
+        a = guess.copy() if guess.shape == (2,) and np.all(np.isfinite(guess)) else np.zeros(2)
+        r = residual(a)
+        if r is None:
+            a = self._ellipse(n, np.zeros(2))
+            r = residual(a)
         for _ in range(200):
-            new = self._ellipse(n, np.maximum(kappa(a), 0.0))
-            change = np.max(np.abs(new - a) / new)
-            if change <= PATCH_TOL:
-                return new
-            if change >= last:
-                relax = 0.5
-            last = change
-            a = a + relax * (new - a)
+            if r is None:
+                break
+            if np.all(np.abs(r) <= PATCH_TOL * (a + r)):
+                return a + r
+            columns = [residual(a + 1e-7 * a[i] * np.eye(2)[i]) for i in range(2)]
+            trial = a
+            if all(c is not None for c in columns):
+                jac = np.column_stack([(c - r) / (1e-7 * a[i]) for i, c in enumerate(columns)])
+                try:
+                    trial = a - np.linalg.solve(jac, r)
+                except np.linalg.LinAlgError:
+                    pass
+            r_trial = residual(trial)
+            if r_trial is None or np.max(np.abs(r_trial)) >= np.max(np.abs(r)):
+                trial = a + 0.5 * r
+                r_trial = residual(trial)
+            a, r = trial, r_trial
         raise SweepError(f"the reported Hertz ellipse did not converge at N = {n:.6g} N")
 
     def patch_newton_step(self, sol: Solution, p, values, a):
