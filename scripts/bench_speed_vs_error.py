@@ -154,7 +154,7 @@ def ladder(smoke: bool, default_segments: int, jit: bool) -> list[Config]:
     points = (1, 3) if smoke else (1, 15)
     configs = [Config(f"segments={n}", nr, n) for nr in points for n in seg]
     configs += [Config(f"NR={nr}", nr, default_segments) for nr in pts if nr not in points]
-    base = default_segments
+    base = 8 if smoke else default_segments
     warm_loose = {f"warm_start_{k}": 1e-6 for k in
                   ("bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac",
                    "mult_bound_push")}
@@ -162,7 +162,7 @@ def ladder(smoke: bool, default_segments: int, jit: bool) -> list[Config]:
         variants = [
             Config("MX graph", nr, base, {"graph": "MX"}),
             Config("limited-memory Hessian", nr, base,
-                   {"hessian_approximation": "limited-memory", "max_iter": 3000}),
+                   {"hessian_approximation": "limited-memory", "max_iter": 1000}),
             Config("mu_strategy monotone", nr, base, {"mu_strategy": "monotone"}),
             Config("mu_strategy adaptive", nr, base, {"mu_strategy": "adaptive"}),
             Config("no warm start (primal only)", nr, base, {"warm_start": False}),
@@ -313,6 +313,8 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         "",
         f"![time against error]({png})",
         "",
+        *_targets(rows, default_segments),
+        "",
         "| configuration | NR | segments | build [ms] | sweep [ms] | IPOPT it./incr. "
         "| patch it./incr. | error du_warp | error N | error d_warp | Pareto |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
@@ -339,6 +341,21 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
     path.write_text("\n".join(lines) + "\n")
 
 
+def _targets(rows, default_segments) -> list[str]:
+    """The default discretisation's figures next to the targets (25 ms, 60 ms, 0.5 s)."""
+    out = ["Default discretisation against the targets (sweep after build, 101 load points):", ""]
+    for nr, target_ms in ((1, 25.0), (15, 60.0)):
+        r = next((r for r in rows if r["config"].points == nr and r.get("sweep_s")
+                  and r["config"].label == f"segments={default_segments}"), None)
+        if r is None:
+            continue
+        out.append(f"- NR = {nr}: sweep {1e3 * r['sweep_s']:.0f} ms (target {target_ms:.0f} ms), "
+                   f"build {1e3 * r['build_s']:.0f} ms (target 500 ms), "
+                   f"{r['iterations_per_increment']:.2f} IPOPT iterations per increment, "
+                   f"error du_warp {r['error_du']:.1e}, N {r['error_n']:.1e}")
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -346,6 +363,9 @@ def main(argv=None):
     parser.add_argument("--out", default="bench-out")
     parser.add_argument("--docs", default=None, help="regenerate this markdown file")
     parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--baseline-segments", type=int, default=12,
+                        help="discretisation of the baseline comparison (a ladder value; "
+                             "SLSQP's finite differences make fine ones very slow)")
     parser.add_argument("--baseline-steps", type=int, default=None,
                         help="increments of the scipy baseline sweep with distributed contact "
                              "(default: as the ladder; punctual always uses the ladder's)")
@@ -384,7 +404,7 @@ def main(argv=None):
 
     baseline_rows, ratios = [], []
     if not args.no_baseline:
-        base_seg = 4 if args.smoke else default_segments
+        base_seg = 4 if args.smoke else args.baseline_segments
         for nr in (1,) if args.smoke else sorted({c.points for c in configs
                                                   if c.label.startswith("segments=")}):
             cfg = Config(f"segments={base_seg}", nr, base_seg)

@@ -37,6 +37,7 @@ from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
 from .nlp import DEFAULT_TOL, Solution, Solver
+from .predictor import secant_start
 from .results import SweepResult
 from .scene import Scene, SceneError
 
@@ -437,7 +438,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         while load != target:
             trial = target if abs(step) >= abs(target - load) else load + step
             sol, state = problem.solve_consistent(trial, alpha * trial, predict_axes(trial),
-                                                  history[-1])
+                                                  secant_start(history, trial))
             iters += sol.iterations
             seconds += sol.seconds
             if state is None:
