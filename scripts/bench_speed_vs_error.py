@@ -33,23 +33,31 @@ against error, log–log) and, with ``--docs``, regenerates docs/benchmarks.md.
 
 from __future__ import annotations
 
-import argparse
-import csv
-import datetime
-import importlib.util
 import os
-import platform
-import statistics
-import sys
-import time
-from dataclasses import dataclass, field
-from pathlib import Path
 
-import casadi as ca
-import numpy as np
+# Run as a script: single-threaded BLAS. The KKT matrices have a few hundred rows;
+# on a shared 2-core machine OpenBLAS's threads only contend (measured: the KKT
+# sensitivity of the 222-unknown cell took 200–300 ms instead of ~4 ms while a
+# second numpy process ran). Must be set before numpy is imported.
+if __name__ == "__main__":
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
 
-from woven_nlp import presets
-from woven_nlp.loadpath import Problem, build_problem, sweep
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import importlib.util  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
+
+from woven_nlp import presets  # noqa: E402
+from woven_nlp.loadpath import Problem, build_problem, sweep  # noqa: E402
 
 PRESET = "glass-case1"
 STEPS = 100
@@ -194,7 +202,8 @@ def run_baseline(cfg: Config, steps: int) -> dict | None:
     scene = cfg.scene(steps)
     loads = [k * scene.load.warp_max_N / steps for k in range(steps + 1)]
     out = baseline_scipy.sweep(scene, loads)
-    return {"config": Config(f"scipy SLSQP baseline ({cfg.label})", cfg.points, cfg.segments),
+    label = f"scipy SLSQP baseline ({cfg.label}, {steps} increments)"
+    return {"config": Config(label, cfg.points, cfg.segments),
             "build_s": 0.0, "sweep_s": out["seconds"],
             "iterations_per_increment": out["iterations"] / steps,
             "patch_iterations_per_increment": float("nan"), "complete": out["ok"],
@@ -277,8 +286,8 @@ def plot(path: Path, rows, baseline_rows) -> None:
         for k, r in enumerate(other):
             ax.loglog(r["sweep_s"], max(r["error_du"], 1e-16), "x", color=f"C{2 + k % 8}",
                       label=r["config"].label)
-        for r in baseline_rows:
-            if r["config"].points == nr:
+        for r in baseline_rows:  # only a baseline on the full path shares the axes
+            if r["config"].points == nr and r.get("full_path"):
                 ax.loglog(r["sweep_s"], max(r["error_du"], 1e-16), "k*", ms=12,
                           label=r["config"].label)
         ax.axhline(1e-4, color="grey", lw=0.8, ls=":")
@@ -304,7 +313,8 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         "max_k |c_k − c_ref,k| / max_k |c_ref,k| over the load path against the same contact "
         f"model on {REFERENCE_SEGMENTS} segments at IPOPT tol {REFERENCE_TOL:g} (NR ladder: "
         f"against NR = {REFERENCE_POINTS_FOR_NR_LADDER}). The default discretisation is "
-        f"{default_segments} segments per half-wave.",
+        f"{default_segments} segments per half-wave. *solves/incr.* counts the IPOPT "
+        "calls per increment (patch-size iterations), *IPOPT it./incr.* their iterations.",
         "",
         f"Machine: {machine()}. Other work was running on the machine at the same time; "
         "timings are noisy.",
@@ -316,7 +326,7 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         *_targets(rows, default_segments),
         "",
         "| configuration | NR | segments | build [ms] | sweep [ms] | IPOPT it./incr. "
-        "| patch it./incr. | error du_warp | error N | error d_warp | Pareto |",
+        "| solves/incr. | error du_warp | error N | error d_warp | Pareto |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows + baseline_rows:
@@ -418,7 +428,8 @@ def main(argv=None):
             else:  # woven_nlp on the baseline's own load path: errors and time
                 own = measure(cfg, bsteps, repeat)
                 _attach_errors(b, own["curves"])
-            b["on_front"] = False
+                b["config"].label += "; errors against woven_nlp on that path"
+            b["on_front"], b["full_path"] = False, bsteps == steps
             baseline_rows.append(b)
             _print_row(b)
             mine = next(r for r in rows if r["config"].points == nr
