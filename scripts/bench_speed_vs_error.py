@@ -212,16 +212,24 @@ def run_baseline(cfg: Config, steps: int) -> dict | None:
 
 
 def pareto(rows) -> set[int]:
-    """Indices of rows on the time–error front (no row both faster and more accurate)."""
+    """Indices of the discretisation-ladder rows on the time–error front of their NR.
+
+    A ladder row is on the front when no other ladder row of the same NR is
+    both faster and more accurate in du_warp. The formulation variants share
+    one discretisation (same error, up to the solver tolerance) and are
+    compared by time alone, so they are left out of the front.
+    """
     front = set()
+    ladder_rows = [r for r in rows if r["config"].label.startswith("segments=")]
     for i, r in enumerate(rows):
-        if r.get("failed") or not np.isfinite(r["error_du"]):
+        if (r.get("failed") or not np.isfinite(r["error_du"])
+                or not r["config"].label.startswith("segments=")):
             continue
         dominated = any(
-            j != i and not s.get("failed") and s["sweep_s"] <= r["sweep_s"]
+            not s.get("failed") and s["sweep_s"] <= r["sweep_s"]
             and s["error_du"] <= r["error_du"]
             and (s["sweep_s"] < r["sweep_s"] or s["error_du"] < r["error_du"])
-            for j, s in enumerate(rows) if s["config"].points == r["config"].points)
+            for s in ladder_rows if s is not r and s["config"].points == r["config"].points)
         if not dominated:
             front.add(i)
     return front
@@ -326,7 +334,7 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         *_targets(rows, default_segments),
         "",
         "| configuration | NR | segments | build [ms] | sweep [ms] | IPOPT it./incr. "
-        "| solves/incr. | error du_warp | error N | error d_warp | Pareto |",
+        "| solves/incr. | error du_warp | error N | error d_warp | Pareto (ladder) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows + baseline_rows:
