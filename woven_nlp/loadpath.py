@@ -47,6 +47,7 @@ from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
 from .nlp import DEFAULT_TOL, Solution, Solver
+from .predictor import secant_start
 from .results import SweepResult, unit_cell_row
 from .scene import Scene, SceneError
 
@@ -131,10 +132,15 @@ class Problem:
         """
         if self.distributed:
             return np.asarray(self.model.curvature(x, p)[0]).ravel()
+        return self._punctual_curvatures(x, p)(a)
+
+    def _punctual_curvatures(self, x, p):
+        """a ↦ κ(a) of a solved punctual state (the chain's angles evaluated once)."""
         views = self.model.unpack(x)
         l0 = [np.asarray(v).ravel() for v in self.model.reference_lengths(p)]
-        return np.array([angle_at_arc(views["angle_warp"], l0[0], a[0]) / a[0],
-                         angle_at_arc(views["angle_weft"], l0[1], a[1]) / a[1]])
+        th = (views["angle_warp"], views["angle_weft"])
+        return lambda a: np.array([angle_at_arc(th[0], l0[0], a[0]) / a[0],
+                                   angle_at_arc(th[1], l0[1], a[1]) / a[1]])
 
     def hertz_semi_axes(self, values: dict, x: np.ndarray, p: np.ndarray,
                         guess: np.ndarray) -> np.ndarray:
@@ -149,14 +155,46 @@ class Problem:
             return np.zeros(2)
         if self.distributed:
             return self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, guess), 0.0))
-        # punctual: start from the ellipse without crimp curvature (a fixed,
-        # path-independent start) and iterate, damped, to the consistent ellipse
-        a = self._ellipse(n, np.zeros(2))
+        # punctual: solve F(a) = a_Hertz(N, κ(a)) − a = 0 by Newton with a
+        # forward-difference Jacobian, from the caller's guess (the previous
+        # increments' extrapolation) or, without one, from the ellipse without
+        # crimp curvature; a step that does not shrink |F| is replaced by the
+        # damped fixed-point step a + F/2
+        kappa = self._punctual_curvatures(x, p)
+
+        def residual(a):
+            """F(a), or None where a trial a has no Hertz ellipse."""
+            if not np.all(a > 0):
+                return None
+            try:
+                return self._ellipse(n, np.maximum(kappa(a), 0.0)) - a
+            except SweepError:
+                return None
+
+        guess = np.asarray(guess, float)
+        a = guess.copy() if guess.shape == (2,) and np.all(np.isfinite(guess)) else np.zeros(2)
+        r = residual(a)
+        if r is None:
+            a = self._ellipse(n, np.zeros(2))
+            r = residual(a)
         for _ in range(200):
-            new = self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, a), 0.0))
-            if np.all(np.abs(new - a) <= PATCH_TOL * new):
-                return new
-            a = 0.5 * (a + new)
+            if r is None:
+                break
+            if np.all(np.abs(r) <= PATCH_TOL * (a + r)):
+                return a + r
+            columns = [residual(a + 1e-7 * a[i] * np.eye(2)[i]) for i in range(2)]
+            trial = a
+            if all(c is not None for c in columns):
+                jac = np.column_stack([(c - r) / (1e-7 * a[i]) for i, c in enumerate(columns)])
+                try:
+                    trial = a - np.linalg.solve(jac, r)
+                except np.linalg.LinAlgError:
+                    pass
+            r_trial = residual(trial)
+            if r_trial is None or np.max(np.abs(r_trial)) >= np.max(np.abs(r)):
+                trial = a + 0.5 * r
+                r_trial = residual(trial)
+            a, r = trial, r_trial
         raise SweepError(f"the reported Hertz ellipse did not converge at N = {n:.6g} N")
 
     def patch_newton_step(self, sol: Solution, p, values, a):
@@ -257,12 +295,12 @@ class Problem:
                                                     sc.weft.diameter_m)
         if "compression" in m.slices:
             n = self._n_guess
-            x[m.slices["compression"]] = [
+            x[m.slices["compression"]] = m.compression_unknown([
                 compression_from_force(n, sc.warp.kawabata_C_m, sc.warp.kawabata_K_m_per_N,
                                        sc.weft.diameter_m) / sc.warp.kawabata_C_m,
                 compression_from_force(n, sc.weft.kawabata_C_m, sc.weft.kawabata_K_m_per_N,
                                        sc.warp.diameter_m) / sc.weft.kawabata_C_m,
-            ]
+            ])
         return x
 
     # ----------------------------------------------------------------- rest
@@ -350,10 +388,16 @@ class Problem:
                         f"in its half-wave ({si:.3g} m)")
 
 
-def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra):
+def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: str = "ratio",
+                  **solver_options):
     """Model and solver of ``scene`` in its domain (domains.choose_domain), built once
     (no rest state yet): a :class:`Problem` for the unit cell, a
-    :class:`woven_nlp.patch_problem.PatchProblem` for a patch."""
+    :class:`woven_nlp.patch_problem.PatchProblem` for a patch.
+
+    ``compression_variable`` chooses the unit cell's compression unknown
+    (:func:`woven_nlp.energy.build_unit_cell`); ``solver_options`` go to
+    :class:`woven_nlp.nlp.Solver` (graph, jit, warm_start, IPOPT options).
+    """
     from .domains import choose_domain
 
     kind, reason = choose_domain(scene)
@@ -363,10 +407,10 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, **ipopt_extra):
     if kind != "unit-cell":
         from .patch_problem import PatchProblem
 
-        return PatchProblem(scene, kind, tol=tol, reason=reason, **ipopt_extra)
+        return PatchProblem(scene, kind, tol=tol, reason=reason, **solver_options)
     t0 = time.perf_counter()
-    model = build_unit_cell(scene)
-    solver = Solver(model, tol=tol, **ipopt_extra)
+    model = build_unit_cell(scene, compression_variable)
+    solver = Solver(model, tol=tol, **solver_options)
     problem = Problem(scene, model, solver, build_seconds=time.perf_counter() - t0)
     problem.reason = reason
     return problem
@@ -434,7 +478,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         while load != target:
             trial = target if abs(step) >= abs(target - load) else load + step
             sol, state = problem.solve_consistent(trial, alpha * trial, predict_axes(trial),
-                                                  history[-1])
+                                                  secant_start(history, trial))
             iters += sol.iterations
             seconds += sol.seconds
             if state is not None and stability.compressed(trial, alpha * trial):
