@@ -54,6 +54,41 @@ class KKT:
             [hess, ca.jacobian(g, x), ca.jacobian(grad, p), ca.jacobian(g, p)],
             ["x", "p", "lam_g"], ["H", "Jg", "Lxp", "gp"])
         self.lbx, self.ubx, self.lbg, self.ubg = model.lbx, model.ubx, model.lbg, model.ubg
+        self._solvers = {}
+
+    def solve_function(self, columns=None) -> ca.Function:
+        """(x, p, λ_g, free, active) ↦ (dx/dp, dλ_g/dp) in one compiled sparse solve.
+
+        ``free`` (n_x) and ``active`` (n_g) are 0/1 masks: a bound-active variable's
+        row and column of the KKT matrix become the identity and its right-hand
+        side 0 (dx_ℬ/dp = 0), an inactive contact row likewise (dλ/dp = 0), so one
+        Function with a fixed sparsity serves every active set. The matrix is
+        factorised by sparse LU (CSparse) after a fill-reducing (AMD) permutation.
+        Built once per column selection.
+        """
+        key = None if columns is None else tuple(int(c) for c in columns)
+        if key in self._solvers:
+            return self._solvers[key]
+        f = self.function
+        nx, npar, ng = f.size1_in(0), f.size1_in(1), f.size1_in(2)
+        x, p, lam = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("lam_g", ng)
+        free, act = ca.MX.sym("free", nx), ca.MX.sym("active", ng)
+        h, jg, lxp, gp = f(x, p, lam)
+        if key is not None:
+            lxp, gp = lxp[:, list(key)], gp[:, list(key)]
+        # masked blocks: diag(m) A diag(m') keeps the structural sparsity of A
+        pf, pa = ca.diag(free), ca.diag(act)
+        hm = ca.mtimes([pf, h, pf]) + ca.diag(1.0 - free)
+        jm = ca.mtimes([pa, jg, pf])
+        k = ca.blockcat([[hm, jm.T], [jm, ca.diag(1.0 - act)]])
+        rhs = -ca.vertcat(ca.mtimes(pf, lxp), ca.mtimes(pa, gp))
+        perm = k.sparsity().amd()
+        inv = np.argsort(perm)
+        sol = ca.solve(k[perm, perm], rhs[perm, :], "csparse")[list(inv), :]
+        fn = ca.Function("kkt_sensitivity", [x, p, lam, free, act], [sol[:nx, :], sol[nx:, :]],
+                         ["x", "p", "lam_g", "free", "active"], ["dx_dp", "dlam_g_dp"])
+        self._solvers[key] = fn
+        return fn
 
     def active_sets(self, x, lam_x, lam_g, gval=None):
         near_lb = np.isfinite(self.lbx) & (x - self.lbx <= BOUND_ACTIVE_TOL)
@@ -73,22 +108,12 @@ class KKT:
     def sensitivity(self, x, lam_x, lam_g, p, columns=None, gval=None) -> Sensitivity:
         """dx/dp and dλ_g/dp at a solution, for the p entries ``columns`` (default all)."""
         x, lam_x, lam_g = (np.asarray(v, float).ravel() for v in (x, lam_x, lam_g))
-        h, jg, lxp, gp = (np.asarray(m) for m in self.function(x, p, lam_g))
-        if columns is not None:
-            lxp, gp = lxp[:, columns], gp[:, columns]
         active_x, active_g, weak = self.active_sets(x, lam_x, lam_g, gval)
-        free = ~active_x
-        nf, na = int(free.sum()), int(active_g.sum())
-        k = np.zeros((nf + na, nf + na))
-        k[:nf, :nf] = h[np.ix_(free, free)]
-        k[:nf, nf:] = jg[np.ix_(active_g, free)].T
-        k[nf:, :nf] = jg[np.ix_(active_g, free)]
-        rhs = -np.vstack([lxp[free], gp[active_g]])
-        sol = np.linalg.solve(k, rhs)
-        dx = np.zeros((x.size, rhs.shape[1]))
-        dx[free] = sol[:nf]
-        dlam = np.zeros((lam_g.size, rhs.shape[1]))
-        dlam[active_g] = sol[nf:]
+        dx, dlam = self.solve_function(columns)(x, p, lam_g, (~active_x).astype(float),
+                                                active_g.astype(float))
+        dx, dlam = np.asarray(dx), np.asarray(dlam)
+        if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dlam))):
+            raise np.linalg.LinAlgError("singular KKT matrix")
         return Sensitivity(dx, dlam, active_g, active_x, weak)
 
 
