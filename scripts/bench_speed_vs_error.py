@@ -21,7 +21,8 @@ to 128, NR from 1 to 31) with the default formulation, and at the default
 discretisation the formulation choices: SX or MX graph, exact Hessian or
 limited-memory quasi-Newton, C code generation (JIT, if a C compiler
 works), IPOPT's mu strategy, warm start on/off and IPOPT's warm-start
-options, Newton or fixed-point patch consistency, and the compression
+options (these IPOPT rows with IPOPT alone), the active-set Newton fast path
+on or off (woven_nlp.newton), Newton or fixed-point patch consistency, and the compression
 unknown (ξ = d/C bounded, or ξ = 1 − e^(−η)). The peer baseline
 (scripts/baseline_scipy.py: numpy energy + scipy SLSQP, finite-difference
 gradients) runs the same scene with the same warm starts, when scipy is
@@ -104,7 +105,8 @@ class Config:
         problem = build_problem(scene, compression_variable=self.compression_variable, **kw)
         if self.patch == "picard":
             problem = PicardProblem(problem.scene, problem.model, problem.solver,
-                                    build_seconds=problem.build_seconds)
+                                    build_seconds=problem.build_seconds,
+                                    newton=problem.newton)
         return problem
 
 
@@ -168,6 +170,7 @@ def ladder(smoke: bool, default_segments: int, jit: bool) -> list[Config]:
                    "mult_bound_push")}
     for nr in points:
         variants = [
+            Config("IPOPT only (no active-set Newton)", nr, base, {"newton": False}),
             Config("MX graph", nr, base, {"graph": "MX"}),
             Config("limited-memory Hessian", nr, base,
                    {"hessian_approximation": "limited-memory", "max_iter": 1000}),
@@ -183,8 +186,16 @@ def ladder(smoke: bool, default_segments: int, jit: bool) -> list[Config]:
             variants.append(Config("JIT (C code)", nr, base, {"jit": True}))
         if nr > 1:
             variants.append(Config("fixed-point patch", nr, base, patch="picard"))
-        configs += variants[:2] if smoke else variants
+        configs += [_ipopt_only(v) for v in (variants[:2] if smoke else variants)]
     return configs
+
+
+def _ipopt_only(cfg: Config) -> Config:
+    """An IPOPT option row measured with IPOPT alone (the Newton path would hide it)."""
+    if cfg.solver and "newton" not in cfg.solver:
+        cfg.solver = {**cfg.solver, "newton": False}
+        cfg.label += " (IPOPT only)"
+    return cfg
 
 
 def references(smoke: bool, points_needed) -> dict:
@@ -321,8 +332,10 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         "max_k |c_k − c_ref,k| / max_k |c_ref,k| over the load path against the same contact "
         f"model on {REFERENCE_SEGMENTS} segments at IPOPT tol {REFERENCE_TOL:g} (NR ladder: "
         f"against NR = {REFERENCE_POINTS_FOR_NR_LADDER}). The default discretisation is "
-        f"{default_segments} segments per half-wave. *solves/incr.* counts the IPOPT "
-        "calls per increment (patch-size iterations), *IPOPT it./incr.* their iterations.",
+        f"{default_segments} segments per half-wave. *solves/incr.* counts the NLP "
+        "solves per increment (patch-size iterations), *solver it./incr.* their iterations "
+        "(active-set Newton steps, or IPOPT's where IPOPT solved; the row *IPOPT only* "
+        "turns the Newton fast path off).",
         "",
         f"Machine: {machine()}. Other work was running on the machine at the same time; "
         "timings are noisy.",
@@ -333,7 +346,7 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         "",
         *_targets(rows, default_segments),
         "",
-        "| configuration | NR | segments | build [ms] | sweep [ms] | IPOPT it./incr. "
+        "| configuration | NR | segments | build [ms] | sweep [ms] | solver it./incr. "
         "| solves/incr. | error du_warp | error N | error d_warp | Pareto (ladder) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -369,7 +382,7 @@ def _targets(rows, default_segments) -> list[str]:
             continue
         out.append(f"- NR = {nr}: sweep {1e3 * r['sweep_s']:.0f} ms (target {target_ms:.0f} ms), "
                    f"build {1e3 * r['build_s']:.0f} ms (target 500 ms), "
-                   f"{r['iterations_per_increment']:.2f} IPOPT iterations per increment, "
+                   f"{r['iterations_per_increment']:.2f} solver iterations per increment, "
                    f"error du_warp {r['error_du']:.1e}, N {r['error_n']:.1e}")
     return out
 

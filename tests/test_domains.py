@@ -32,6 +32,17 @@ def scene(warps=4, wefts=4, **values):
     return GLASS.with_values(base)
 
 
+def ipopt_cell(sc):
+    """The unit cell solved by IPOPT alone, like the patches.
+
+    The cell's Newton fast path returns the exact KKT point, without IPOPT's
+    barrier share; near the Kawabata limit (glass at rest, 1 − ξ ≈ 3e-3) that
+    share moves d by ~2e-7 relative at tol 1e-10, more than the 1e-8 compared here
+    (Newton against a tight IPOPT: tests/test_newton.py).
+    """
+    return build_problem(sc, newton=False)
+
+
 def assert_same_csv(a, b):
     for col in COLUMNS:
         if col in BOOKKEEPING:
@@ -52,7 +63,7 @@ def assert_same_csv(a, b):
 def test_periodic_patch_reproduces_the_unit_cell(warps, wefts, points, compression, alpha):
     sc = scene(warps, wefts, contact__points=points, contact__compression=compression,
                load__biaxial_ratio=alpha)
-    cell = sweep(sc)
+    cell = sweep(sc, problem=ipopt_cell(sc))
     patch = sweep(sc.with_values({"domain.kind": "periodic-patch"}))
     assert cell.domain == "unit-cell" and patch.domain == "periodic-patch"
     assert cell.complete and patch.complete
@@ -64,7 +75,7 @@ def test_finite_patch_equals_the_unit_cell_under_uniform_load(warps, wefts, poin
     # The ends sit on the mid-plane at half-wave midpoints, where the periodic solution is
     # point-symmetric (z = 0, no moment): the pinned ends reproduce it exactly, at every count.
     sc = scene(warps, wefts, contact__points=points, load__biaxial_ratio=0.5)
-    cell = sweep(sc)
+    cell = sweep(sc, problem=ipopt_cell(sc))
     finite = sweep(sc.with_values({"domain.kind": "finite-patch"}))
     assert finite.domain == "finite-patch" and finite.complete
     assert_same_csv(cell, finite)

@@ -171,10 +171,11 @@ def test_weakly_active_bound_gives_nan_with_a_reason():
 
 def test_barrier_zone_of_the_kawabata_limit_is_flagged():
     # glass: the compressions approach ξ = 1; IPOPT's bound multiplier z then carries
-    # z·L/C of the reaction; flagged exactly where that share exceeds 1e-6
+    # z·L/C of the reaction; flagged exactly where that share exceeds 1e-6. IPOPT alone:
+    # the Newton fast path returns the exact KKT point, z = 0, never in the barrier zone
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 3, "discretization.segments_per_half_wave": 8})
-    problem = build_problem(sc)
+    problem = build_problem(sc, newton=False)
     result = sweep(sc, problem=problem)
     sens = sensitivity(sc, ["warp.tensile_modulus_Pa"], result=result, problem=problem)
     sl = problem.model.slices["compression"]

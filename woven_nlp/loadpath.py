@@ -6,7 +6,10 @@
    the NLP solved at each iterate). The sinusoid of amplitude D/2 is only the
    starting guess. S is then fixed for the whole sweep.
 2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each warm-started
-   from the last converged state (primal and multipliers).
+   from the last converged state (primal and multipliers). Each NLP solve is
+   first tried by Newton's method on the KKT equations of the closed-contact
+   active set (:mod:`woven_nlp.newton`, accepted only as a verified KKT
+   point) and otherwise by IPOPT, whose result that Newton then refines.
 3. Distributed contact (NR > 1): the patch semi-axes a enter the NLP as
    parameters and are made consistent with the Hertz ellipse of the
    computed reaction force and crimp curvature (MODEL.md §3) by the fixed
@@ -46,6 +49,7 @@ from .contact import crossed_yarn_ellipse
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
+from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .predictor import secant_start
 from .results import SweepResult, unit_cell_row
@@ -91,6 +95,8 @@ class Problem:
     arc_lengths: np.ndarray = field(default_factory=lambda: np.zeros(2))
     rest_projection: np.ndarray = field(default_factory=lambda: np.zeros(2))
     build_seconds: float = 0.0
+    #: the active-set Newton fast path (woven_nlp.newton), IPOPT its fallback; None: IPOPT only
+    newton: ActiveSetNewton | None = None
 
     def __post_init__(self):
         self.kkt = KKT(self.model)
@@ -231,6 +237,15 @@ class Problem:
         out = self.model.outputs(x=sol.x, p=p, lam_g=sol.lam_g)
         return {k: float(v) for k, v in out.items()}
 
+    def solve_nlp(self, p, x0, lam_x=None, lam_g=None) -> Solution:
+        """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT."""
+        if self.newton is not None and lam_g is not None:
+            sol = self.newton.solve(p, x0, lam_g)
+            if sol is not None:
+                return sol
+        sol = self.solver.solve(p, x0, lam_x, lam_g)
+        return self.newton.polish(sol, p) if self.newton is not None else sol
+
     def solve_consistent(self, load_warp, load_weft, a_start, warm: State | None,
                          arc_lengths=None, targets=None):
         """Solve at one load with the patch size made consistent; None on failure."""
@@ -241,7 +256,7 @@ class Problem:
         iters, seconds = 0, 0.0
         for it in range(1, MAX_PATCH_ITERATIONS + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
-            sol = self.solver.solve(p, x0, lam_x, lam_g)
+            sol = self.solve_nlp(p, x0, lam_x, lam_g)
             iters += sol.iterations
             seconds += sol.seconds
             if not sol.success:
@@ -389,13 +404,15 @@ class Problem:
 
 
 def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: str = "ratio",
-                  **solver_options):
+                  newton: bool = True, **solver_options):
     """Model and solver of ``scene`` in its domain (domains.choose_domain), built once
     (no rest state yet): a :class:`Problem` for the unit cell, a
     :class:`woven_nlp.patch_problem.PatchProblem` for a patch.
 
     ``compression_variable`` chooses the unit cell's compression unknown
-    (:func:`woven_nlp.energy.build_unit_cell`); ``solver_options`` go to
+    (:func:`woven_nlp.energy.build_unit_cell`); ``newton`` enables the unit
+    cell's active-set Newton fast path (:mod:`woven_nlp.newton`, IPOPT the
+    fallback; False: every solve by IPOPT); ``solver_options`` go to
     :class:`woven_nlp.nlp.Solver` (graph, jit, warm_start, IPOPT options).
     """
     from .domains import choose_domain
@@ -411,7 +428,8 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     t0 = time.perf_counter()
     model = build_unit_cell(scene, compression_variable)
     solver = Solver(model, tol=tol, **solver_options)
-    problem = Problem(scene, model, solver, build_seconds=time.perf_counter() - t0)
+    fast = ActiveSetNewton(model, tol) if newton else None
+    problem = Problem(scene, model, solver, build_seconds=time.perf_counter() - t0, newton=fast)
     problem.reason = reason
     return problem
 

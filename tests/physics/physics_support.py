@@ -62,7 +62,10 @@ class EvaluationLog:
 
 
 def counted_run(sc, log_path):
-    """(problem, result, log) of a scene solved with IPOPT's log inspected after each solve."""
+    """(problem, result, log) of a scene solved with IPOPT's log inspected after each solve.
+
+    IPOPT alone (no active-set Newton fast path): what is inspected is IPOPT's
+    iterates and its bound multipliers."""
     log = EvaluationLog(log_path)
-    problem = log.attach(build_problem(sc, **log.options()))
+    problem = log.attach(build_problem(sc, newton=False, **log.options()))
     return problem, sweep(sc, problem=problem), log
