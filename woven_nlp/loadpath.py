@@ -41,6 +41,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from . import stability
@@ -102,6 +103,30 @@ class Problem:
         self.kkt = KKT(self.model)
         self._a_columns = [PARAMETERS.index("semi_axis_warp_m"),
                            PARAMETERS.index("semi_axis_weft_m")]
+        m = self.model
+        x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+        lam = ca.MX.sym("lam_g", m.g.numel())
+        #: every named output in one vector (one call and one conversion per state)
+        self._output_names = m.outputs.name_out()
+        self._outputs = ca.Function("outputs_vector", [x, p, lam],
+                                    [ca.vertcat(*m.outputs(x, p, lam))])
+        self._patch_derivatives = None
+
+    def _patch_function(self) -> ca.Function:
+        """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da): the patch Newton's derivatives
+        in one call (kkt.KKT.solve_function for dx/da and dλ/da; built on first use)."""
+        if self._patch_derivatives is None:
+            m = self.model
+            x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+            lam = ca.MX.sym("lam_g", m.g.numel())
+            free, act = ca.MX.sym("free", m.x.numel()), ca.MX.sym("active", m.g.numel())
+            kappa, dk_dx, dk_da = m.curvature(x, p)
+            dx, dlam = self.kkt.solve_function(self._a_columns)(x, p, lam, free, act)
+            self._patch_derivatives = ca.Function(
+                "patch_derivatives", [x, p, lam, free, act],
+                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N],
+                ["x", "p", "lam_g", "free", "active"], ["kappa", "dkappa_da", "dN_da"])
+        return self._patch_derivatives
 
     @property
     def distributed(self) -> bool:
@@ -211,12 +236,19 @@ class Problem:
         curvature) and ∂a_Hertz/∂κ by central differences of the closed form.
         """
         n = values["reaction_N"]
-        kappa, dk_dx, dk_da = (np.asarray(m) for m in self.model.curvature(sol.x, p))
-        kappa = kappa.ravel()
+        active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
+        ex = sol.extras or {}
+        if "dkappa_da" in ex and not active_x.any() and active_g.all():
+            # the Newton solve's own implicit derivatives: the same KKT system
+            kappa, dkappa_da, dn_da = ex["kappa"], ex["dkappa_da"], ex["dN_da"]
+        else:
+            kappa, dkappa_da, dn_da = (np.asarray(v) for v in self._patch_function()(
+                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float)))
+        kappa, dn_da = kappa.ravel(), dn_da.ravel()
         h = self._ellipse(n, kappa)
-        sens = self.kkt.sensitivity(sol.x, sol.lam_x, sol.lam_g, p, columns=self._a_columns)
-        dn_da = -sens.dlam_g_dp[0] * FORCE_UNIT_N
-        dkappa_da = dk_dx @ sens.dx_dp + dk_da
+        if not (np.all(np.isfinite(dkappa_da)) and np.all(np.isfinite(dn_da))):
+            # singular KKT matrix (no strict active set): the damped fixed-point step
+            return h - a, 0.5 * (h - a)
         dh_dkappa = np.zeros((2, 2))
         for i in range(2):
             step = 1e-6 * max(abs(kappa[i]), 2.0 / self.scene.warp.diameter_m)
@@ -234,8 +266,8 @@ class Problem:
 
     # ----------------------------------------------------------------- solves
     def evaluate(self, sol: Solution, p: np.ndarray) -> dict:
-        out = self.model.outputs(x=sol.x, p=p, lam_g=sol.lam_g)
-        return {k: float(v) for k, v in out.items()}
+        out = np.asarray(self._outputs(sol.x, p, sol.lam_g)).ravel().tolist()
+        return dict(zip(self._output_names, out))
 
     def solve_nlp(self, p, x0, lam_x=None, lam_g=None) -> Solution:
         """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT."""
@@ -261,7 +293,10 @@ class Problem:
             seconds += sol.seconds
             if not sol.success:
                 return sol, None
-            values = self.evaluate(sol, p)
+            if sol.extras and "values" in sol.extras:  # evaluated with the solve, at this p
+                values = dict(zip(self._output_names, sol.extras["values"].ravel().tolist()))
+            else:
+                values = self.evaluate(sol, p)
             if values["min_stretch"] <= 0.0 or values["max_angle_rad"] >= 0.5 * math.pi:
                 # (ℓ, θ) and (−ℓ, θ + π) describe the same segment: a negative
                 # length or a vertical segment is a folded yarn, never a result
@@ -428,8 +463,12 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     t0 = time.perf_counter()
     model = build_unit_cell(scene, compression_variable)
     solver = Solver(model, tol=tol, **solver_options)
-    fast = ActiveSetNewton(model, tol) if newton else None
-    problem = Problem(scene, model, solver, build_seconds=time.perf_counter() - t0, newton=fast)
+    problem = Problem(scene, model, solver)
+    if newton:
+        problem.newton = ActiveSetNewton(
+            model, tol, outputs=problem._outputs,
+            derivatives=problem._patch_function() if problem.distributed else None)
+    problem.build_seconds = time.perf_counter() - t0
     problem.reason = reason
     return problem
 

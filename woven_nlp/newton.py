@@ -50,7 +50,11 @@ MAX_NEWTON_ITERATIONS = 12
 class ActiveSetNewton:
     """Newton's method on the KKT equations of a model with all contact rows active."""
 
-    def __init__(self, model, tol: float = DEFAULT_TOL):
+    def __init__(self, model, tol: float = DEFAULT_TOL, outputs: ca.Function | None = None,
+                 derivatives: ca.Function | None = None):
+        """``outputs`` ((x, p, λ_g) ↦ a vector) and ``derivatives`` ((x, p, λ_g, free,
+        active) ↦ named outputs, e.g. the KKT sensitivities) are evaluated with each
+        accepted solve, in the same call, and returned in ``Solution.extras``."""
         x, p, f, g = model.x, model.p, model.f, model.g
         nx, ng = x.numel(), g.numel()
         lam = ca.SX.sym("lam_g", ng)
@@ -80,6 +84,26 @@ class ActiveSetNewton:
         self.nx, self.ng, self.tol = nx, ng, tol
         self.bounded = np.isfinite(lbx) | np.isfinite(ubx)
         self.lbx, self.ubx = lbx, ubx
+        self.evaluated = self._evaluation(model, x_of_y, y, outputs, derivatives)
+
+    def _evaluation(self, model, x_of_y, y, outputs, derivatives) -> ca.Function:
+        """(w, p) ↦ (x, λ, ‖residual‖_∞, f[, outputs][, derivatives]) at the Newton
+        solution w (permuted (η, λ)) in one call."""
+        nx = self.nx
+        w, p = ca.MX.sym("w", nx + self.ng), ca.MX.sym("p", model.p.numel())
+        zy = w[list(self.inv)]
+        x = ca.Function("x_of_y", [y], [x_of_y])(zy[:nx])
+        lam = zy[nx:]
+        res, f = self.residual(ca.vertcat(x, lam), p)
+        out, names = [x, lam, ca.norm_inf(res), f], ["x", "lam_g", "residual", "f"]
+        if outputs is not None:
+            out.append(outputs(x, p, lam))
+            names.append("values")
+        if derivatives is not None:
+            # every bound inactive, every contact row active: the masks are all ones
+            out += list(derivatives(x, p, lam, ca.DM.ones(nx), ca.DM.ones(self.ng)))
+            names += derivatives.name_out()
+        return ca.Function("active_set_newton_evaluated", [w, p], out, ["w", "p"], names)
 
     def solve(self, p, x0, lam_g0) -> Solution | None:
         """The KKT point near (x0, λ0) on the closed-contact active set, or None."""
@@ -89,24 +113,25 @@ class ActiveSetNewton:
         # a predictor beyond the limit starts at the bound (η = −ln ε)
         y0[lim] = -np.log1p(-np.minimum(y0[lim], self.ubx[lim]))
         z0 = np.concatenate([y0, np.asarray(lam_g0, float).ravel()])
-        z = np.asarray(self.root(z0[self.perm], p)).ravel()[self.inv]
+        w = self.root(z0[self.perm], p)
         stats = self.root.stats()
-        if not np.all(np.isfinite(z)):
+        out = self.evaluated.call({"w": w, "p": p})
+        x, lam_g = np.asarray(out["x"]).ravel(), np.asarray(out["lam_g"]).ravel()
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam_g))):
             return None
-        z[lim] = -np.expm1(-z[lim])
-        x, lam_g = z[:self.nx], z[self.nx:]
-        res, f = self.residual(z, p)
-        if not np.max(np.abs(np.asarray(res))) <= self.tol:
+        if not float(out["residual"]) <= self.tol:
             return None
         if not np.all(lam_g < 0.0):  # N = −λ > 0 on every contact row
             return None
         b = self.bounded
         if not np.all((x[b] > self.lbx[b]) & (x[b] < self.ubx[b])):
             return None
-        return Solution(x=x, lam_x=np.zeros(self.nx), lam_g=lam_g, objective=float(f),
+        extras = {k: np.asarray(v) for k, v in out.items()
+                  if k not in ("x", "lam_g", "residual", "f")}
+        return Solution(x=x, lam_x=np.zeros(self.nx), lam_g=lam_g, objective=float(out["f"]),
                         success=True, status="Newton",
                         iterations=int(stats.get("iter_count", 0)),
-                        seconds=time.perf_counter() - t0)
+                        seconds=time.perf_counter() - t0, extras=extras)
 
     def polish(self, sol: Solution, p) -> Solution:
         """An IPOPT solution refined to the exact KKT point of its active set, if accepted.

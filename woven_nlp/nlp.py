@@ -40,6 +40,8 @@ class Solution:
     status: str
     iterations: int
     seconds: float
+    #: quantities evaluated with the solve (woven_nlp.newton), at its p; None from IPOPT
+    extras: dict | None = None
 
 
 def ipopt_options(tol: float = DEFAULT_TOL, warm: bool = True, **extra) -> dict:
