@@ -134,11 +134,12 @@ class ActiveSetNewton:
                         seconds=time.perf_counter() - t0, extras=extras)
 
     def polish(self, sol: Solution, p) -> Solution:
-        """An IPOPT solution refined to the exact KKT point of its active set, if accepted.
+        """An IPOPT solution refined by the same Newton to the exact KKT point, if accepted.
 
-        Only where IPOPT's own active set is the Newton's (no bound within
-        ``kkt.BOUND_ACTIVE_TOL`` with a multiplier above its barrier share, every
-        contact row pushing); otherwise ``sol`` unchanged. Iterations and time add up.
+        Newton from IPOPT's (x, λ_g); its result replaces ``sol`` only if it passes
+        :meth:`solve`'s checks (so where a bound is truly active, e.g. ξ held at
+        1 − ε, the refinement fails and IPOPT's solution stays). Iterations and
+        time add up; the status reads IPOPT's status + "+Newton".
         """
         if not sol.success:
             return sol
