@@ -6,7 +6,10 @@
    the NLP solved at each iterate). The sinusoid of amplitude D/2 is only the
    starting guess. S is then fixed for the whole sweep.
 2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each warm-started
-   from the last converged state (primal and multipliers).
+   from the last converged state (primal and multipliers). Each NLP solve is
+   first tried by Newton's method on the KKT equations of the closed-contact
+   active set (:mod:`woven_nlp.newton`, accepted only as a verified KKT
+   point) and otherwise by IPOPT, whose result that Newton then refines.
 3. Distributed contact (NR > 1): the patch semi-axes a enter the NLP as
    parameters and are made consistent with the Hertz ellipse of the
    computed reaction force and crimp curvature (MODEL.md §3) by the fixed
@@ -38,6 +41,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from . import stability
@@ -46,6 +50,7 @@ from .contact import crossed_yarn_ellipse
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
+from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .predictor import secant_start
 from .results import SweepResult, unit_cell_row
@@ -91,11 +96,37 @@ class Problem:
     arc_lengths: np.ndarray = field(default_factory=lambda: np.zeros(2))
     rest_projection: np.ndarray = field(default_factory=lambda: np.zeros(2))
     build_seconds: float = 0.0
+    #: the active-set Newton fast path (woven_nlp.newton), IPOPT its fallback; None: IPOPT only
+    newton: ActiveSetNewton | None = None
 
     def __post_init__(self):
         self.kkt = KKT(self.model)
         self._a_columns = [PARAMETERS.index("semi_axis_warp_m"),
                            PARAMETERS.index("semi_axis_weft_m")]
+        m = self.model
+        x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+        lam = ca.MX.sym("lam_g", m.g.numel())
+        #: every named output in one vector (one call and one conversion per state)
+        self._output_names = m.outputs.name_out()
+        self._outputs = ca.Function("outputs_vector", [x, p, lam],
+                                    [ca.vertcat(*m.outputs(x, p, lam))])
+        self._patch_derivatives = None
+
+    def _patch_function(self) -> ca.Function:
+        """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da): the patch Newton's derivatives
+        in one call (kkt.KKT.solve_function for dx/da and dλ/da; built on first use)."""
+        if self._patch_derivatives is None:
+            m = self.model
+            x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+            lam = ca.MX.sym("lam_g", m.g.numel())
+            free, act = ca.MX.sym("free", m.x.numel()), ca.MX.sym("active", m.g.numel())
+            kappa, dk_dx, dk_da = m.curvature(x, p)
+            dx, dlam = self.kkt.solve_function(self._a_columns)(x, p, lam, free, act)
+            self._patch_derivatives = ca.Function(
+                "patch_derivatives", [x, p, lam, free, act],
+                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N],
+                ["x", "p", "lam_g", "free", "active"], ["kappa", "dkappa_da", "dN_da"])
+        return self._patch_derivatives
 
     @property
     def distributed(self) -> bool:
@@ -205,12 +236,19 @@ class Problem:
         curvature) and ∂a_Hertz/∂κ by central differences of the closed form.
         """
         n = values["reaction_N"]
-        kappa, dk_dx, dk_da = (np.asarray(m) for m in self.model.curvature(sol.x, p))
-        kappa = kappa.ravel()
+        active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
+        ex = sol.extras or {}
+        if "dkappa_da" in ex and not active_x.any() and active_g.all():
+            # the Newton solve's own implicit derivatives: the same KKT system
+            kappa, dkappa_da, dn_da = ex["kappa"], ex["dkappa_da"], ex["dN_da"]
+        else:
+            kappa, dkappa_da, dn_da = (np.asarray(v) for v in self._patch_function()(
+                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float)))
+        kappa, dn_da = kappa.ravel(), dn_da.ravel()
         h = self._ellipse(n, kappa)
-        sens = self.kkt.sensitivity(sol.x, sol.lam_x, sol.lam_g, p, columns=self._a_columns)
-        dn_da = -sens.dlam_g_dp[0] * FORCE_UNIT_N
-        dkappa_da = dk_dx @ sens.dx_dp + dk_da
+        if not (np.all(np.isfinite(dkappa_da)) and np.all(np.isfinite(dn_da))):
+            # singular KKT matrix (no strict active set): the damped fixed-point step
+            return h - a, 0.5 * (h - a)
         dh_dkappa = np.zeros((2, 2))
         for i in range(2):
             step = 1e-6 * max(abs(kappa[i]), 2.0 / self.scene.warp.diameter_m)
@@ -228,8 +266,17 @@ class Problem:
 
     # ----------------------------------------------------------------- solves
     def evaluate(self, sol: Solution, p: np.ndarray) -> dict:
-        out = self.model.outputs(x=sol.x, p=p, lam_g=sol.lam_g)
-        return {k: float(v) for k, v in out.items()}
+        out = np.asarray(self._outputs(sol.x, p, sol.lam_g)).ravel().tolist()
+        return dict(zip(self._output_names, out))
+
+    def solve_nlp(self, p, x0, lam_x=None, lam_g=None) -> Solution:
+        """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT."""
+        if self.newton is not None and lam_g is not None:
+            sol = self.newton.solve(p, x0, lam_g)
+            if sol is not None:
+                return sol
+        sol = self.solver.solve(p, x0, lam_x, lam_g)
+        return self.newton.polish(sol, p) if self.newton is not None else sol
 
     def solve_consistent(self, load_warp, load_weft, a_start, warm: State | None,
                          arc_lengths=None, targets=None):
@@ -241,12 +288,15 @@ class Problem:
         iters, seconds = 0, 0.0
         for it in range(1, MAX_PATCH_ITERATIONS + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
-            sol = self.solver.solve(p, x0, lam_x, lam_g)
+            sol = self.solve_nlp(p, x0, lam_x, lam_g)
             iters += sol.iterations
             seconds += sol.seconds
             if not sol.success:
                 return sol, None
-            values = self.evaluate(sol, p)
+            if sol.extras and "values" in sol.extras:  # evaluated with the solve, at this p
+                values = dict(zip(self._output_names, sol.extras["values"].ravel().tolist()))
+            else:
+                values = self.evaluate(sol, p)
             if values["min_stretch"] <= 0.0 or values["max_angle_rad"] >= 0.5 * math.pi:
                 # (ℓ, θ) and (−ℓ, θ + π) describe the same segment: a negative
                 # length or a vertical segment is a folded yarn, never a result
@@ -389,13 +439,15 @@ class Problem:
 
 
 def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: str = "ratio",
-                  **solver_options):
+                  newton: bool = True, **solver_options):
     """Model and solver of ``scene`` in its domain (domains.choose_domain), built once
     (no rest state yet): a :class:`Problem` for the unit cell, a
     :class:`woven_nlp.patch_problem.PatchProblem` for a patch.
 
     ``compression_variable`` chooses the unit cell's compression unknown
-    (:func:`woven_nlp.energy.build_unit_cell`); ``solver_options`` go to
+    (:func:`woven_nlp.energy.build_unit_cell`); ``newton`` enables the unit
+    cell's active-set Newton fast path (:mod:`woven_nlp.newton`, IPOPT the
+    fallback; False: every solve by IPOPT); ``solver_options`` go to
     :class:`woven_nlp.nlp.Solver` (graph, jit, warm_start, IPOPT options).
     """
     from .domains import choose_domain
@@ -411,7 +463,12 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     t0 = time.perf_counter()
     model = build_unit_cell(scene, compression_variable)
     solver = Solver(model, tol=tol, **solver_options)
-    problem = Problem(scene, model, solver, build_seconds=time.perf_counter() - t0)
+    problem = Problem(scene, model, solver)
+    if newton:
+        problem.newton = ActiveSetNewton(
+            model, tol, outputs=problem._outputs,
+            derivatives=problem._patch_function() if problem.distributed else None)
+    problem.build_seconds = time.perf_counter() - t0
     problem.reason = reason
     return problem
 
