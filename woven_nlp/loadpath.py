@@ -67,6 +67,16 @@ MAX_REST_ITERATIONS = 60
 MAX_CUTS = 5
 
 
+def folded(values: dict) -> bool:
+    """A state with a non-positive segment length or a vertical segment.
+
+    (ℓ, θ) and (−ℓ, θ + π) describe the same segment: such a state is a folded
+    yarn, never a result (any domain's outputs carry min_stretch, max_angle_rad).
+    """
+    return bool(np.any(values["min_stretch"] <= 0.0)
+                or np.any(values["max_angle_rad"] >= 0.5 * math.pi))
+
+
 class SweepError(RuntimeError):
     """The sweep could not start (e.g. the rest state has no solution)."""
 
@@ -297,9 +307,7 @@ class Problem:
                 values = dict(zip(self._output_names, sol.extras["values"].ravel().tolist()))
             else:
                 values = self.evaluate(sol, p)
-            if values["min_stretch"] <= 0.0 or values["max_angle_rad"] >= 0.5 * math.pi:
-                # (ℓ, θ) and (−ℓ, θ + π) describe the same segment: a negative
-                # length or a vertical segment is a folded yarn, never a result
+            if folded(values):
                 sol.success, sol.status = False, "Folded_Yarn"
                 return sol, None
             x0, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g

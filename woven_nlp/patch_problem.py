@@ -239,7 +239,7 @@ class PatchProblem:
     def solve_consistent(self, load_warp, load_weft, a_start, warm, arc_lengths=None,
                          targets=None):
         """Solve at one load with every crossing's patch size consistent; None on failure."""
-        from .loadpath import MAX_PATCH_ITERATIONS, PATCH_TOL, State, SweepError
+        from .loadpath import MAX_PATCH_ITERATIONS, PATCH_TOL, State, SweepError, folded
 
         a = np.array(a_start, dtype=float)
         x0, lam_x, lam_g = warm.solution.x, warm.solution.lam_x, warm.solution.lam_g
@@ -253,7 +253,7 @@ class PatchProblem:
             if not sol.success:
                 return sol, None
             values = self.evaluate(sol, p)
-            if values["min_stretch"] <= 0.0 or values["max_angle_rad"] >= 0.5 * math.pi:
+            if folded(values):
                 sol.success, sol.status = False, "Folded_Yarn"
                 return sol, None
             x0, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
