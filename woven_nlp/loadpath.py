@@ -495,8 +495,8 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
     (the first must be 0). ``progress``: a progress line on stderr (default:
     when stderr is a terminal and the sweep is long).
     """
-    t_start = time.perf_counter()
     problem = problem or build_problem(scene, tol=tol)
+    t_start = time.perf_counter()  # the sweep's own time; the build is problem.build_seconds
     sc = scene
     alpha = sc.load.biaxial_ratio
     if loads is None:

@@ -83,7 +83,7 @@ class SweepResult:
     rest_projection_m: np.ndarray
     build_seconds: float = 0.0
     domain: str = "unit-cell"
-    wall_seconds: float = 0.0
+    wall_seconds: float = 0.0  # the sweep after the build (rest state and increments)
     rows: list[dict] = field(default_factory=list)
     states: list = field(default_factory=list, repr=False)
     stopped: str | None = None
@@ -176,5 +176,5 @@ class SweepResult:
         state = "complete" if self.complete else f"STOPPED: {self.stopped}"
         return (f"{self.scene.name}: {len(self.rows) - 1} increments, {state}; "
                 f"rest crimp warp {100 * cw:.3f} %, weft {100 * cf:.3f} %; "
-                f"{its} IPOPT iterations; build {self.build_seconds:.3f} s, "
-                f"total {self.wall_seconds:.3f} s")
+                f"{its} solver iterations; build {self.build_seconds:.3f} s, "
+                f"sweep {self.wall_seconds:.3f} s")
