@@ -75,7 +75,8 @@ def explain(problem) -> str:
         f"domain: {problem.kind} ({sc.weave.warp_count} warps × {sc.weave.weft_count} wefts "
         "in the scene)",
         f"why: {problem.reason}",
-        f"NLP: {size['variables']} variables, {size['constraints']} constraints, "
+        f"NLP: {size['variables']} variables, {size['constraints']} "
+        f"constraint{'' if size['constraints'] == 1 else 's'}, "
         f"{size['hessian_nonzeros']} Hessian non-zeros (one triangle)",
         f"unknowns: {parts}",
         f"left out: {', '.join(omitted) if omitted else 'nothing'}",
