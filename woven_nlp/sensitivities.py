@@ -26,7 +26,7 @@ derivatives come from the same implicit function theorem, one level up:
   S, hence every increment;
 * the loads: P_wa = k·P_max/steps, P_we = α·P_wa.
 
-The Hertz derivatives are exact too (:func:`hertz_jacobian`): a ∝ (N·Σk)^(1/3)
+The Hertz derivatives are exact too (:func:`woven_nlp.contact.hertz_jacobian`): a ∝ (N·Σk)^(1/3)
 at fixed shape, and the shape coefficients m(τ), n(τ) through the elliptic
 integrals of the axis ratio.
 
@@ -75,7 +75,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from .contact import _shape_relation, complete_elliptic_integrals, crossed_yarn_ellipse
+from .contact import hertz_jacobian
 from .energy import FORCE_UNIT_N, PARAMETERS, YARN_KEYS
 from .kkt import KKT, MULTIPLIER_ACTIVE_TOL
 from .loadpath import Problem, build_problem, sweep
@@ -145,57 +145,6 @@ def _seed(scene: Scene, key: str) -> _Seed:
     elif key == "load.biaxial_ratio":
         s.weft_load_per_warp = 1.0
     return s
-
-
-# ---------------------------------------------------------------------- Hertz
-def hertz_jacobian(args: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Semi-axes (along warp, along weft) of :func:`crossed_yarn_ellipse` and their exact
-    Jacobian (2 × 9) in its arguments (force, D_wa, κ_wa, D_we, κ_we, E_wa, ν_wa, E_we, ν_we).
-
-    With the relative curvatures u = 2/D_we − κ_wa (along the warp) and
-    w = 2/D_wa − κ_we (along the weft), ψ = 90° gives A + B = (u + w)/2 and
-    sin²(τ/2) = t = min(u, w)/(u + w); the axis ratio k' = b/a solves f(k') = t
-    (contact._axis_ratio), and (Eq. 4, A.2)
-
-        a = m(k')·s,  b = n(k')·s,  s = (3πN Σk / (2(u + w)))^(1/3),  kᵢ = (1 − νᵢ²)/(πEᵢ),
-        d ln m/d ln k' = k'²Q/(3E) − 2/3,  d ln n/d ln k' = k'²Q/(3E) + 1/3,
-        d ln k'/d ln t = 1 / (d ln f/d ln k'),
-
-    Q = (K − E)/e² (contact.complete_elliptic_integrals); the major axis lies along the
-    smaller relative curvature. The along-warp axis is smooth through the circle u = w.
-    """
-    args = np.asarray(args, float)
-    a = np.array(crossed_yarn_ellipse(*args))
-    jac = np.zeros((2, len(args)))
-    n, d_wa, k_wa, d_we, k_we, e_wa, nu_wa, e_we, nu_we = args
-    if n <= 0.0:
-        return a, jac
-    jac[:, 0] = a / (3.0 * n)
-    c_wa, c_we = (1 - nu_wa**2) / (math.pi * e_wa), (1 - nu_we**2) / (math.pi * e_we)
-    da_dk = a / (3.0 * (c_wa + c_we))
-    jac[:, 5] = da_dk * (-c_wa / e_wa)
-    jac[:, 6] = da_dk * (-2.0 * nu_wa / (math.pi * e_wa))
-    jac[:, 7] = da_dk * (-c_we / e_we)
-    jac[:, 8] = da_dk * (-2.0 * nu_we / (math.pi * e_we))
-    u, w = 2.0 / d_we - k_wa, 2.0 / d_wa - k_we
-    total = u + w
-    k_prime = min(a) / max(a)
-    _, big_e, q = complete_elliptic_integrals(k_prime)
-    dln_e = k_prime**2 * q / big_e
-    slope = _shape_relation(math.log(k_prime))[1]
-    dln_m, dln_n = dln_e / 3.0 - 2.0 / 3.0, dln_e / 3.0 + 1.0 / 3.0
-    if u <= w:  # major axis along the warp
-        dln_t = np.array([1.0 / u - 1.0 / total, -1.0 / total])
-        coef = (dln_m, dln_n)
-    else:
-        dln_t = np.array([-1.0 / total, 1.0 / w - 1.0 / total])
-        coef = (dln_n, dln_m)
-    # d(u, w)/d(D_wa, κ_wa, D_we, κ_we)
-    duw = np.array([[0.0, -1.0, -2.0 / d_we**2, 0.0], [-2.0 / d_wa**2, 0.0, 0.0, -1.0]])
-    for r in range(2):
-        dln_a = coef[r] / slope * dln_t - 1.0 / (3.0 * total)
-        jac[r, 1:5] = a[r] * (dln_a @ duw)
-    return a, jac
 
 
 # ---------------------------------------------------------------------- local derivatives
