@@ -80,7 +80,13 @@ def complete_elliptic_integrals(k_prime: float) -> tuple[float, float, float]:
 
 
 def _shape_relation(log_k_prime: float) -> tuple[float, float]:
-    """ln f and d ln f / d ln k' for f(k') = k'^2 (K - E) / (E e^2).
+    """ln f and d ln f / d ln k' for f(k') = k'^2 (K - E) / (E e^2) (:func:`_shape_terms`)."""
+    log_f, slope, _, _ = _shape_terms(log_k_prime)
+    return log_f, slope
+
+
+def _shape_terms(log_k_prime: float) -> tuple[float, float, float, float]:
+    """ln f, d ln f / d ln k', E and Q = (K - E)/e^2 for f(k') = k'^2 (K - E) / (E e^2).
 
     f = A/(A + B) = sin^2(tau/2) for the Hertz ellipse of axis ratio k' = b/a.
     With Q = (K - E)/e^2: dE/d ln k' = k'^2 Q and dQ/d ln k' = (2 k'^2 Q - E)/e^2,
@@ -96,7 +102,7 @@ def _shape_relation(log_k_prime: float) -> tuple[float, float]:
     else:  # series: Q = pi/4 (1 + 3 e^2/8 + ...), E = pi/2 (1 - e^2/4 - ...)
         dq = -3.0 * math.pi / 16.0
     slope = 2.0 + dq / q - math.exp(log_f)
-    return log_f, slope
+    return log_f, slope, big_e, q
 
 
 def _axis_ratio(sin2_half_tau: float) -> float:
@@ -291,11 +297,36 @@ def hertz_jacobian(args: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     smaller relative curvature. The along-warp axis is smooth through the circle u = w.
     """
     args = np.asarray(args, float)
-    a = np.array(crossed_yarn_ellipse(*args))
+    args = [float(v) for v in args]  # scalar arithmetic: ~4x faster than 2-vectors
+    along_warp, along_weft = crossed_yarn_ellipse(*args)
+    a = np.array([along_warp, along_weft])
     jac = np.zeros((2, len(args)))
     n, d_wa, k_wa, d_we, k_we, e_wa, nu_wa, e_we, nu_we = args
     if n <= 0.0:
         return a, jac
+    c_wa, c_we = (1 - nu_wa**2) / (math.pi * e_wa), (1 - nu_we**2) / (math.pi * e_we)
+    u, w = 2.0 / d_we - k_wa, 2.0 / d_wa - k_we
+    total = u + w
+    k_prime = min(along_warp, along_weft) / max(along_warp, along_weft)
+    _, slope, big_e, q = _shape_terms(math.log(k_prime))
+    dln_e = k_prime**2 * q / big_e
+    dln_m, dln_n = dln_e / 3.0 - 2.0 / 3.0, dln_e / 3.0 + 1.0 / 3.0
+    if u <= w:  # major axis along the warp
+        dln_t = (1.0 / u - 1.0 / total, -1.0 / total)
+        coef = (dln_m, dln_n)
+    else:
+        dln_t = (-1.0 / total, 1.0 / w - 1.0 / total)
+        coef = (dln_n, dln_m)
+    for r, a_r in enumerate((along_warp, along_weft)):
+        # d ln a / d(u, w), then through d(u, w)/d(D_wa, κ_wa, D_we, κ_we)
+        dln_u = coef[r] / slope * dln_t[0] - 1.0 / (3.0 * total)
+        dln_w = coef[r] / slope * dln_t[1] - 1.0 / (3.0 * total)
+        da_dk = a_r / (3.0 * (c_wa + c_we))
+        jac[r] = (a_r / (3.0 * n), a_r * dln_w * (-2.0 / d_wa**2), -a_r * dln_u,
+                  a_r * dln_u * (-2.0 / d_we**2), -a_r * dln_w,
+                  da_dk * (-c_wa / e_wa), da_dk * (-2.0 * nu_wa / (math.pi * e_wa)),
+                  da_dk * (-c_we / e_we), da_dk * (-2.0 * nu_we / (math.pi * e_we)))
+    return a, jac
     jac[:, 0] = a / (3.0 * n)
     c_wa, c_we = (1 - nu_wa**2) / (math.pi * e_wa), (1 - nu_we**2) / (math.pi * e_we)
     da_dk = a / (3.0 * (c_wa + c_we))

@@ -46,7 +46,7 @@ import numpy as np
 
 from . import stability
 from .chain import angle_at_arc, sinusoid_angles, sinusoid_arc_length
-from .contact import crossed_yarn_ellipse
+from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
@@ -164,6 +164,18 @@ class Problem:
         except ValueError as exc:
             raise SweepError(f"at N = {force:.6g} N: {exc}") from None
 
+    def _ellipse_jacobian(self, force, kappa):
+        """a_Hertz(N, κ) and its exact ∂a/∂κ (2 × 2), contact.hertz_jacobian."""
+        sc = self.scene
+        try:
+            h, jac = hertz_jacobian(np.array([
+                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
+                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
+        except ValueError as exc:
+            raise SweepError(f"at N = {force:.6g} N: {exc}") from None
+        return h, jac[:, [2, 4]]
+
     def _crimp_curvatures(self, x, p, a):
         """Mean crimp curvature over the patch of each yarn, κ = θ(a)/a (chain.crimp_curvature).
 
@@ -177,11 +189,30 @@ class Problem:
 
     def _punctual_curvatures(self, x, p):
         """a ↦ κ(a) of a solved punctual state (the chain's angles evaluated once)."""
+        curvature = self._punctual_curvature_slopes(x, p)
+        return lambda a: curvature(a)[0]
+
+    def _punctual_curvature_slopes(self, x, p):
+        """a ↦ (κ(a), dκ/da) of a solved punctual state, κ = θ(a)/a with θ linear
+        between segment midpoints (chain.angle_at_arc), dκ/da = (θ'(a) − κ)/a."""
         views = self.model.unpack(x)
-        l0 = [np.asarray(v).ravel() for v in self.model.reference_lengths(p)]
-        th = (views["angle_warp"], views["angle_weft"])
-        return lambda a: np.array([angle_at_arc(th[0], l0[0], a[0]) / a[0],
-                                   angle_at_arc(th[1], l0[1], a[1]) / a[1]])
+        nodes = []
+        for l0, th in zip(self.model.reference_lengths(p), (views["angle_warp"], views["angle_weft"])):
+            l0 = np.asarray(l0, float).ravel()
+            nodes.append((np.concatenate([[0.0], np.cumsum(l0) - 0.5 * l0]),
+                          np.concatenate([[0.0], np.asarray(th, float).ravel()])))
+
+        def curvature(a):
+            kappa, slope = np.zeros(2), np.zeros(2)
+            for i, (mids, th) in enumerate(nodes):
+                j = min(max(int(np.searchsorted(mids, a[i], side="right")) - 1, 0), len(mids) - 2)
+                d_theta = (th[j + 1] - th[j]) / (mids[j + 1] - mids[j])
+                theta = th[j] + d_theta * (a[i] - mids[j]) if a[i] <= mids[-1] else th[-1]
+                d_theta = d_theta if a[i] <= mids[-1] else 0.0
+                kappa[i] = theta / a[i]
+                slope[i] = (d_theta - kappa[i]) / a[i]
+            return kappa, slope
+        return curvature
 
     def hertz_semi_axes(self, values: dict, x: np.ndarray, p: np.ndarray,
                         guess: np.ndarray) -> np.ndarray:
@@ -196,46 +227,45 @@ class Problem:
             return np.zeros(2)
         if self.distributed:
             return self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, guess), 0.0))
-        # punctual: solve F(a) = a_Hertz(N, κ(a)) − a = 0 by Newton with a
-        # forward-difference Jacobian, from the caller's guess (the previous
-        # increments' extrapolation) or, without one, from the ellipse without
-        # crimp curvature; a step that does not shrink |F| is replaced by the
-        # damped fixed-point step a + F/2
-        kappa = self._punctual_curvatures(x, p)
+        # punctual: solve F(a) = a_Hertz(N, κ(a)) − a = 0 by Newton with the exact
+        # Jacobian F' = ∂a_Hertz/∂κ · diag(dκ/da) − I (κ clamped at 0 has slope 0),
+        # from the caller's guess (the previous increments' extrapolation) or,
+        # without one, from the ellipse without crimp curvature; a step that does
+        # not shrink |F| is replaced by the damped fixed-point step a + F/2
+        curvature = self._punctual_curvature_slopes(x, p)
 
         def residual(a):
-            """F(a), or None where a trial a has no Hertz ellipse."""
+            """(F(a), F'(a)), or None where a trial a has no Hertz ellipse."""
             if not np.all(a > 0):
                 return None
+            kappa, slope = curvature(a)
             try:
-                return self._ellipse(n, np.maximum(kappa(a), 0.0)) - a
+                h, dh_dkappa = self._ellipse_jacobian(n, np.maximum(kappa, 0.0))
             except SweepError:
                 return None
+            return h - a, dh_dkappa * np.where(kappa > 0.0, slope, 0.0)[None, :] - np.eye(2)
 
         guess = np.asarray(guess, float)
         a = guess.copy() if guess.shape == (2,) and np.all(np.isfinite(guess)) else np.zeros(2)
-        r = residual(a)
-        if r is None:
+        f = residual(a)
+        if f is None:
             a = self._ellipse(n, np.zeros(2))
-            r = residual(a)
+            f = residual(a)
         for _ in range(200):
-            if r is None:
+            if f is None:
                 break
+            r, jac = f
             if np.all(np.abs(r) <= PATCH_TOL * (a + r)):
                 return a + r
-            columns = [residual(a + 1e-7 * a[i] * np.eye(2)[i]) for i in range(2)]
-            trial = a
-            if all(c is not None for c in columns):
-                jac = np.column_stack([(c - r) / (1e-7 * a[i]) for i, c in enumerate(columns)])
-                try:
-                    trial = a - np.linalg.solve(jac, r)
-                except np.linalg.LinAlgError:
-                    pass
-            r_trial = residual(trial)
-            if r_trial is None or np.max(np.abs(r_trial)) >= np.max(np.abs(r)):
+            try:
+                trial = a - np.linalg.solve(jac, r)
+            except np.linalg.LinAlgError:
+                trial = a
+            f_trial = residual(trial)
+            if f_trial is None or np.max(np.abs(f_trial[0])) >= np.max(np.abs(r)):
                 trial = a + 0.5 * r
-                r_trial = residual(trial)
-            a, r = trial, r_trial
+                f_trial = residual(trial)
+            a, f = trial, f_trial
         raise SweepError(f"the reported Hertz ellipse did not converge at N = {n:.6g} N")
 
     def patch_newton_step(self, sol: Solution, p, values, a):
@@ -243,7 +273,7 @@ class Problem:
 
         dN/da and dθ/da come from the exact parametric sensitivity of the NLP
         (:mod:`woven_nlp.kkt`); ∂a_Hertz/∂N = a/(3N) exactly (a ∝ N^(1/3) at fixed
-        curvature) and ∂a_Hertz/∂κ by central differences of the closed form.
+        curvature) and ∂a_Hertz/∂κ exactly (contact.hertz_jacobian).
         """
         n = values["reaction_N"]
         active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
@@ -255,17 +285,10 @@ class Problem:
             kappa, dkappa_da, dn_da = (np.asarray(v) for v in self._patch_function()(
                 sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float)))
         kappa, dn_da = kappa.ravel(), dn_da.ravel()
-        h = self._ellipse(n, kappa)
+        h, dh_dkappa = self._ellipse_jacobian(n, kappa)
         if not (np.all(np.isfinite(dkappa_da)) and np.all(np.isfinite(dn_da))):
             # singular KKT matrix (no strict active set): the damped fixed-point step
             return h - a, 0.5 * (h - a)
-        dh_dkappa = np.zeros((2, 2))
-        for i in range(2):
-            step = 1e-6 * max(abs(kappa[i]), 2.0 / self.scene.warp.diameter_m)
-            kp, km = kappa.copy(), kappa.copy()
-            kp[i] += step
-            km[i] -= step
-            dh_dkappa[:, i] = (self._ellipse(n, kp) - self._ellipse(n, km)) / (2 * step)
         jac = np.outer(h / (3.0 * n), dn_da) + dh_dkappa @ dkappa_da - np.eye(2)
         residual = h - a
         try:
