@@ -52,7 +52,7 @@ from .kkt import KKT
 from .kawabata import compression_from_force
 from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
-from .predictor import secant_start
+from .predictor import extrapolation_weights, secant_start
 from .results import SweepResult, unit_cell_row
 from .scene import Scene, SceneError
 
@@ -547,12 +547,9 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         history.append(state)
 
     def predict_axes(load):
-        if len(history) >= 2 and history[-1].load_warp != history[-2].load_warp:
-            h1, h0 = history[-1], history[-2]
-            t = (load - h1.load_warp) / (h1.load_warp - h0.load_warp)
-            guess = h1.semi_axes + t * (h1.semi_axes - h0.semi_axes)
-            return np.where(guess > 0, guess, h1.semi_axes)
-        return history[-1].semi_axes
+        chosen, w = extrapolation_weights(history, load)
+        guess = sum(wi * c.semi_axes for wi, c in zip(w, chosen))
+        return np.where(guess > 0, guess, history[-1].semi_axes)
 
     for k, target in enumerate(loads[1:], start=1):
         if time.perf_counter() - t_start >= show_after:

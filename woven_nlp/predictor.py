@@ -1,15 +1,17 @@
-"""Starting points of a load increment: secant extrapolation of the converged path.
+"""Starting points of a load increment: polynomial extrapolation of the converged path.
 
-With the last two converged states at loads P₀ < P₁ and the next load P,
-t = (P − P₁)/(P₁ − P₀), the increment starts from
+With the last q converged states (q ≤ 3) at distinct loads P₀, …, P_{q−1} and
+the next load P, a quantity y (primal point, contact multiplier, patch
+semi-axes) starts from the Lagrange extrapolation
 
-    x = x₁ + t (x₁ − x₀),   λ = λ₁ + t (λ₁ − λ₀)
+    y(P) = Σᵢ wᵢ yᵢ,   wᵢ = Πⱼ≠ᵢ (P − Pⱼ)/(Pᵢ − Pⱼ),
 
-(primal point and contact multiplier; the bound multipliers are kept from
-the last state, their sign being what the warm start needs). The error of
-the start is O(ΔP²) instead of the O(ΔP) of the last state, so IPOPT starts
-closer to the solution; the result does not depend on the start beyond the
-solver's tolerance. Before two states exist, the last state is the start.
+(the secant x₁ + t (x₁ − x₀) for q = 2; the bound multipliers are kept
+from the last state, their sign being what the warm start needs). The error
+of the start is O(ΔP^q) instead of the O(ΔP) of the last state, so the
+solvers start closer to the solution; the result does not depend on the
+start beyond the solver's tolerance. Before two states exist, the last
+state is the start.
 """
 
 from __future__ import annotations
@@ -18,16 +20,37 @@ import dataclasses
 
 import numpy as np
 
+#: states the extrapolation passes through (3: quadratic)
+POINTS = 3
+
+
+def extrapolation_weights(history, load, points: int = POINTS) -> tuple[list, np.ndarray]:
+    """The last ≤ ``points`` states of ``history`` at distinct loads and their Lagrange
+    weights at ``load`` (newest first); one state with weight 1 if no two loads differ."""
+    chosen = [history[-1]]
+    for state in reversed(history[:-1]):
+        if len(chosen) == points:
+            break
+        if all(state.load_warp != c.load_warp for c in chosen):
+            chosen.append(state)
+    loads = [c.load_warp for c in chosen]
+    w = np.ones(len(chosen))
+    for i, pi in enumerate(loads):
+        for j, pj in enumerate(loads):
+            if j != i:
+                w[i] *= (load - pj) / (pi - pj)
+    return chosen, w
+
 
 def secant_start(history, load):
     """A copy of the last state whose solution is the extrapolated start at ``load``."""
     last = history[-1]
-    if len(history) < 2 or history[-2].load_warp == last.load_warp:
+    chosen, w = extrapolation_weights(history, load)
+    if len(chosen) < 2:
         return last
-    prev = history[-2]
-    t = (load - last.load_warp) / (last.load_warp - prev.load_warp)
-    s1, s0 = last.solution, prev.solution
+    s1 = last.solution
     guess = dataclasses.replace(
-        s1, x=s1.x + t * (s1.x - s0.x), lam_g=s1.lam_g + t * (s1.lam_g - s0.lam_g),
+        s1, x=sum(wi * c.solution.x for wi, c in zip(w, chosen)),
+        lam_g=sum(wi * c.solution.lam_g for wi, c in zip(w, chosen)),
         lam_x=np.array(s1.lam_x, copy=True))
     return dataclasses.replace(last, solution=guess)
