@@ -103,7 +103,18 @@ class ActiveSetNewton:
             # every bound inactive, every contact row active: the masks are all ones
             out += list(derivatives(x, p, lam, ca.DM.ones(nx), ca.DM.ones(self.ng)))
             names += derivatives.name_out()
-        return ca.Function("active_set_newton_evaluated", [w, p], out, ["w", "p"], names)
+        #: one dense output vector (one conversion to numpy per solve), split by name
+        self._layout, start = {}, 0
+        for name, o in zip(names, out):
+            self._layout[name] = (start, o.shape)
+            start += o.numel()
+        return ca.Function("active_set_newton_evaluated", [w, p],
+                           [ca.vertcat(*(ca.vec(ca.densify(o)) for o in out))])
+
+    def _split(self, vector: np.ndarray) -> dict:
+        """The named outputs of :meth:`_evaluation` from its single (column-major) vector."""
+        return {name: vector[start:start + shape[0] * shape[1]].reshape(shape, order="F")
+                for name, (start, shape) in self._layout.items()}
 
     def solve(self, p, x0, lam_g0) -> Solution | None:
         """The KKT point near (x0, λ0) on the closed-contact active set, or None."""
@@ -115,20 +126,19 @@ class ActiveSetNewton:
         z0 = np.concatenate([y0, np.asarray(lam_g0, float).ravel()])
         w = self.root(z0[self.perm], p)
         stats = self.root.stats()
-        out = self.evaluated.call({"w": w, "p": p})
-        x, lam_g = np.asarray(out["x"]).ravel(), np.asarray(out["lam_g"]).ravel()
+        out = self._split(np.asarray(self.evaluated(w, p)).ravel())
+        x, lam_g = out["x"].ravel(), out["lam_g"].ravel()
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam_g))):
             return None
-        if not float(out["residual"]) <= self.tol:
+        if not out["residual"].item() <= self.tol:
             return None
         if not np.all(lam_g < 0.0):  # N = −λ > 0 on every contact row
             return None
         b = self.bounded
         if not np.all((x[b] > self.lbx[b]) & (x[b] < self.ubx[b])):
             return None
-        extras = {k: np.asarray(v) for k, v in out.items()
-                  if k not in ("x", "lam_g", "residual", "f")}
-        return Solution(x=x, lam_x=np.zeros(self.nx), lam_g=lam_g, objective=float(out["f"]),
+        extras = {k: v for k, v in out.items() if k not in ("x", "lam_g", "residual", "f")}
+        return Solution(x=x, lam_x=np.zeros(self.nx), lam_g=lam_g, objective=out["f"].item(),
                         success=True, status="Newton",
                         iterations=int(stats.get("iter_count", 0)),
                         seconds=time.perf_counter() - t0, extras=extras)
