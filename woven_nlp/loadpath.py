@@ -123,7 +123,7 @@ class Problem:
         self._patch_derivatives = None
 
     def _patch_function(self) -> ca.Function:
-        """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da): the patch Newton's derivatives
+        """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da, dx/da, dλ_g/da): the patch Newton's derivatives
         in one call (kkt.KKT.solve_function for dx/da and dλ/da; built on first use)."""
         if self._patch_derivatives is None:
             m = self.model
@@ -134,8 +134,9 @@ class Problem:
             dx, dlam = self.kkt.solve_function(self._a_columns)(x, p, lam, free, act)
             self._patch_derivatives = ca.Function(
                 "patch_derivatives", [x, p, lam, free, act],
-                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N],
-                ["x", "p", "lam_g", "free", "active"], ["kappa", "dkappa_da", "dN_da"])
+                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N, dx, dlam],
+                ["x", "p", "lam_g", "free", "active"],
+                ["kappa", "dkappa_da", "dN_da", "dx_da", "dlam_da"])
         return self._patch_derivatives
 
     @property
@@ -283,7 +284,7 @@ class Problem:
             kappa, dkappa_da, dn_da = ex["kappa"], ex["dkappa_da"], ex["dN_da"]
         else:
             kappa, dkappa_da, dn_da = (np.asarray(v) for v in self._patch_function()(
-                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float)))
+                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float))[:3])
         kappa, dn_da = kappa.ravel(), dn_da.ravel()
         h, dh_dkappa = self._ellipse_jacobian(n, kappa)
         if not (np.all(np.isfinite(dkappa_da)) and np.all(np.isfinite(dn_da))):
@@ -354,7 +355,13 @@ class Problem:
             if np.all(np.abs(residual) <= PATCH_TOL * a):
                 break
             # keep the patch positive: never more than halve a in one step
-            a = np.maximum(a + step, 0.5 * a)
+            a_next = np.maximum(a + step, 0.5 * a)
+            ex = sol.extras or {}
+            if "dx_da" in ex:  # first-order predictor of the re-solve: x + (dx/da) Δa
+                da = a_next - a
+                x0 = sol.x + np.asarray(ex["dx_da"]) @ da
+                lam_g = sol.lam_g + np.asarray(ex["dlam_da"]) @ da
+            a = a_next
         else:
             sol.success, sol.status = False, "Patch_Size_Not_Consistent"
             return sol, None
