@@ -108,8 +108,8 @@ def _shape_terms(log_k_prime: float) -> tuple[float, float, float, float]:
 def _axis_ratio(sin2_half_tau: float) -> float:
     """k' = b/a solving sin^2(tau/2) = k'^2 (K - E)/(E e^2) (Hertz; Appendix A).
 
-    Newton's method in ln k', safeguarded by bisection on a bracket
-    [ln k'_lo, 0]; f increases monotonically from 0 (k' -> 0) to 1/2 (k' = 1).
+    Newton's method in ln k' from b/a ~ (A/B)^(2/3), safeguarded by bisection on
+    a bracket [ln k'_lo, 0]; f increases monotonically from 0 (k' -> 0) to 1/2 (k' = 1).
     """
     target = float(sin2_half_tau)
     if target >= 0.5:
@@ -117,17 +117,13 @@ def _axis_ratio(sin2_half_tau: float) -> float:
     if not target > 0.0:
         raise ValueError(f"tau too small for a Hertz ellipse: sin^2(tau/2) = {target!r}")
     log_target = math.log(target)
-    # Asymptotics as k' -> 0: f ~ k'^2 (ln(4/k') - 1); start from it.
-    hi = 0.0
-    guess = 0.5 * log_target
-    lo = guess
-    while _shape_relation(lo)[0] >= log_target:
-        lo -= 1.0 + abs(lo)
-        if lo < -740.0:  # pragma: no cover - any float target > 0 is met by k' > 1e-170
-            raise ValueError(f"tau too small: sin^2(tau/2) = {target!r}")
-    t = min(max(guess, lo), hi)
+    # Start from b/a ~ (A/B)^(2/3) (A/B = f/(1 - f); within a few per cent of the
+    # root for moderate k'); the bracket starts open below and is closed by the
+    # first iterate that overshoots. One evaluation per iterate.
+    lo, hi = -math.inf, 0.0
+    t = min((2.0 / 3.0) * (log_target - math.log1p(-target)), 0.0)
+    log_f, slope = _shape_relation(t)
     for _ in range(_ROOT_MAX_ITERATIONS):
-        log_f, slope = _shape_relation(t)
         residual = log_f - log_target
         if residual > 0.0:
             hi = t
@@ -140,7 +136,12 @@ def _axis_ratio(sin2_half_tau: float) -> float:
             t += step
             break
         t_new = t + step
-        t = t_new if lo < t_new < hi else 0.5 * (lo + hi)  # bisect if Newton leaves
+        if not lo < t_new < hi:  # Newton leaves the bracket: bisect, or widen it below
+            t_new = 0.5 * (lo + hi) if lo > -math.inf else hi - (1.0 + abs(hi))
+        t = t_new
+        if t < -740.0:  # pragma: no cover - any float target > 0 is met by k' > 1e-170
+            raise ValueError(f"tau too small: sin^2(tau/2) = {target!r}")
+        log_f, slope = _shape_relation(t)
     else:  # pragma: no cover
         raise RuntimeError("Hertz axis ratio did not converge")
     return min(math.exp(t), 1.0)
