@@ -5,16 +5,20 @@
    X_wa(S) = weft_spacing and X_we(S) = warp_spacing (secant iteration on S,
    the NLP solved at each iterate). The sinusoid of amplitude D/2 is only the
    starting guess. S is then fixed for the whole sweep.
-2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each warm-started
-   from the last converged state (primal and multipliers). Each NLP solve is
+2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each started from
+   the quadratic extrapolation of the last three converged states (primal and
+   contact multipliers, :mod:`woven_nlp.predictor`). Each NLP solve is
    first tried by Newton's method on the KKT equations of the closed-contact
    active set (:mod:`woven_nlp.newton`, accepted only as a verified KKT
    point) and otherwise by IPOPT, whose result that Newton then refines.
 3. Distributed contact (NR > 1): the patch semi-axes a enter the NLP as
    parameters and are made consistent with the Hertz ellipse of the
    computed reaction force and crimp curvature (MODEL.md §3) by the fixed
-   point a ← a_Hertz(N(a), κ(a)), started from a linear extrapolation of the
-   previous increments, until |Δa| ≤ ``PATCH_TOL``·a.
+   point a ← a_Hertz(N(a), κ(a)) solved by Newton's method (exact KKT and
+   Hertz derivatives), started from the quadratic extrapolation of the
+   previous increments, each re-solve from x + (dx/da)Δa, until
+   |Δa| ≤ ``PATCH_TOL``·a. Punctual contact reports the same fixed point at
+   fixed x, solved by Newton's method on floats.
 4. A failed increment is retried in halved steps (at most ``MAX_CUTS``
    halvings); if it still fails the sweep stops, keeps every converged
    increment and names the load that failed and IPOPT's status.
