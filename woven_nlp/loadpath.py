@@ -125,6 +125,11 @@ class Problem:
         self._outputs = ca.Function("outputs_vector", [x, p, lam],
                                     [ca.vertcat(*m.outputs(x, p, lam))])
         self._patch_derivatives = None
+        #: the parameters the rest lengths depend on, and the last rest-length midpoints
+        f = m.reference_lengths
+        self._l0_params = sorted({int(c) for o in range(f.n_out())
+                                  for c in f.jac_sparsity(o, 0).get_col()})
+        self._midpoints = (None, None)
 
     def _patch_function(self) -> ca.Function:
         """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da, dx/da, dλ_g/da): the patch Newton's derivatives
@@ -200,23 +205,30 @@ class Problem:
     def _punctual_curvature_slopes(self, x, p):
         """a ↦ (κ(a), dκ/da) of a solved punctual state, κ = θ(a)/a with θ linear
         between segment midpoints (chain.angle_at_arc), dκ/da = (θ'(a) − κ)/a."""
+        key = np.asarray(p, float).ravel()[self._l0_params].tobytes()
+        if self._midpoints[0] != key:  # rest lengths change only with S (and a)
+            mids = []
+            for l0 in self.model.reference_lengths(p):
+                l0 = np.asarray(l0, float).ravel()
+                mids.append(np.concatenate([[0.0], np.cumsum(l0) - 0.5 * l0]))
+            self._midpoints = (key, [(m, m.tolist()) for m in mids])
         views = self.model.unpack(x)
-        nodes = []
-        for l0, th in zip(self.model.reference_lengths(p), (views["angle_warp"], views["angle_weft"])):
-            l0 = np.asarray(l0, float).ravel()
-            nodes.append((np.concatenate([[0.0], np.cumsum(l0) - 0.5 * l0]),
-                          np.concatenate([[0.0], np.asarray(th, float).ravel()])))
+        nodes = [(m, m_list, [0.0] + views[name].tolist())
+                 for (m, m_list), name in zip(self._midpoints[1], ("angle_warp", "angle_weft"))]
 
         def curvature(a):
-            kappa, slope = np.zeros(2), np.zeros(2)
-            for i, (mids, th) in enumerate(nodes):
-                j = min(max(int(np.searchsorted(mids, a[i], side="right")) - 1, 0), len(mids) - 2)
-                d_theta = (th[j + 1] - th[j]) / (mids[j + 1] - mids[j])
-                theta = th[j] + d_theta * (a[i] - mids[j]) if a[i] <= mids[-1] else th[-1]
-                d_theta = d_theta if a[i] <= mids[-1] else 0.0
-                kappa[i] = theta / a[i]
-                slope[i] = (d_theta - kappa[i]) / a[i]
-            return kappa, slope
+            kappa, slope = [0.0, 0.0], [0.0, 0.0]
+            for i, (mids, m, th) in enumerate(nodes):
+                ai = float(a[i])
+                if ai <= m[-1]:
+                    j = min(max(int(np.searchsorted(mids, ai, side="right")) - 1, 0), len(m) - 2)
+                    d_theta = (th[j + 1] - th[j]) / (m[j + 1] - m[j])
+                    theta = th[j] + d_theta * (ai - m[j])
+                else:
+                    d_theta, theta = 0.0, th[-1]
+                kappa[i] = theta / ai
+                slope[i] = (d_theta - kappa[i]) / ai
+            return np.array(kappa), np.array(slope)
         return curvature
 
     def hertz_semi_axes(self, values: dict, x: np.ndarray, p: np.ndarray,
@@ -241,14 +253,23 @@ class Problem:
 
         def residual(a):
             """(F(a), F'(a)), or None where a trial a has no Hertz ellipse."""
-            if not np.all(a > 0):
+            if not (a[0] > 0.0 and a[1] > 0.0):
                 return None
             kappa, slope = curvature(a)
             try:
                 h, dh_dkappa = self._ellipse_jacobian(n, np.maximum(kappa, 0.0))
             except SweepError:
                 return None
-            return h - a, dh_dkappa * np.where(kappa > 0.0, slope, 0.0)[None, :] - np.eye(2)
+            return h - a, dh_dkappa * np.where(kappa > 0.0, slope, 0.0) - np.eye(2)
+
+        def newton_step(r, jac):
+            """−F'⁻¹F of the 2 × 2 system (Cramer's rule), or None if F' is singular."""
+            (j00, j01), (j10, j11) = jac.tolist()
+            r0, r1 = r.tolist()
+            det = j00 * j11 - j01 * j10
+            if not (det != 0.0 and math.isfinite(det)):
+                return None
+            return np.array([(j01 * r1 - j11 * r0) / det, (j10 * r0 - j00 * r1) / det])
 
         guess = np.asarray(guess, float)
         a = guess.copy() if guess.shape == (2,) and np.all(np.isfinite(guess)) else np.zeros(2)
@@ -260,14 +281,12 @@ class Problem:
             if f is None:
                 break
             r, jac = f
-            if np.all(np.abs(r) <= PATCH_TOL * (a + r)):
+            if abs(r[0]) <= PATCH_TOL * (a[0] + r[0]) and abs(r[1]) <= PATCH_TOL * (a[1] + r[1]):
                 return a + r
-            try:
-                trial = a - np.linalg.solve(jac, r)
-            except np.linalg.LinAlgError:
-                trial = a
+            step = newton_step(r, jac)
+            trial = a if step is None else a + step
             f_trial = residual(trial)
-            if f_trial is None or np.max(np.abs(f_trial[0])) >= np.max(np.abs(r)):
+            if f_trial is None or max(abs(f_trial[0][0]), abs(f_trial[0][1])) >= max(abs(r[0]), abs(r[1])):
                 trial = a + 0.5 * r
                 f_trial = residual(trial)
             a, f = trial, f_trial
