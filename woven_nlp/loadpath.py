@@ -148,6 +148,15 @@ class Problem:
                 ["kappa", "dkappa_da", "dN_da", "dx_da", "dlam_da"])
         return self._patch_derivatives
 
+    def _curvature_function(self) -> ca.Function:
+        """(x, p, λ_g) ↦ κ: the patch curvature alone (a solve whose patch check needs
+        no Newton step)."""
+        m = self.model
+        x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+        lam = ca.MX.sym("lam_g", m.g.numel())
+        return ca.Function("patch_curvature", [x, p, lam], [m.curvature(x, p)[0]],
+                           ["x", "p", "lam_g"], ["kappa"])
+
     @property
     def distributed(self) -> bool:
         return self.scene.contact.points > 1
@@ -297,39 +306,50 @@ class Problem:
 
         dN/da and dθ/da come from the exact parametric sensitivity of the NLP
         (:mod:`woven_nlp.kkt`); ∂a_Hertz/∂N = a/(3N) exactly (a ∝ N^(1/3) at fixed
-        curvature) and ∂a_Hertz/∂κ exactly (contact.hertz_jacobian).
+        curvature) and ∂a_Hertz/∂κ exactly (contact.hertz_jacobian). Returns
+        (F, step, (dx/da, dλ_g/da) or None); a converged F (|F| ≤ PATCH_TOL·a)
+        needs no derivatives and gets a zero step.
         """
         n = values["reaction_N"]
-        active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
         ex = sol.extras or {}
+        hertz = None
+        if "kappa" in ex:  # κ of the solve's own evaluation
+            hertz = self._ellipse_jacobian(n, np.asarray(ex["kappa"]).ravel())
+            if np.all(np.abs(hertz[0] - a) <= PATCH_TOL * a):
+                return hertz[0] - a, np.zeros(2), None
+        active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
         if "dkappa_da" in ex and not active_x.any() and active_g.all():
             # the Newton solve's own implicit derivatives: the same KKT system
-            kappa, dkappa_da, dn_da = ex["kappa"], ex["dkappa_da"], ex["dN_da"]
+            dkappa_da, dn_da = ex["dkappa_da"], ex["dN_da"].ravel()
+            dx_da, dlam_da = ex["dx_da"], ex["dlam_da"]
         else:
-            kappa, dkappa_da, dn_da = (np.asarray(v) for v in self._patch_function()(
-                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float))[:3])
-        kappa, dn_da = kappa.ravel(), dn_da.ravel()
-        h, dh_dkappa = self._ellipse_jacobian(n, kappa)
+            kappa, dkappa_da, dn_da, dx_da, dlam_da = (np.asarray(v) for v in self._patch_function()(
+                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float)))
+            dn_da = dn_da.ravel()
+            hertz = self._ellipse_jacobian(n, kappa.ravel())
+        h, dh_dkappa = hertz
         if not (np.all(np.isfinite(dkappa_da)) and np.all(np.isfinite(dn_da))):
             # singular KKT matrix (no strict active set): the damped fixed-point step
-            return h - a, 0.5 * (h - a)
+            return h - a, 0.5 * (h - a), None
         jac = np.outer(h / (3.0 * n), dn_da) + dh_dkappa @ dkappa_da - np.eye(2)
         residual = h - a
         try:
             step = -np.linalg.solve(jac, residual)
         except np.linalg.LinAlgError:
             step = 0.5 * residual
-        return residual, step
+        derivs = (dx_da, dlam_da) if np.all(np.isfinite(dx_da)) and np.all(np.isfinite(dlam_da)) else None
+        return residual, step, derivs
 
     # ----------------------------------------------------------------- solves
     def evaluate(self, sol: Solution, p: np.ndarray) -> dict:
         out = np.asarray(self._outputs(sol.x, p, sol.lam_g)).ravel().tolist()
         return dict(zip(self._output_names, out))
 
-    def solve_nlp(self, p, x0, lam_x=None, lam_g=None) -> Solution:
-        """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT."""
+    def solve_nlp(self, p, x0, lam_x=None, lam_g=None, derivatives: bool = True) -> Solution:
+        """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT.
+        ``derivatives=False``: the Newton solve evaluates κ without the patch derivatives."""
         if self.newton is not None and lam_g is not None:
-            sol = self.newton.solve(p, x0, lam_g)
+            sol = self.newton.solve(p, x0, lam_g, derivatives)
             if sol is not None:
                 return sol
         sol = self.solver.solve(p, x0, lam_x, lam_g)
@@ -345,7 +365,8 @@ class Problem:
         iters, seconds = 0, 0.0
         for it in range(1, MAX_PATCH_ITERATIONS + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
-            sol = self.solve_nlp(p, x0, lam_x, lam_g)
+            # the first solve is followed by a patch step, a re-solve mostly only by its check
+            sol = self.solve_nlp(p, x0, lam_x, lam_g, derivatives=it == 1)
             iters += sol.iterations
             seconds += sol.seconds
             if not sol.success:
@@ -371,7 +392,7 @@ class Problem:
                 raise SweepError("the contact opened (N = 0): no Hertz patch to spread the "
                                  "reaction over; use punctual contact for this scene")
             try:
-                residual, step = self.patch_newton_step(sol, p, values, a)
+                residual, step, derivs = self.patch_newton_step(sol, p, values, a)
             except SweepError as exc:
                 sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
                 return sol, None
@@ -379,11 +400,10 @@ class Problem:
                 break
             # keep the patch positive: never more than halve a in one step
             a_next = np.maximum(a + step, 0.5 * a)
-            ex = sol.extras or {}
-            if "dx_da" in ex:  # first-order predictor of the re-solve: x + (dx/da) Δa
+            if derivs is not None:  # first-order predictor of the re-solve: x + (dx/da) Δa
                 da = a_next - a
-                x0 = sol.x + np.asarray(ex["dx_da"]) @ da
-                lam_g = sol.lam_g + np.asarray(ex["dlam_da"]) @ da
+                x0 = sol.x + np.asarray(derivs[0]) @ da
+                lam_g = sol.lam_g + np.asarray(derivs[1]) @ da
             a = a_next
         else:
             sol.success, sol.status = False, "Patch_Size_Not_Consistent"
@@ -528,7 +548,8 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     if newton:
         problem.newton = ActiveSetNewton(
             model, tol, outputs=problem._outputs,
-            derivatives=problem._patch_function() if problem.distributed else None)
+            derivatives=problem._patch_function() if problem.distributed else None,
+            light=problem._curvature_function() if problem.distributed else None)
     problem.build_seconds = time.perf_counter() - t0
     problem.reason = reason
     return problem

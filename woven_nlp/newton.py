@@ -51,10 +51,12 @@ class ActiveSetNewton:
     """Newton's method on the KKT equations of a model with all contact rows active."""
 
     def __init__(self, model, tol: float = DEFAULT_TOL, outputs: ca.Function | None = None,
-                 derivatives: ca.Function | None = None):
+                 derivatives: ca.Function | None = None, light: ca.Function | None = None):
         """``outputs`` ((x, p, λ_g) ↦ a vector) and ``derivatives`` ((x, p, λ_g, free,
         active) ↦ named outputs, e.g. the KKT sensitivities) are evaluated with each
-        accepted solve, in the same call, and returned in ``Solution.extras``."""
+        accepted solve, in the same call, and returned in ``Solution.extras``;
+        ``light`` ((x, p, λ_g) ↦ named outputs) replaces ``derivatives`` in a solve
+        asked for without them (:meth:`solve`)."""
         x, p, f, g = model.x, model.p, model.f, model.g
         nx, ng = x.numel(), g.numel()
         lam = ca.SX.sym("lam_g", ng)
@@ -84,11 +86,15 @@ class ActiveSetNewton:
         self.nx, self.ng, self.tol = nx, ng, tol
         self.bounded = np.isfinite(lbx) | np.isfinite(ubx)
         self.lbx, self.ubx = lbx, ubx
-        self.evaluated = self._evaluation(model, x_of_y, y, outputs, derivatives)
+        self._evaluators = {True: self._evaluation(model, x_of_y, y, outputs, derivatives)}
+        self._evaluators[False] = (self._evaluators[True] if light is None else
+                                   self._evaluation(model, x_of_y, y, outputs, light, True))
+        self.evaluated = self._evaluators[True][0]
 
-    def _evaluation(self, model, x_of_y, y, outputs, derivatives) -> ca.Function:
+    def _evaluation(self, model, x_of_y, y, outputs, derivatives, light=False):
         """(w, p) ↦ (x, λ, ‖residual‖_∞, f[, outputs][, derivatives]) at the Newton
-        solution w (permuted (η, λ)) in one call."""
+        solution w (permuted (η, λ)) in one call, as one vector, and its layout
+        (name ↦ start, shape); ``light``: ``derivatives`` takes (x, p, λ_g) only."""
         nx = self.nx
         w, p = ca.MX.sym("w", nx + self.ng), ca.MX.sym("p", model.p.numel())
         zy = w[list(self.inv)]
@@ -101,23 +107,26 @@ class ActiveSetNewton:
             names.append("values")
         if derivatives is not None:
             # every bound inactive, every contact row active: the masks are all ones
-            out += list(derivatives(x, p, lam, ca.DM.ones(nx), ca.DM.ones(self.ng)))
+            out += list(derivatives.call([x, p, lam]) if light else
+                        derivatives(x, p, lam, ca.DM.ones(nx), ca.DM.ones(self.ng)))
             names += derivatives.name_out()
-        #: one dense output vector (one conversion to numpy per solve), split by name
-        self._layout, start = {}, 0
+        # one dense output vector (one conversion to numpy per solve), split by name
+        layout, start = {}, 0
         for name, o in zip(names, out):
-            self._layout[name] = (start, o.shape)
+            layout[name] = (start, o.shape)
             start += o.numel()
         return ca.Function("active_set_newton_evaluated", [w, p],
-                           [ca.vertcat(*(ca.vec(ca.densify(o)) for o in out))])
+                           [ca.vertcat(*(ca.vec(ca.densify(o)) for o in out))]), layout
 
-    def _split(self, vector: np.ndarray) -> dict:
+    @staticmethod
+    def _split(vector: np.ndarray, layout: dict) -> dict:
         """The named outputs of :meth:`_evaluation` from its single (column-major) vector."""
         return {name: vector[start:start + shape[0] * shape[1]].reshape(shape, order="F")
-                for name, (start, shape) in self._layout.items()}
+                for name, (start, shape) in layout.items()}
 
-    def solve(self, p, x0, lam_g0) -> Solution | None:
-        """The KKT point near (x0, λ0) on the closed-contact active set, or None."""
+    def solve(self, p, x0, lam_g0, derivatives: bool = True) -> Solution | None:
+        """The KKT point near (x0, λ0) on the closed-contact active set, or None;
+        ``derivatives=False``: the ``light`` outputs in place of the derivatives."""
         t0 = time.perf_counter()
         y0 = np.array(x0, float).ravel()
         lim = self.log_limited
@@ -126,7 +135,8 @@ class ActiveSetNewton:
         z0 = np.concatenate([y0, np.asarray(lam_g0, float).ravel()])
         w = self.root(z0[self.perm], p)
         stats = self.root.stats()
-        out = self._split(np.asarray(self.evaluated(w, p)).ravel())
+        evaluated, layout = self._evaluators[derivatives]
+        out = self._split(np.asarray(evaluated(w, p)).ravel(), layout)
         x, lam_g = out["x"].ravel(), out["lam_g"].ravel()
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam_g))):
             return None
