@@ -143,19 +143,21 @@ class Problem:
             dx, dlam = self.kkt.solve_function(self._a_columns)(x, p, lam, free, act)
             self._patch_derivatives = ca.Function(
                 "patch_derivatives", [x, p, lam, free, act],
-                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N, dx, dlam],
+                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N, dx, dlam,
+                 m.patch_derivative(x, p, lam)],
                 ["x", "p", "lam_g", "free", "active"],
-                ["kappa", "dkappa_da", "dN_da", "dx_da", "dlam_da"])
+                ["kappa", "dkappa_da", "dN_da", "dx_da", "dlam_da", "dlda"])
         return self._patch_derivatives
 
     def _curvature_function(self) -> ca.Function:
-        """(x, p, λ_g) ↦ κ: the patch curvature alone (a solve whose patch check needs
-        no Newton step)."""
+        """(x, p, λ_g) ↦ (κ, ∂𝓛/∂a): the patch curvature and the patch derivative of the
+        Lagrangian alone (a solve whose patch check needs no Newton step)."""
         m = self.model
         x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
         lam = ca.MX.sym("lam_g", m.g.numel())
-        return ca.Function("patch_curvature", [x, p, lam], [m.curvature(x, p)[0]],
-                           ["x", "p", "lam_g"], ["kappa"])
+        return ca.Function("patch_curvature", [x, p, lam],
+                           [m.curvature(x, p)[0], m.patch_derivative(x, p, lam)],
+                           ["x", "p", "lam_g"], ["kappa", "dlda"])
 
     @property
     def distributed(self) -> bool:
@@ -324,7 +326,7 @@ class Problem:
             dx_da, dlam_da = ex["dx_da"], ex["dlam_da"]
         else:
             kappa, dkappa_da, dn_da, dx_da, dlam_da = (np.asarray(v) for v in self._patch_function()(
-                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float)))
+                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float))[:5])
             dn_da = dn_da.ravel()
             hertz = self._ellipse_jacobian(n, kappa.ravel())
         h, dh_dkappa = hertz
@@ -408,9 +410,12 @@ class Problem:
         else:
             sol.success, sol.status = False, "Patch_Size_Not_Consistent"
             return sol, None
-        dlda = np.asarray(self.model.patch_derivative(sol.x, p, sol.lam_g)).ravel()
         if not self.distributed:
             dlda = np.zeros(2)
+        elif sol.extras and "dlda" in sol.extras:  # evaluated with the solve, at this p
+            dlda = np.asarray(sol.extras["dlda"]).ravel()
+        else:
+            dlda = np.asarray(self.model.patch_derivative(sol.x, p, sol.lam_g)).ravel()
         state = State(load_warp, load_weft, a, sol, values, dlda, it, iters, seconds)
         return sol, state
 
