@@ -49,7 +49,7 @@ import casadi as ca
 import numpy as np
 
 from . import stability
-from .chain import angle_at_arc, sinusoid_angles, sinusoid_arc_length
+from .chain import sinusoid_angles, sinusoid_arc_length
 from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
