@@ -41,7 +41,7 @@ def test_extrapolation_error_is_third_order_in_the_step():
         chosen, w = extrapolation_weights(_states([1.0 - 2 * h, 1.0 - h, 1.0]), 1.0 + h)
         errors.append(abs(sum(wi * np.exp(c.load_warp) for wi, c in zip(w, chosen))
                           - np.exp(1.0 + h)))
-    # error ~ h³ f'''/1 ... : halving h divides it by 8 (to O(h) relative)
+    # Lagrange remainder f'''(ξ)/3! · h·2h·3h = f'''(ξ) h³: halving h divides it by 8, to O(h)
     assert errors[0] / errors[1] == pytest.approx(8.0, rel=0.1)
 
 
