@@ -80,7 +80,13 @@ def complete_elliptic_integrals(k_prime: float) -> tuple[float, float, float]:
 
 
 def _shape_relation(log_k_prime: float) -> tuple[float, float]:
-    """ln f and d ln f / d ln k' for f(k') = k'^2 (K - E) / (E e^2).
+    """ln f and d ln f / d ln k' for f(k') = k'^2 (K - E) / (E e^2) (:func:`_shape_terms`)."""
+    log_f, slope, _, _ = _shape_terms(log_k_prime)
+    return log_f, slope
+
+
+def _shape_terms(log_k_prime: float) -> tuple[float, float, float, float]:
+    """ln f, d ln f / d ln k', E and Q = (K - E)/e^2 for f(k') = k'^2 (K - E) / (E e^2).
 
     f = A/(A + B) = sin^2(tau/2) for the Hertz ellipse of axis ratio k' = b/a.
     With Q = (K - E)/e^2: dE/d ln k' = k'^2 Q and dQ/d ln k' = (2 k'^2 Q - E)/e^2,
@@ -96,14 +102,14 @@ def _shape_relation(log_k_prime: float) -> tuple[float, float]:
     else:  # series: Q = pi/4 (1 + 3 e^2/8 + ...), E = pi/2 (1 - e^2/4 - ...)
         dq = -3.0 * math.pi / 16.0
     slope = 2.0 + dq / q - math.exp(log_f)
-    return log_f, slope
+    return log_f, slope, big_e, q
 
 
 def _axis_ratio(sin2_half_tau: float) -> float:
     """k' = b/a solving sin^2(tau/2) = k'^2 (K - E)/(E e^2) (Hertz; Appendix A).
 
-    Newton's method in ln k', safeguarded by bisection on a bracket
-    [ln k'_lo, 0]; f increases monotonically from 0 (k' -> 0) to 1/2 (k' = 1).
+    Newton's method in ln k' from b/a ~ (A/B)^(2/3), safeguarded by bisection on
+    a bracket [ln k'_lo, 0]; f increases monotonically from 0 (k' -> 0) to 1/2 (k' = 1).
     """
     target = float(sin2_half_tau)
     if target >= 0.5:
@@ -111,17 +117,13 @@ def _axis_ratio(sin2_half_tau: float) -> float:
     if not target > 0.0:
         raise ValueError(f"tau too small for a Hertz ellipse: sin^2(tau/2) = {target!r}")
     log_target = math.log(target)
-    # Asymptotics as k' -> 0: f ~ k'^2 (ln(4/k') - 1); start from it.
-    hi = 0.0
-    guess = 0.5 * log_target
-    lo = guess
-    while _shape_relation(lo)[0] >= log_target:
-        lo -= 1.0 + abs(lo)
-        if lo < -740.0:  # pragma: no cover - any float target > 0 is met by k' > 1e-170
-            raise ValueError(f"tau too small: sin^2(tau/2) = {target!r}")
-    t = min(max(guess, lo), hi)
+    # Start from b/a ~ (A/B)^(2/3) (A/B = f/(1 - f); within a few per cent of the
+    # root for moderate k'); the bracket starts open below and is closed by the
+    # first iterate that overshoots. One evaluation per iterate.
+    lo, hi = -math.inf, 0.0
+    t = min((2.0 / 3.0) * (log_target - math.log1p(-target)), 0.0)
+    log_f, slope = _shape_relation(t)
     for _ in range(_ROOT_MAX_ITERATIONS):
-        log_f, slope = _shape_relation(t)
         residual = log_f - log_target
         if residual > 0.0:
             hi = t
@@ -134,7 +136,12 @@ def _axis_ratio(sin2_half_tau: float) -> float:
             t += step
             break
         t_new = t + step
-        t = t_new if lo < t_new < hi else 0.5 * (lo + hi)  # bisect if Newton leaves
+        if not lo < t_new < hi:  # Newton leaves the bracket: bisect, or widen it below
+            t_new = 0.5 * (lo + hi) if lo > -math.inf else hi - (1.0 + abs(hi))
+        t = t_new
+        if t < -740.0:  # pragma: no cover - any float target > 0 is met by k' > 1e-170
+            raise ValueError(f"tau too small: sin^2(tau/2) = {target!r}")
+        log_f, slope = _shape_relation(t)
     else:  # pragma: no cover
         raise RuntimeError("Hertz axis ratio did not converge")
     return min(math.exp(t), 1.0)
@@ -272,6 +279,81 @@ def crossed_yarn_ellipse(
     if along_warp <= along_weft:
         return ellipse.a, ellipse.b
     return ellipse.b, ellipse.a
+
+
+def hertz_jacobian(args: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Semi-axes (along warp, along weft) of :func:`crossed_yarn_ellipse` and their exact
+    Jacobian (2 × 9) in its arguments (force, D_wa, κ_wa, D_we, κ_we, E_wa, ν_wa, E_we, ν_we).
+
+    With the relative curvatures u = 2/D_we − κ_wa (along the warp) and
+    w = 2/D_wa − κ_we (along the weft), ψ = 90° gives A + B = (u + w)/2 and
+    sin²(τ/2) = t = min(u, w)/(u + w); the axis ratio k' = b/a solves f(k') = t
+    (contact._axis_ratio), and (Eq. 4, A.2)
+
+        a = m(k')·s,  b = n(k')·s,  s = (3πN Σk / (2(u + w)))^(1/3),  kᵢ = (1 − νᵢ²)/(πEᵢ),
+        d ln m/d ln k' = k'²Q/(3E) − 2/3,  d ln n/d ln k' = k'²Q/(3E) + 1/3,
+        d ln k'/d ln t = 1 / (d ln f/d ln k'),
+
+    Q = (K − E)/e² (contact.complete_elliptic_integrals); the major axis lies along the
+    smaller relative curvature. The along-warp axis is smooth through the circle u = w.
+    """
+    args = np.asarray(args, float)
+    args = [float(v) for v in args]  # scalar arithmetic: ~4x faster than 2-vectors
+    along_warp, along_weft = crossed_yarn_ellipse(*args)
+    a = np.array([along_warp, along_weft])
+    jac = np.zeros((2, len(args)))
+    n, d_wa, k_wa, d_we, k_we, e_wa, nu_wa, e_we, nu_we = args
+    if n <= 0.0:
+        return a, jac
+    c_wa, c_we = (1 - nu_wa**2) / (math.pi * e_wa), (1 - nu_we**2) / (math.pi * e_we)
+    u, w = 2.0 / d_we - k_wa, 2.0 / d_wa - k_we
+    total = u + w
+    k_prime = min(along_warp, along_weft) / max(along_warp, along_weft)
+    _, slope, big_e, q = _shape_terms(math.log(k_prime))
+    dln_e = k_prime**2 * q / big_e
+    dln_m, dln_n = dln_e / 3.0 - 2.0 / 3.0, dln_e / 3.0 + 1.0 / 3.0
+    if u <= w:  # major axis along the warp
+        dln_t = (1.0 / u - 1.0 / total, -1.0 / total)
+        coef = (dln_m, dln_n)
+    else:
+        dln_t = (-1.0 / total, 1.0 / w - 1.0 / total)
+        coef = (dln_n, dln_m)
+    for r, a_r in enumerate((along_warp, along_weft)):
+        # d ln a / d(u, w), then through d(u, w)/d(D_wa, κ_wa, D_we, κ_we)
+        dln_u = coef[r] / slope * dln_t[0] - 1.0 / (3.0 * total)
+        dln_w = coef[r] / slope * dln_t[1] - 1.0 / (3.0 * total)
+        da_dk = a_r / (3.0 * (c_wa + c_we))
+        jac[r] = (a_r / (3.0 * n), a_r * dln_w * (-2.0 / d_wa**2), -a_r * dln_u,
+                  a_r * dln_u * (-2.0 / d_we**2), -a_r * dln_w,
+                  da_dk * (-c_wa / e_wa), da_dk * (-2.0 * nu_wa / (math.pi * e_wa)),
+                  da_dk * (-c_we / e_we), da_dk * (-2.0 * nu_we / (math.pi * e_we)))
+    return a, jac
+    jac[:, 0] = a / (3.0 * n)
+    c_wa, c_we = (1 - nu_wa**2) / (math.pi * e_wa), (1 - nu_we**2) / (math.pi * e_we)
+    da_dk = a / (3.0 * (c_wa + c_we))
+    jac[:, 5] = da_dk * (-c_wa / e_wa)
+    jac[:, 6] = da_dk * (-2.0 * nu_wa / (math.pi * e_wa))
+    jac[:, 7] = da_dk * (-c_we / e_we)
+    jac[:, 8] = da_dk * (-2.0 * nu_we / (math.pi * e_we))
+    u, w = 2.0 / d_we - k_wa, 2.0 / d_wa - k_we
+    total = u + w
+    k_prime = min(a) / max(a)
+    _, big_e, q = complete_elliptic_integrals(k_prime)
+    dln_e = k_prime**2 * q / big_e
+    slope = _shape_relation(math.log(k_prime))[1]
+    dln_m, dln_n = dln_e / 3.0 - 2.0 / 3.0, dln_e / 3.0 + 1.0 / 3.0
+    if u <= w:  # major axis along the warp
+        dln_t = np.array([1.0 / u - 1.0 / total, -1.0 / total])
+        coef = (dln_m, dln_n)
+    else:
+        dln_t = np.array([-1.0 / total, 1.0 / w - 1.0 / total])
+        coef = (dln_n, dln_m)
+    # d(u, w)/d(D_wa, κ_wa, D_we, κ_we)
+    duw = np.array([[0.0, -1.0, -2.0 / d_we**2, 0.0], [-2.0 / d_wa**2, 0.0, 0.0, -1.0]])
+    for r in range(2):
+        dln_a = coef[r] / slope * dln_t - 1.0 / (3.0 * total)
+        jac[r, 1:5] = a[r] * (dln_a @ duw)
+    return a, jac
 
 
 def _check_points(points: int) -> int:

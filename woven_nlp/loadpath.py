@@ -5,16 +5,20 @@
    X_wa(S) = weft_spacing and X_we(S) = warp_spacing (secant iteration on S,
    the NLP solved at each iterate). The sinusoid of amplitude D/2 is only the
    starting guess. S is then fixed for the whole sweep.
-2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each warm-started
-   from the last converged state (primal and multipliers). Each NLP solve is
+2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each started from
+   the quadratic extrapolation of the last three converged states (primal and
+   contact multipliers, :mod:`woven_nlp.predictor`). Each NLP solve is
    first tried by Newton's method on the KKT equations of the closed-contact
    active set (:mod:`woven_nlp.newton`, accepted only as a verified KKT
    point) and otherwise by IPOPT, whose result that Newton then refines.
 3. Distributed contact (NR > 1): the patch semi-axes a enter the NLP as
    parameters and are made consistent with the Hertz ellipse of the
    computed reaction force and crimp curvature (MODEL.md §3) by the fixed
-   point a ← a_Hertz(N(a), κ(a)), started from a linear extrapolation of the
-   previous increments, until |Δa| ≤ ``PATCH_TOL``·a.
+   point a ← a_Hertz(N(a), κ(a)) solved by Newton's method (exact KKT and
+   Hertz derivatives), started from the quadratic extrapolation of the
+   previous increments, each re-solve from x + (dx/da)Δa, until
+   |Δa| ≤ ``PATCH_TOL``·a. Punctual contact reports the same fixed point at
+   fixed x, solved by Newton's method on floats.
 4. A failed increment is retried in halved steps (at most ``MAX_CUTS``
    halvings); if it still fails the sweep stops, keeps every converged
    increment and names the load that failed and IPOPT's status.
@@ -45,14 +49,14 @@ import casadi as ca
 import numpy as np
 
 from . import stability
-from .chain import angle_at_arc, sinusoid_angles, sinusoid_arc_length
-from .contact import crossed_yarn_ellipse
+from .chain import sinusoid_angles, sinusoid_arc_length
+from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
 from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
-from .predictor import secant_start
+from .predictor import extrapolation_weights, secant_start
 from .results import SweepResult, unit_cell_row
 from .scene import Scene, SceneError
 
@@ -121,9 +125,14 @@ class Problem:
         self._outputs = ca.Function("outputs_vector", [x, p, lam],
                                     [ca.vertcat(*m.outputs(x, p, lam))])
         self._patch_derivatives = None
+        #: the parameters the rest lengths depend on, and the last rest-length midpoints
+        f = m.reference_lengths
+        self._l0_params = sorted({int(c) for o in range(f.n_out())
+                                  for c in f.jac_sparsity(o, 0).get_col()})
+        self._midpoints = (None, None)
 
     def _patch_function(self) -> ca.Function:
-        """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da): the patch Newton's derivatives
+        """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da, dx/da, dλ_g/da): the patch Newton's derivatives
         in one call (kkt.KKT.solve_function for dx/da and dλ/da; built on first use)."""
         if self._patch_derivatives is None:
             m = self.model
@@ -134,9 +143,21 @@ class Problem:
             dx, dlam = self.kkt.solve_function(self._a_columns)(x, p, lam, free, act)
             self._patch_derivatives = ca.Function(
                 "patch_derivatives", [x, p, lam, free, act],
-                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N],
-                ["x", "p", "lam_g", "free", "active"], ["kappa", "dkappa_da", "dN_da"])
+                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N, dx, dlam,
+                 m.patch_derivative(x, p, lam)],
+                ["x", "p", "lam_g", "free", "active"],
+                ["kappa", "dkappa_da", "dN_da", "dx_da", "dlam_da", "dlda"])
         return self._patch_derivatives
+
+    def _curvature_function(self) -> ca.Function:
+        """(x, p, λ_g) ↦ (κ, ∂𝓛/∂a): the patch curvature and the patch derivative of the
+        Lagrangian alone (a solve whose patch check needs no Newton step)."""
+        m = self.model
+        x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+        lam = ca.MX.sym("lam_g", m.g.numel())
+        return ca.Function("patch_curvature", [x, p, lam],
+                           [m.curvature(x, p)[0], m.patch_derivative(x, p, lam)],
+                           ["x", "p", "lam_g"], ["kappa", "dlda"])
 
     @property
     def distributed(self) -> bool:
@@ -164,6 +185,18 @@ class Problem:
         except ValueError as exc:
             raise SweepError(f"at N = {force:.6g} N: {exc}") from None
 
+    def _ellipse_jacobian(self, force, kappa):
+        """a_Hertz(N, κ) and its exact ∂a/∂κ (2 × 2), contact.hertz_jacobian."""
+        sc = self.scene
+        try:
+            h, jac = hertz_jacobian(np.array([
+                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
+                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
+        except ValueError as exc:
+            raise SweepError(f"at N = {force:.6g} N: {exc}") from None
+        return h, jac[:, [2, 4]]
+
     def _crimp_curvatures(self, x, p, a):
         """Mean crimp curvature over the patch of each yarn, κ = θ(a)/a (chain.crimp_curvature).
 
@@ -177,11 +210,37 @@ class Problem:
 
     def _punctual_curvatures(self, x, p):
         """a ↦ κ(a) of a solved punctual state (the chain's angles evaluated once)."""
+        curvature = self._punctual_curvature_slopes(x, p)
+        return lambda a: curvature(a)[0]
+
+    def _punctual_curvature_slopes(self, x, p):
+        """a ↦ (κ(a), dκ/da) of a solved punctual state, κ = θ(a)/a with θ linear
+        between segment midpoints (chain.angle_at_arc), dκ/da = (θ'(a) − κ)/a."""
+        key = np.asarray(p, float).ravel()[self._l0_params].tobytes()
+        if self._midpoints[0] != key:  # rest lengths change only with S (and a)
+            mids = []
+            for l0 in self.model.reference_lengths(p):
+                l0 = np.asarray(l0, float).ravel()
+                mids.append(np.concatenate([[0.0], np.cumsum(l0) - 0.5 * l0]))
+            self._midpoints = (key, [(m, m.tolist()) for m in mids])
         views = self.model.unpack(x)
-        l0 = [np.asarray(v).ravel() for v in self.model.reference_lengths(p)]
-        th = (views["angle_warp"], views["angle_weft"])
-        return lambda a: np.array([angle_at_arc(th[0], l0[0], a[0]) / a[0],
-                                   angle_at_arc(th[1], l0[1], a[1]) / a[1]])
+        nodes = [(m, m_list, [0.0] + views[name].tolist())
+                 for (m, m_list), name in zip(self._midpoints[1], ("angle_warp", "angle_weft"))]
+
+        def curvature(a):
+            kappa, slope = [0.0, 0.0], [0.0, 0.0]
+            for i, (mids, m, th) in enumerate(nodes):
+                ai = float(a[i])
+                if ai <= m[-1]:
+                    j = min(max(int(np.searchsorted(mids, ai, side="right")) - 1, 0), len(m) - 2)
+                    d_theta = (th[j + 1] - th[j]) / (m[j + 1] - m[j])
+                    theta = th[j] + d_theta * (ai - m[j])
+                else:
+                    d_theta, theta = 0.0, th[-1]
+                kappa[i] = theta / ai
+                slope[i] = (d_theta - kappa[i]) / ai
+            return np.array(kappa), np.array(slope)
+        return curvature
 
     def hertz_semi_axes(self, values: dict, x: np.ndarray, p: np.ndarray,
                         guess: np.ndarray) -> np.ndarray:
@@ -196,46 +255,52 @@ class Problem:
             return np.zeros(2)
         if self.distributed:
             return self._ellipse(n, np.maximum(self._crimp_curvatures(x, p, guess), 0.0))
-        # punctual: solve F(a) = a_Hertz(N, κ(a)) − a = 0 by Newton with a
-        # forward-difference Jacobian, from the caller's guess (the previous
-        # increments' extrapolation) or, without one, from the ellipse without
-        # crimp curvature; a step that does not shrink |F| is replaced by the
-        # damped fixed-point step a + F/2
-        kappa = self._punctual_curvatures(x, p)
+        # punctual: solve F(a) = a_Hertz(N, κ(a)) − a = 0 by Newton with the exact
+        # Jacobian F' = ∂a_Hertz/∂κ · diag(dκ/da) − I (κ clamped at 0 has slope 0),
+        # from the caller's guess (the previous increments' extrapolation) or,
+        # without one, from the ellipse without crimp curvature; a step that does
+        # not shrink |F| is replaced by the damped fixed-point step a + F/2
+        curvature = self._punctual_curvature_slopes(x, p)
 
         def residual(a):
-            """F(a), or None where a trial a has no Hertz ellipse."""
-            if not np.all(a > 0):
+            """(F(a), F'(a)), or None where a trial a has no Hertz ellipse."""
+            if not (a[0] > 0.0 and a[1] > 0.0):
                 return None
+            kappa, slope = curvature(a)
             try:
-                return self._ellipse(n, np.maximum(kappa(a), 0.0)) - a
+                h, dh_dkappa = self._ellipse_jacobian(n, np.maximum(kappa, 0.0))
             except SweepError:
                 return None
+            return h - a, dh_dkappa * np.where(kappa > 0.0, slope, 0.0) - np.eye(2)
+
+        def newton_step(r, jac):
+            """−F'⁻¹F of the 2 × 2 system (Cramer's rule), or None if F' is singular."""
+            (j00, j01), (j10, j11) = jac.tolist()
+            r0, r1 = r.tolist()
+            det = j00 * j11 - j01 * j10
+            if not (det != 0.0 and math.isfinite(det)):
+                return None
+            return np.array([(j01 * r1 - j11 * r0) / det, (j10 * r0 - j00 * r1) / det])
 
         guess = np.asarray(guess, float)
         a = guess.copy() if guess.shape == (2,) and np.all(np.isfinite(guess)) else np.zeros(2)
-        r = residual(a)
-        if r is None:
+        f = residual(a)
+        if f is None:
             a = self._ellipse(n, np.zeros(2))
-            r = residual(a)
+            f = residual(a)
         for _ in range(200):
-            if r is None:
+            if f is None:
                 break
-            if np.all(np.abs(r) <= PATCH_TOL * (a + r)):
+            r, jac = f
+            if abs(r[0]) <= PATCH_TOL * (a[0] + r[0]) and abs(r[1]) <= PATCH_TOL * (a[1] + r[1]):
                 return a + r
-            columns = [residual(a + 1e-7 * a[i] * np.eye(2)[i]) for i in range(2)]
-            trial = a
-            if all(c is not None for c in columns):
-                jac = np.column_stack([(c - r) / (1e-7 * a[i]) for i, c in enumerate(columns)])
-                try:
-                    trial = a - np.linalg.solve(jac, r)
-                except np.linalg.LinAlgError:
-                    pass
-            r_trial = residual(trial)
-            if r_trial is None or np.max(np.abs(r_trial)) >= np.max(np.abs(r)):
+            step = newton_step(r, jac)
+            trial = a if step is None else a + step
+            f_trial = residual(trial)
+            if f_trial is None or max(abs(f_trial[0][0]), abs(f_trial[0][1])) >= max(abs(r[0]), abs(r[1])):
                 trial = a + 0.5 * r
-                r_trial = residual(trial)
-            a, r = trial, r_trial
+                f_trial = residual(trial)
+            a, f = trial, f_trial
         raise SweepError(f"the reported Hertz ellipse did not converge at N = {n:.6g} N")
 
     def patch_newton_step(self, sol: Solution, p, values, a):
@@ -243,46 +308,50 @@ class Problem:
 
         dN/da and dθ/da come from the exact parametric sensitivity of the NLP
         (:mod:`woven_nlp.kkt`); ∂a_Hertz/∂N = a/(3N) exactly (a ∝ N^(1/3) at fixed
-        curvature) and ∂a_Hertz/∂κ by central differences of the closed form.
+        curvature) and ∂a_Hertz/∂κ exactly (contact.hertz_jacobian). Returns
+        (F, step, (dx/da, dλ_g/da) or None); a converged F (|F| ≤ PATCH_TOL·a)
+        needs no derivatives and gets a zero step.
         """
         n = values["reaction_N"]
-        active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
         ex = sol.extras or {}
+        hertz = None
+        if "kappa" in ex:  # κ of the solve's own evaluation
+            hertz = self._ellipse_jacobian(n, np.asarray(ex["kappa"]).ravel())
+            if np.all(np.abs(hertz[0] - a) <= PATCH_TOL * a):
+                return hertz[0] - a, np.zeros(2), None
+        active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
         if "dkappa_da" in ex and not active_x.any() and active_g.all():
             # the Newton solve's own implicit derivatives: the same KKT system
-            kappa, dkappa_da, dn_da = ex["kappa"], ex["dkappa_da"], ex["dN_da"]
+            dkappa_da, dn_da = ex["dkappa_da"], ex["dN_da"].ravel()
+            dx_da, dlam_da = ex["dx_da"], ex["dlam_da"]
         else:
-            kappa, dkappa_da, dn_da = (np.asarray(v) for v in self._patch_function()(
-                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float)))
-        kappa, dn_da = kappa.ravel(), dn_da.ravel()
-        h = self._ellipse(n, kappa)
+            kappa, dkappa_da, dn_da, dx_da, dlam_da = (np.asarray(v) for v in self._patch_function()(
+                sol.x, p, sol.lam_g, (~active_x).astype(float), active_g.astype(float))[:5])
+            dn_da = dn_da.ravel()
+            hertz = self._ellipse_jacobian(n, kappa.ravel())
+        h, dh_dkappa = hertz
         if not (np.all(np.isfinite(dkappa_da)) and np.all(np.isfinite(dn_da))):
             # singular KKT matrix (no strict active set): the damped fixed-point step
-            return h - a, 0.5 * (h - a)
-        dh_dkappa = np.zeros((2, 2))
-        for i in range(2):
-            step = 1e-6 * max(abs(kappa[i]), 2.0 / self.scene.warp.diameter_m)
-            kp, km = kappa.copy(), kappa.copy()
-            kp[i] += step
-            km[i] -= step
-            dh_dkappa[:, i] = (self._ellipse(n, kp) - self._ellipse(n, km)) / (2 * step)
+            return h - a, 0.5 * (h - a), None
         jac = np.outer(h / (3.0 * n), dn_da) + dh_dkappa @ dkappa_da - np.eye(2)
         residual = h - a
         try:
             step = -np.linalg.solve(jac, residual)
         except np.linalg.LinAlgError:
             step = 0.5 * residual
-        return residual, step
+        derivs = (dx_da, dlam_da) if np.all(np.isfinite(dx_da)) and np.all(np.isfinite(dlam_da)) else None
+        return residual, step, derivs
 
     # ----------------------------------------------------------------- solves
     def evaluate(self, sol: Solution, p: np.ndarray) -> dict:
         out = np.asarray(self._outputs(sol.x, p, sol.lam_g)).ravel().tolist()
         return dict(zip(self._output_names, out))
 
-    def solve_nlp(self, p, x0, lam_x=None, lam_g=None) -> Solution:
-        """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT."""
+    def solve_nlp(self, p, x0, lam_x=None, lam_g=None, derivatives: bool = True) -> Solution:
+        """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT.
+        ``derivatives=False``: the Newton solve evaluates κ without the patch derivatives."""
         if self.newton is not None and lam_g is not None:
-            sol = self.newton.solve(p, x0, lam_g)
+            sol = self.newton.solve(p, x0, lam_g, derivatives)
             if sol is not None:
                 return sol
         sol = self.solver.solve(p, x0, lam_x, lam_g)
@@ -298,7 +367,8 @@ class Problem:
         iters, seconds = 0, 0.0
         for it in range(1, MAX_PATCH_ITERATIONS + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
-            sol = self.solve_nlp(p, x0, lam_x, lam_g)
+            # the first solve is followed by a patch step, a re-solve mostly only by its check
+            sol = self.solve_nlp(p, x0, lam_x, lam_g, derivatives=it == 1)
             iters += sol.iterations
             seconds += sol.seconds
             if not sol.success:
@@ -324,20 +394,28 @@ class Problem:
                 raise SweepError("the contact opened (N = 0): no Hertz patch to spread the "
                                  "reaction over; use punctual contact for this scene")
             try:
-                residual, step = self.patch_newton_step(sol, p, values, a)
+                residual, step, derivs = self.patch_newton_step(sol, p, values, a)
             except SweepError as exc:
                 sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
                 return sol, None
             if np.all(np.abs(residual) <= PATCH_TOL * a):
                 break
             # keep the patch positive: never more than halve a in one step
-            a = np.maximum(a + step, 0.5 * a)
+            a_next = np.maximum(a + step, 0.5 * a)
+            if derivs is not None:  # first-order predictor of the re-solve: x + (dx/da) Δa
+                da = a_next - a
+                x0 = sol.x + np.asarray(derivs[0]) @ da
+                lam_g = sol.lam_g + np.asarray(derivs[1]) @ da
+            a = a_next
         else:
             sol.success, sol.status = False, "Patch_Size_Not_Consistent"
             return sol, None
-        dlda = np.asarray(self.model.patch_derivative(sol.x, p, sol.lam_g)).ravel()
         if not self.distributed:
             dlda = np.zeros(2)
+        elif sol.extras and "dlda" in sol.extras:  # evaluated with the solve, at this p
+            dlda = np.asarray(sol.extras["dlda"]).ravel()
+        else:
+            dlda = np.asarray(self.model.patch_derivative(sol.x, p, sol.lam_g)).ravel()
         state = State(load_warp, load_weft, a, sol, values, dlda, it, iters, seconds)
         return sol, state
 
@@ -475,7 +553,8 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     if newton:
         problem.newton = ActiveSetNewton(
             model, tol, outputs=problem._outputs,
-            derivatives=problem._patch_function() if problem.distributed else None)
+            derivatives=problem._patch_function() if problem.distributed else None,
+            light=problem._curvature_function() if problem.distributed else None)
     problem.build_seconds = time.perf_counter() - t0
     problem.reason = reason
     return problem
@@ -524,12 +603,9 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         history.append(state)
 
     def predict_axes(load):
-        if len(history) >= 2 and history[-1].load_warp != history[-2].load_warp:
-            h1, h0 = history[-1], history[-2]
-            t = (load - h1.load_warp) / (h1.load_warp - h0.load_warp)
-            guess = h1.semi_axes + t * (h1.semi_axes - h0.semi_axes)
-            return np.where(guess > 0, guess, h1.semi_axes)
-        return history[-1].semi_axes
+        chosen, w = extrapolation_weights(history, load)
+        guess = sum(wi * c.semi_axes for wi, c in zip(w, chosen))
+        return np.where(guess > 0, guess, history[-1].semi_axes)
 
     for k, target in enumerate(loads[1:], start=1):
         if time.perf_counter() - t_start >= show_after:
