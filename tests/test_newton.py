@@ -50,7 +50,9 @@ def test_newton_agrees_with_a_tight_ipopt(newton_run):
         p = problem.parameters(st.load_warp, st.load_weft, st.semi_axes)
         s = st.solution
         t = tight.solve(p, s.x, s.lam_x, s.lam_g)
-        assert t.success
+        # at 1e-13 IPOPT may stop for want of a descent step it can still represent
+        # (1 − ξ ~ 1e-8 near the glass limit); its iterate remains the reference
+        assert t.success or t.status == "Search_Direction_Becomes_Too_Small", t.status
         # the reaction: both KKT points to ~1e-13 in the scaled NLP
         assert -t.lam_g[0] == pytest.approx(-s.lam_g[0], rel=1e-9)
         # ξ: the tight IPOPT keeps a barrier share μ/(1 − ε − ξ) (glass saturates,
