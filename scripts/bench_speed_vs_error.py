@@ -78,7 +78,7 @@ class PicardProblem(Problem):
     def patch_newton_step(self, sol, p, values, a):
         kappa = np.maximum(self._crimp_curvatures(sol.x, p, a), 0.0)
         residual = self._ellipse(values["reaction_N"], kappa) - a
-        return residual, residual
+        return residual, residual, None  # (F, step, no solution derivatives for the re-solve)
 
 
 @dataclass
