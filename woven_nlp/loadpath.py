@@ -56,7 +56,7 @@ from .kkt import KKT
 from .kawabata import compression_from_force
 from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
-from .predictor import extrapolation_weights, secant_start
+from .predictor import predicted_start
 from .results import SweepResult, unit_cell_row
 from .scene import Scene, SceneError
 
@@ -602,11 +602,6 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         w_patch += d_patch
         history.append(state)
 
-    def predict_axes(load):
-        chosen, w = extrapolation_weights(history, load)
-        guess = sum(wi * c.semi_axes for wi, c in zip(w, chosen))
-        return np.where(guess > 0, guess, history[-1].semi_axes)
-
     for k, target in enumerate(loads[1:], start=1):
         if time.perf_counter() - t_start >= show_after:
             _progress(k, len(loads) - 1, target, stream)
@@ -618,8 +613,8 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         seconds = 0.0
         while load != target:
             trial = target if abs(step) >= abs(target - load) else load + step
-            sol, state = problem.solve_consistent(trial, alpha * trial, predict_axes(trial),
-                                                  secant_start(history, trial))
+            start_state, start_axes = predicted_start(history, trial)
+            sol, state = problem.solve_consistent(trial, alpha * trial, start_axes, start_state)
             iters += sol.iterations
             seconds += sol.seconds
             if state is not None and stability.compressed(trial, alpha * trial):
@@ -633,7 +628,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
                     break
                 cuts += 1
                 step *= 0.5
-                log.info("increment %d: IPOPT %s at P = %.6g N, halving the step", k,
+                log.info("increment %d: %s at P = %.6g N, halving the step", k,
                          sol.status, trial)
                 continue
             patch_iters += state.patch_iterations

@@ -7,7 +7,7 @@ min f(x; p) s.t. g(x; p) ≥ 0 are the square system
 
     ∇ₓf(x; p) + ∇ₓg(x; p) λ = 0,    g(x; p) = 0,         𝓛 = f + λᵀg,
 
-in z = (x, λ), which Newton's method solves from the secant predictor in a
+in z = (x, λ), which Newton's method solves from the load-path predictor in a
 few steps (one compiled CasADi ``rootfinder`` call, sparse LU). The result
 is accepted only if it is a KKT point of the original NLP on that active
 set:

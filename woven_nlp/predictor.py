@@ -42,15 +42,19 @@ def extrapolation_weights(history, load, points: int = POINTS) -> tuple[list, np
     return chosen, w
 
 
-def secant_start(history, load):
-    """A copy of the last state whose solution is the extrapolated start at ``load``."""
+def predicted_start(history, load):
+    """The extrapolated start at ``load``: (a copy of the last state whose solution is
+    the extrapolated x and λ_g, the extrapolated patch semi-axes), one set of weights.
+
+    Semi-axes that extrapolate to ≤ 0 keep the last state's value."""
     last = history[-1]
     chosen, w = extrapolation_weights(history, load)
     if len(chosen) < 2:
-        return last
+        return last, last.semi_axes
     s1 = last.solution
     guess = dataclasses.replace(
         s1, x=sum(wi * c.solution.x for wi, c in zip(w, chosen)),
         lam_g=sum(wi * c.solution.lam_g for wi, c in zip(w, chosen)),
         lam_x=np.array(s1.lam_x, copy=True))
-    return dataclasses.replace(last, solution=guess)
+    axes = sum(wi * c.semi_axes for wi, c in zip(w, chosen))
+    return dataclasses.replace(last, solution=guess), np.where(axes > 0, axes, last.semi_axes)
