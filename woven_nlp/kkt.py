@@ -56,19 +56,21 @@ class KKT:
         self.lbx, self.ubx, self.lbg, self.ubg = model.lbx, model.ubx, model.lbg, model.ubg
         self._solvers = {}
 
-    def solve_function(self, columns=None) -> ca.Function:
-        """(x, p, λ_g, free, active) ↦ (dx/dp, dλ_g/dp) in one compiled sparse solve.
+    def solve_function(self, columns=None, barrier: bool = False) -> ca.Function:
+        """(x, p, λ_g, free, active[, σ]) ↦ (dx/dp, dλ_g/dp) in one compiled sparse solve.
 
         ``free`` (n_x) and ``active`` (n_g) are 0/1 masks: a bound-active variable's
         row and column of the KKT matrix become the identity and its right-hand
         side 0 (dx_ℬ/dp = 0), an inactive contact row likewise (dλ/dp = 0), so one
         Function with a fixed sparsity serves every active set. The matrix is
         factorised by sparse LU (CSparse) after a fill-reducing (AMD) permutation.
-        Built once per column selection.
+        ``barrier=True`` adds an input σ (n_x) added to the free diagonal of H: the
+        Hessian of an interior-point barrier, for the derivative of IPOPT's own
+        iterate. Built once per column selection and barrier flag.
         """
         key = None if columns is None else tuple(int(c) for c in columns)
-        if key in self._solvers:
-            return self._solvers[key]
+        if (key, barrier) in self._solvers:
+            return self._solvers[(key, barrier)]
         f = self.function
         nx, npar, ng = f.size1_in(0), f.size1_in(1), f.size1_in(2)
         x, p, lam = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("lam_g", ng)
@@ -79,15 +81,21 @@ class KKT:
         # masked blocks: diag(m) A diag(m') keeps the structural sparsity of A
         pf, pa = ca.diag(free), ca.diag(act)
         hm = ca.mtimes([pf, h, pf]) + ca.diag(1.0 - free)
+        inputs = [x, p, lam, free, act]
+        if barrier:
+            sigma = ca.MX.sym("sigma", nx)
+            hm = hm + ca.diag(free * sigma)
+            inputs.append(sigma)
         jm = ca.mtimes([pa, jg, pf])
         k = ca.blockcat([[hm, jm.T], [jm, ca.diag(1.0 - act)]])
         rhs = -ca.vertcat(ca.mtimes(pf, lxp), ca.mtimes(pa, gp))
         perm = k.sparsity().amd()
         inv = np.argsort(perm)
         sol = ca.solve(k[perm, perm], rhs[perm, :], "csparse")[list(inv), :]
-        fn = ca.Function("kkt_sensitivity", [x, p, lam, free, act], [sol[:nx, :], sol[nx:, :]],
-                         ["x", "p", "lam_g", "free", "active"], ["dx_dp", "dlam_g_dp"])
-        self._solvers[key] = fn
+        names = ["x", "p", "lam_g", "free", "active"] + (["sigma"] if barrier else [])
+        fn = ca.Function("kkt_sensitivity", inputs, [sol[:nx, :], sol[nx:, :]],
+                         names, ["dx_dp", "dlam_g_dp"])
+        self._solvers[(key, barrier)] = fn
         return fn
 
     def active_sets(self, x, lam_x, lam_g, gval=None):
@@ -105,12 +113,16 @@ class KKT:
                 weak.append(f"g[{i}]")
         return active_x, active_g, weak
 
-    def sensitivity(self, x, lam_x, lam_g, p, columns=None, gval=None) -> Sensitivity:
-        """dx/dp and dλ_g/dp at a solution, for the p entries ``columns`` (default all)."""
+    def sensitivity(self, x, lam_x, lam_g, p, columns=None, gval=None,
+                    barrier=None) -> Sensitivity:
+        """dx/dp and dλ_g/dp at a solution, for the p entries ``columns`` (default all);
+        ``barrier`` (n_x, optional): σ added to the Hessian's free diagonal."""
         x, lam_x, lam_g = (np.asarray(v, float).ravel() for v in (x, lam_x, lam_g))
         active_x, active_g, weak = self.active_sets(x, lam_x, lam_g, gval)
-        dx, dlam = self.solve_function(columns)(x, p, lam_g, (~active_x).astype(float),
-                                                active_g.astype(float))
+        args = [x, p, lam_g, (~active_x).astype(float), active_g.astype(float)]
+        if barrier is not None:
+            args.append(np.asarray(barrier, float))
+        dx, dlam = self.solve_function(columns, barrier is not None)(*args)
         dx, dlam = np.asarray(dx), np.asarray(dlam)
         if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dlam))):
             raise np.linalg.LinAlgError("singular KKT matrix")

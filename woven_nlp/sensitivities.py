@@ -238,9 +238,7 @@ class _Local:
         x, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
         y, y_x, y_lam, y_p, dl_dp, gval = (np.asarray(v) for v in self.function(x, p, lam_g))
         y, gval = y.ravel(), gval.ravel()
-        h, jg, lxp, gp = (np.asarray(v) for v in self.kkt.function(x, p, lam_g))
-        active_x, active_g, weak = self.kkt.active_sets(x, lam_x, lam_g, gval)
-        free = ~active_x
+        free = ~self.kkt.active_sets(x, lam_x, lam_g, gval)[0]
         # barrier Hessian of IPOPT's final iterate (module docstring)
         lb, ub = self.model.lbx, self.model.ubx
         sigma = np.zeros(x.size)
@@ -249,17 +247,9 @@ class _Local:
             lo = np.isfinite(lb) & free
             sigma[up] += np.maximum(lam_x[up], 0.0) / (ub[up] - x[up])
             sigma[lo] += np.maximum(-lam_x[lo], 0.0) / (x[lo] - lb[lo])
-        nf, na = int(free.sum()), int(active_g.sum())
-        k = np.zeros((nf + na, nf + na))
-        k[:nf, :nf] = h[np.ix_(free, free)] + np.diag(sigma[free])
-        k[:nf, nf:] = jg[np.ix_(active_g, free)].T
-        k[nf:, :nf] = jg[np.ix_(active_g, free)]
-        rhs = -np.vstack([lxp[free], gp[active_g]])
-        sol_kkt = np.linalg.solve(k, rhs)
-        dx = np.zeros((x.size, rhs.shape[1]))
-        dx[free] = sol_kkt[:nf]
-        dlam = np.zeros((lam_g.size, rhs.shape[1]))
-        dlam[active_g] = sol_kkt[nf:]
+        sens = self.kkt.sensitivity(x, lam_x, lam_g, p, gval=gval, barrier=sigma)
+        dx, dlam = sens.dx_dp, sens.dlam_g_dp
+        active_x, active_g, weak = sens.active_x, sens.active_g, sens.weakly_active
         total = y_x @ dx + y_lam @ dlam + y_p
         flags, reasons = [], []
         sl = self.model.slices.get("compression")
