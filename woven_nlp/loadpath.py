@@ -62,6 +62,13 @@ from .scene import Scene, SceneError
 
 log = logging.getLogger(__name__)
 
+#: The parameters a sweep changes, in their order at the head of energy.PARAMETERS.
+SWEEP_PARAMETERS = ("load_warp_N", "load_weft_N", "semi_axis_warp_m", "semi_axis_weft_m",
+                    "arc_warp_m", "arc_weft_m", "rest_projection_warp_m",
+                    "rest_projection_weft_m")
+if PARAMETERS[:8] != SWEEP_PARAMETERS:  # Problem.parameters() fills p by position
+    raise ImportError("energy.PARAMETERS must start with loadpath.SWEEP_PARAMETERS")
+
 #: Relative tolerance of the patch-size fixed point.
 PATCH_TOL = 1e-9
 MAX_PATCH_ITERATIONS = 60
@@ -125,6 +132,8 @@ class Problem:
         self._outputs = ca.Function("outputs_vector", [x, p, lam],
                                     [ca.vertcat(*m.outputs(x, p, lam))])
         self._patch_derivatives = None
+        #: p with the scene's constants; parameters() fills the eight sweep entries
+        self._p_constants = m.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
         #: the parameters the rest lengths depend on, and the last rest-length midpoints
         f = m.reference_lengths
         self._l0_params = sorted({int(c) for o in range(f.n_out())
@@ -167,12 +176,9 @@ class Problem:
         s = self.arc_lengths if arc_lengths is None else arc_lengths
         x0 = self.rest_projection if targets is None else targets
         a = semi_axes if self.distributed else (0.0, 0.0)
-        return self.model.parameter_vector(
-            load_warp_N=load_warp, load_weft_N=load_weft,
-            semi_axis_warp_m=a[0], semi_axis_weft_m=a[1],
-            arc_warp_m=s[0], arc_weft_m=s[1],
-            rest_projection_warp_m=x0[0], rest_projection_weft_m=x0[1],
-        )
+        p = self._p_constants.copy()
+        p[:8] = (load_warp, load_weft, a[0], a[1], s[0], s[1], x0[0], x0[1])
+        return p
 
     # ----------------------------------------------------------------- Hertz
     def _ellipse(self, force, kappa):
