@@ -328,32 +328,6 @@ def hertz_jacobian(args: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                   da_dk * (-c_wa / e_wa), da_dk * (-2.0 * nu_wa / (math.pi * e_wa)),
                   da_dk * (-c_we / e_we), da_dk * (-2.0 * nu_we / (math.pi * e_we)))
     return a, jac
-    jac[:, 0] = a / (3.0 * n)
-    c_wa, c_we = (1 - nu_wa**2) / (math.pi * e_wa), (1 - nu_we**2) / (math.pi * e_we)
-    da_dk = a / (3.0 * (c_wa + c_we))
-    jac[:, 5] = da_dk * (-c_wa / e_wa)
-    jac[:, 6] = da_dk * (-2.0 * nu_wa / (math.pi * e_wa))
-    jac[:, 7] = da_dk * (-c_we / e_we)
-    jac[:, 8] = da_dk * (-2.0 * nu_we / (math.pi * e_we))
-    u, w = 2.0 / d_we - k_wa, 2.0 / d_wa - k_we
-    total = u + w
-    k_prime = min(a) / max(a)
-    _, big_e, q = complete_elliptic_integrals(k_prime)
-    dln_e = k_prime**2 * q / big_e
-    slope = _shape_relation(math.log(k_prime))[1]
-    dln_m, dln_n = dln_e / 3.0 - 2.0 / 3.0, dln_e / 3.0 + 1.0 / 3.0
-    if u <= w:  # major axis along the warp
-        dln_t = np.array([1.0 / u - 1.0 / total, -1.0 / total])
-        coef = (dln_m, dln_n)
-    else:
-        dln_t = np.array([-1.0 / total, 1.0 / w - 1.0 / total])
-        coef = (dln_n, dln_m)
-    # d(u, w)/d(D_wa, κ_wa, D_we, κ_we)
-    duw = np.array([[0.0, -1.0, -2.0 / d_we**2, 0.0], [-2.0 / d_wa**2, 0.0, 0.0, -1.0]])
-    for r in range(2):
-        dln_a = coef[r] / slope * dln_t - 1.0 / (3.0 * total)
-        jac[r, 1:5] = a[r] * (dln_a @ duw)
-    return a, jac
 
 
 def _check_points(points: int) -> int:
@@ -389,3 +363,55 @@ def patch_offsets(points: int) -> np.ndarray:
     points = _check_points(points)
     p = np.arange(1, points + 1, dtype=float)
     return 2.0 * (p - 0.5 * (points + 1)) / points
+
+
+#: Duplication steps of :func:`carlson_rd`: each divides the spread of its arguments
+#: by 4, so 12 steps leave ~4^(-12) relative spread and the order-5 series is exact to
+#: rounding for argument ratios up to ~1e8 (tests/test_contact.py).
+RD_DUPLICATIONS = 12
+
+
+def carlson_rd(x, y, z, steps: int = RD_DUPLICATIONS):
+    """Carlson's symmetric elliptic integral of the second kind,
+
+        R_D(x, y, z) = (3/2) ∫₀^∞ dt / ((t + z) √((t + x)(t + y)(t + z))),
+
+    x, y ≥ 0 (at most one zero), z > 0, by ``steps`` duplications
+    (x, y, z) ← ((x + λ)/4, …), λ = √x√y + √x√z + √y√z, and the order-5 Taylor
+    series about the mean (Carlson 1995, Numer. Algorithms 10; Numerical Recipes
+    §6.11). A fixed number of steps and no branches, so the same code evaluates
+    floats and CasADi expressions (exact derivatives by automatic differentiation).
+    """
+    total, factor = 0.0, 1.0
+    for _ in range(steps):
+        sx, sy, sz = x ** 0.5, y ** 0.5, z ** 0.5
+        lam = sx * (sy + sz) + sy * sz
+        total = total + factor / (sz * (z + lam))
+        factor *= 0.25
+        x, y, z = 0.25 * (x + lam), 0.25 * (y + lam), 0.25 * (z + lam)
+    mean = 0.2 * (x + y + 3.0 * z)
+    dx, dy, dz = (mean - x) / mean, (mean - y) / mean, (mean - z) / mean
+    ea, eb = dx * dy, dz * dz
+    ec, ed = ea - eb, ea - 6.0 * eb
+    ee = ed + ec + ec
+    series = (1.0 + ed * (-3.0 / 14.0 + (9.0 / 88.0) * ed - (9.0 / 52.0) * dz * ee)
+              + dz * (ee / 6.0 + dz * (-(9.0 / 22.0) * ec + (3.0 / 26.0) * dz * ea)))
+    return 3.0 * total + factor * series / (mean * mean ** 0.5)
+
+
+def hertz_relative_curvatures(force, k_sum, a_1, a_2):
+    """The relative curvatures (u₁, u₂) that an ellipse of semi-axes a₁ (along 1) and
+    a₂ (along 2) under the force N fits, Hertz's conditions in symmetric form:
+
+        u₁ = N Σk R_D(0, a₂², a₁²),   u₂ = N Σk R_D(0, a₁², a₂²),   Σk = k₁ + k₂,
+
+    (the gap (u₁x₁² + u₂x₂²)/2 closed by the displacement of the ellipsoidal pressure
+    p = p_m √(1 − x₁²/a₁² − x₂²/a₂²), p_m = 3N/(2πa₁a₂): the displacement is
+    Σk (π p_m a₁ a₂/2) ∫₀^∞ (1 − x₁²/(a₁² + t) − x₂²/(a₂² + t)) dt/√((a₁² + t)(a₂² + t)t)).
+    Smooth through the circle a₁ = a₂ (u = 3πNΣk/(4a³)) and free of which axis is the
+    major one, so Newton's method can solve them for (a₁, a₂) with the equilibrium;
+    :func:`crossed_yarn_ellipse` (the elliptic-integral route) satisfies them.
+    """
+    scale = force * k_sum
+    return (scale * carlson_rd(0.0, a_2 * a_2, a_1 * a_1),
+            scale * carlson_rd(0.0, a_1 * a_1, a_2 * a_2))

@@ -54,6 +54,7 @@ from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
+from .increment import IncrementNewton
 from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .predictor import predicted_start
@@ -105,6 +106,8 @@ class State:
     patch_iterations: int
     iterations: int
     seconds: float
+    #: the state's unknowns in the joint Newton's order (increment.IncrementNewton.point)
+    newton_point: np.ndarray | None = None
 
 
 @dataclass
@@ -119,6 +122,8 @@ class Problem:
     build_seconds: float = 0.0
     #: the active-set Newton fast path (woven_nlp.newton), IPOPT its fallback; None: IPOPT only
     newton: ActiveSetNewton | None = None
+    #: the joint Newton solve of equilibrium and patch per increment (woven_nlp.increment)
+    increment: IncrementNewton | None = None
 
     def __post_init__(self):
         self.kkt = KKT(self.model)
@@ -363,6 +368,32 @@ class Problem:
         sol = self.solver.solve(p, x0, lam_x, lam_g)
         return self.newton.polish(sol, p) if self.newton is not None else sol
 
+    def solve_increment(self, load_warp, load_weft, history):
+        """The next state of the path at this load: the joint Newton solve of x, λ and
+        the patch (woven_nlp.increment) from the extrapolated path, else
+        :meth:`solve_consistent` from the same extrapolation. Returns (sol, state or None)."""
+        if self.increment is not None:
+            state = self._joint_newton(load_warp, load_weft, history)
+            if state is not None:
+                return state.solution, state
+        start_state, start_axes = predicted_start(history, load_warp)
+        return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
+
+    def _joint_newton(self, load_warp, load_weft, history) -> State | None:
+        inc = self.increment
+        z0 = inc.predicted(history, load_warp)
+        if z0 is None:
+            return None
+        found = inc.solve(self.parameters(load_warp, load_weft, (0.0, 0.0)), z0)
+        if found is None:
+            return None
+        sol, a, values, dlda, z = found
+        values = dict(zip(self._output_names, values))
+        if folded(values):
+            return None
+        return State(load_warp, load_weft, a, sol, values, dlda, 1, sol.iterations,
+                     sol.seconds, newton_point=z)
+
     def solve_consistent(self, load_warp, load_weft, a_start, warm: State | None,
                          arc_lengths=None, targets=None):
         """Solve at one load with the patch size made consistent; None on failure."""
@@ -561,6 +592,7 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
             model, tol, outputs=problem._outputs,
             derivatives=problem._patch_function() if problem.distributed else None,
             light=problem._curvature_function() if problem.distributed else None)
+        problem.increment = IncrementNewton(problem, tol, PATCH_TOL)
     problem.build_seconds = time.perf_counter() - t0
     problem.reason = reason
     return problem
@@ -619,8 +651,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         seconds = 0.0
         while load != target:
             trial = target if abs(step) >= abs(target - load) else load + step
-            start_state, start_axes = predicted_start(history, trial)
-            sol, state = problem.solve_consistent(trial, alpha * trial, start_axes, start_state)
+            sol, state = problem.solve_increment(trial, alpha * trial, history)
             iters += sol.iterations
             seconds += sol.seconds
             if state is not None and stability.compressed(trial, alpha * trial):

@@ -47,6 +47,7 @@ from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .patch import PatchModel, build_patch, turning_at
+from .predictor import predicted_start
 from .scene import Domain, Scene
 
 log = logging.getLogger(__name__)
@@ -236,6 +237,11 @@ class PatchProblem:
         return residual, step, blocks
 
     # ----------------------------------------------------------------- solves
+    def solve_increment(self, load_warp, load_weft, history):
+        """The next state at this load from the extrapolated path (no joint Newton yet)."""
+        start_state, start_axes = predicted_start(history, load_warp)
+        return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
+
     def solve_consistent(self, load_warp, load_weft, a_start, warm, arc_lengths=None,
                          targets=None):
         """Solve at one load with every crossing's patch size consistent; None on failure."""
