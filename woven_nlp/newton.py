@@ -56,7 +56,16 @@ class ActiveSetNewton:
         active) ↦ named outputs, e.g. the KKT sensitivities) are evaluated with each
         accepted solve, in the same call, and returned in ``Solution.extras``;
         ``light`` ((x, p, λ_g) ↦ named outputs) replaces ``derivatives`` in a solve
-        asked for without them (:meth:`solve`)."""
+        asked for without them (:meth:`solve`).
+
+        The functions are built on the first solve (~0.15 s; a sweep whose increments
+        all take the joint Newton path of woven_nlp.increment never needs them)."""
+        self._arguments = (model, tol, outputs, derivatives, light)
+        self._built = False
+
+    def _build(self):
+        model, tol, outputs, derivatives, light = self._arguments
+        self._built = True
         x, p, f, g = model.x, model.p, model.f, model.g
         nx, ng = x.numel(), g.numel()
         lam = ca.SX.sym("lam_g", ng)
@@ -128,6 +137,8 @@ class ActiveSetNewton:
         """The KKT point near (x0, λ0) on the closed-contact active set, or None;
         ``derivatives=False``: the ``light`` outputs in place of the derivatives."""
         t0 = time.perf_counter()
+        if not self._built:
+            self._build()
         y0 = np.array(x0, float).ravel()
         lim = self.log_limited
         # a predictor beyond the limit starts at the bound (η = −ln ε)
