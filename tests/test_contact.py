@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 
 from woven_nlp.contact import (
+    carlson_rd,
     complete_elliptic_integrals,
     crossed_yarn_ellipse,
     hertz_coefficients,
     hertz_ellipse,
+    hertz_relative_curvatures,
     patch_offsets,
     strip_weights,
 )
@@ -390,3 +392,62 @@ def test_bad_point_counts_raise(points):
 
 def test_numpy_integer_point_counts_are_accepted():
     np.testing.assert_array_equal(strip_weights(np.int64(5)), strip_weights(5))
+
+
+# ---------------------------------------------------------------- Carlson R_D
+
+
+def quadrature_rd(x, y, z, points=40001):
+    """R_D = (3/2) ∫₀^∞ dt / ((t+z) √((t+x)(t+y)(t+z))) by the trapezoid rule in
+    v = ln t on [-90, 60]: the integrand times t decays like e^{v/2} (x = 0) or e^{v}
+    below and e^{-3v/2} above, and is analytic in a strip, so the rule converges
+    geometrically; the cut-off tails are below 1e-19 of the value."""
+    v = np.linspace(-90.0, 60.0, points)
+    t = np.exp(v)
+    f = t / ((t + z) * np.sqrt((t + x) * (t + y) * (t + z)))
+    return 1.5 * np.trapezoid(f, v)
+
+
+def test_carlson_rd_closed_forms():
+    # R_D(x, x, x) = x^(-3/2); R_D(0, y, y) = 3π/(4 y^(3/2)) (DLMF 19.20.5 ... 19.20.1)
+    for x in (0.3, 1.0, 7.0):
+        assert carlson_rd(x, x, x) == pytest.approx(x**-1.5, rel=4 * EPS)
+        assert carlson_rd(0.0, x, x) == pytest.approx(0.75 * math.pi * x**-1.5, rel=8 * EPS)
+
+
+@pytest.mark.parametrize("x, y, z", [(0.0, 2.0, 1.0), (2.0, 3.0, 4.0), (0.0, 1e-3, 1.0),
+                                     (0.0, 1.0, 1e-3), (0.0, 25.0, 1.0), (0.5, 0.0, 2.0)])
+def test_carlson_rd_matches_quadrature(x, y, z):
+    assert carlson_rd(x, y, z) == pytest.approx(quadrature_rd(x, y, z), rel=1e-13)
+
+
+@pytest.mark.parametrize("k_prime", [0.05, 0.3, 0.8, 1.0])
+def test_carlson_rd_gives_k_minus_e(k_prime):
+    # DLMF 19.25.1: K − E = (e²/3) R_D(0, k'², 1), against the AGM of complete_elliptic_integrals
+    k_minus_e_over_e2 = complete_elliptic_integrals(k_prime)[2]
+    assert carlson_rd(0.0, k_prime**2, 1.0) / 3.0 == pytest.approx(k_minus_e_over_e2, rel=1e-14)
+
+
+def test_carlson_rd_is_homogeneous_of_degree_minus_three_halves():
+    assert carlson_rd(0.0, 4e-8, 9e-8) == pytest.approx(
+        carlson_rd(0.0, 4.0, 9.0) * 1e-8**-1.5, rel=1e-14)
+
+
+@pytest.mark.parametrize("k_warp, k_weft", [(400.0, 400.0), (1500.0, 400.0), (0.0, 2500.0),
+                                            (-300.0, 900.0)])
+def test_relative_curvatures_of_the_crossed_yarn_ellipse(k_warp, k_weft):
+    # crossed_yarn_ellipse solves Hertz through m(τ), n(τ) and the AGM; the symmetric form
+    # must return the relative curvatures it was built from (κ < 0: a convex crimp adds)
+    force, d_wa, d_we = 0.3, 0.58e-3, 0.45e-3
+    a_warp, a_weft = crossed_yarn_ellipse(force, d_wa, k_warp, d_we, k_weft, **GLASS)
+    k_sum = 2 * (1 - GLASS["nu_warp"] ** 2) / (math.pi * GLASS["E_warp"])
+    u_warp, u_weft = hertz_relative_curvatures(force, k_sum, a_warp, a_weft)
+    assert u_warp == pytest.approx(2 / d_we - k_warp, rel=1e-12)
+    assert u_weft == pytest.approx(2 / d_wa - k_weft, rel=1e-12)
+
+
+def test_relative_curvatures_of_a_circle():
+    # a = b: u = 3πNΣk/(4a³) along both axes (R_D(0, a², a²) = 3π/(4a³))
+    u = hertz_relative_curvatures(0.2, 1e-10, 1e-4, 1e-4)
+    assert u[0] == pytest.approx(0.75 * math.pi * 0.2 * 1e-10 / 1e-12, rel=8 * EPS)
+    assert u[1] == pytest.approx(u[0], rel=2 * EPS)

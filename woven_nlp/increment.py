@@ -20,12 +20,14 @@ triangular). The compression unknowns are η = −ln(1 − ξ) as in newton.py, 
 Newton step crosses the Kawabata log limit.
 
 Newton's method runs from the load-path predictor (Lagrange extrapolation of
-the last three converged z, :mod:`woven_nlp.predictor`). Each step is one
-compiled call (the residual, its Jacobian, the bordered KKT matrix, and one
-sparse LU solve in AMD order); the residual check and the outputs are one call
+the last four converged z, :mod:`woven_nlp.predictor`). Each step is one
+compiled call: the Hessian H = ∇²ₓ𝓛 and the border blocks of the Jacobian,
+one sparse LDLᵀ of H with four right-hand sides, and a 3 × 3 Schur complement
+for (λ, a) (:func:`_schur_step`); where H is singular, the sparse LU of the
+whole Jacobian in AMD order. The residual check and the outputs are one call
 each. Calls go through CasADi function buffers on preallocated arrays
 (~0.3 µs a call instead of ~20 µs with argument conversion), so an increment
-costs a few factorisations of a ~200 × 200 sparse matrix and little else.
+costs one or two factorisations of a ~200 × 200 banded matrix and little else.
 
 A root is accepted only if it is a KKT point of the NLP at a consistent patch:
 ‖(∇ₓ𝓛, g)‖_∞ ≤ tol (IPOPT's tolerance, the same scaled NLP), |Hertz residual|
@@ -49,6 +51,12 @@ from .predictor import extrapolation_weights
 
 #: Newton steps before the increment goes to the fallback.
 MAX_STEPS = 12
+#: States the load-path predictor extrapolates through (cubic: O(ΔP⁴) start error;
+#: glass-case1, 100 increments: 1.39 / 1.22 steps per increment punctual / NR = 15,
+#: against 1.56 / 1.52 with the quadratic of woven_nlp.predictor).
+PREDICTOR_POINTS = 4
+#: Solution.status of a state solved here (the active-set Newton's reads "Newton").
+STATUS = "joint Newton"
 
 
 def _bound(function: ca.Function, inputs: list[np.ndarray]):
@@ -63,6 +71,45 @@ def _bound(function: ca.Function, inputs: list[np.ndarray]):
     for i, arr in enumerate(outputs):
         buffer.set_res(i, memoryview(arr))
     return buffer, evaluate, outputs
+
+
+def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz) -> ca.Function:
+    """The Newton step −J⁻¹r through the Schur complement of the Hessian block.
+
+    With D = diag(dx/dy) (x = 1 − e^{−y} for the compressions, else x = y), Ĥ = D H D,
+    Ĝ = D ∇g, K̂ = D ∂(∇ₓ𝓛)/∂s, r̂₁ = D ∇ₓ𝓛, and the Hertz rows' derivatives
+    C = ∂h/∂y, c = ∂h/∂λ, E = ∂h/∂s, the Newton system in (dy, dλ, ds) is
+
+        Ĥ dy + Ĝ dλ + K̂ ds = −r̂₁,   Ĝᵀ dy + q ds = −g,   C dy + c dλ + E ds = −h,
+
+    (q = ∂g/∂s; the first block equation is D times that of J dz = −r). With
+    W = Ĥ⁻¹ [r̂₁, Ĝ, K̂] (one sparse LDLᵀ, four right-hand sides) the 3 × 3 system
+
+        [ĜᵀW_G, ĜᵀW_K − q; c − C W_G, E − C W_K] (dλ, ds) = (g − ĜᵀW_r, C W_r − h)
+
+    gives dλ, ds, and dy = −W_r − W_G dλ − W_K ds. Ĥ is symmetric and, at a strict
+    minimum with the bounds inactive, positive definite, so a sparse LDLᵀ without
+    pivoting serves (glass-case1, 96 segments: 8 µs against 37 µs for CSparse's LU
+    of J; the whole step 42 µs against 58 µs). Where Ĥ is singular the step is not
+    finite and IncrementNewton.solve takes the LU step.
+    """
+    dmat = ca.diag(d)
+    h_hat = ca.mtimes(ca.mtimes(dmat, hess), dmat)
+    rhs = ca.horzcat(d * grad, d * dg, ca.jacobian(d * grad, s))
+    blocks = ca.Function("increment_schur_blocks", [z, p], [
+        h_hat, rhs, ca.jacobian(g, s), ca.jacobian(hertz, y), ca.jacobian(hertz, lam),
+        ca.jacobian(hertz, s), g, hertz])
+    zm, pm = ca.MX.sym("z", z.numel()), ca.MX.sym("p", p.numel())
+    h_m, rhs_m, q, c_y, c_l, e, g_m, h_r = blocks(zm, pm)
+    w = ca.solve(h_m, rhs_m, "ldl")
+    w_r, w_g, w_k = w[:, 0], w[:, 1], w[:, 2:]
+    g_hat = rhs_m[:, 1]
+    schur = ca.vertcat(ca.horzcat(ca.mtimes(g_hat.T, w_g), ca.mtimes(g_hat.T, w_k) - q),
+                       ca.horzcat(c_l - ca.mtimes(c_y, w_g), e - ca.mtimes(c_y, w_k)))
+    right = ca.vertcat(g_m - ca.mtimes(g_hat.T, w_r), ca.mtimes(c_y, w_r) - h_r)
+    border = ca.solve(schur, right, "qr")
+    dy = -w_r - w_g * border[0] - ca.mtimes(w_k, border[1:])
+    return ca.Function("increment_schur_step", [zm, pm], [ca.vertcat(dy, border)])
 
 
 class IncrementNewton:
@@ -85,8 +132,10 @@ class IncrementNewton:
         x_of_y = ca.vertcat(*(-ca.expm1(-y[i]) if i in self.log_limited else y[i]
                               for i in range(nx)))
 
-        kkt = ca.vertcat(ca.gradient(m.f + lam * m.g, x), m.g)
-        kkt = ca.substitute(ca.substitute(kkt, p, p_a), x, x_of_y)
+        hess_x, grad_x = ca.hessian(m.f + lam * m.g, x)
+        blocks_x = [hess_x, grad_x, ca.gradient(m.g, x), m.g]
+        hess, grad, dg, g = (ca.substitute(ca.substitute(b, p, p_a), x, x_of_y) for b in blocks_x)
+        kkt = ca.vertcat(grad, g)
         kappa = self._curvatures(m, x, p, a)
         kappa = ca.substitute(ca.substitute(kappa, p, p_a), x, x_of_y)
         prm = dict(zip(PARAMETERS, ca.vertsplit(p)))
@@ -100,55 +149,62 @@ class IncrementNewton:
 
         z = ca.vertcat(y, lam, s)
         residual = ca.vertcat(kkt, hertz)
-        pattern = ca.jacobian(residual, z).sparsity()
-        perm = np.asarray(pattern.unite(pattern.T).amd())  # AMD of the symmetrised pattern
-        inv = np.argsort(perm)
-        w = ca.SX.sym("w", z.numel())
-        unpermute = [w[i] for i in inv]
-        r_w = ca.substitute(residual, z, ca.vertcat(*unpermute))[list(perm)]
-        self.perm, self.inv, self.nz = perm, inv, z.numel()
-        self.nx = nx
+        jacobian = ca.jacobian(residual, z)
+        # the LU runs on the AMD order of the symmetrised pattern (little fill; CSparse
+        # pivots within it): ~7x faster than the natural order
+        pattern = jacobian.sparsity()
+        perm = list(np.asarray(pattern.unite(pattern.T).amd()))
+        self.nx, self.nz = nx, z.numel()
         n_kkt = nx + 1
 
-        # residual norms at w (KKT in the NLP's scaling, Hertz relative)
-        r_unperm = r_w[list(inv)]
-        check = ca.Function("increment_check", [w, p], [ca.vertcat(
-            ca.norm_inf(r_unperm[:n_kkt]), ca.norm_inf(r_unperm[n_kkt:]))])
-        # the Newton step −J⁻¹r (sparse LU with pivoting on the AMD-ordered unknowns)
-        jac = ca.Function("increment_jacobian", [w, p], [r_w, ca.jacobian(r_w, w)])
-        wm, pm = ca.MX.sym("w", w.numel()), ca.MX.sym("p", p.numel())
-        r_m, j_m = jac(wm, pm)
-        step = ca.Function("increment_step", [wm, pm], [-ca.solve(j_m, r_m, "csparse")])
+        # residual norms at z (KKT in the NLP's scaling, Hertz relative)
+        check = ca.Function("increment_check", [z, p], [ca.vertcat(
+            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]))])
+        # the Newton step −J⁻¹r: sparse LU of the whole Jacobian
+        jac = ca.Function("increment_jacobian", [z, p], [residual, jacobian])
+        zm, pm = ca.MX.sym("z", z.numel()), ca.MX.sym("p", p.numel())
+        r_m, j_m = jac(zm, pm)
+        dz = ca.MX.zeros(z.numel())
+        dz[perm] = -ca.solve(j_m[perm, perm], r_m[perm], "csparse")
+        step = ca.Function("increment_step", [zm, pm], [dz])
+        # ... or by the Schur complement of H = ∇²ₓ𝓛 (see _schur_step)
+        d = ca.vertcat(*(ca.exp(-y[i]) if i in self.log_limited else 1.0 for i in range(nx)))
+        schur = _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz)
 
         # outputs at the root: x, λ, a, f, the model's outputs, ∂𝓛/∂a, and one
         # admissibility number that is < 0 iff N > 0, every bound is strict and a > 0
-        zs = ca.vertcat(*unpermute)
-        x_w = ca.substitute(x_of_y, y, zs[:nx])
-        lam_w, a_w = zs[nx], unit * zs[nx + 1:]
-        p_w = ca.vertcat(p[:ia], a_w, p[ia + 2:]) if self.distributed else p
-        values = ca.vertcat(*m.outputs.call([x_w, p_w, lam_w]))
-        dlda = m.patch_derivative(x_w, p_w, lam_w) if self.distributed else ca.SX.zeros(2)
-        limits = [lam_w, -a_w]
+        x_z = x_of_y
+        p_z = p_a
+        values = ca.vertcat(*m.outputs.call([x_z, p_z, lam]))
+        dlda = m.patch_derivative(x_z, p_z, lam) if self.distributed else ca.SX.zeros(2)
+        limits = [lam, -a]
         lower, upper = np.flatnonzero(np.isfinite(lbx)), np.flatnonzero(np.isfinite(ubx))
-        limits += [lbx[i] - x_w[i] for i in lower] + [x_w[i] - ubx[i] for i in upper]
+        limits += [lbx[i] - x_z[i] for i in lower] + [x_z[i] - ubx[i] for i in upper]
         if not self.distributed:  # θ(a) is interpolated inside the reduced half-wave
-            limits += [a_w[i] - self._last_midpoint[i] for i in range(2)]
-        limits = ca.vertcat(*limits)
-        f_w = ca.substitute(ca.substitute(m.f, p, p_w), x, x_w)
-        outputs = ca.Function("increment_outputs", [w, p], [ca.vertcat(
-            x_w, lam_w, a_w, f_w, values, dlda, ca.mmax(limits))])
+            limits += [a[i] - self._last_midpoint[i] for i in range(2)]
+        f_z = ca.substitute(ca.substitute(m.f, p, p_z), x, x_z)
+        outputs = ca.Function("increment_outputs", [z, p], [ca.vertcat(
+            x_z, lam, a, f_z, values, dlda, ca.mmax(ca.vertcat(*limits)))])
         self.output_names = m.outputs.name_out()
-        self._layout = {"x": slice(0, nx), "lam": nx, "a": slice(nx + 1, nx + 3),
-                        "f": nx + 3, "values": slice(nx + 4, nx + 4 + len(self.output_names)),
-                        "dlda": slice(nx + 4 + len(self.output_names),
-                                      nx + 6 + len(self.output_names)),
-                        "limit": nx + 6 + len(self.output_names)}
+        k = len(self.output_names)
+        self._layout = {"x": slice(0, nx), "lam": slice(nx, nx + 1), "a": slice(nx + 1, nx + 3),
+                        "f": nx + 3, "values": slice(nx + 4, nx + 4 + k),
+                        "dlda": slice(nx + 4 + k, nx + 6 + k), "limit": nx + 6 + k}
 
-        self._w, self._p = np.zeros(self.nz), np.zeros(p.numel())
-        self._check = _bound(check, [self._w, self._p])
-        self._step = _bound(step, [self._w, self._p])
-        self._out = _bound(outputs, [self._w, self._p])
-        self.functions = {"check": check, "step": step, "outputs": outputs}
+        # H = ∇²ₓ𝓛 at x(y), for hessian_is_positive_definite (own buffers: not in a solve)
+        hessian = ca.Function("increment_hessian", [z, p], [hess])
+        rows, cols = hessian.sparsity_out(0).get_triplet()
+        zh, ph = np.zeros(self.nz), np.zeros(p.numel())
+        self._hessian = (_bound(hessian, [zh, ph]), zh, ph,
+                         (np.asarray(rows), np.asarray(cols)), np.zeros((nx, nx)))
+        self._z, self._p = np.zeros(self.nz), np.zeros(p.numel())
+        self._check = _bound(check, [self._z, self._p])
+        self._step = _bound(step, [self._z, self._p])
+        self._out = _bound(outputs, [self._z, self._p])
+        self._schur = _bound(schur, [self._z, self._p])
+        self.functions = {"check": check, "jacobian": jac, "step": step, "schur_step": schur,
+                          "outputs": outputs, "hessian": hessian}
+        self.permutation = perm  # of the LU step
 
     def _curvatures(self, m, x, p, a):
         """κ(x, p, a) of both yarns: the model's patch curvature (distributed) or
@@ -165,41 +221,67 @@ class IncrementNewton:
         self._last_midpoint = last
         return ca.vertcat(*kappa)
 
+    def hessian_is_positive_definite(self, p: np.ndarray, z: np.ndarray) -> bool:
+        """Whether H = ∇²ₓ𝓛 at z is positive definite (dense Cholesky).
+
+        Sufficient for a strict local minimum of a KKT point (then Zᵀ H Z is positive
+        definite on every subspace Z): a Newton root from a cold start may be a saddle.
+        """
+        (_, evaluate, (values,)), zh, ph, (rows, cols), dense = self._hessian
+        zh[:], ph[:] = z, p
+        evaluate()
+        if not np.all(np.isfinite(values)):
+            return False
+        dense[rows, cols] = values
+        try:
+            np.linalg.cholesky(dense)
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
     # ----------------------------------------------------------------- points
     def point(self, state) -> np.ndarray:
-        """z of a converged state in the Newton's permuted order (cached on the state)."""
+        """z = (η, λ, a/L) of a converged state (cached on the state)."""
         if state.newton_point is None:
-            x = np.array(state.solution.x, float)
-            lim = self.log_limited
-            x[lim] = -np.log1p(-x[lim])
-            z = np.concatenate([x, np.ravel(state.solution.lam_g),
-                                np.asarray(state.semi_axes, float) / self.model.length_unit_m])
-            state.newton_point = z[self.perm]
+            state.newton_point = self.start(state.solution.x, state.solution.lam_g,
+                                            state.semi_axes)
         return state.newton_point
+
+    def start(self, x, lam_g, semi_axes) -> np.ndarray:
+        """z = (η, λ, a/L) of a primal-dual point and patch (ξ beyond the limit: at it)."""
+        y = np.array(x, float).ravel()
+        lim = self.log_limited
+        y[lim] = -np.log1p(-np.minimum(y[lim], self.model.ubx[lim]))
+        return np.concatenate([y, np.ravel(lam_g),
+                               np.asarray(semi_axes, float) / self.model.length_unit_m])
 
     def predicted(self, history, load) -> np.ndarray | None:
         """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""
-        chosen, weights = extrapolation_weights(history, load)
-        points = [self.point(c) for c in chosen]
-        if not all(np.all(np.isfinite(c.semi_axes)) and np.all(c.semi_axes > 0) for c in chosen):
-            return None
-        z = points[0] * weights[0]
-        for wi, zi in zip(weights[1:], points[1:]):
-            z += wi * zi
-        a = z[self.inv[self.nx + 1:]]
-        if not np.all(a > 0):  # a patch extrapolated to ≤ 0 keeps the last state's size
-            z[self.inv[self.nx + 1:]] = points[0][self.inv[self.nx + 1:]]
+        chosen, weights = extrapolation_weights(history, load, PREDICTOR_POINTS)
+        z = None
+        for w, state in zip(weights, chosen):
+            a_warp, a_weft = state.semi_axes
+            if not (a_warp > 0.0 and a_weft > 0.0):  # False for NaN too
+                return None
+            if z is None:
+                z = w * self.point(state)
+            else:
+                z += w * self.point(state)
+        na = self.nx + 1
+        if not (z[na] > 0.0 and z[na + 1] > 0.0):  # a patch extrapolated to ≤ 0 keeps the last size
+            z[na:] = self.point(chosen[0])[na:]
         return z
 
     # ----------------------------------------------------------------- solve
     def solve(self, p: np.ndarray, z0: np.ndarray):
         """Newton from z0 at p: (Solution, a, values vector, ∂𝓛/∂a, z) or None."""
         t0 = time.perf_counter()
-        w, tol, patch_tol = self._w, self.tol, self.patch_tol
-        w[:] = z0
+        z, tol, patch_tol = self._z, self.tol, self.patch_tol
+        z[:] = z0
         self._p[:] = p
         _, check, (norms,) = self._check
-        _, step, (dw,) = self._step
+        _, schur_step, (dz_schur,) = self._schur
+        _, lu_step, (dz_lu,) = self._step
         for steps in range(MAX_STEPS + 1):
             check()
             if norms[0] <= tol and norms[1] <= patch_tol:
@@ -207,19 +289,23 @@ class IncrementNewton:
             if steps == MAX_STEPS or not (np.isfinite(norms[0]) and np.isfinite(norms[1])):
                 return None
             try:
-                step()
-            except RuntimeError:  # a NaN in the Jacobian (e.g. no Hertz ellipse at this z)
+                schur_step()
+                dz = dz_schur
+                if not np.isfinite(dz.sum()):  # Ĥ singular, or a NaN: the LU of the whole J
+                    lu_step()
+                    dz = dz_lu
+            except RuntimeError:  # a NaN in a factorised matrix (e.g. no Hertz ellipse at z)
                 return None
-            w += dw
+            z += dz
         _, evaluate, (out,) = self._out
         evaluate()
         lay = self._layout
         if not out[lay["limit"]] < 0.0:  # N ≤ 0, a bound reached, a ≤ 0, or NaN
             return None
         x = out[lay["x"]].copy()
-        lam_g = out[lay["lam"]:lay["lam"] + 1].copy()
+        lam_g = out[lay["lam"]].copy()
         sol = Solution(x=x, lam_x=np.zeros(self.nx), lam_g=lam_g,
-                       objective=float(out[lay["f"]]), success=True, status="Newton",
+                       objective=float(out[lay["f"]]), success=True, status=STATUS,
                        iterations=steps, seconds=time.perf_counter() - t0)
         return (sol, out[lay["a"]].copy(), out[lay["values"]].tolist(),
-                out[lay["dlda"]].copy(), w.copy())
+                out[lay["dlda"]].copy(), z.copy())

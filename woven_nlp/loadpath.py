@@ -3,22 +3,27 @@
 1. Rest state (P = 0, MODEL.md §2): the rest arc lengths S_wa, S_we are
    found so that the load-free equilibrium has the scene's spacings,
    X_wa(S) = weft_spacing and X_we(S) = warp_spacing (secant iteration on S,
-   the NLP solved at each iterate). The sinusoid of amplitude D/2 is only the
-   starting guess. S is then fixed for the whole sweep.
-2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps, each started from
-   the quadratic extrapolation of the last three converged states (primal and
-   contact multipliers, :mod:`woven_nlp.predictor`). Each NLP solve is
-   first tried by Newton's method on the KKT equations of the closed-contact
-   active set (:mod:`woven_nlp.newton`, accepted only as a verified KKT
-   point) and otherwise by IPOPT, whose result that Newton then refines.
-3. Distributed contact (NR > 1): the patch semi-axes a enter the NLP as
-   parameters and are made consistent with the Hertz ellipse of the
-   computed reaction force and crimp curvature (MODEL.md §3) by the fixed
-   point a ← a_Hertz(N(a), κ(a)) solved by Newton's method (exact KKT and
-   Hertz derivatives), started from the quadratic extrapolation of the
-   previous increments, each re-solve from x + (dx/da)Δa, until
-   |Δa| ≤ ``PATCH_TOL``·a. Punctual contact reports the same fixed point at
-   fixed x, solved by Newton's method on floats.
+   the equilibrium solved at each iterate). The sinusoid of amplitude D/2 is
+   only the starting guess; the first solve starts Newton's method
+   (step 2) from it, accepted only where ∇²ₓ𝓛 is positive definite (a strict
+   minimum, not a saddle), else from IPOPT's solution. S is then fixed for
+   the whole sweep.
+2. Increments P_wa = k·ΔP, P_we = α·P_wa, k = 1..steps. Each is one Newton
+   solve of the KKT equations and the Hertz conditions of the patch together
+   (:mod:`woven_nlp.increment`: unknowns x, the contact multiplier and the
+   semi-axes a), started from the cubic extrapolation of the last four
+   converged states, accepted only as a KKT point with every bound strict
+   and the patch consistent to ``PATCH_TOL``.
+3. Otherwise (e.g. a compression held at the Kawabata limit, a bound Newton
+   cannot keep): the nested path. The NLP at fixed a is solved by Newton's
+   method on the closed-contact active set (:mod:`woven_nlp.newton`) or
+   IPOPT, started from the quadratic extrapolation of the last three states
+   (:mod:`woven_nlp.predictor`); for distributed contact (NR > 1) a is made
+   consistent with the Hertz ellipse of the computed reaction and crimp
+   curvature (MODEL.md §3) by Newton's method on a ← a_Hertz(N(a), κ(a))
+   (exact KKT and Hertz derivatives), each re-solve from x + (dx/da)Δa,
+   until |Δa| ≤ ``PATCH_TOL``·a. Punctual contact reports the same fixed
+   point at fixed x, solved by Newton's method on floats.
 4. A failed increment is retried in halved steps (at most ``MAX_CUTS``
    halvings); if it still fails the sweep stops, keeps every converged
    increment and names the load that failed and IPOPT's status.
@@ -373,18 +378,20 @@ class Problem:
         the patch (woven_nlp.increment) from the extrapolated path, else
         :meth:`solve_consistent` from the same extrapolation. Returns (sol, state or None)."""
         if self.increment is not None:
-            state = self._joint_newton(load_warp, load_weft, history)
+            state = self._joint_newton(load_warp, load_weft,
+                                       self.increment.predicted(history, load_warp))
             if state is not None:
                 return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)
         return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
 
-    def _joint_newton(self, load_warp, load_weft, history) -> State | None:
-        inc = self.increment
-        z0 = inc.predicted(history, load_warp)
+    def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None
+                      ) -> State | None:
+        """The joint Newton solve (woven_nlp.increment) from z0, as a State, or None."""
         if z0 is None:
             return None
-        found = inc.solve(self.parameters(load_warp, load_weft, (0.0, 0.0)), z0)
+        p = self.parameters(load_warp, load_weft, (0.0, 0.0), arc_lengths, targets)
+        found = self.increment.solve(p, z0)
         if found is None:
             return None
         sol, a, values, dlda, z = found
@@ -393,6 +400,35 @@ class Problem:
             return None
         return State(load_warp, load_weft, a, sol, values, dlda, 1, sol.iterations,
                      sol.seconds, newton_point=z)
+
+    def _solve_rest_iterate(self, a, warm: State | None, arc_lengths, targets):
+        """One rest-state solve at the arc lengths S: the joint Newton from the previous
+        iterate; for the first, from the initial guess (accepted only where ∇²ₓ𝓛 is
+        positive definite, a strict minimum and not a saddle) or else from IPOPT's
+        solution at the guessed patch; failing both, :meth:`solve_consistent`."""
+        inc = self.increment
+        if inc is not None:
+            if warm is not None:
+                state = self._joint_newton(0.0, 0.0, inc.point(warm), arc_lengths, targets)
+            else:
+                state = self._rest_newton_from_guess(a, arc_lengths, targets)
+            if state is not None:
+                return state.solution, state
+        return self.solve_consistent(0.0, 0.0, a, warm, arc_lengths, targets)
+
+    def _rest_newton_from_guess(self, a, arc_lengths, targets) -> State | None:
+        inc = self.increment
+        z0 = inc.start(self.initial_guess(), [-self._n_guess / FORCE_UNIT_N], a)
+        state = self._joint_newton(0.0, 0.0, z0, arc_lengths, targets)
+        p = self.parameters(0.0, 0.0, (0.0, 0.0), arc_lengths, targets)
+        if state is not None and inc.hessian_is_positive_definite(p, state.newton_point):
+            return state
+        cold = self.solver.solve(self.parameters(0.0, 0.0, a, arc_lengths, targets),
+                                 self.initial_guess())
+        if not cold.success:
+            return None
+        return self._joint_newton(0.0, 0.0, inc.start(cold.x, cold.lam_g, a),
+                                  arc_lengths, targets)
 
     def solve_consistent(self, load_warp, load_weft, a_start, warm: State | None,
                          arc_lengths=None, targets=None):
@@ -508,7 +544,7 @@ class Problem:
         warm, prev = None, None
         for it in range(1, MAX_REST_ITERATIONS + 1):
             self._check_patch_fits(a, s)
-            sol, state = self.solve_consistent(0.0, 0.0, a, warm, s, targets)
+            sol, state = self._solve_rest_iterate(a, warm, s, targets)
             if state is None:
                 raise SweepError(f"rest state: IPOPT failed ({sol.status}) at iteration {it}")
             x = np.array([state.values["projected_warp_m"], state.values["projected_weft_m"]])
