@@ -66,8 +66,12 @@ def test_punctual_curvature_slope_matches_differences_of_the_chain(punctual):
         ai, h = st.semi_axes[i], 1e-4 * st.semi_axes[i]
         k = lambda s: angle_at_arc(th[i], l0[i], s) / s
         assert kappa[i] == pytest.approx(k(ai), rel=1e-14)  # the same interpolation
-        # central difference, O(h²) on the smooth 1/a factor (θ linear within the bracket)
-        assert slope[i] == pytest.approx((k(ai + h) - k(ai - h)) / (2 * h), rel=1e-6)
+        # central difference, O(h²) on the smooth 1/a factor (θ linear within the bracket),
+        # plus its rounding, a few ulps of κ over 2h (the whole difference where θ ∝ a,
+        # on the first bracket, and dκ/da = 0)
+        rounding = 8 * np.finfo(float).eps * abs(kappa[i]) / h
+        assert slope[i] == pytest.approx((k(ai + h) - k(ai - h)) / (2 * h), rel=1e-6,
+                                         abs=rounding)
 
 
 def test_reported_punctual_ellipse_is_the_hertz_fixed_point(punctual):

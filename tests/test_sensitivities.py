@@ -54,6 +54,15 @@ def central_difference(scene, key, outputs):
     return {o: (column(up, o) - column(down, o)) / (2 * h) for o in outputs}
 
 
+def difference_noise(scene, key, outputs):
+    """The noise of central_difference: two sweeps, each within ~FD_TOL of the output's
+    size, differenced over 2h (where the derivative is 0, all the difference there is)."""
+    v = getattr(getattr(scene, key.split(".")[0]), key.split(".")[1])
+    h = FD_STEP * abs(v)
+    base = sweep(scene, tol=FD_TOL)
+    return {o: FD_TOL * np.max(np.abs(column(base, o))) / h for o in outputs}
+
+
 def column(result, name):
     if name == "potential_J":  # V* of the whole scene, from the solver's own outputs
         cells = result.scene.weave.warp_count * result.scene.weave.weft_count
@@ -61,12 +70,14 @@ def column(result, name):
     return result[name]
 
 
-def assert_agrees(sens, key, fd):
+def assert_agrees(sens, key, fd, noise=None):
     for o in sens.outputs:
         exact = sens.d(o, key)
         scale = np.max(np.abs(fd[o]))
-        # relative to the size of this derivative along the path (entries at rest may be 0)
-        assert np.all(np.abs(exact - fd[o]) <= AGREEMENT * scale + 1e-300), (key, o, exact, fd[o])
+        # relative to the size of this derivative along the path (entries at rest may be 0),
+        # and no finer than the differences can resolve
+        floor = 1e-300 if noise is None else noise[o]
+        assert np.all(np.abs(exact - fd[o]) <= AGREEMENT * scale + floor), (key, o, exact, fd[o])
 
 
 @pytest.fixture(scope="module", params=[1, 15], ids=["1R", "15R"])
@@ -87,7 +98,8 @@ def test_every_entry_agrees_with_central_differences_of_sweeps(pet_sens, key):
     sc, _, sens = pet_sens
     assert all(not f for f in sens.flags)  # a regular scene: no degenerate point
     assert sens.outputs == list(OUTPUTS)
-    assert_agrees(sens, key, central_difference(sc, key, sens.outputs))
+    assert_agrees(sens, key, central_difference(sc, key, sens.outputs),
+                  difference_noise(sc, key, sens.outputs))
 
 
 def test_biaxial_ratio_at_zero_has_the_weft_load_term():
