@@ -22,7 +22,9 @@ discretisation the formulation choices: SX or MX graph, exact Hessian or
 limited-memory quasi-Newton, C code generation (JIT, if a C compiler
 works), IPOPT's mu strategy, warm start on/off and IPOPT's warm-start
 options (these IPOPT rows with IPOPT alone), the active-set Newton fast path
-on or off (woven_nlp.newton), Newton or fixed-point patch consistency, and the compression
+on or off (woven_nlp.newton), the joint Newton solve of each increment
+(woven_nlp.increment) against the nested NLP-then-patch path, Newton or
+fixed-point patch consistency, and the compression
 unknown (ξ = d/C bounded, or ξ = 1 − e^(−η)). The peer baseline
 (scripts/baseline_scipy.py: numpy energy + scipy SLSQP, finite-difference
 gradients) runs the same scene with the same warm starts, when scipy is
@@ -107,6 +109,8 @@ class Config:
             problem = PicardProblem(problem.scene, problem.model, problem.solver,
                                     build_seconds=problem.build_seconds,
                                     newton=problem.newton)
+        elif self.patch == "nested":
+            problem.increment = None
         return problem
 
 
@@ -170,7 +174,8 @@ def ladder(smoke: bool, default_segments: int, jit: bool) -> list[Config]:
                    "mult_bound_push")}
     for nr in points:
         variants = [
-            Config("IPOPT only (no active-set Newton)", nr, base, {"newton": False}),
+            Config("IPOPT only (no Newton paths)", nr, base, {"newton": False}),
+            Config("nested patch path (no joint Newton)", nr, base, patch="nested"),
             Config("MX graph", nr, base, {"graph": "MX"}),
             Config("limited-memory Hessian", nr, base,
                    {"hessian_approximation": "limited-memory", "max_iter": 1000}),
