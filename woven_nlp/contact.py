@@ -366,9 +366,11 @@ def patch_offsets(points: int) -> np.ndarray:
 
 
 #: Duplication steps of :func:`carlson_rd`: each divides the spread of its arguments
-#: by 4, so 12 steps leave ~4^(-12) relative spread and the order-5 series is exact to
-#: rounding for argument ratios up to ~1e8 (tests/test_contact.py).
-RD_DUPLICATIONS = 12
+#: by ~4 and the order-5 series errs by ~spread⁶. Measured against 30 steps, R_D(0, r, 1)
+#: with 6 steps is exact to ≤ 7e-16 for r from 1e-3 to 1e3 (Hertz ellipses with axis
+#: ratios up to ~30; 4 steps: 1e-10 at r = 1e-3); tests/test_contact.py checks 1e-13
+#: against quadrature there. Each step costs three square roots in every Newton call.
+RD_DUPLICATIONS = 6
 
 
 def carlson_rd(x, y, z, steps: int = RD_DUPLICATIONS):
