@@ -282,12 +282,10 @@ class IncrementNewton:
         _, check, (norms,) = self._check
         _, schur_step, (dz_schur,) = self._schur
         _, lu_step, (dz_lu,) = self._step
-        for steps in range(MAX_STEPS + 1):
-            check()
-            if norms[0] <= tol and norms[1] <= patch_tol:
-                break
-            if steps == MAX_STEPS or not (np.isfinite(norms[0]) and np.isfinite(norms[1])):
-                return None
+        # at least one step: the predicted start rarely passes the check already (it
+        # never did on the glass-case1 sweeps), and a step from a root stays a root, so
+        # the check of the start (~12 µs) is saved at the price of the rare extra step
+        for steps in range(1, MAX_STEPS + 1):
             try:
                 schur_step()
                 dz = dz_schur
@@ -297,6 +295,13 @@ class IncrementNewton:
             except RuntimeError:  # a NaN in a factorised matrix (e.g. no Hertz ellipse at z)
                 return None
             z += dz
+            check()
+            if norms[0] <= tol and norms[1] <= patch_tol:
+                break
+            if not (np.isfinite(norms[0]) and np.isfinite(norms[1])):
+                return None
+        else:
+            return None
         _, evaluate, (out,) = self._out
         evaluate()
         lay = self._layout
