@@ -135,7 +135,11 @@ def test_normalised_is_the_log_derivative(pet_sens):
     for o in ("strain_warp", "reaction_N", "contact_area_m2", "energy_bending_J"):
         for k in PARAMS:
             value = getattr(getattr(sc, k.split(".")[0]), k.split(".")[1])
-            y = sens.result[o]
+            y = sens.values[:, sens.outputs.index(o)]
+            # the values differentiated are the sweep's, evaluated again at its x (ξ from
+            # the stored x, not from Newton's η: strain, a difference, moves at ~1e-14)
+            np.testing.assert_allclose(y, sens.result[o], rtol=0,
+                                       atol=1e-12 * np.max(np.abs(y)))
             nz = y != 0
             expect = sens.d(o, k)[nz] * value / y[nz]
             np.testing.assert_allclose(sens.normalised(o, k)[nz], expect, rtol=1e-14)
