@@ -337,13 +337,15 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         "max_k |c_k − c_ref,k| / max_k |c_ref,k| over the load path against the same contact "
         f"model on {REFERENCE_SEGMENTS} segments at IPOPT tol {REFERENCE_TOL:g} (NR ladder: "
         f"against NR = {REFERENCE_POINTS_FOR_NR_LADDER}). The default discretisation is "
-        f"{default_segments} segments per half-wave. *solves/incr.* counts the NLP "
-        "solves per increment (patch-size iterations), *solver it./incr.* their iterations "
-        "(active-set Newton steps, or IPOPT's where IPOPT solved; the row *IPOPT only* "
-        "turns the Newton fast path off).",
+        f"{default_segments} segments per half-wave. *solves/incr.* counts the solves "
+        "per increment (1 for the joint Newton solve of equilibrium and patch, "
+        "woven_nlp.increment; the patch-size iterations on the nested path), *solver "
+        "it./incr.* their iterations (Newton steps, or IPOPT's where IPOPT solved; the row "
+        "*IPOPT only* turns both Newton paths off, the row *nested patch path* the joint "
+        "Newton only).",
         "",
-        f"Machine: {machine()}. Other work was running on the machine at the same time; "
-        "timings are noisy.",
+        f"Machine: {machine()}. The benchmark keeps one core busy (load ≈ 1); a higher "
+        "load average means other work ran at the same time and the timings are noisier.",
         "",
         f"Command: `{command}`",
         "",

@@ -2,10 +2,12 @@
 
     python scripts/bench_sweep.py [--repeat N] [--no-newton | --both]
 
-Prints the median of N runs (build: model + IPOPT solver; sweep: rest state
-and 100 increments) and solver iterations per increment (Newton or IPOPT),
-with the active-set Newton fast path (the default), without it
-(``--no-newton``: IPOPT only), or both.
+Prints the median of N runs (build: model, IPOPT solver and the joint Newton
+functions; sweep: rest state and 100 increments) and solver iterations per
+increment (Newton steps or IPOPT iterations), with the Newton paths (the
+default: woven_nlp.increment per increment, the active-set Newton and IPOPT
+as its fallbacks), without them (``--no-newton``: IPOPT only), or both.
+Targets: sweep ≤ 25 ms punctual and ≤ 60 ms with NR = 15, build ≤ 0.5 s.
 """
 
 from __future__ import annotations
