@@ -133,11 +133,14 @@ class IncrementNewton:
                               for i in range(nx)))
 
         hess_x, grad_x = ca.hessian(m.f + lam * m.g, x)
-        blocks_x = [hess_x, grad_x, ca.gradient(m.g, x), m.g]
-        hess, grad, dg, g = (ca.substitute(ca.substitute(b, p, p_a), x, x_of_y) for b in blocks_x)
+        # x = x(y), p = p(a) in one substitution, so that the expressions keep their
+        # shared parts (one at a time copies them: glass-case1 punctual, the Schur blocks
+        # take 10436 operations instead of 12011; ca.cse merges more, to 8452, but adds
+        # ~150 ms to the build for ~1 ms of sweep)
+        hess, grad, dg, g, kappa = ca.substitute(
+            [hess_x, grad_x, ca.gradient(m.g, x), m.g, self._curvatures(m, x, p, a)],
+            [p, x], [p_a, x_of_y])
         kkt = ca.vertcat(grad, g)
-        kappa = self._curvatures(m, x, p, a)
-        kappa = ca.substitute(ca.substitute(kappa, p, p_a), x, x_of_y)
         prm = dict(zip(PARAMETERS, ca.vertsplit(p)))
         u = ca.vertcat(2.0 / prm["weft.diameter_m"] - ca.fmax(kappa[0], 0.0),
                        2.0 / prm["warp.diameter_m"] - ca.fmax(kappa[1], 0.0))
