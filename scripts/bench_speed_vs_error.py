@@ -308,8 +308,9 @@ def plot(path: Path, rows, baseline_rows) -> None:
                   label="segments ladder (reaction)")
         other = [r for r in sel if not r["config"].label.startswith("segments=")]
         for k, r in enumerate(other):
-            ax.loglog(r["sweep_s"], max(r["error_du"], 1e-16), "x", color=f"C{2 + k % 8}",
-                      label=r["config"].label)
+            # eight colours, then a new marker: no two rows look alike
+            ax.loglog(r["sweep_s"], max(r["error_du"], 1e-16), "x+^"[k // 8 % 3],
+                      color=f"C{2 + k % 8}", label=r["config"].label)
         for r in baseline_rows:  # only a baseline on the full path shares the axes
             if r["config"].points == nr and r.get("full_path"):
                 ax.loglog(r["sweep_s"], max(r["error_du"], 1e-16), "k*", ms=12,
