@@ -70,19 +70,51 @@ def test_distributed_patch_is_the_hertz_ellipse_of_its_curvature(runs):
         np.testing.assert_allclose(a, st.semi_axes, rtol=PATCH_TOL)
 
 
-def test_a_saturated_compression_is_left_to_ipopt():
-    # equibiaxial-ish glass: the compressions reach the Kawabata limit ξ = 1 − ε, a bound
-    # the joint Newton cannot hold (it needs every bound strict); IPOPT's barrier does
-    sc = glass(1, **{"load.biaxial_ratio": 0.5})
+@pytest.mark.parametrize("points", [1, 15])
+def test_a_saturated_compression_is_held_at_its_limit(points):
+    # glass under biaxial tension: the compressions reach the Kawabata limit ξ = 1 − ε,
+    # where the bound is active; the joint Newton holds them there (IncrementNewton.held_guess)
+    sc = glass(points, **{"load.biaxial_ratio": 0.5, "load.steps": 8})
     problem = build_problem(sc)
     result = sweep(sc, problem=problem)
-    assert result.complete
-    sl = problem.model.slices["compression"]
+    nested = build_problem(sc)
+    nested.increment = None
+    reference = sweep(sc, problem=nested)
+    assert result.complete and reference.complete
+    m = problem.model
+    sl = m.slices["compression"]
+    grad = lagrangian_gradient(m)
+    held = 0
     for st in result.states:
-        pushed = np.max(st.solution.lam_x[sl]) > 0
-        assert (st.solution.status == STATUS) != pushed, (st.solution.status, st.load_warp)
-    statuses = [st.solution.status for st in result.states]
-    assert statuses[0] == STATUS and STATUS not in statuses[-2:]
+        s = st.solution
+        p = problem.parameters(st.load_warp, st.load_weft, st.semi_axes)
+        # a KKT point of the bound-constrained NLP, from the expressions evaluated here
+        g = np.asarray(grad(s.x, p, s.lam_g)).ravel() + s.lam_x
+        assert np.max(np.abs(g)) < 100 * DEFAULT_TOL
+        assert np.all(s.lam_x[sl] >= 0)
+        if s.status == STATUS and np.any(s.lam_x[sl] > 0):
+            held += 1  # held exactly at the bound, which pushes
+            np.testing.assert_array_equal(s.x[sl][s.lam_x[sl] > 0], m.ubx[sl][s.lam_x[sl] > 0])
+    assert held >= 4, [st.solution.status for st in result.states]
+    # against IPOPT's barrier solutions, which stop ~1e-8 short of the limit (ξ ≈ 1, so
+    # the compression d = ξ C moves by that relatively) with a bound multiplier of ~μ/1e-8
+    for col, rel in (("compression_warp_m", 1e-7), ("reaction_N", 1e-8), ("du_warp_m", 1e-8),
+                     ("du_weft_m", 1e-8), ("contact_a_m", 1e-8)):
+        a, b = np.asarray(result[col], float), np.asarray(reference[col], float)
+        assert np.max(np.abs(a - b)) <= rel * np.max(np.abs(b)), col
+
+
+def test_a_residual_with_a_nan_is_refused(runs):
+    # CasADi's max norm passes over NaN; the check's 1-norm does not
+    sc, problem, fast, nested = runs
+    inc = problem.increment
+    st = fast.states[-1]
+    z = inc.point(st).copy()
+    z[3] = np.nan
+    p = np.asarray(problem.parameters(st.load_warp, st.load_weft, (0.0, 0.0))).ravel()
+    norms = np.asarray(inc.functions["check"](z, p)).ravel()
+    assert np.isnan(norms[2])
+    assert inc.solve(p, z) is None
 
 
 def _perturbed_points(problem, result):

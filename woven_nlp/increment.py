@@ -33,8 +33,16 @@ A root is accepted only if it is a KKT point of the NLP at a consistent patch:
 ‖(∇ₓ𝓛, g)‖_∞ ≤ tol (IPOPT's tolerance, the same scaled NLP), |Hertz residual|
 ≤ PATCH_TOL (a relative error of a below ~PATCH_TOL), N > 0, every bounded
 unknown strictly inside its bounds, a > 0 (punctual: a inside the reduced
-half-wave), no folded segment. Otherwise :meth:`Problem.solve_consistent`
-(IPOPT and the nested patch iteration) solves the increment.
+half-wave), no folded segment, every entry finite. Otherwise
+:meth:`Problem.solve_consistent` (IPOPT and the nested patch iteration) solves
+the increment.
+
+Where a compression saturates (glass under biaxial tension: the Kawabata law
+would put ξ beyond 1 − ε), its bound is active. A variant built with that
+compression ``held`` fixes ξ = 1 − ε and reports the bound multiplier
+μ = −∂𝓛/∂ξ (λ_x), accepted only if μ > kkt.MULTIPLIER_ACTIVE_TOL: the exact
+KKT point of the bound-constrained NLP, where IPOPT's barrier stops ~1e-8 short
+of the limit. :meth:`IncrementNewton.held_guess` guesses the set from the last state.
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ import numpy as np
 
 from .contact import hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, PARAMETERS
+from .kkt import MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
 from .predictor import extrapolation_weights
 
@@ -57,6 +66,8 @@ MAX_STEPS = 12
 PREDICTOR_POINTS = 4
 #: Solution.status of a state solved here (the active-set Newton's reads "Newton").
 STATUS = "joint Newton"
+#: Distance 1 − ε − ξ below which a predicted compression is tried as held at its limit.
+NEAR_LIMIT = 1e-6
 
 
 def _bound(function: ca.Function, inputs: list[np.ndarray]):
@@ -73,7 +84,7 @@ def _bound(function: ca.Function, inputs: list[np.ndarray]):
     return buffer, evaluate, outputs
 
 
-def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz) -> ca.Function:
+def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz, pin, pinned) -> ca.Function:
     """The Newton step −J⁻¹r through the Schur complement of the Hessian block.
 
     With D = diag(dx/dy) (x = 1 − e^{−y} for the compressions, else x = y), Ĥ = D H D,
@@ -92,10 +103,14 @@ def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz) -> ca.Function:
     pivoting serves (glass-case1, 96 segments: 8 µs against 37 µs for CSparse's LU
     of J; the whole step 42 µs against 58 µs). Where Ĥ is singular the step is not
     finite and IncrementNewton.solve takes the LU step.
+
+    A held compression (``pin`` = 1 at its slot, d = 0 there) has the row and column
+    of the identity in Ĥ and the residual y_i − η in r̂₁ (``pinned``): its step puts
+    y_i at η and nothing else couples to it.
     """
     dmat = ca.diag(d)
-    h_hat = ca.mtimes(ca.mtimes(dmat, hess), dmat)
-    rhs = ca.horzcat(d * grad, d * dg, ca.jacobian(d * grad, s))
+    h_hat = ca.mtimes(ca.mtimes(dmat, hess), dmat) + ca.diag(pin)
+    rhs = ca.horzcat(d * grad + pinned, d * dg, ca.jacobian(d * grad, s))
     blocks = ca.Function("increment_schur_blocks", [z, p], [
         h_hat, rhs, ca.jacobian(g, s), ca.jacobian(hertz, y), ca.jacobian(hertz, lam),
         ca.jacobian(hertz, s), g, hertz])
@@ -115,9 +130,12 @@ def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz) -> ca.Function:
 class IncrementNewton:
     """Joint Newton solve of (x, λ, a) at one load (module docstring)."""
 
-    def __init__(self, problem, tol: float, patch_tol: float):
+    def __init__(self, problem, tol: float, patch_tol: float, held: tuple[int, ...] = ()):
+        """``held``: compression unknowns held at their Kawabata limit ξ = 1 − ε (the
+        bound active, its multiplier μ = −∂𝓛/∂ξ > 0 an output), see :meth:`held_guess`."""
         m, sc = problem.model, problem.scene
         self.model, self.tol, self.patch_tol = m, tol, patch_tol
+        self.held = tuple(int(i) for i in held)
         self.distributed = problem.distributed
         x, p = m.x, m.p
         nx, unit = x.numel(), m.length_unit_m
@@ -128,8 +146,15 @@ class IncrementNewton:
         p_a = ca.vertcat(p[:ia], a, p[ia + 2:]) if self.distributed else p
         lbx, ubx = np.asarray(m.lbx, float), np.asarray(m.ubx, float)
         self.log_limited = np.flatnonzero((lbx == 0.0) & (ubx < 1.0))
+        self._limited = [int(i) for i in self.log_limited]
+        if not set(self.held) <= set(self._limited):
+            raise ValueError(f"held {self.held}: only compression unknowns can be held")
         y = ca.SX.sym("y", nx)
-        x_of_y = ca.vertcat(*(-ca.expm1(-y[i]) if i in self.log_limited else y[i]
+        # a held ξ is the constant 1 − ε; its slot y_i is pinned to η = −ln ε by the
+        # residual y_i − η (so that the system stays square and z keeps its layout)
+        held_y = {i: -np.log1p(-ubx[i]) for i in self.held}
+        x_of_y = ca.vertcat(*(ubx[i] if i in held_y else
+                              -ca.expm1(-y[i]) if i in self.log_limited else y[i]
                               for i in range(nx)))
 
         hess_x, grad_x = ca.hessian(m.f + lam * m.g, x)
@@ -140,7 +165,8 @@ class IncrementNewton:
         hess, grad, dg, g, kappa = ca.substitute(
             [hess_x, grad_x, ca.gradient(m.g, x), m.g, self._curvatures(m, x, p, a)],
             [p, x], [p_a, x_of_y])
-        kkt = ca.vertcat(grad, g)
+        pinned = ca.vertcat(*(y[i] - held_y[i] if i in held_y else grad[i] for i in range(nx)))
+        kkt = ca.vertcat(pinned, g)
         prm = dict(zip(PARAMETERS, ca.vertsplit(p)))
         u = ca.vertcat(2.0 / prm["weft.diameter_m"] - ca.fmax(kappa[0], 0.0),
                        2.0 / prm["warp.diameter_m"] - ca.fmax(kappa[1], 0.0))
@@ -160,9 +186,11 @@ class IncrementNewton:
         self.nx, self.nz = nx, z.numel()
         n_kkt = nx + 1
 
-        # residual norms at z (KKT in the NLP's scaling, Hertz relative)
+        # residual norms at z (KKT in the NLP's scaling, Hertz relative), and the 1-norm,
+        # which is NaN if any entry is (CasADi's max norm, fmax, passes over NaN)
         check = ca.Function("increment_check", [z, p], [ca.vertcat(
-            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]))])
+            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]),
+            ca.norm_1(residual))])
         # the Newton step −J⁻¹r: sparse LU of the whole Jacobian
         jac = ca.Function("increment_jacobian", [z, p], [residual, jacobian])
         zm, pm = ca.MX.sym("z", z.numel()), ca.MX.sym("p", p.numel())
@@ -171,8 +199,12 @@ class IncrementNewton:
         dz[perm] = -ca.solve(j_m[perm, perm], r_m[perm], "csparse")
         step = ca.Function("increment_step", [zm, pm], [dz])
         # ... or by the Schur complement of H = ∇²ₓ𝓛 (see _schur_step)
-        d = ca.vertcat(*(ca.exp(-y[i]) if i in self.log_limited else 1.0 for i in range(nx)))
-        schur = _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz)
+        d = ca.vertcat(*(0.0 if i in held_y else ca.exp(-y[i]) if i in self.log_limited
+                         else 1.0 for i in range(nx)))
+        pin = np.zeros(nx)
+        pin[list(held_y)] = 1.0
+        schur = _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz,
+                            pin, pinned * pin)
 
         # outputs at the root: x, λ, a, f, the model's outputs, ∂𝓛/∂a, and one
         # admissibility number that is < 0 iff N > 0, every bound is strict and a > 0
@@ -182,17 +214,22 @@ class IncrementNewton:
         dlda = m.patch_derivative(x_z, p_z, lam) if self.distributed else ca.SX.zeros(2)
         limits = [lam, -a]
         lower, upper = np.flatnonzero(np.isfinite(lbx)), np.flatnonzero(np.isfinite(ubx))
-        limits += [lbx[i] - x_z[i] for i in lower] + [x_z[i] - ubx[i] for i in upper]
+        limits += [lbx[i] - x_z[i] for i in lower]
+        limits += [x_z[i] - ubx[i] for i in upper if i not in held_y]
+        # a held bound must push: μ = −∂𝓛/∂ξ above the active-multiplier threshold
+        lam_x = ca.vertcat(*(-grad[i] if i in held_y else 0.0 for i in range(nx)))
+        limits += [MULTIPLIER_ACTIVE_TOL - lam_x[i] for i in held_y]
         if not self.distributed:  # θ(a) is interpolated inside the reduced half-wave
             limits += [a[i] - self._last_midpoint[i] for i in range(2)]
         f_z = ca.substitute(ca.substitute(m.f, p, p_z), x, x_z)
         outputs = ca.Function("increment_outputs", [z, p], [ca.vertcat(
-            x_z, lam, a, f_z, values, dlda, ca.mmax(ca.vertcat(*limits)))])
+            x_z, lam, a, f_z, values, dlda, ca.mmax(ca.vertcat(*limits)), lam_x)])
         self.output_names = m.outputs.name_out()
         k = len(self.output_names)
         self._layout = {"x": slice(0, nx), "lam": slice(nx, nx + 1), "a": slice(nx + 1, nx + 3),
                         "f": nx + 3, "values": slice(nx + 4, nx + 4 + k),
-                        "dlda": slice(nx + 4 + k, nx + 6 + k), "limit": nx + 6 + k}
+                        "dlda": slice(nx + 4 + k, nx + 6 + k), "limit": nx + 6 + k,
+                        "lam_x": slice(nx + 7 + k, 2 * nx + 7 + k)}
 
         # H = ∇²ₓ𝓛 at x(y), for hessian_is_positive_definite (own buffers: not in a solve)
         hessian = ca.Function("increment_hessian", [z, p], [hess])
@@ -258,6 +295,22 @@ class IncrementNewton:
         return np.concatenate([y, np.ravel(lam_g),
                                np.asarray(semi_axes, float) / self.model.length_unit_m])
 
+    def held_guess(self, solution) -> tuple[int, ...]:
+        """The compression unknowns that ``solution``'s bound multiplier pushes (above
+        kkt's activity threshold): the guess of the ``held`` set of the next increment.
+
+        IPOPT's answer at a saturated compression keeps a barrier share, ξ some 1e-8
+        short of the limit with λ_x (1 − ε − ξ) ≈ μ; the held Newton then verifies the
+        guess at the exact KKT point (ξ = 1 − ε, −∂𝓛/∂ξ > 0)."""
+        lam_x = solution.lam_x
+        return tuple(i for i in self._limited if lam_x[i] > MULTIPLIER_ACTIVE_TOL)
+
+    def near_limit(self, z: np.ndarray) -> tuple[int, ...]:
+        """The compressions of z within NEAR_LIMIT of the Kawabata limit 1 − ε."""
+        ubx = self.model.ubx
+        return tuple(int(i) for i in self.log_limited
+                     if ubx[i] + np.expm1(-z[i]) < NEAR_LIMIT)
+
     def predicted(self, history, load) -> np.ndarray | None:
         """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""
         chosen, weights = extrapolation_weights(history, load, PREDICTOR_POINTS)
@@ -299,20 +352,22 @@ class IncrementNewton:
                 return None
             z += dz
             check()
+            if not np.isfinite(norms[2]):  # a NaN or an infinity in the residual
+                return None
             if norms[0] <= tol and norms[1] <= patch_tol:
                 break
-            if not (np.isfinite(norms[0]) and np.isfinite(norms[1])):
-                return None
         else:
             return None
         _, evaluate, (out,) = self._out
         evaluate()
         lay = self._layout
-        if not out[lay["limit"]] < 0.0:  # N ≤ 0, a bound reached, a ≤ 0, or NaN
+        # N ≤ 0, a bound reached, a ≤ 0, a held bound not pushing; or anything not finite
+        # (the limit is a max, which passes over NaN)
+        if not (out[lay["limit"]] < 0.0 and np.isfinite(out.sum())):
             return None
         x = out[lay["x"]].copy()
         lam_g = out[lay["lam"]].copy()
-        sol = Solution(x=x, lam_x=np.zeros(self.nx), lam_g=lam_g,
+        sol = Solution(x=x, lam_x=out[lay["lam_x"]].copy(), lam_g=lam_g,
                        objective=float(out[lay["f"]]), success=True, status=STATUS,
                        iterations=steps, seconds=time.perf_counter() - t0)
         return (sol, out[lay["a"]].copy(), out[lay["values"]].tolist(),

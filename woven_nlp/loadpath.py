@@ -12,10 +12,12 @@
    solve of the KKT equations and the Hertz conditions of the patch together
    (:mod:`woven_nlp.increment`: unknowns x, the contact multiplier and the
    semi-axes a), started from the cubic extrapolation of the last four
-   converged states, accepted only as a KKT point with every bound strict
-   and the patch consistent to ``PATCH_TOL``.
-3. Otherwise (e.g. a compression held at the Kawabata limit, a bound Newton
-   cannot keep): the nested path. The NLP at fixed a is solved by Newton's
+   converged states, accepted only as a KKT point with the patch consistent
+   to ``PATCH_TOL`` and every bound strict, except the compressions that the
+   last state's bound pushed (or predicted at the limit): those are held at
+   the Kawabata limit ξ = 1 − ε and their multiplier must push.
+3. Otherwise (e.g. where a compression first reaches the limit, or the
+   contact opens): the nested path. The NLP at fixed a is solved by Newton's
    method on the closed-contact active set (:mod:`woven_nlp.newton`) or
    IPOPT, started from the quadratic extrapolation of the last three states
    (:mod:`woven_nlp.predictor`); for distributed contact (NR > 1) a is made
@@ -132,6 +134,7 @@ class Problem:
 
     def __post_init__(self):
         self.kkt = KKT(self.model)
+        self._held_increments: dict[tuple[int, ...], IncrementNewton] = {}
         self._a_columns = [PARAMETERS.index("semi_axis_warp_m"),
                            PARAMETERS.index("semi_axis_weft_m")]
         m = self.model
@@ -378,20 +381,38 @@ class Problem:
         the patch (woven_nlp.increment) from the extrapolated path, else
         :meth:`solve_consistent` from the same extrapolation. Returns (sol, state or None)."""
         if self.increment is not None:
-            state = self._joint_newton(load_warp, load_weft,
-                                       self.increment.predicted(history, load_warp))
-            if state is not None:
-                return state.solution, state
+            z0 = self.increment.predicted(history, load_warp)
+            # compressions held at the Kawabata limit: those the last state's bound pushed;
+            # failing that, those predicted at the limit (a compression saturating), or
+            # none (a saturated one let go)
+            last = self.increment.held_guess(history[-1].solution)
+            second = () if last or z0 is None else self.increment.near_limit(z0)
+            for held in dict.fromkeys((last, second)):
+                state = self._joint_newton(load_warp, load_weft, z0,
+                                           increment=self._increment_holding(held))
+                if state is not None:
+                    return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)
         return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
 
-    def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None
-                      ) -> State | None:
+    def _increment_holding(self, held: tuple[int, ...]) -> IncrementNewton:
+        """The joint Newton with these compressions held at their limit (built on first
+        use, ~0.15 s: only sweeps whose compressions saturate need one)."""
+        if not held:
+            return self.increment
+        inc = self._held_increments.get(held)
+        if inc is None:
+            inc = IncrementNewton(self, self.increment.tol, self.increment.patch_tol, held)
+            self._held_increments[held] = inc
+        return inc
+
+    def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None,
+                      increment: IncrementNewton | None = None) -> State | None:
         """The joint Newton solve (woven_nlp.increment) from z0, as a State, or None."""
         if z0 is None:
             return None
         p = self.parameters(load_warp, load_weft, (0.0, 0.0), arc_lengths, targets)
-        found = self.increment.solve(p, z0)
+        found = (increment or self.increment).solve(p, z0)
         if found is None:
             return None
         sol, a, values, dlda, z = found
