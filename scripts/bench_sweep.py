@@ -1,6 +1,6 @@
 """Build and sweep time of glass-case1 at 101 increments, punctual and NR = 15.
 
-    python scripts/bench_sweep.py [--repeat N] [--no-newton | --both]
+    python scripts/bench_sweep.py [--repeat N] [--no-newton | --both] [--saturated]
 
 Prints the median of N runs (build: model, IPOPT solver and the joint Newton
 functions; sweep: rest state and 100 increments) and solver iterations per
@@ -8,6 +8,11 @@ increment (Newton steps or IPOPT iterations), with the Newton paths (the
 default: woven_nlp.increment per increment, the active-set Newton and IPOPT
 as its fallbacks), without them (``--no-newton``: IPOPT only), or both.
 Targets: sweep ≤ 25 ms punctual and ≤ 60 ms with NR = 15, build ≤ 0.5 s.
+
+``--saturated`` adds the hard case of equibiaxial glass (α = 1), whose
+compressions reach the Kawabata limit: the first sweep after the build (it
+builds the joint Newton that holds them there), a second sweep on the same
+problem, and how many increments the joint Newton solved.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import statistics
 import time
 
 from woven_nlp import presets
+from woven_nlp.increment import STATUS
 from woven_nlp.loadpath import build_problem, sweep
 
 
@@ -37,12 +43,33 @@ def measure(points: int, repeat: int, newton: bool = True) -> dict:
             "complete": result.complete}
 
 
+def measure_saturated(points: int, repeat: int) -> dict:
+    scene = presets.get("glass-case1").with_values({
+        "contact.points": points, "load.steps": 100, "load.biaxial_ratio": 1.0})
+    firsts, seconds = [], []
+    for _ in range(repeat):
+        problem = build_problem(scene)
+        t0 = time.perf_counter()
+        result = sweep(scene, problem=problem, progress=False)
+        t1 = time.perf_counter()
+        sweep(scene, problem=problem, progress=False)
+        t2 = time.perf_counter()
+        firsts.append(t1 - t0)
+        seconds.append(t2 - t1)
+    joint = sum(st.solution.status == STATUS for st in result.states[1:])
+    return {"points": points, "first_s": statistics.median(firsts),
+            "second_s": statistics.median(seconds), "joint": joint,
+            "increments": len(result) - 1, "complete": result.complete}
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--no-newton", action="store_true", help="IPOPT only")
     mode.add_argument("--both", action="store_true", help="with and without the Newton path")
+    parser.add_argument("--saturated", action="store_true",
+                        help="also equibiaxial glass, compressions at the Kawabata limit")
     args = parser.parse_args(argv)
     variants = (True, False) if args.both else (not args.no_newton,)
     for newton in variants:
@@ -52,6 +79,13 @@ def main(argv=None):
             print(f"glass-case1 NR={m['points']:2d} {label}: build {1e3 * m['build_s']:7.1f} ms, "
                   f"sweep (101 increments) {1e3 * m['sweep_s']:7.1f} ms, "
                   f"{m['iterations_per_increment']:.2f} solver iterations/increment, "
+                  f"complete={m['complete']}")
+    if args.saturated:
+        for nr in (1, 15):
+            m = measure_saturated(nr, args.repeat)
+            print(f"glass-case1 alpha=1 NR={nr:2d} (saturated): first sweep "
+                  f"{1e3 * m['first_s']:7.1f} ms, second sweep {1e3 * m['second_s']:7.1f} ms, "
+                  f"joint Newton {m['joint']}/{m['increments']} increments, "
                   f"complete={m['complete']}")
 
 

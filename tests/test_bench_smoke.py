@@ -62,3 +62,22 @@ def test_smoke_baseline_agrees_with_woven_nlp_on_the_same_discretisation(smoke):
     # discretisation error itself
     assert b["error_du"] == pytest.approx(mine["error_du"], rel=1e-3)
     assert b["error_n"] == pytest.approx(mine["error_n"], rel=1e-3)
+
+
+def test_bench_sweep_runs_and_reports_the_joint_newton_path(capsys):
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        import bench_sweep
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    bench_sweep.main(["--repeat", "1", "--saturated"])
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 4 and all("complete=True" in line for line in lines)
+    # the uniaxial sweeps: one or two Newton steps an increment
+    for line in lines[:2]:
+        its = float(line.split(" solver iterations")[0].rsplit(" ", 1)[1])
+        assert 1.0 <= its <= 2.0, line
+    # the saturated ones: the joint Newton (holding the compressions) solves most increments
+    for line in lines[2:]:
+        solved, total = line.split("joint Newton ")[1].split(" ")[0].split("/")
+        assert int(solved) >= 0.9 * int(total), line
