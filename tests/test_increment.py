@@ -11,21 +11,15 @@ finite-difference Hessian of the Lagrangian.
 import numpy as np
 import pytest
 
-from woven_nlp import presets
+from glass_scenes import glass
 from woven_nlp.contact import crossed_yarn_ellipse
 from woven_nlp.increment import STATUS, IncrementNewton
 from woven_nlp.kkt import lagrangian_gradient
 from woven_nlp.loadpath import PATCH_TOL, build_problem, sweep
 from woven_nlp.nlp import DEFAULT_TOL
 
-GLASS = presets.get("glass-case1")
 COLUMNS = ("du_warp_m", "du_weft_m", "reaction_N", "contact_a_m", "contact_b_m",
            "crimp_warp", "compression_warp_m")
-
-
-def glass(points, **values):
-    return GLASS.with_values({"contact.points": points, "load.steps": 5,
-                              "discretization.segments_per_half_wave": 12, **values})
 
 
 @pytest.fixture(scope="module", params=[1, 15], ids=["1R", "15R"])

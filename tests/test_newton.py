@@ -8,18 +8,11 @@ closed form, and a dense numpy solve of the same KKT system.
 import numpy as np
 import pytest
 
-from woven_nlp import presets
+from glass_scenes import glass
 from woven_nlp.kawabata import force_from_compression
 from woven_nlp.loadpath import build_problem, sweep
 from woven_nlp.newton import ActiveSetNewton
 from woven_nlp.nlp import DEFAULT_TOL, Solver
-
-GLASS = presets.get("glass-case1")
-
-
-def glass(points, **values):
-    return GLASS.with_values({"contact.points": points, "load.steps": 5,
-                              "discretization.segments_per_half_wave": 12, **values})
 
 
 @pytest.fixture(scope="module", params=[1, 15], ids=["1R", "15R"])
