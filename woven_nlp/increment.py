@@ -206,8 +206,9 @@ class IncrementNewton:
         schur = _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz,
                             pin, pinned * pin)
 
-        # outputs at the root: x, λ, a, f, the model's outputs, ∂𝓛/∂a, and one
-        # admissibility number that is < 0 iff N > 0, every bound is strict and a > 0
+        # outputs at the root: x, λ, a, f, the model's outputs, ∂𝓛/∂a, one admissibility
+        # number that is < 0 iff N > 0, a > 0 and every bound is strict (a held one: its
+        # multiplier pushes), and λ_x (the held bounds' multipliers, else 0)
         x_z = x_of_y
         p_z = p_a
         values = ca.vertcat(*m.outputs.call([x_z, p_z, lam]))
@@ -244,7 +245,6 @@ class IncrementNewton:
         self._schur = _bound(schur, [self._z, self._p])
         self.functions = {"check": check, "jacobian": jac, "step": step, "schur_step": schur,
                           "outputs": outputs, "hessian": hessian}
-        self.permutation = perm  # of the LU step
 
     def _curvatures(self, m, x, p, a):
         """κ(x, p, a) of both yarns: the model's patch curvature (distributed) or
