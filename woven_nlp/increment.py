@@ -308,8 +308,7 @@ class IncrementNewton:
     def near_limit(self, z: np.ndarray) -> tuple[int, ...]:
         """The compressions of z within NEAR_LIMIT of the Kawabata limit 1 − ε."""
         ubx = self.model.ubx
-        return tuple(int(i) for i in self.log_limited
-                     if ubx[i] + np.expm1(-z[i]) < NEAR_LIMIT)
+        return tuple(i for i in self._limited if ubx[i] + np.expm1(-z[i]) < NEAR_LIMIT)
 
     def predicted(self, history, load) -> np.ndarray | None:
         """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""

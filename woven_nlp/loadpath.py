@@ -380,18 +380,22 @@ class Problem:
         """The next state of the path at this load: the joint Newton solve of x, λ and
         the patch (woven_nlp.increment) from the extrapolated path, else
         :meth:`solve_consistent` from the same extrapolation. Returns (sol, state or None)."""
-        if self.increment is not None:
-            z0 = self.increment.predicted(history, load_warp)
-            # compressions held at the Kawabata limit: those the last state's bound pushed;
-            # failing that, those predicted at the limit (a compression saturating), or
-            # none (a saturated one let go)
-            last = self.increment.held_guess(history[-1].solution)
-            second = () if last or z0 is None else self.increment.near_limit(z0)
-            for held in dict.fromkeys((last, second)):
-                state = self._joint_newton(load_warp, load_weft, z0,
-                                           increment=self._increment_holding(held))
-                if state is not None:
-                    return state.solution, state
+        inc = self.increment
+        if inc is not None:
+            z0 = inc.predicted(history, load_warp)
+            # compressions held at the Kawabata limit: those the last state's bound pushed
+            last = inc.held_guess(history[-1].solution)
+            state = self._joint_newton(load_warp, load_weft, z0,
+                                       increment=self._increment_holding(last))
+            if state is None and z0 is not None:
+                # failing that: none (a saturated one let go), or those predicted at the
+                # limit (a compression saturating)
+                second = () if last else inc.near_limit(z0)
+                if second != last:
+                    state = self._joint_newton(load_warp, load_weft, z0,
+                                               increment=self._increment_holding(second))
+            if state is not None:
+                return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)
         return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
 
@@ -439,13 +443,13 @@ class Problem:
 
     def _rest_newton_from_guess(self, a, arc_lengths, targets) -> State | None:
         inc = self.increment
-        z0 = inc.start(self.initial_guess(), [-self._n_guess / FORCE_UNIT_N], a)
+        guess = self.initial_guess()
+        z0 = inc.start(guess, [-self._n_guess / FORCE_UNIT_N], a)
         state = self._joint_newton(0.0, 0.0, z0, arc_lengths, targets)
         p = self.parameters(0.0, 0.0, (0.0, 0.0), arc_lengths, targets)
         if state is not None and inc.hessian_is_positive_definite(p, state.newton_point):
             return state
-        cold = self.solver.solve(self.parameters(0.0, 0.0, a, arc_lengths, targets),
-                                 self.initial_guess())
+        cold = self.solver.solve(self.parameters(0.0, 0.0, a, arc_lengths, targets), guess)
         if not cold.success:
             return None
         return self._joint_newton(0.0, 0.0, inc.start(cold.x, cold.lam_g, a),
