@@ -5,25 +5,38 @@ its CSV and figure; its error column must fall at the discretisation's
 second order (doubling the segments divides the error by about 4), which a
 broken error measure or a reference from the wrong model would not give.
 The scipy baseline runs only where scipy is importable (a benchmark extra).
+The Pareto front is checked on a ladder whose front is worked out by hand, and
+the default discretisation against the issue's accuracy criterion (the coarsest
+ladder level within 1e-4 of the reference); its place on the time axis is a
+measurement (docs/benchmarks.md), not a test.
 """
 
 import csv
+import importlib
 import importlib.util
 import sys
 from pathlib import Path
 
 import pytest
 
+from woven_nlp import presets
+from woven_nlp.loadpath import sweep
+
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+
+
+def _script(name):
+    """A module of scripts/ (not a package), imported by name."""
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(SCRIPTS))
 
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    sys.path.insert(0, str(SCRIPTS))
-    try:
-        import bench_speed_vs_error as bench
-    finally:
-        sys.path.remove(str(SCRIPTS))
+    bench = _script("bench_speed_vs_error")
     out = tmp_path_factory.mktemp("bench")
     args = ["--smoke", "--out", str(out)]
     if importlib.util.find_spec("scipy") is None:
@@ -65,11 +78,7 @@ def test_smoke_baseline_agrees_with_woven_nlp_on_the_same_discretisation(smoke):
 
 
 def test_bench_sweep_runs_and_reports_the_joint_newton_path(capsys):
-    sys.path.insert(0, str(SCRIPTS))
-    try:
-        import bench_sweep
-    finally:
-        sys.path.remove(str(SCRIPTS))
+    bench_sweep = _script("bench_sweep")
     bench_sweep.main(["--repeat", "1", "--saturated"])
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 4 and all("complete=True" in line for line in lines)
@@ -81,3 +90,37 @@ def test_bench_sweep_runs_and_reports_the_joint_newton_path(capsys):
     for line in lines[2:]:
         solved, total = line.split("joint Newton ")[1].split(" ")[0].split("/")
         assert int(solved) >= 0.9 * int(total), line
+
+
+def test_pareto_front_of_a_hand_made_ladder():
+    bench = _script("bench_speed_vs_error")
+
+    def row(label, points, seconds, error, **extra):
+        return {"config": bench.Config(label, points, 0), "sweep_s": seconds,
+                "error_du": error, **extra}
+
+    rows = [row("segments=4", 1, 1.0, 1e-2),   # fastest: on the front
+            row("segments=8", 1, 2.0, 1e-3),   # slower, more accurate: on
+            row("segments=12", 1, 3.0, 2e-3),  # slower and less accurate than 8: off
+            row("segments=16", 1, 4.0, 1e-4),  # on
+            row("MX graph", 1, 0.5, 1e-4),     # a formulation row: never on the front
+            row("segments=4", 15, 5.0, 1e-2),  # another NR: compared only with its own
+            row("segments=8", 15, 6.0, float("nan")),        # no error: off
+            row("segments=16", 15, 0.1, 1e-9, failed="x")]   # failed: off, dominates nothing
+    assert bench.pareto(rows) == {0, 1, 3, 5}
+
+
+def test_default_discretisation_is_the_coarsest_ladder_level_within_1e_4():
+    # the issue's accuracy criterion: max_k |du_warp − ref| / max |ref| ≤ 1e-4 against the
+    # finest discretisation at a tight tolerance; the level below the default must miss it
+    bench = _script("bench_speed_vs_error")
+    default = presets.get(bench.PRESET).discretization.segments_per_half_wave
+    coarser = max(n for n in bench.SEGMENT_LADDER if n < default)
+    for points in (1, 15):
+        base = presets.get(bench.PRESET).with_values({"contact.points": points, "load.steps": 4})
+        ref = sweep(base.with_values({"discretization.segments_per_half_wave":
+                                      bench.REFERENCE_SEGMENTS}), tol=bench.REFERENCE_TOL)
+        for n, within in ((default, True), (coarser, False)):
+            r = sweep(base.with_values({"discretization.segments_per_half_wave": n}))
+            err = bench.relative_error(r["du_warp_m"], ref["du_warp_m"])
+            assert (err <= 1e-4) == within, (points, n, err)
