@@ -124,3 +124,13 @@ def test_default_discretisation_is_the_coarsest_ladder_level_within_1e_4():
             r = sweep(base.with_values({"discretization.segments_per_half_wave": n}))
             err = bench.relative_error(r["du_warp_m"], ref["du_warp_m"])
             assert (err <= 1e-4) == within, (points, n, err)
+
+
+def test_bench_increment_calls_runs_and_the_floor_is_below_the_compiled_cost(capsys):
+    _script("bench_increment_calls").main(["--calls", "20"])
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 4
+    for line in lines[1::2]:
+        compiled = float(line.split("compiled per increment ")[1].split(" us")[0])
+        floor = float(line.split("floor ")[1].split(" us")[0])
+        assert 0 < floor < compiled, line  # the floor is a part of what an increment computes
