@@ -22,6 +22,8 @@ import pytest
 from woven_nlp import presets
 from woven_nlp.loadpath import sweep
 
+from strict_csv import read_strict
+
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 
 
@@ -52,6 +54,9 @@ def test_smoke_writes_csv_and_figure(smoke):
     assert (out / "speed_vs_error.png").stat().st_size > 0
     assert len(table) >= len(rows)
     assert any(r["pareto"] == "1" for r in table)
+    # every numeric cell a plain number; a configuration that was not run has nan times
+    strict = read_strict(out / "speed_vs_error.csv", allow_nan="*")
+    assert len(strict) == len(table)
 
 
 @pytest.mark.parametrize("points", [1, 3])

@@ -24,6 +24,8 @@ import pytest
 
 import woven_nlp
 
+from strict_csv import read_strict
+
 STEPS = 10
 SEGMENTS = 24
 FINE = 48
@@ -284,6 +286,7 @@ def test_reproduce_paper_quick_writes_every_figure_and_csv(tmp_path):
         png = tmp_path / f"fig5_{k}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
         rows = list(csv.DictReader(open(tmp_path / f"fig5_{k}.csv")))
+        assert len(read_strict(tmp_path / f"fig5_{k}.csv", allow_nan="*")) == len(rows)
         assert rows and all(math.isfinite(float(r["load_warp_N"])) for r in rows)
     pet = list(csv.DictReader(open(tmp_path / "fig5_7.csv")))
     width = woven_nlp.presets.get("pet").weave.warp_count  # 50 mm × 14 warps/cm

@@ -45,6 +45,19 @@ COLUMNS = (
 TIMING_COLUMNS = ("solve_time_s",)
 
 
+def csv_cell(value) -> str:
+    """A CSV cell every reader parses: a number as plain decimal text (``repr(float(x))``,
+    exact round trip; ``nan`` where a column documents it), an integer as digits, text
+    as is. Never the repr of a numpy scalar (``np.float64(0.06)``)."""
+    if isinstance(value, (bool, np.bool_)):
+        return str(int(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(value)
+
+
 def unit_cell_row(scene: Scene, state, rest_projection_m) -> dict:
     """The per-scene physics columns of a unit-cell state: displacements × half-waves
     per yarn, energies × warp_count · weft_count."""
@@ -60,8 +73,8 @@ def unit_cell_row(scene: Scene, state, rest_projection_m) -> dict:
         "du_weft_m": n_we * v["du_weft_m"],
         "du_weft_flex_m": n_we * v["du_weft_flex_m"],
         "du_weft_ext_m": n_we * v["du_weft_ext_m"],
-        "strain_warp": v["du_warp_m"] / x0_wa,
-        "strain_weft": v["du_weft_m"] / x0_we,
+        "strain_warp": float(v["du_warp_m"] / x0_wa),
+        "strain_weft": float(v["du_weft_m"] / x0_we),
         "reaction_N": v["reaction_N"],
         "contact_a_m": a,
         "contact_b_m": b,
@@ -154,7 +167,7 @@ class SweepResult:
             w = csv.writer(fh)
             w.writerow(cols)
             for r in self.rows:
-                w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in cols])
+                w.writerow([csv_cell(r[c]) for c in cols])
 
     def table(self, every: int | None = None) -> str:
         """A short text table: load, strain, reaction, contact area, iterations."""
