@@ -46,6 +46,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from .limits import limit_problem
+
 DOMAIN_KINDS = ("auto", "unit-cell", "periodic-patch", "finite-patch")
 
 
@@ -160,7 +162,7 @@ class Scene:
         return dumps_toml(self.to_dict())
 
     def write(self, path: str | Path) -> None:
-        Path(path).write_text(self.to_toml())
+        Path(path).write_text(self.to_toml(), encoding="utf-8")
 
     def with_values(self, overrides: Mapping[str, Any]) -> "Scene":
         """A copy with values replaced by dotted key: ``{"warp.tensile_modulus_Pa": 2e9}``."""
@@ -276,9 +278,12 @@ def load_scene(path: str | Path) -> Scene:
     """Read a scene file (TOML, the schema of this module's docstring)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise SceneError(f"cannot read scene file {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"scene file {str(path)!r} is not a TOML text file (not UTF-8 at "
+                         f"byte {exc.start})") from None
     return loads_scene(text, source=str(path))
 
 
@@ -293,6 +298,11 @@ _POSITIVE = {
 def _validate(scene: Scene) -> None:
     if not scene.name.strip():
         raise SceneError("name must not be empty")
+    try:
+        scene.name.encode("utf-8")
+    except UnicodeEncodeError:
+        raise SceneError("name must be Unicode text that UTF-8 can write (it holds a lone "
+                         "surrogate)") from None
     for table in _TABLES:
         obj = getattr(scene, table)
         for f in dataclasses.fields(obj):
@@ -343,6 +353,9 @@ def _validate(scene: Scene) -> None:
             f"domain.kind must be one of {', '.join(DOMAIN_KINDS)} (got {scene.domain.kind!r})"
             f"{_suggest(scene.domain.kind, list(DOMAIN_KINDS))}"
         )
+    too_big = limit_problem(scene)
+    if too_big:
+        raise SceneError(too_big)
 
 
 # --------------------------------------------------------------------------- TOML out
@@ -354,10 +367,24 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, float):
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_toml_char(c) for c in v) + '"'
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {v!r} as TOML")
+
+
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n",
+                 "\f": "\\f", "\r": "\\r"}
+
+
+def _toml_char(c: str) -> str:
+    """One character of a TOML basic string: backslash, quote and control characters
+    escaped (TOML 1.0 §String), everything else as UTF-8."""
+    if c in _TOML_ESCAPES:
+        return _TOML_ESCAPES[c]
+    if ord(c) < 0x20 or ord(c) == 0x7F:
+        return f"\\u{ord(c):04X}"
+    return c
 
 
 def dumps_toml(data: Mapping[str, Any], header: str = "") -> str:
