@@ -65,10 +65,13 @@ def test_malformed_scene_file(tmp_path):
 
 
 def test_forced_failure_exit_3_partial_csv(tmp_path):
+    # glass buckles at about -1.9 N (tests/physics/test_compression_stability.py): the
+    # first increment, to -50 N, ends the branch
     out = tmp_path / "o"
-    res = run("sweep", "--preset", "glass-case1", "--contact-points", "1", "--load-max", "1e9",
-              "--steps", "1", "--out", str(out), "--quiet")
+    res = run("sweep", "--preset", "glass-case1", "--contact-points", "1", "--load-max", "-50",
+              "--steps", "2", "--segments", "12", "--out", str(out), "--quiet")
     assert res.returncode == 3
     assert "stopped early" in res.stderr and "P_warp" in res.stderr
     rows = list(csv.DictReader(open(out / "sweep.csv")))
-    assert len(rows) == 1 and rows[0]["status"] == "converged"  # only the rest state
+    # only the rest state, and its row says that the sweep ends there
+    assert len(rows) == 1 and rows[0]["status"] == "converged; sweep stopped after this row"

@@ -23,7 +23,7 @@ from woven_nlp.scene import SceneError
 
 GLASS = presets.get("glass-case1")
 #: solver bookkeeping, not physics: these columns differ between two different NLPs
-BOOKKEEPING = ("iterations", "patch_iterations", "solve_time_s", "status")
+BOOKKEEPING = ("iterations", "patch_iterations", "solve_time_s", "status", "validity")
 
 
 def scene(warps=4, wefts=4, **values):

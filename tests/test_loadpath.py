@@ -182,8 +182,10 @@ def test_ledger_closes_and_patch_work_vanishes_for_punctual(glass_run):
 
 
 def test_failure_keeps_only_converged_increments():
-    r = sweep(scene(contact__points=1, load__warp_max_N=1e9, load__steps=1))
+    # glass buckles near -1.9 N (tests/physics/test_compression_stability.py)
+    r = sweep(scene(contact__points=1, load__warp_max_N=-50.0, load__steps=1))
     assert not r.complete and r.failed_load_N is not None
     assert "P_warp" in r.stopped
     assert all(row["status"].startswith("converged") for row in r.rows)
     assert len(r.rows) == 1  # only the rest state converged
+    assert r.rows[-1]["status"].endswith("sweep stopped after this row")

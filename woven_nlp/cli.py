@@ -1,23 +1,36 @@
 """Command line: ``woven-nlp presets | sweep | sensitivity`` (also ``python -m woven_nlp``).
 
-Exit status: 0 success; 2 bad input (one line on stderr, nothing written);
-3 the sweep stopped early (partial CSV of the converged increments written,
-the message names the load that failed).
+Exit status: 0 success; 2 bad input, the output folder included (one line on
+stderr, nothing written); 3 the sweep stopped early (partial CSV of the
+converged increments written, its last row and the message say so and name
+the load that failed); 130 / 143 interrupted by SIGINT / SIGTERM (the
+converged increments so far written as a partial set, marked in the same
+way; one line on stderr); 1 a bug (one line saying how to report it with -v).
+
+A run's files (scene.toml with sweep.csv and sweep.png, or with
+sensitivity.csv and sensitivity.png) are one set (:mod:`woven_nlp.outputs`):
+a later run replaces the whole set; a run that fails or is interrupted
+before its files are complete leaves the earlier set untouched.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 import time
 import tomllib
 from pathlib import Path
 
 from . import presets
+from .outputs import OutputError, OutputSet, check_folder
+from .results import Interrupted, signal_name
 from .scene import Scene, SceneError, load_scene
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 2, 3
+EXIT_OK, EXIT_BUG, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 1, 2, 3
+#: 128 + the signal number, the shells' convention
+EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
 
 
 class InputError(Exception):
@@ -76,12 +89,30 @@ def cmd_presets(args) -> int:
     return EXIT_OK
 
 
+def _finish(result, out: Path, files: str) -> int:
+    """The closing line(s) of a run: the exit status of a complete, stopped or
+    interrupted sweep (its files are written and say so)."""
+    if result.interrupted:
+        print(f"error: {result.stopped}; wrote the partial result to {out}/{files}",
+              file=sys.stderr)
+        return EXIT_SIGNAL.get(result.interrupted, 130)
+    if not result.complete:
+        print(f"error: sweep stopped early: {result.stopped}", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
+def _advice(result) -> None:
+    for note in result.advisories():
+        print(f"warning: {note}", file=sys.stderr)
+
+
 def cmd_sweep(args) -> int:
     from .plotting import plot_sweep
     from .loadpath import build_problem, sweep
 
     scene = resolve_scene(args)
-    out = Path(args.out)
+    out = check_folder(args.out)
     t0 = time.perf_counter()
     problem = build_problem(scene)
     if args.explain:
@@ -89,19 +120,18 @@ def cmd_sweep(args) -> int:
 
         print(explain(problem), flush=True)
     result = sweep(scene, progress=None if not args.quiet else False, problem=problem)
-    out.mkdir(parents=True, exist_ok=True)
-    scene.write(out / "scene.toml")
-    result.to_csv(out / "sweep.csv")
-    fig = plot_sweep(result)
-    fig.savefig(out / "sweep.png", dpi=110)
+    with OutputSet(out, ("scene.toml", "sweep.csv", "sweep.png")) as files:
+        scene.write(files["scene.toml"])
+        result.to_csv(files["sweep.csv"])
+        fig = plot_sweep(result)
+        fig.savefig(files["sweep.png"], dpi=110)
+    args.written = out
     if not args.quiet:
         print(result.table())
     wall = time.perf_counter() - t0
     print(f"{result.summary()}; wall {wall:.2f} s; wrote {out}/sweep.csv, sweep.png, scene.toml")
-    if not result.complete:
-        print(f"error: sweep stopped early: {result.stopped}", file=sys.stderr)
-        return EXIT_STOPPED
-    return EXIT_OK
+    _advice(result)
+    return _finish(result, out, "sweep.csv")
 
 
 def cmd_sensitivity(args) -> int:
@@ -109,14 +139,15 @@ def cmd_sensitivity(args) -> int:
     from .sensitivities import sensitivity
 
     scene = resolve_scene(args)
-    out = Path(args.out)
+    out = check_folder(args.out)
     t0 = time.perf_counter()
     sens = sensitivity(scene, args.param, args.output or None)
-    out.mkdir(parents=True, exist_ok=True)
-    scene.write(out / "scene.toml")
-    sens.to_csv(out / "sensitivity.csv")
-    fig = plot_sensitivity(sens)
-    fig.savefig(out / "sensitivity.png", dpi=110)
+    with OutputSet(out, ("scene.toml", "sensitivity.csv", "sensitivity.png")) as files:
+        scene.write(files["scene.toml"])
+        sens.to_csv(files["sensitivity.csv"])
+        fig = plot_sensitivity(sens)
+        fig.savefig(files["sensitivity.png"], dpi=110)
+    args.written = out
     flagged = sum(bool(f) for f in sens.flags)
     print(f"{sens.result.summary()}; derivatives of {len(sens.outputs)} columns in "
           f"{len(sens.params)} parameters in {sens.seconds_derivatives:.2f} s "
@@ -125,10 +156,8 @@ def cmd_sensitivity(args) -> int:
           "sensitivity.png, scene.toml")
     for note in sens.notes:
         print(f"note: {note}")
-    if not sens.result.complete:
-        print(f"error: sweep stopped early: {sens.result.stopped}", file=sys.stderr)
-        return EXIT_STOPPED
-    return EXIT_OK
+    _advice(sens.result)
+    return _finish(sens.result, out, "sensitivity.csv")
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -167,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_interrupted(signum, frame):
+    raise Interrupted(signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -175,16 +208,51 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT if exc.code else EXIT_OK
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    if not args.verbose:  # its advisories are printed once, as "warning:" lines
+        logging.getLogger("woven_nlp.results").setLevel(logging.ERROR)
     from .loadpath import SweepError
 
+    # SIGTERM stops a run as Ctrl-C does: the sweep keeps its converged increments
+    handlers = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            handlers[sig] = signal.signal(sig, _raise_interrupted)
+        except ValueError:  # not the main thread: leave the handlers alone
+            break
     try:
         return args.func(args)
-    except (SceneError, InputError) as exc:
+    except (SceneError, InputError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # writing the output set: a full disk, a read-only filesystem
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"error: cannot write the output files: {exc.strerror or exc}{where}; the "
+              f"earlier files of --out are unchanged", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SweepError as exc:
         print(f"error: the sweep could not start: {exc}", file=sys.stderr)
         return EXIT_STOPPED
+    except KeyboardInterrupt as exc:  # before the first converged state, or while writing
+        name = signal_name(exc)
+        if getattr(args, "written", None) is not None:
+            print(f"error: interrupted by {name} after the files were written to "
+                  f"{args.written}", file=sys.stderr)
+        else:
+            print(f"error: interrupted by {name} before a result was complete; nothing "
+                  "written, the earlier files of --out are unchanged", file=sys.stderr)
+        return EXIT_SIGNAL.get(name, 130)
+    except Exception as exc:  # a bug: one line, the traceback with -v
+        if args.verbose:
+            logging.getLogger(__name__).exception("internal error")
+        print(f"error: internal error ({type(exc).__name__}: {exc}); this is a bug: please "
+              "report it with the output of the same command run with -v", file=sys.stderr)
+        return EXIT_BUG
+    finally:
+        for sig, old in handlers.items():
+            signal.signal(sig, old)
 
 
 if __name__ == "__main__":  # pragma: no cover

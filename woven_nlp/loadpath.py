@@ -61,6 +61,7 @@ from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell, build_unit_cell
 from .kkt import KKT
 from .kawabata import compression_from_force
+from .limits import sweep_loads
 from .increment import IncrementNewton
 from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
@@ -485,7 +486,7 @@ class Problem:
                 try:
                     a = self.hertz_semi_axes(values, sol.x, p, a)
                 except SweepError as exc:
-                    log.warning("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
+                    log.debug("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
                     a = np.full(2, np.nan)
                 break
             if values["reaction_N"] <= 0.0:
@@ -673,15 +674,11 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
     (the first must be 0). ``progress``: a progress line on stderr (default:
     when stderr is a terminal and the sweep is long).
     """
+    loads = sweep_loads(scene, loads, tol)  # checked before any build (woven_nlp.limits)
     problem = problem or build_problem(scene, tol=tol)
     t_start = time.perf_counter()  # the sweep's own time; the build is problem.build_seconds
     sc = scene
     alpha = sc.load.biaxial_ratio
-    if loads is None:
-        loads = [k * sc.load.warp_max_N / sc.load.steps for k in range(sc.load.steps + 1)]
-    loads = [float(v) for v in loads]
-    if loads[0] != 0.0:
-        raise ValueError("the load path must start at 0")
     # progress line: asked for, or by default on a terminal once the sweep has run 1 s
     stream = sys.stderr if (progress or (progress is None and sys.stderr.isatty())) else None
     show_after = 0.0 if progress else 1.0
@@ -701,50 +698,53 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         w_patch += d_patch
         history.append(state)
 
-    for k, target in enumerate(loads[1:], start=1):
-        if time.perf_counter() - t_start >= show_after:
-            _progress(k, len(loads) - 1, target, stream)
-        start = history[-1].load_warp
-        step = target - start
-        cuts, load = 0, start
-        failure = None
-        iters = patch_iters = 0
-        seconds = 0.0
-        while load != target:
-            trial = target if abs(step) >= abs(target - load) else load + step
-            sol, state = problem.solve_increment(trial, alpha * trial, history)
-            iters += sol.iterations
-            seconds += sol.seconds
-            if state is not None and stability.compressed(trial, alpha * trial):
-                # compression: a state that is unstable or has lost contact ends the branch
-                why = stability.inadmissibility(problem, state)
-                if why:
-                    state, sol.status = None, why
-            if state is None:
-                if cuts >= MAX_CUTS:
-                    failure = (trial, sol.status)
+    try:  # SIGINT / SIGTERM: keep the converged rows, marked (results.SweepResult.interrupt)
+        for k, target in enumerate(loads[1:], start=1):
+            if time.perf_counter() - t_start >= show_after:
+                _progress(k, len(loads) - 1, target, stream)
+            start = history[-1].load_warp
+            step = target - start
+            cuts, load = 0, start
+            failure = None
+            iters = patch_iters = 0
+            seconds = 0.0
+            while load != target:
+                trial = target if abs(step) >= abs(target - load) else load + step
+                sol, state = problem.solve_increment(trial, alpha * trial, history)
+                iters += sol.iterations
+                seconds += sol.seconds
+                if state is not None and stability.compressed(trial, alpha * trial):
+                    # compression: a state that is unstable or has lost contact ends the branch
+                    why = stability.inadmissibility(problem, state)
+                    if why:
+                        state, sol.status = None, why
+                if state is None:
+                    if cuts >= MAX_CUTS:
+                        failure = (trial, sol.status)
+                        break
+                    cuts += 1
+                    step *= 0.5
+                    log.info("increment %d: %s at P = %.6g N, halving the step", k,
+                             sol.status, trial)
+                    continue
+                patch_iters += state.patch_iterations
+                accept(state)
+                load = trial
+            if failure is not None and stability.compressed(failure[0], alpha * failure[0]):
+                end = stability.locate_branch_end(problem, history[-1], failure[0], alpha)
+                if end is not None:
+                    result.stop(end.message, end.critical_load_N)
                     break
-                cuts += 1
-                step *= 0.5
-                log.info("increment %d: %s at P = %.6g N, halving the step", k,
-                         sol.status, trial)
-                continue
-            patch_iters += state.patch_iterations
-            accept(state)
-            load = trial
-        if failure is not None and stability.compressed(failure[0], alpha * failure[0]):
-            end = stability.locate_branch_end(problem, history[-1], failure[0], alpha)
-            if end is not None:
-                result.stop(end.message, end.critical_load_N)
+            if failure is not None:
+                result.stop(f"no converged equilibrium ({failure[1]}) at P_warp = {failure[0]:.6g} N "
+                            f"after {MAX_CUTS} step halvings; rows up to "
+                            f"P_warp = {result.rows[-1]['load_warp_N']:.6g} N kept", failure[0])
                 break
-        if failure is not None:
-            result.stop(f"no converged equilibrium ({failure[1]}) at P_warp = {failure[0]:.6g} N "
-                        f"after {MAX_CUTS} step halvings; increments up to "
-                        f"P_warp = {history[-1].load_warp:.6g} N converged", failure[0])
-            break
-        state = history[-1]
-        state.iterations, state.patch_iterations, state.seconds = iters, patch_iters, seconds
-        result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
+            state = history[-1]
+            state.iterations, state.patch_iterations, state.seconds = iters, patch_iters, seconds
+            result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
+    except KeyboardInterrupt as exc:
+        result.interrupt(exc, target)
     if stream is not None and time.perf_counter() - t_start >= show_after:
         stream.write("\n")
     result.wall_seconds = time.perf_counter() - t_start

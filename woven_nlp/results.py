@@ -22,12 +22,17 @@ from __future__ import annotations
 
 import csv
 import math
+import signal
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import logging
 
 import numpy as np
 
 from .scene import Scene
+
+log = logging.getLogger(__name__)
 
 COLUMNS = (
     "load_warp_N", "load_weft_N",
@@ -38,11 +43,41 @@ COLUMNS = (
     "compression_warp_m", "compression_weft_m",
     "energy_bending_J", "energy_extension_J", "energy_compression_J",
     "work_external_J", "work_patch_J",
-    "crimp_warp", "crimp_weft",
-    "iterations", "patch_iterations", "solve_time_s", "status",
+    "crimp_warp", "crimp_weft", "takeup_warp", "takeup_weft",
+    "crimp_arc_warp", "crimp_arc_weft", "yarn_strain_max",
+    "iterations", "patch_iterations", "solve_time_s", "status", "validity",
 )
 #: Columns that vary from run to run (wall-clock times).
 TIMING_COLUMNS = ("solve_time_s",)
+
+#: The mean extensional strain of a yarn beyond which the model's assumptions do not hold.
+#: The yarn is linear-elastic (constant E_L) with a section of fixed diameter for Hertz
+#: and Kawabata (MODEL.md §1, §3): glass and carbon fibres break at about 2-5 % strain and
+#: PET yarns leave their linear range at a few percent, so 5 % is the most any of the
+#: presets' materials can take while the linear law and the fixed section still stand.
+YARN_STRAIN_LIMIT = 0.05
+
+
+def crimp_columns(values: dict, rest_arc_m, half_waves=(1, 1)) -> dict:
+    """Crimp as a crimp test measures it, and the yarn strain (means over a family's yarns).
+
+    With l = the yarn's unstretched length straightened (``half_waves`` × the rest arc
+    length S of a half-wave, fixed by the rest state) and p its current projected
+    length X: ``crimp`` = (l − p)/p (ISO 7211-3, ASTM D3883), ``takeup`` = (l − p)/l;
+    ``crimp_arc`` = (arc − p)/p with the current, stretched arc length; and
+    ``yarn_strain_max`` the largest mean extensional strain arc/l − 1 of a yarn.
+    """
+    out, strains = {}, []
+    for i, fam in enumerate(("warp", "weft")):
+        arc = np.asarray(values[f"arc_{fam}_m"], float)
+        x = np.asarray(values[f"projected_{fam}_m"], float)
+        rest = half_waves[i] * float(rest_arc_m[i])
+        out[f"crimp_{fam}"] = float(np.mean(rest / x - 1.0))
+        out[f"takeup_{fam}"] = float(np.mean(1.0 - x / rest))
+        out[f"crimp_arc_{fam}"] = float(np.mean(arc / x - 1.0))
+        strains.append(float(np.max(arc / rest - 1.0)))
+    out["yarn_strain_max"] = max(strains)
+    return out
 
 
 def csv_cell(value) -> str:
@@ -84,9 +119,23 @@ def unit_cell_row(scene: Scene, state, rest_projection_m) -> dict:
         "energy_bending_J": cells * v["energy_bending_J"],
         "energy_extension_J": cells * v["energy_extension_J"],
         "energy_compression_J": cells * v["energy_compression_J"],
-        "crimp_warp": v["arc_warp_m"] / v["projected_warp_m"] - 1.0,
-        "crimp_weft": v["arc_weft_m"] / v["projected_weft_m"] - 1.0,
     }
+
+
+def signal_name(exc: BaseException) -> str:
+    """"SIGTERM" for an :class:`Interrupted` raised by that signal's handler, "SIGINT" for a
+    plain KeyboardInterrupt (Python's own Ctrl-C)."""
+    return getattr(exc, "signal_name", "SIGINT")
+
+
+class Interrupted(KeyboardInterrupt):
+    """Raised by a signal handler (the CLI's, for SIGINT and SIGTERM): a KeyboardInterrupt
+    that names its signal, so that a sweep stops the same way for either."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+        self.signal_name = signal.Signals(signum).name
 
 
 @dataclass
@@ -101,6 +150,8 @@ class SweepResult:
     states: list = field(default_factory=list, repr=False)
     stopped: str | None = None
     failed_load_N: float | None = None
+    #: the signal that interrupted the sweep ("SIGINT", "SIGTERM"), else None
+    interrupted: str | None = None
 
     # ----------------------------------------------------------------- filling
     def add(self, state, works: tuple[float, float], physics: dict | None = None) -> None:
@@ -111,6 +162,12 @@ class SweepResult:
         a, b = physics["contact_a_m"], physics["contact_b_m"]
         row = {"load_warp_N": state.load_warp, "load_weft_N": state.load_weft}
         row.update(physics)
+        # unit cell: values of one half-wave; a patch: of whole yarns (weft_count half-waves
+        # per warp, warp_count per weft)
+        w = self.scene.weave
+        row.update(crimp_columns(state.values, self.arc_lengths_m,
+                                 (1, 1) if self.domain == "unit-cell"
+                                 else (w.weft_count, w.warp_count)))
         row.update({
             "work_external_J": works[0],
             "work_patch_J": works[1],
@@ -119,13 +176,36 @@ class SweepResult:
             "solve_time_s": state.seconds,
             "status": "converged" if math.isfinite(a) and math.isfinite(b)
             else "converged; no Hertz ellipse",
+            "validity": "" if row["yarn_strain_max"] <= YARN_STRAIN_LIMIT
+            else f"yarn strain over {100 * YARN_STRAIN_LIMIT:g} %",
         })
+        if row["validity"] and not any(r["validity"] for r in self.rows):
+            log.warning("%s: from P_warp = %.6g N the yarn strain (%.3g %%) is over %g %%, "
+                        "beyond the linear-elastic yarn of fixed section the model assumes; "
+                        "such rows are flagged in the validity column", self.scene.name,
+                        state.load_warp, 100 * row["yarn_strain_max"], 100 * YARN_STRAIN_LIMIT)
         self.rows.append({c: row[c] for c in COLUMNS})
         self.states.append(state)
 
     def stop(self, message: str, load: float) -> None:
+        """The sweep ended before its last load: the rows so far are kept, the last one
+        says so in its status (a short CSV never looks complete)."""
         self.stopped = message
         self.failed_load_N = load
+        self._mark_last("sweep stopped after this row")
+
+    def interrupt(self, exc: BaseException, load: float) -> None:
+        """SIGINT or SIGTERM (``exc``, a KeyboardInterrupt) arrived on the way to the warp
+        load ``load``: the converged rows so far are kept as a partial result, marked."""
+        self.interrupted = signal_name(exc)
+        last = self.rows[-1]["load_warp_N"] if self.rows else float("nan")
+        self.stopped = (f"interrupted by {self.interrupted} on the way to P_warp = {load:.6g} N; "
+                        f"{len(self.rows)} rows kept, up to P_warp = {last:.6g} N")
+        self._mark_last(f"sweep interrupted ({self.interrupted}) after this row")
+
+    def _mark_last(self, note: str) -> None:
+        if self.rows and note not in self.rows[-1]["status"]:
+            self.rows[-1]["status"] = f"{self.rows[-1]['status']}; {note}"
 
     # ----------------------------------------------------------------- access
     @property
@@ -145,8 +225,26 @@ class SweepResult:
 
     @property
     def rest_crimp(self) -> tuple[float, float]:
-        """Crimp of warp and weft at rest, S/spacing − 1 (an output of the model)."""
+        """Crimp of warp and weft at rest as a crimp test measures it, S/spacing − 1 with S
+        the unstretched rest arc length of a half-wave (an output of the model)."""
         return (self.rows[0]["crimp_warp"], self.rows[0]["crimp_weft"])
+
+    def advisories(self) -> list[str]:
+        """One line per way the rows leave the model's validity (said once, rows flagged)."""
+        notes = []
+        over = [r for r in self.rows if r["validity"]]
+        if over:
+            notes.append(
+                f"{len(over)} of {len(self.rows)} rows, from P_warp = "
+                f"{over[0]['load_warp_N']:.6g} N, have a yarn strain over "
+                f"{100 * YARN_STRAIN_LIMIT:g} % (up to {100 * max(r['yarn_strain_max'] for r in over):.3g} %), "
+                "beyond the linear-elastic yarn of fixed section the model assumes; "
+                "see the validity column")
+        no_hertz = sum("no Hertz ellipse" in r["status"] for r in self.rows)
+        if no_hertz:
+            notes.append(f"{no_hertz} rows have no Hertz ellipse (contact_a_m, contact_b_m, "
+                         "contact_area_m2 are nan there; see the status column)")
+        return notes
 
     @property
     def total_energy_J(self) -> np.ndarray:
@@ -186,7 +284,8 @@ class SweepResult:
     def summary(self) -> str:
         cw, cf = self.rest_crimp
         its = sum(r["iterations"] for r in self.rows)
-        state = "complete" if self.complete else f"STOPPED: {self.stopped}"
+        state = ("complete" if self.complete else
+                 f"{'INTERRUPTED' if self.interrupted else 'STOPPED'}: {self.stopped}")
         return (f"{self.scene.name}: {len(self.rows) - 1} increments, {state}; "
                 f"rest crimp warp {100 * cw:.3f} %, weft {100 * cf:.3f} %; "
                 f"{its} solver iterations; build {self.build_seconds:.3f} s, "

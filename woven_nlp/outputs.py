@@ -1,0 +1,155 @@
+"""A run's output files as one set: all of them, or the earlier run's, never a mix.
+
+An output folder holds the files of one run (``scene.toml`` with ``sweep.csv``
+and ``sweep.png``, or with ``sensitivity.csv`` and ``sensitivity.png``)::
+
+    with OutputSet(folder, ("scene.toml", "sweep.csv", "sweep.png")) as files:
+        scene.write(files["scene.toml"])     # a temporary name in the same folder
+        result.to_csv(files["sweep.csv"])
+    # here every file is in place, or (the block raised) none has changed
+
+Each file is written under a temporary name in the folder itself (same
+filesystem, so that ``os.replace`` is atomic), flushed to disk, and only when
+every one is complete are they renamed into place together. A later run
+replaces the whole set: files that belong to a set of this module
+(:data:`SET_FILES`) but not to the new one are removed, so that a sweep's
+figure never stays beside a sensitivity run's scene. Other files in the
+folder are left alone. If the block raises (an error, a full disk, SIGINT
+or SIGTERM while writing), the temporary files are removed and the earlier
+set is untouched.
+
+The renames and removals run with SIGINT and SIGTERM blocked (delivered just
+after), so that a signal cannot split the set; only a hard kill (SIGKILL,
+power loss) in those few microseconds can, and then the newest files all
+carry the same modification time as a hint.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import signal
+from pathlib import Path
+
+#: The files of every output set this module writes (the CLI's sweep and sensitivity).
+SET_FILES = ("scene.toml", "sweep.csv", "sweep.png", "sensitivity.csv", "sensitivity.png")
+_TMP_MARK = ".tmp-"
+
+
+class OutputError(OSError):
+    """The output folder cannot be written (the message names the folder and why)."""
+
+
+def check_folder(folder: str | Path) -> Path:
+    """Refuse, before any work, an output folder that cannot be written: an existing file,
+    a path under a file, or a place without write permission (probed by creating and
+    removing a temporary file in the folder or its nearest existing parent)."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"--out {str(folder)!r} is an existing file, not a folder")
+    probe_in = folder
+    while not probe_in.exists():
+        if probe_in.parent == probe_in:
+            break
+        probe_in = probe_in.parent
+    if not probe_in.is_dir():
+        raise OutputError(f"--out {str(folder)!r}: {str(probe_in)!r} is a file, not a folder")
+    probe = probe_in / f".woven-probe{_TMP_MARK}{secrets.token_hex(4)}"
+    try:
+        os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"--out {str(folder)!r} cannot be written: "
+                          f"{exc.strerror} ({str(probe_in)!r})") from None
+    return folder
+
+
+class OutputSet:
+    """Temporary paths for the files of one set; committed together on a clean exit."""
+
+    def __init__(self, folder: str | Path, names):
+        self.folder = Path(folder)
+        self.names = tuple(names)
+        unknown = [n for n in self.names if n not in SET_FILES]
+        if unknown:
+            raise ValueError(f"not files of an output set: {unknown}")
+        token = secrets.token_hex(4)
+        self._temp = {}
+        for n in self.names:
+            p = Path(n)
+            # keep the suffix: matplotlib chooses the format from it
+            self._temp[n] = self.folder / f".{p.stem}{_TMP_MARK}{token}{p.suffix}"
+
+    def __getitem__(self, name: str) -> Path:
+        return self._temp[name]
+
+    def __enter__(self) -> "OutputSet":
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"--out {str(self.folder)!r} cannot be made: {exc.strerror}") from None
+        return self
+
+    def __exit__(self, kind, exc, tb) -> bool:
+        if kind is not None:
+            self._discard()
+            return False
+        try:
+            for n in self.names:
+                if not self._temp[n].exists():
+                    raise OutputError(f"{n} was not written")
+                _sync(self._temp[n])
+        except BaseException:
+            self._discard()
+            raise
+        self._commit()
+        return False
+
+    def _discard(self) -> None:
+        for p in self._temp.values():
+            try:
+                p.unlink(missing_ok=True)
+            except OSError:
+                pass
+
+    def _commit(self) -> None:
+        blocked = {signal.SIGINT, signal.SIGTERM}
+        masking = hasattr(signal, "pthread_sigmask")
+        if masking:
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+        try:
+            for n in SET_FILES:
+                if n not in self.names:
+                    (self.folder / n).unlink(missing_ok=True)
+            for n in self.names:
+                os.replace(self._temp[n], self.folder / n)
+            _sync_folder(self.folder)
+            for n in SET_FILES:  # temporary files of a run that was killed outright
+                p = Path(n)
+                for stale in self.folder.glob(f".{p.stem}{_TMP_MARK}*{p.suffix}"):
+                    if stale not in self._temp.values():
+                        stale.unlink(missing_ok=True)
+        finally:
+            if masking:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _sync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _sync_folder(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # a platform without directory handles
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
