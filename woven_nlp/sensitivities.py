@@ -88,7 +88,8 @@ log = logging.getLogger(__name__)
 #: Columns that are path integrals (trapezoid sums over the increments).
 WORK_COLUMNS = ("work_external_J", "work_patch_J")
 #: Columns that are not smooth functions of the state (counters, times, text).
-NON_DIFFERENTIABLE = ("iterations", "patch_iterations", "solve_time_s", "status")
+NON_DIFFERENTIABLE = ("iterations", "patch_iterations", "solve_time_s", "status",
+                      "yarn_strain_max", "validity")
 #: Every differentiable CSV column, plus the whole-scene potential energy V*.
 OUTPUTS = tuple(c for c in COLUMNS if c not in NON_DIFFERENTIABLE) + ("potential_J",)
 #: A barrier share of the reaction above this flags ``kawabata_barrier``.
@@ -152,7 +153,7 @@ _LOCAL = ("load_warp", "load_weft", "du_warp_m", "du_warp_flex_m", "du_warp_ext_
           "du_weft_m", "du_weft_flex_m", "du_weft_ext_m", "strain_warp", "strain_weft",
           "reaction_N", "compression_warp_m", "compression_weft_m", "energy_bending_J",
           "energy_extension_J", "energy_compression_J", "crimp_warp", "crimp_weft",
-          "potential_J", "projected_warp_m", "projected_weft_m", "kappa_warp", "kappa_weft",
+          "crimp_arc_warp", "crimp_arc_weft", "potential_J", "projected_warp_m", "projected_weft_m", "kappa_warp", "kappa_weft",
           "dlda_warp", "dlda_weft")
 _L = {name: i for i, name in enumerate(_LOCAL)}
 
@@ -184,8 +185,11 @@ class _Local:
         expr = {
             "load_warp": p[_IDX["load_warp_N"]], "load_weft": p[_IDX["load_weft_N"]],
             "strain_warp": out["du_warp_m"] / x0_wa, "strain_weft": out["du_weft_m"] / x0_we,
-            "crimp_warp": out["arc_warp_m"] / out["projected_warp_m"] - 1.0,
-            "crimp_weft": out["arc_weft_m"] / out["projected_weft_m"] - 1.0,
+            # crimp of the unstretched rest length S (results.crimp_columns), and of the arc
+            "crimp_warp": p[_IDX["arc_warp_m"]] / out["projected_warp_m"] - 1.0,
+            "crimp_weft": p[_IDX["arc_weft_m"]] / out["projected_weft_m"] - 1.0,
+            "crimp_arc_warp": out["arc_warp_m"] / out["projected_warp_m"] - 1.0,
+            "crimp_arc_weft": out["arc_weft_m"] / out["projected_weft_m"] - 1.0,
             "potential_J": f * scale,
             "kappa_warp": kappa[0], "kappa_weft": kappa[1],
             "dlda_warp": dlda[0], "dlda_weft": dlda[1],
@@ -495,8 +499,13 @@ def _columns(problem, result, outputs, vals, dvals, axes, daxes, dp_all, dl_dp, 
         n = half_waves["warp" if "warp" in name else "weft"]
         col_v[name], col_d[name] = n * vals[:, _L[name]], n * dvals[:, _L[name]]
     for name in ("strain_warp", "strain_weft", "reaction_N", "compression_warp_m",
-                 "compression_weft_m", "crimp_warp", "crimp_weft"):
+                 "compression_weft_m", "crimp_warp", "crimp_weft", "crimp_arc_warp",
+                 "crimp_arc_weft"):
         col_v[name], col_d[name] = vals[:, _L[name]], dvals[:, _L[name]]
+    for fam in ("warp", "weft"):  # take-up t = 1 − 1/(1 + c), dt = dc/(1 + c)²
+        c, dc = vals[:, _L[f"crimp_{fam}"]], dvals[:, _L[f"crimp_{fam}"]]
+        col_v[f"takeup_{fam}"] = 1.0 - 1.0 / (1.0 + c)
+        col_d[f"takeup_{fam}"] = dc / (1.0 + c[:, None]) ** 2
     for name in ("energy_bending_J", "energy_extension_J", "energy_compression_J",
                  "potential_J"):
         col_v[name], col_d[name] = cells * vals[:, _L[name]], cells * dvals[:, _L[name]]
