@@ -78,6 +78,8 @@ import numpy as np
 from .contact import hertz_jacobian
 from .energy import FORCE_UNIT_N, PARAMETERS, YARN_KEYS
 from .kkt import KKT, MULTIPLIER_ACTIVE_TOL
+from .domains import choose_domain
+from .limits import sweep_loads
 from .loadpath import Problem, build_problem, sweep
 from .nlp import DEFAULT_TOL
 from .results import COLUMNS, SweepResult
@@ -337,6 +339,16 @@ class SensitivityResult:
             return out
         return out[:, self.outputs.index(output), self.params.index(param)]
 
+    def nan_reasons(self, row: int) -> list[str]:
+        """Why the NaN entries of ``row`` that :attr:`reasons` does not explain are NaN: a
+        normalised derivative of an output that is 0 there (d ln y undefined)."""
+        zero = [o for j, o in enumerate(self.outputs) if self.values[row, j] == 0.0
+                and np.any(np.isfinite(self.jacobian[row, j]))]
+        if not zero:
+            return []
+        return [f"dln_ columns are nan where the output is 0 (d ln y undefined): "
+                f"{', '.join(zero)}"]
+
     def column_names(self, normalised: bool = False) -> list[str]:
         pre = ("dln_", "__dln_") if normalised else ("d_", "__d_")
         return [f"{pre[0]}{o}{pre[1]}{p}" for o in self.outputs for p in self.params]
@@ -354,7 +366,7 @@ class SensitivityResult:
             lw, lf = self.result["load_warp_N"], self.result["load_weft_N"]
             for i in range(n_rows):
                 w.writerow([repr(float(lw[i])), repr(float(lf[i])), ";".join(self.flags[i]),
-                            "; ".join(self.reasons[i]),
+                            "; ".join(self.reasons[i] + self.nan_reasons(i)),
                             *(repr(float(v)) for v in raw[i]), *(repr(float(v)) for v in norm[i])])
 
 
@@ -364,20 +376,33 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
                 problem: Problem | None = None) -> SensitivityResult:
     """d(output)/d(param) at every converged increment of the scene's sweep.
 
-    ``params``: dotted real-valued scene keys (:func:`parameter_keys`);
+    ``params``: dotted real-valued scene keys (:func:`parameter_keys`; one key may be
+    given as a string), each once;
     ``outputs``: result columns (default: every differentiable one, :data:`OUTPUTS`).
     A sweep is run unless ``result`` (with the ``problem`` it was solved with) is given.
     """
-    params = list(params)
+    params = [params] if isinstance(params, str) else list(params)
     if not params:
         raise SceneError("no sensitivity parameter given")
-    outputs = list(OUTPUTS if outputs is None else outputs)
+    outputs = list(OUTPUTS if outputs is None else [outputs] if isinstance(outputs, str)
+                   else outputs)
+    for kind, names in (("parameter", params), ("output", outputs)):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise SceneError(f"sensitivity {kind} {twice[0]!r} given twice (each column of the "
+                             "CSV must have its own name)")
+    sweep_loads(scene, None, tol)  # tol checked before any build
     for o in outputs:
         if o not in OUTPUTS:
             raise SceneError(f"{o!r} is not a differentiable result column; choose from "
                              f"{', '.join(OUTPUTS)}")
     seeds = [_seed(scene, k) for k in params]
     t0 = time.perf_counter()
+    if problem is None:
+        kind, reason = choose_domain(scene)  # refused before any build
+        if kind != "unit-cell":
+            raise SceneError(f"sensitivities are computed on the periodic unit cell; this "
+                             f"scene is solved on a {kind} ({reason})")
     if result is None:
         problem = problem or build_problem(scene, tol=tol)
     if not isinstance(problem, Problem):
