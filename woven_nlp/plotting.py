@@ -61,9 +61,18 @@ def plot_sweep(result):
 
 def plot_sensitivity(sens, outputs=None, max_panels: int = 6):
     """Normalised sensitivities d ln y / d ln p against the warp load, one panel per output
-    (default: the first ``max_panels`` of the result's outputs), one line per parameter;
-    rows with a degenerate point are marked. Returns the Figure."""
-    outputs = list(outputs or sens.outputs[:max_panels])
+    (default: the first ``max_panels`` of the result's outputs that respond, leaving out
+    the load inputs themselves and outputs whose derivatives are all zero or NaN), one
+    line per parameter; rows with a degenerate point are marked. Returns the Figure."""
+    if outputs is None:
+        def responds(out):
+            d = np.stack([sens.d(out, p) for p in sens.params])
+            return bool(np.any(np.isfinite(d) & (d != 0.0)))
+
+        outputs = [o for o in sens.outputs
+                   if o not in ("load_warp_N", "load_weft_N") and responds(o)][:max_panels]
+        outputs = outputs or list(sens.outputs[:1])
+    outputs = list(outputs)
     n = len(outputs)
     cols = min(3, n)
     rows = (n + cols - 1) // cols
