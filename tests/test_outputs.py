@@ -1,12 +1,19 @@
 """Every file a run writes reads back: CSVs through a strict reader (tests/strict_csv.py)."""
 
+import json
+import logging
+import math
+import tomllib
+
 import pytest
 
 from woven_nlp import presets
 from woven_nlp.cli import main
 from woven_nlp.loadpath import sweep
+from woven_nlp.plotting import plot_sensitivity
 from woven_nlp.results import COLUMNS
-from woven_nlp.scene import load_scene
+from woven_nlp.scene import load_scene, loads_scene
+from woven_nlp.sensitivities import sensitivity
 
 from strict_csv import read_strict
 
@@ -50,3 +57,119 @@ def test_sensitivity_csv_is_plain_numbers(tmp_path):
     rows = read_strict(out / "sensitivity.csv", allow_nan="*")
     assert len(rows) == 4
     assert [r["load_warp_N"] for r in rows] == pytest.approx([0.0, 20 / 3, 40 / 3, 20.0])
+
+
+HOSTILE_NAMES = [
+    "two\nlines", 'say "hi"', "back\\slash", "trailing\\", "tab\there\r\n", "nul\x00byte",
+    "del\x7f", "ünïcødé ✓ 織物", "'single' quotes", "# not a comment", "[table]",
+    'name = "x"', "\u2028line separator", "emoji 🧵",
+]
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES, ids=range(len(HOSTILE_NAMES)))
+def test_scene_toml_round_trips_hostile_names(name):
+    scene = presets.get("pet").with_values({"name": name, "load.warp_factors": [1.0] * 70})
+    text = scene.to_toml()
+    assert tomllib.loads(text)["name"] == name  # a strict TOML reader, not ours
+    assert loads_scene(text) == scene
+
+
+def test_written_scene_files_load_back_equal(tmp_path):
+    name = 'run "A"\\1\nsecond line ü'
+    expected = presets.get("glass-case1").with_values({
+        "name": name, "contact.points": 1, "load.steps": 2,
+        "discretization.segments_per_half_wave": 12})
+    toml_name = json.dumps(name)  # a JSON string of these characters is a TOML basic string
+    for verb, extra in (("sweep", ["--quiet"]), ("sensitivity", ["--param", "warp.diameter_m"])):
+        out = tmp_path / verb
+        rc = main([verb, "--preset", "glass-case1", *FAST[:2], "--steps", "2", *FAST[4:],
+                   "--set", f"name={toml_name}", *extra, "--out", str(out)])
+        assert rc == 0
+        assert load_scene(out / "scene.toml") == expected
+        assert sorted(p.name for p in out.iterdir()) == sorted(
+            ["scene.toml", f"{verb}.csv", f"{verb}.png"])
+
+
+def test_a_new_set_replaces_the_whole_earlier_set(tmp_path):
+    out = tmp_path / "o"
+    (tmp_path / "o").mkdir()
+    (out / "notes.txt").write_text("mine\n")
+    assert main(["sweep", "--preset", "glass-case1", *FAST, "--out", str(out), "--quiet"]) == 0
+    assert main(["sensitivity", "--preset", "glass-case1", *FAST, "--param",
+                 "warp.diameter_m", "--out", str(out)]) == 0
+    # the sweep's files went with its set; a file that is no set's stays
+    assert sorted(p.name for p in out.iterdir()) == [
+        "notes.txt", "scene.toml", "sensitivity.csv", "sensitivity.png"]
+
+
+# ------------------------------------------------------------------ crimp, take-up, validity
+def test_crimp_and_takeup_follow_the_standards_definitions():
+    sc = presets.get("pet").with_values({"contact.points": 1, "load.steps": 2,
+                                         "discretization.segments_per_half_wave": 12})
+    r = sweep(sc, progress=False)
+    s_warp, s_weft = r.arc_lengths_m
+    rest = r.rows[0]
+    # at rest the projection is the spacing (REST_TOL 1e-11): crimp = S/p − 1 of the
+    # unstretched rest length S, take-up = (S − p)/S, and take-up = crimp/(1 + crimp)
+    assert rest["crimp_warp"] == pytest.approx(s_warp / sc.weave.weft_spacing_m - 1, rel=1e-9)
+    assert rest["takeup_weft"] == pytest.approx(1 - sc.weave.warp_spacing_m / s_weft, rel=1e-8)
+    for row in r.rows:
+        c = row["crimp_warp"]
+        assert row["takeup_warp"] == pytest.approx(c / (1 + c), rel=1e-12)
+    # the interlacing force stretches the yarn at rest: the current arc is longer than S
+    assert rest["crimp_arc_warp"] > rest["crimp_warp"]
+    assert r.rest_crimp == (rest["crimp_warp"], rest["crimp_weft"])
+
+
+def test_yarn_strain_flagged_beyond_the_limit_and_said_once(caplog):
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "load.steps": 4, "load.warp_max_N": 300.0,
+        "discretization.segments_per_half_wave": 12})
+    with caplog.at_level(logging.WARNING, logger="woven_nlp.results"):
+        r = sweep(sc, progress=False)
+    ea = sc.warp.axial_stiffness_N
+    last = r.rows[-1]
+    # at 300 N the yarn is straight (crimp_arc ~ 1e-4), so its strain is P/EA to that order
+    assert last["crimp_arc_warp"] < 1e-3
+    assert last["yarn_strain_max"] == pytest.approx(300.0 / ea, rel=2e-3)
+    flagged = [row["load_warp_N"] for row in r.rows if row["validity"]]
+    assert flagged == [75.0, 150.0, 225.0, 300.0]  # 75 N / EA ≈ 15 % > 5 %; rest 0.06 %
+    assert len([m for m in caplog.messages if "yarn strain" in m]) == 1
+    (note,) = [n for n in r.advisories() if "yarn strain" in n]
+    assert "4 of 5 rows" in note
+
+
+def test_cli_says_once_on_stderr_when_rows_leave_the_validity_range(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["sweep", "--preset", "glass-case1", *FAST, "--load-max", "100", "--out",
+                 str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("warning: ") and "yarn strain over 5 %" in err[0]
+    rows = read_strict(out / "sweep.csv")
+    assert [bool(r["validity"]) for r in rows] == [False, True, True, True]
+
+
+# ------------------------------------------------------------------ sensitivity outputs
+def test_sensitivity_accepts_one_key_as_a_string_and_explains_its_nans(tmp_path):
+    sc = presets.get("glass-case1").with_values({"contact.points": 1, "load.steps": 2,
+                                                 "discretization.segments_per_half_wave": 12})
+    one = sensitivity(sc, "warp.diameter_m", ["strain_warp", "reaction_N"])
+    assert one.params == ["warp.diameter_m"]
+    one.to_csv(tmp_path / "s.csv")
+    rows = read_strict(tmp_path / "s.csv", allow_nan="*")
+    # the rest strain is 0, so its d ln y is undefined; the row says so
+    assert math.isnan(rows[0]["dln_strain_warp__dln_warp.diameter_m"])
+    assert "where the output is 0 (d ln y undefined): strain_warp" in rows[0]["reason"]
+    assert rows[1]["reason"] == ""
+
+
+def test_sensitivity_figure_leaves_out_the_load_inputs():
+    sc = presets.get("glass-case1").with_values({"contact.points": 1, "load.steps": 2,
+                                                 "discretization.segments_per_half_wave": 12})
+    sens = sensitivity(sc, ["load.warp_max_N", "warp.diameter_m"])
+    fig = plot_sensitivity(sens)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible() and ax.get_title()]
+    assert titles and "load_warp_N" not in titles and "load_weft_N" not in titles
+    # work_patch_J ≡ 0 for punctual contact: no panel for it either
+    assert "work_patch_J" not in titles
+    assert titles[0] == "du_warp_m"

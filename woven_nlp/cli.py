@@ -208,8 +208,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT if exc.code else EXIT_OK
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    results_log = logging.getLogger("woven_nlp.results")
+    results_level = results_log.level
     if not args.verbose:  # its advisories are printed once, as "warning:" lines
-        logging.getLogger("woven_nlp.results").setLevel(logging.ERROR)
+        results_log.setLevel(logging.ERROR)
     from .loadpath import SweepError
 
     # SIGTERM stops a run as Ctrl-C does: the sweep keeps its converged increments
@@ -251,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
               "report it with the output of the same command run with -v", file=sys.stderr)
         return EXIT_BUG
     finally:
+        results_log.setLevel(results_level)
         for sig, old in handlers.items():
             signal.signal(sig, old)
 
