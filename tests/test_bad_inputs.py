@@ -225,3 +225,16 @@ def test_api_bad_input(monkeypatch, call, kind, needle):
         call()
     message = str(info.value)
     assert needle in message and "\n" not in message
+
+
+def test_a_bug_is_exit_1_with_how_to_report_it(tmp_path, capsys, monkeypatch):
+    def broken(*args, **kwargs):
+        raise RuntimeError("an impossible state\nover two lines")
+
+    monkeypatch.setattr(woven_nlp.loadpath, "build_problem", broken)
+    rc = main(["sweep", *GLASS, "--out", str(tmp_path / "o")])
+    assert rc == 1
+    _one_line_error(capsys.readouterr().err, "this is a bug")
+    assert not (tmp_path / "o").exists()
+    rc = main(["-v", "sweep", *GLASS, "--out", str(tmp_path / "o")])
+    assert rc == 1 and "Traceback" in capsys.readouterr().err  # -v: the report to send

@@ -21,6 +21,7 @@ import signal
 import sys
 import time
 import tomllib
+import traceback
 from pathlib import Path
 
 from . import presets
@@ -108,11 +109,11 @@ def _advice(result) -> None:
 
 
 def cmd_sweep(args) -> int:
+    scene = resolve_scene(args)  # every input checked before the solver is imported
+    out = check_folder(args.out)
     from .plotting import plot_sweep
     from .loadpath import build_problem, sweep
 
-    scene = resolve_scene(args)
-    out = check_folder(args.out)
     t0 = time.perf_counter()
     problem = build_problem(scene)
     if args.explain:
@@ -135,11 +136,11 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_sensitivity(args) -> int:
+    scene = resolve_scene(args)
+    out = check_folder(args.out)
     from .plotting import plot_sensitivity
     from .sensitivities import sensitivity
 
-    scene = resolve_scene(args)
-    out = check_folder(args.out)
     t0 = time.perf_counter()
     sens = sensitivity(scene, args.param, args.output or None)
     with OutputSet(out, ("scene.toml", "sensitivity.csv", "sensitivity.png")) as files:
@@ -196,6 +197,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _line(exc: BaseException) -> str:
+    """An exception's message on one line (CasADi's span several)."""
+    return " ".join(str(exc).split())
+
+
 def _raise_interrupted(signum, frame):
     raise Interrupted(signum)
 
@@ -224,10 +230,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (SceneError, InputError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OutputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:  # writing the output set: a full disk, a read-only filesystem
         where = f" ({exc.filename})" if exc.filename else ""
@@ -235,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
               f"earlier files of --out are unchanged", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SweepError as exc:
-        print(f"error: the sweep could not start: {exc}", file=sys.stderr)
+        print(f"error: the sweep could not start: {_line(exc)}", file=sys.stderr)
         return EXIT_STOPPED
     except KeyboardInterrupt as exc:  # before the first converged state, or while writing
         name = signal_name(exc)
@@ -248,8 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_SIGNAL.get(name, 130)
     except Exception as exc:  # a bug: one line, the traceback with -v
         if args.verbose:
-            logging.getLogger(__name__).exception("internal error")
-        print(f"error: internal error ({type(exc).__name__}: {exc}); this is a bug: please "
+            traceback.print_exc(file=sys.stderr)
+        print(f"error: internal error ({type(exc).__name__}: {_line(exc)[:300]}); this is a bug: please "
               "report it with the output of the same command run with -v", file=sys.stderr)
         return EXIT_BUG
     finally:
