@@ -173,3 +173,13 @@ def test_sensitivity_figure_leaves_out_the_load_inputs():
     # work_patch_J ≡ 0 for punctual contact: no panel for it either
     assert "work_patch_J" not in titles
     assert titles[0] == "du_warp_m"
+
+
+def test_sensitivity_csv_of_a_stopped_sweep_says_so_in_its_last_row(tmp_path):
+    # glass buckles near -1.9 N (tests/physics/test_compression_stability.py)
+    out = tmp_path / "o"
+    rc = main(["sensitivity", "--preset", "glass-case1", *FAST, "--load-max", "-50",
+               "--param", "warp.diameter_m", "--output", "reaction_N", "--out", str(out)])
+    assert rc == 3
+    rows = read_strict(out / "sensitivity.csv", allow_nan="*")
+    assert len(rows) == 1 and "sweep stopped after this row" in rows[-1]["reason"]

@@ -339,6 +339,14 @@ class SensitivityResult:
             return out
         return out[:, self.outputs.index(output), self.params.index(param)]
 
+    def _end_note(self, row: int) -> list[str]:
+        """On the last row of a sweep that ended early: that it did (never looks complete)."""
+        r = self.result
+        if r.complete or row != len(self.flags) - 1:
+            return []
+        how = f"interrupted ({r.interrupted})" if r.interrupted else "stopped"
+        return [f"sweep {how} after this row: {r.stopped}"]
+
     def nan_reasons(self, row: int) -> list[str]:
         """Why the NaN entries of ``row`` that :attr:`reasons` does not explain are NaN: a
         normalised derivative of an output that is 0 there (d ln y undefined)."""
@@ -366,7 +374,7 @@ class SensitivityResult:
             lw, lf = self.result["load_warp_N"], self.result["load_weft_N"]
             for i in range(n_rows):
                 w.writerow([repr(float(lw[i])), repr(float(lf[i])), ";".join(self.flags[i]),
-                            "; ".join(self.reasons[i] + self.nan_reasons(i)),
+                            "; ".join(self.reasons[i] + self.nan_reasons(i) + self._end_note(i)),
                             *(repr(float(v)) for v in raw[i]), *(repr(float(v)) for v in norm[i])])
 
 
