@@ -179,7 +179,7 @@ def test_claim4_extensional_displacement_nearly_linear_in_load(name, points):
     slopes = np.diff(ext) / np.diff(p)
     assert np.all(np.diff(slopes) > 0)  # the compliance rises as cos θ → 1
     # at the last load the yarn is nearly straight: 1 − cos²θ ≈ 2 × its residual crimp c
-    assert slopes[-1] == pytest.approx(straight_yarn_compliance(r), rel=2 * r["crimp_warp"][-1])
+    assert slopes[-1] == pytest.approx(straight_yarn_compliance(r), rel=2 * r["crimp_arc_warp"][-1])
 
 
 @pytest.mark.parametrize("family", ["glass", "carbon"])

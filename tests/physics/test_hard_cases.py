@@ -58,22 +58,22 @@ def test_very_large_load_spends_the_crimp_and_never_more(points, check):
 
 def test_biaxial_crimp_interchange_follows_the_tensions(check):
     """α = 1: equal crimps; α = 2: the weft, pulled harder, straightens more;
-    α = 0: the weft gains crimp."""
+    α = 0: the weft gains crimp (the waviness of the current arc, crimp_arc_*)."""
     runs = {a: run(scene(contact__points=15, load__steps=8, load__biaxial_ratio=a))[1]
             for a in (0.0, 1.0, 2.0)}
     assert all(r.complete for r in runs.values())
     eq = runs[1.0]
-    check("α = 1: crimp_warp vs crimp_weft", np.max(np.abs(eq["crimp_warp"] - eq["crimp_weft"])),
+    check("α = 1: crimp_warp vs crimp_weft", np.max(np.abs(eq["crimp_arc_warp"] - eq["crimp_arc_weft"])),
           1e-9)
     # statics at the shared crossing: N = k(P) h with k growing with the tension,
     # so the yarn with the larger tension has the smaller rise, hence crimp
     two = runs[2.0]
-    gap = two["crimp_warp"][1:] - two["crimp_weft"][1:]
+    gap = two["crimp_arc_warp"][1:] - two["crimp_arc_weft"][1:]
     check("α = 2: crimp_weft − crimp_warp at loaded increments (must be < 0)",
           max(0.0, -np.min(gap)), 0.0)
     assert np.min(gap) > 0
     one = runs[0.0]
-    assert np.all(np.diff(one["crimp_warp"]) < 0) and np.all(np.diff(one["crimp_weft"]) > 0)
+    assert np.all(np.diff(one["crimp_arc_warp"]) < 0) and np.all(np.diff(one["crimp_arc_weft"]) > 0)
     assert np.all(np.diff(one["du_weft_m"]) < 0)  # the free weft shortens as it crimps
 
 
@@ -95,7 +95,9 @@ def test_stiff_weft_bends_as_a_linear_beam(check):
     # the 12-segment chain under a point load: 1.5 % measured against the sine series
     # (48 segments: 2e-3), second order in the segment length
     check("weft rise vs N s³/(24 B)", worst, 3e-2)
-    assert np.all(np.diff(r["crimp_weft"]) > 0) and np.all(np.diff(r["crimp_warp"]) < 0)
+    # the waviness (current arc): the stiff weft is stretched more than it rises, so
+    # its ISO crimp S/X − 1 falls while its arc crimp rises
+    assert np.all(np.diff(r["crimp_arc_weft"]) > 0) and np.all(np.diff(r["crimp_arc_warp"]) < 0)
 
 
 def test_stiff_weft_distributed_contact_says_hertz_has_no_solution():
