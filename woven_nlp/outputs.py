@@ -20,8 +20,8 @@ set is untouched.
 
 The renames and removals run with SIGINT and SIGTERM blocked (delivered just
 after), so that a signal cannot split the set; only a hard kill (SIGKILL,
-power loss) in those few microseconds can, and then the newest files all
-carry the same modification time as a hint.
+power loss) within those few renames can. Temporary files left by a run that
+was killed outright are removed by the next run's commit.
 """
 
 from __future__ import annotations
