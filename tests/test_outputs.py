@@ -10,6 +10,7 @@ import pytest
 from woven_nlp import presets
 from woven_nlp.cli import main
 from woven_nlp.loadpath import sweep
+from woven_nlp.outputs import OutputSet
 from woven_nlp.plotting import plot_sensitivity
 from woven_nlp.results import COLUMNS
 from woven_nlp.scene import load_scene, loads_scene
@@ -183,3 +184,25 @@ def test_sensitivity_csv_of_a_stopped_sweep_says_so_in_its_last_row(tmp_path):
     assert rc == 3
     rows = read_strict(out / "sensitivity.csv", allow_nan="*")
     assert len(rows) == 1 and "sweep stopped after this row" in rows[-1]["reason"]
+
+
+@pytest.mark.parametrize("fault", [OSError, KeyboardInterrupt])
+def test_output_set_left_by_a_fault_keeps_the_earlier_set(tmp_path, fault):
+    (tmp_path / "sweep.csv").write_text("earlier\n")
+    files = OutputSet(tmp_path, ("scene.toml", "sweep.csv", "sweep.png"))
+    with pytest.raises(fault):
+        with files:
+            files["scene.toml"].write_text("new\n")
+            files["sweep.csv"].write_text("new, half")
+            raise fault()
+    assert not files.committed
+    assert [p.name for p in tmp_path.iterdir()] == ["sweep.csv"]  # no temporary file left
+    assert (tmp_path / "sweep.csv").read_text() == "earlier\n"
+
+
+def test_output_set_missing_file_is_not_committed(tmp_path):
+    files = OutputSet(tmp_path, ("scene.toml", "sweep.csv"))
+    with pytest.raises(OSError, match="sweep.csv was not written"):
+        with files:
+            files["scene.toml"].write_text("new\n")
+    assert list(tmp_path.iterdir()) == []

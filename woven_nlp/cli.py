@@ -121,12 +121,12 @@ def cmd_sweep(args) -> int:
 
         print(explain(problem), flush=True)
     result = sweep(scene, progress=None if not args.quiet else False, problem=problem)
-    with OutputSet(out, ("scene.toml", "sweep.csv", "sweep.png")) as files:
+    args.output_set = OutputSet(out, ("scene.toml", "sweep.csv", "sweep.png"))
+    with args.output_set as files:
         scene.write(files["scene.toml"])
         result.to_csv(files["sweep.csv"])
         fig = plot_sweep(result)
         fig.savefig(files["sweep.png"], dpi=110)
-    args.written = out
     if not args.quiet:
         print(result.table())
     wall = time.perf_counter() - t0
@@ -143,12 +143,12 @@ def cmd_sensitivity(args) -> int:
 
     t0 = time.perf_counter()
     sens = sensitivity(scene, args.param, args.output or None)
-    with OutputSet(out, ("scene.toml", "sensitivity.csv", "sensitivity.png")) as files:
+    args.output_set = OutputSet(out, ("scene.toml", "sensitivity.csv", "sensitivity.png"))
+    with args.output_set as files:
         scene.write(files["scene.toml"])
         sens.to_csv(files["sensitivity.csv"])
         fig = plot_sensitivity(sens)
         fig.savefig(files["sensitivity.png"], dpi=110)
-    args.written = out
     flagged = sum(bool(f) for f in sens.flags)
     print(f"{sens.result.summary()}; derivatives of {len(sens.outputs)} columns in "
           f"{len(sens.params)} parameters in {sens.seconds_derivatives:.2f} s "
@@ -245,9 +245,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_STOPPED
     except KeyboardInterrupt as exc:  # before the first converged state, or while writing
         name = signal_name(exc)
-        if getattr(args, "written", None) is not None:
+        written = getattr(args, "output_set", None)
+        if written is not None and written.committed:
             print(f"error: interrupted by {name} after the files were written to "
-                  f"{args.written}", file=sys.stderr)
+                  f"{written.folder}", file=sys.stderr)
         else:
             print(f"error: interrupted by {name} before a result was complete; nothing "
                   "written, the earlier files of --out are unchanged", file=sys.stderr)

@@ -74,6 +74,8 @@ class OutputSet:
         if unknown:
             raise ValueError(f"not files of an output set: {unknown}")
         token = secrets.token_hex(4)
+        #: True once every file is in place (set before a blocked signal is delivered)
+        self.committed = False
         self._temp = {}
         for n in self.names:
             p = Path(n)
@@ -123,6 +125,7 @@ class OutputSet:
                     (self.folder / n).unlink(missing_ok=True)
             for n in self.names:
                 os.replace(self._temp[n], self.folder / n)
+            self.committed = True
             _sync_folder(self.folder)
             for n in SET_FILES:  # temporary files of a run that was killed outright
                 p = Path(n)
