@@ -48,6 +48,12 @@ def _load_problem(scene) -> str | None:
     if abs(ld.warp_max_N) > limit:
         return f"load.warp_max_N = {ld.warp_max_N!r} is {why}"
     weft = ld.warp_max_N * ld.biaxial_ratio
+    if on_patch(scene):
+        for key, v in (("load.warp_max_N", ld.warp_max_N), ("load.biaxial_ratio", ld.biaxial_ratio)):
+            if v < 0:
+                return (f"{key} = {v!r} < 0 on a {scene.domain.kind if scene.domain.kind != 'auto' else 'patch'}: "
+                        "in-plane compression is checked for stability on the unit cell only "
+                        "(uniform load)")
     if abs(weft) > limit:
         return f"load.biaxial_ratio = {ld.biaxial_ratio!r} makes a weft load of {weft:.4g} N, {why}"
     for n, scale in (("warp_factors", ld.warp_max_N), ("weft_factors", weft)):
