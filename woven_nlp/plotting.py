@@ -53,7 +53,9 @@ def plot_sweep(result):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     title = r.scene.name + f"  (NR = {r.scene.contact.points}, α = {r.scene.load.biaxial_ratio:g})"
-    if not r.complete:
+    if getattr(r, "interrupted", None):
+        title += f"  — INTERRUPTED ({r.interrupted}): partial"
+    elif not r.complete:
         title += "  — STOPPED EARLY"
     fig.suptitle(title)
     return fig
