@@ -126,3 +126,30 @@ def test_signal_leaves_earlier_set_or_marked_partial_set(tmp_path, earlier_set, 
         assert len(lines) == 1 and f"interrupted by {sig.name}" in lines[0]
     else:  # the signal came after the whole set was in place
         assert rc in (0, EXIT[sig])
+
+
+def test_api_sweep_interrupted_keeps_the_converged_rows(tmp_path):
+    """Ctrl-C in the third increment's solve: the rest state and two increments are kept."""
+    from woven_nlp import presets
+    from woven_nlp.loadpath import build_problem, sweep
+    from woven_nlp.results import Interrupted
+
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "load.steps": 5, "discretization.segments_per_half_wave": 12})
+    problem = build_problem(sc)
+    solve, calls = problem.solve_increment, []
+
+    def interrupted_third(*args, **kwargs):
+        calls.append(args[0])
+        if len(calls) == 3:
+            raise Interrupted(signal.SIGTERM)
+        return solve(*args, **kwargs)
+
+    problem.solve_increment = interrupted_third
+    r = sweep(sc, problem=problem, progress=False)
+    assert r.interrupted == "SIGTERM" and not r.complete
+    assert [row["load_warp_N"] for row in r.rows] == [0.0, 4.0, 8.0]
+    assert r.rows[-1]["status"] == "converged; sweep interrupted (SIGTERM) after this row"
+    assert "on the way to P_warp = 12 N" in r.stopped
+    r.to_csv(tmp_path / "sweep.csv")
+    assert len(read_strict(tmp_path / "sweep.csv")) == 3
