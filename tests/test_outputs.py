@@ -206,3 +206,28 @@ def test_output_set_missing_file_is_not_committed(tmp_path):
         with files:
             files["scene.toml"].write_text("new\n")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stopped_sweep_names_the_last_row_it_kept():
+    """Increment 2 (10 → 20 N) converges only up to 12 N in cut steps, then fails: the
+    sub-steps are not rows, so the message names the last row (10 N), not the last
+    converged sub-step (11.875 N)."""
+    from woven_nlp.loadpath import MAX_CUTS, build_problem
+
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 12})
+    problem = build_problem(sc)
+    solve = problem.solve_increment
+
+    def fails_above_12(load_warp, load_weft, history):
+        sol, state = solve(load_warp, load_weft, history)
+        if load_warp > 12.0:
+            sol.status = "Forced_Failure"
+            return sol, None
+        return sol, state
+
+    problem.solve_increment = fails_above_12
+    r = sweep(sc, problem=problem, progress=False)
+    assert [row["load_warp_N"] for row in r.rows] == [0.0, 10.0]
+    assert f"after {MAX_CUTS} step halvings; rows up to P_warp = 10 N kept" in r.stopped
+    assert r.rows[-1]["status"] == "converged; sweep stopped after this row"
