@@ -46,11 +46,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from .errors import SceneError
+
 DOMAIN_KINDS = ("auto", "unit-cell", "periodic-patch", "finite-patch")
-
-
-class SceneError(ValueError):
-    """A scene that cannot be made: the message names the offending key."""
 
 
 @dataclass(frozen=True)
