@@ -1,12 +1,18 @@
 """Weave patterns (MODEL.md §11): named matrices written out by hand, the smallest repeat,
 one fabric up to a shift, crossing signs against the engine's plain weave, bad patterns."""
 
+import subprocess
+import sys
+import tomllib
 
 import numpy as np
 import pytest
 
 from woven_nlp import presets, weaves
+from woven_nlp.cli import main
+from woven_nlp.domains import choose_domain
 from woven_nlp.patch import build_patch
+from woven_nlp.scene import SceneError, loads_scene
 
 # Written out by hand from MODEL.md §11 (rows = warps, columns = wefts, 1 = warp on top).
 HAND = {
@@ -117,3 +123,74 @@ def test_crossing_signs_tile_the_repeat():
     np.testing.assert_array_equal(s[:, 1], [-1, 1, 1])   # warp 1 over wefts 1, 2
     np.testing.assert_array_equal(s[:, 4], [-1, 1, 1])   # warp 4 = warp 1 + one repeat
     np.testing.assert_array_equal(s[:, 5], [1, -1, 1])   # warp 5 = warp 2: under weft 1
+
+
+GLASS = presets.get("glass-case1").to_toml()
+assert 'pattern = "plain"\n' in GLASS
+NO_PATTERN = GLASS.replace('pattern = "plain"\n', "")
+
+
+def test_toml_round_trip_of_both_forms():
+    for text, value in (('"twill-2/2"', "twill-2/2"),
+                        ("[[1, 0, 0], [0, 1, 0], [0, 0, 1]]", ((1, 0, 0), (0, 1, 0), (0, 0, 1)))):
+        base = NO_PATTERN.replace("warp_count = 16", "warp_count = 12").replace(
+            "weft_count = 16", "weft_count = 12")
+        scene = loads_scene(base.replace("weft_count = 12\n", f"weft_count = 12\npattern = {text}\n"))
+        assert scene.weave.pattern == value
+        written = scene.to_toml()
+        assert tomllib.loads(written)["weave"]["pattern"] == (
+            value if isinstance(value, str) else [list(r) for r in value])
+        assert loads_scene(written) == scene
+    # the default is written out, so a scene file says which weave it is
+    assert tomllib.loads(GLASS)["weave"]["pattern"] == "plain"
+    assert loads_scene(NO_PATTERN).weave.pattern == "plain"
+
+
+def test_dotted_override_of_the_pattern():
+    scene = presets.get("glass-case1")
+    shifted = scene.with_values({"weave.pattern": [[0, 1], [1, 0]]})
+    assert shifted.weave.pattern == ((0, 1), (1, 0))
+    assert choose_domain(shifted)[0] == "unit-cell"  # the plain weave, shifted: solved
+    twill = scene.with_values({"weave.pattern": "twill-2/2"})
+    with pytest.raises(SceneError, match=r"^weave.pattern = 'twill-2/2' cannot be solved yet: "
+                                         "only the plain weave"):
+        choose_domain(twill)
+
+
+BAD_PATTERNS = [
+    ("weave.pattern=plane", "weave.pattern = 'plane' is not a known weave (did you mean 'plain'?)"),
+    ("weave.pattern=twill-2", "weave.pattern = 'twill-2' is not a twill"),
+    ("weave.pattern=twill-0/2", "weave.pattern = 'twill-0/2' is not a twill"),
+    ("weave.pattern=[]", "weave.pattern must be a weave name or a non-empty matrix"),
+    ("weave.pattern=[[1,0],[0]]", "weave.pattern: ragged matrix, row 1 (warp 1)"),
+    ("weave.pattern=[[1,0],[0,2]]", "weave.pattern[1][1] must be 0 or 1 (got 2)"),
+    ("weave.pattern=[[1,0],[0,true]]", "weave.pattern[1][1] must be 0 or 1 (got True)"),
+    ("weave.pattern=[[1,1],[0,0]]", "weave.pattern: warp 0 (row 0) never changes side"),
+    ("weave.pattern=[[1,0],[1,0]]", "weave.pattern: weft 0 (column 0) never changes side"),
+    ("weave.pattern=3", "weave.pattern must be a weave name or a non-empty matrix"),
+    ("weave.pattern=twill-2/1", "weave.warp_count = 16 is not a multiple of the repeat"),
+    ("weave.pattern=[[1,0,0],[0,1,1]]", "weave.weft_count = 16 is not a multiple of the repeat"),
+    ("weave.pattern=twill-2/2", "weave.pattern = 'twill-2/2' cannot be solved yet"),
+]
+
+
+@pytest.mark.parametrize("setting, message", BAD_PATTERNS)
+def test_bad_pattern_exits_2_with_one_line(setting, message, tmp_path, capsys):
+    out = tmp_path / "o"
+    rc = main(["sweep", "--preset", "glass-case1", "--set", setting, "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and message in err[0], err
+    assert not out.exists()
+
+
+def test_bad_pattern_from_the_shell(tmp_path):
+    out = tmp_path / "o"
+    res = subprocess.run([sys.executable, "-m", "woven_nlp", "sweep", "--preset", "glass-case1",
+                          "--set", "weave.warp_count=10", "--set", "weave.weft_count=10",
+                          "--set", "weave.pattern=satin-5", "--out", str(out)],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    err = res.stderr.strip().splitlines()
+    assert len(err) == 1 and "weave.pattern = 'satin-5' cannot be solved yet" in err[0]
+    assert not out.exists()

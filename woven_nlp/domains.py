@@ -18,6 +18,7 @@ segments when NR = 1, no weft-load term when α = 0.
 from __future__ import annotations
 
 from .scene import Scene, SceneError
+from .weaves import require_solved
 
 
 def _non_uniform(scene: Scene) -> str:
@@ -32,6 +33,7 @@ def _non_uniform(scene: Scene) -> str:
 
 def choose_domain(scene: Scene) -> tuple[str, str]:
     """(kind, reason): the domain ``scene`` is solved on and a one-line reason."""
+    require_solved(scene)
     kind = scene.domain.kind
     uneven = _non_uniform(scene)
     if kind == "auto":

@@ -18,6 +18,8 @@ throughout; MODEL.md §1, §3, §5, §7)::
     weft_spacing_m = 1.375e-3
     warp_count = 16
     weft_count = 16
+    pattern = "plain"            # optional: twill-n/m | basket-2/2 | satin-5 | satin-8 |
+                                 # a 0/1 matrix, rows = warps, columns = wefts (weaves.py)
     [contact]
     points = 15                  # NR; 1 = punctual
     compression = true           # false: rigid sections
@@ -46,6 +48,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from . import weaves
 from .errors import SceneError
 
 DOMAIN_KINDS = ("auto", "unit-cell", "periodic-patch", "finite-patch")
@@ -75,12 +78,14 @@ class Yarn:
 
 @dataclass(frozen=True)
 class Weave:
-    """Plain weave: warp k passes over weft j when j + k is even."""
+    """A single-layer weave: spacings, yarn counts and the interlacing pattern (a name or
+    a 0/1 matrix, :mod:`woven_nlp.weaves`; "plain": warp k over weft j when j + k is even)."""
 
     warp_spacing_m: float
     weft_spacing_m: float
     warp_count: int
     weft_count: int
+    pattern: str | tuple[tuple[int, ...], ...] = "plain"
 
     @property
     def warp_length_m(self) -> float:
@@ -150,7 +155,9 @@ class Scene:
                 v = getattr(getattr(self, table), f.name)
                 if v is None:
                     continue
-                values[f.name] = list(v) if isinstance(v, tuple) else v
+                if isinstance(v, tuple):
+                    v = [list(r) if isinstance(r, tuple) else r for r in v]
+                values[f.name] = v
             out[table] = values
         return out
 
@@ -189,7 +196,7 @@ _TABLES: dict[str, type] = {
     "domain": Domain,
 }
 _FIELDS = {t: {f.name: f for f in dataclasses.fields(c)} for t, c in _TABLES.items()}
-_OPTIONAL = {("load", "warp_factors"), ("load", "weft_factors")}
+_OPTIONAL = {("load", "warp_factors"), ("load", "weft_factors"), ("weave", "pattern")}
 
 
 def _all_keys() -> list[str]:
@@ -203,6 +210,8 @@ def _suggest(word: str, options: list[str]) -> str:
 
 def _coerce(key: str, value: Any, annotation: str) -> Any:
     """Type-check one TOML value against the dataclass field annotation."""
+    if key == weaves.FIELD:
+        return weaves.scene_value(value)
     if annotation == "float":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SceneError(f"{key} must be a number (got {value!r})")
@@ -313,6 +322,7 @@ def _validate(scene: Scene) -> None:
     for n in ("warp_count", "weft_count"):
         if getattr(w, n) < 2:
             raise SceneError(f"weave.{n} must be >= 2 (got {getattr(w, n)!r})")
+    weaves.validate(w.pattern, w.warp_count, w.weft_count)
     if w.warp_spacing_m <= scene.warp.diameter_m:
         raise SceneError(
             f"weave.warp_spacing_m = {w.warp_spacing_m!r} cannot be woven: neighbouring warps "
