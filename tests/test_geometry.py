@@ -4,9 +4,11 @@ and heights against the rows and the contact condition, the VTK file read back b
 import meshio
 import numpy as np
 import pytest
+from matplotlib import pyplot as plt
 
 import woven_nlp
 from woven_nlp import geometry, presets
+from woven_nlp.cli import main
 
 # a few fast steps (punctual contact, 12 segments) of the glass fabric
 FAST = {"contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 12}
@@ -153,3 +155,30 @@ def test_vtk_file_reads_back(finite, tmp_path):
     warp_nodes = mesh.point_data["yarn"] < k_count
     assert mesh.point_data["contact_force_N"][warp_nodes].sum() == pytest.approx(
         np.sum(finite.states[-1].values["reaction_N"]), rel=1e-12)
+
+
+def test_sweep_writes_geometry_figure_and_vtk(tmp_path, capsys):
+    out = tmp_path / "o"
+    rc = main(["sweep", "--preset", "glass-case1", "--contact-points", "1", "--steps", "2",
+               "--segments", "12", "--quiet", "--out", str(out)])
+    assert rc == 0
+    assert "geometry.png, geometry.vtu" in capsys.readouterr().out
+    image = plt.imread(out / "geometry.png")
+    assert image.ndim == 3 and image.shape[0] > 500 and image.shape[1] > 500
+    mesh = meshio.read(out / "geometry.vtu")
+    assert len(set(mesh.cell_data_dict["yarn"]["line"].tolist())) == 4  # unit cell: 2 + 2
+    assert mesh.points.shape == (4 * (2 * 12 + 1), 3)
+
+
+def test_sweep_without_meshio_skips_the_vtk_file(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "meshio" else real(name, *a))
+    out = tmp_path / "o"
+    rc = main(["sweep", "--preset", "glass-case1", "--contact-points", "1", "--steps", "1",
+               "--segments", "12", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 0 and (out / "geometry.png").exists() and not (out / "geometry.vtu").exists()
+    assert len(err) == 1 and "meshio is not installed" in err[0]

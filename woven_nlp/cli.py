@@ -8,6 +8,7 @@ the message names the load that failed).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import logging
 import sys
 import time
@@ -94,14 +95,30 @@ def cmd_sweep(args) -> int:
     result.to_csv(out / "sweep.csv")
     fig = plot_sweep(result)
     fig.savefig(out / "sweep.png", dpi=110)
+    written = ["sweep.csv", "sweep.png", "scene.toml"] + _write_geometry(result, problem, out)
     if not args.quiet:
         print(result.table())
     wall = time.perf_counter() - t0
-    print(f"{result.summary()}; wall {wall:.2f} s; wrote {out}/sweep.csv, sweep.png, scene.toml")
+    print(f"{result.summary()}; wall {wall:.2f} s; wrote {out}/{', '.join(written)}")
     if not result.complete:
         print(f"error: sweep stopped early: {result.stopped}", file=sys.stderr)
         return EXIT_STOPPED
     return EXIT_OK
+
+
+def _write_geometry(result, problem, out: Path) -> list[str]:
+    """geometry.png (rest and last load) and, when meshio is installed, geometry.vtu."""
+    from .geometry import centrelines, write_vtk
+    from .plotting import plot_geometry
+
+    rest, last = (centrelines(result, i, problem.model) for i in (0, -1))
+    plot_geometry(rest, last).savefig(out / "geometry.png", dpi=110)
+    if importlib.util.find_spec("meshio") is None:
+        print("note: meshio is not installed (pip install 'woven_nlp[geometry]'): "
+              "geometry.vtu not written", file=sys.stderr)
+        return ["geometry.png"]
+    write_vtk(out / "geometry.vtu", last, rest)
+    return ["geometry.png", "geometry.vtu"]
 
 
 def cmd_sensitivity(args) -> int:
@@ -148,7 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
     p = sub.add_parser("presets", help="list the built-in scenes")
     p.set_defaults(func=cmd_presets)
-    p = sub.add_parser("sweep", help="solve a load sweep; write CSV, figure and resolved scene")
+    p = sub.add_parser("sweep", help="solve a load sweep; write CSV, figures, yarn "
+                                     "centrelines (VTK) and resolved scene")
     add_scene_options(p)
     p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
     p.add_argument("--quiet", action="store_true", help="only the summary line")

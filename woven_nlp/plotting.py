@@ -118,3 +118,60 @@ def plot_parameter_ranking(ranking: dict, title: str = ""):
     ax.legend(fontsize=8, title="hatched: negative", title_fontsize=7)
     ax.set_title(title)
     return fig
+
+
+def height_exaggeration(*geometries) -> float:
+    """The factor f (1, 2, 5 × 10ⁿ) by which heights are drawn: the smallest one that makes
+    the drawn height range at least a sixth of the larger in-plane extent."""
+    pts = np.concatenate([y.points_m for g in geometries for y in g.yarns])
+    extent = max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]))
+    height = max(np.ptp(pts[:, 2]), 1e-300)
+    for f in (m * 10.0**e for e in range(0, 6) for m in (1, 2, 5)):
+        if f * height >= extent / 6.0:
+            return f
+    return 1e6
+
+
+def plot_geometry(rest, loaded):
+    """Yarn centrelines at rest (grey, dashed) and at the last load (warps blue, wefts red):
+    a 3-D view, the warps seen along y (x–z) and the wefts seen along x (y–z), heights
+    drawn × f (:func:`height_exaggeration`, stated on the axes). Returns the Figure."""
+    mm = 1e3
+    f = height_exaggeration(rest, loaded)
+    zlabel = f"z × {f:g} [mm]"
+    scale_note = f"heights exaggerated ×{f:g}" if f != 1 else "heights to scale"
+    fig = plt.figure(figsize=(12, 10), constrained_layout=True)
+    grid = fig.add_gridspec(3, 1, height_ratios=[2.2, 1, 1])
+    ax = fig.add_subplot(grid[0], projection="3d")
+    colours = {"warp": "C0", "weft": "C3"}
+    for g, style in ((rest, dict(color="0.6", lw=0.8, ls="--")), (loaded, dict(lw=1.6))):
+        for y in g.yarns:
+            p = mm * y.points_m
+            kw = dict(style) if g is rest else dict(style, color=colours[y.family])
+            ax.plot(p[:, 0], p[:, 1], f * p[:, 2], **kw)
+    pts = mm * np.concatenate([y.points_m for y in loaded.yarns + rest.yarns])
+    ax.set_box_aspect((np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), max(f * np.ptp(pts[:, 2]), 1e-9)))
+    ax.set_xlabel("x (warp direction) [mm]")
+    ax.set_ylabel("y (weft direction) [mm]")
+    ax.set_zlabel(zlabel)
+    ax.zaxis.set_major_locator(plt.MaxNLocator(3))
+    ax.set_title(f"{loaded.domain}: rest (grey, dashed) and P_warp = {loaded.load_warp_N:g} N, "
+                 f"P_weft = {loaded.load_weft_N:g} N (warps blue, wefts red); {scale_note}")
+    for row, fam in ((1, "warp"), (2, "weft")):
+        ax = fig.add_subplot(grid[row])
+        axis = 0 if fam == "warp" else 1
+        for g, style in ((rest, dict(color="0.6", lw=0.8, ls="--")),
+                         (loaded, dict(color=colours[fam], lw=1.4))):
+            for i, y in enumerate(g.family(fam)):
+                p = mm * y.points_m
+                label = (f"{fam}s at {'rest' if g is rest else 'the last load'}"
+                         if i == 0 else None)
+                ax.plot(p[:, axis], f * p[:, 2], label=label, **style)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel(f"{'x' if fam == 'warp' else 'y'} along the {fam}s [mm]")
+        ax.set_ylabel(zlabel)
+        ax.set_title(f"{fam}s seen along {'y' if fam == 'warp' else 'x'} "
+                     f"({'x–z' if fam == 'warp' else 'y–z'} plane; {scale_note})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    return fig
