@@ -108,12 +108,12 @@ def test_finite_patch_lengths_heights_and_contacts(finite):
         reactions = np.asarray(state.values["reaction_N"]).reshape(j_count, k_count, order="F")
         for y in warps:
             # integrated heights at the crossings = the NLP's own height unknowns; ends at z = 0
-            np.testing.assert_allclose(y.height_m[y.crossing_nodes], views["height_warp"][:, y.index],
-                                       rtol=0, atol=SOLVER_M)
+            np.testing.assert_allclose(y.height_m[y.crossing_nodes],
+                                       views["height_warp"][:, y.index], rtol=0, atol=SOLVER_M)
             assert y.height_m[0] == 0.0 and abs(y.height_m[-1]) < SOLVER_M
         for y in wefts:
-            np.testing.assert_allclose(y.height_m[y.crossing_nodes], views["height_weft"][:, y.index],
-                                       rtol=0, atol=SOLVER_M)
+            np.testing.assert_allclose(y.height_m[y.crossing_nodes],
+                                       views["height_weft"][:, y.index], rtol=0, atol=SOLVER_M)
         # every crossing: centre lines D − d apart, the warp on top where j + k is even
         comp = (np.asarray(state.values["compression_warp_m"])
                 + np.asarray(state.values["compression_weft_m"])).reshape(j_count, k_count,
@@ -151,8 +151,12 @@ def test_vtk_file_reads_back(finite, tmp_path):
     np.testing.assert_allclose(mesh.point_data["height_m"], mesh.points[:, 2])
     np.testing.assert_allclose(mesh.point_data["displacement_from_rest_m"],
                                mesh.points - np.concatenate([y.points_m for y in rest.yarns]))
-    # point forces of all warps = all crossings' reactions
+    # the reactions on the warps' crossing nodes are every crossing's once
     warp_nodes = mesh.point_data["yarn"] < k_count
+    on_crossings = mesh.point_data["crossing_reaction_N"][warp_nodes]
+    np.testing.assert_allclose(np.sort(on_crossings[np.isfinite(on_crossings)]),
+                               np.sort(finite.states[-1].values["reaction_N"]), rtol=1e-12)
+    # point forces of all warps = all crossings' reactions
     assert mesh.point_data["contact_force_N"][warp_nodes].sum() == pytest.approx(
         np.sum(finite.states[-1].values["reaction_N"]), rel=1e-12)
 

@@ -135,7 +135,8 @@ def test_toml_round_trip_of_both_forms():
                         ("[[1, 0, 0], [0, 1, 0], [0, 0, 1]]", ((1, 0, 0), (0, 1, 0), (0, 0, 1)))):
         base = NO_PATTERN.replace("warp_count = 16", "warp_count = 12").replace(
             "weft_count = 16", "weft_count = 12")
-        scene = loads_scene(base.replace("weft_count = 12\n", f"weft_count = 12\npattern = {text}\n"))
+        scene = loads_scene(base.replace("weft_count = 12\n",
+                                         f"weft_count = 12\npattern = {text}\n"))
         assert scene.weave.pattern == value
         written = scene.to_toml()
         assert tomllib.loads(written)["weave"]["pattern"] == (

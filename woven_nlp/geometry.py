@@ -206,12 +206,15 @@ def write_vtk(path, loaded: Geometry, rest: Geometry | None = None) -> None:
     """The centrelines of ``loaded`` as a VTK unstructured grid (``.vtu``) written by meshio:
     each yarn a chain of line cells (meshio has no poly-line cell) tagged by the cell
     fields ``yarn`` (0.. over warps then wefts) and ``family`` (0 warp, 1 weft); point
-    fields ``height_m``, ``axial_displacement_m``, ``contact_force_N``, ``yarn`` and, with
-    ``rest``, ``displacement_from_rest_m`` (vector: loaded − rest position of the node)."""
+    fields ``height_m``, ``axial_displacement_m``, ``contact_force_N``,
+    ``crossing_reaction_N`` (the reaction N on each crossing node, NaN on the other
+    nodes), ``yarn`` and, with ``rest``, ``displacement_from_rest_m`` (vector: loaded −
+    rest position of the node)."""
     import meshio
 
     points, lines, yarn_id, family, fields = [], [], [], [], {
-        "height_m": [], "axial_displacement_m": [], "contact_force_N": [], "yarn": []}
+        "height_m": [], "axial_displacement_m": [], "contact_force_N": [],
+        "crossing_reaction_N": [], "yarn": []}
     start = 0
     for i, y in enumerate(loaded.yarns):
         n = y.points_m.shape[0]
@@ -223,6 +226,9 @@ def write_vtk(path, loaded: Geometry, rest: Geometry | None = None) -> None:
         fields["height_m"].append(y.height_m)
         fields["axial_displacement_m"].append(y.axial_displacement_m)
         fields["contact_force_N"].append(y.contact_force_N)
+        reaction = np.full(n, np.nan)
+        reaction[y.crossing_nodes] = y.crossing_reaction_N
+        fields["crossing_reaction_N"].append(reaction)
         fields["yarn"].append(np.full(n, float(i)))
         start += n
     point_data = {k: np.concatenate(v) for k, v in fields.items()}
