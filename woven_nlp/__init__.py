@@ -9,6 +9,9 @@ physics as implemented is defined in MODEL.md (see the README).
 """
 
 from . import contact, fourier, kawabata, presets
+from .fit_data import Curve, DataError, parse_curve, read_curve
+from .fitting import FitError, fit
+from .fit_stats import FitResult
 from .loadpath import SweepError, build_problem, sweep
 from .results import SweepResult
 from .scene import Scene, SceneError, load_scene, loads_scene
@@ -17,6 +20,7 @@ from .sensitivities import SensitivityResult, sensitivity
 __version__ = "0.1.0"
 
 
-__all__ = ["Scene", "SceneError", "SensitivityResult", "SweepError", "SweepResult",
-           "build_problem", "contact", "fourier", "kawabata", "load_scene", "loads_scene",
-           "presets", "sensitivity", "sweep"]
+__all__ = ["Curve", "DataError", "FitError", "FitResult", "Scene", "SceneError",
+           "SensitivityResult", "SweepError", "SweepResult", "build_problem", "contact", "fit",
+           "fourier", "kawabata", "load_scene", "loads_scene", "parse_curve", "presets",
+           "read_curve", "sensitivity", "sweep"]
