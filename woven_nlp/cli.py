@@ -1,14 +1,17 @@
-"""Command line: ``woven-nlp presets | sweep | sensitivity`` (also ``python -m woven_nlp``).
+"""Command line: ``woven-nlp presets | sweep | sensitivity | fit`` (also ``python -m woven_nlp``).
 
 Exit status: 0 success; 2 bad input (one line on stderr, nothing written);
 3 the sweep stopped early (partial CSV of the converged increments written,
-the message names the load that failed).
+the message names the load that failed), or the fit stopped without
+convergence (the best point so far written, named as such).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
 import sys
 import time
 import tomllib
@@ -131,6 +134,79 @@ def cmd_sensitivity(args) -> int:
     return EXIT_OK
 
 
+def _write_files(out: Path, writers: dict) -> None:
+    """Each file written to a hidden temporary name in ``out``, then all renamed into place
+    (a reader never sees a half-written file; on an error none is renamed)."""
+    out.mkdir(parents=True, exist_ok=True)
+    done = {}
+    try:
+        for name, write in writers.items():
+            tmp = out / f".{name}.tmp"
+            write(tmp)
+            done[name] = tmp
+    except BaseException:
+        for tmp in done.values():
+            tmp.unlink(missing_ok=True)
+        raise
+    for name, tmp in done.items():
+        os.replace(tmp, out / name)
+
+
+def _noise_options(items) -> dict[str, float]:
+    noise = {}
+    for item in items:
+        column, sep, value = item.partition("=")
+        try:
+            sigma = float(value)
+        except ValueError:
+            sigma = math.nan
+        if not sep or not (math.isfinite(sigma) and sigma > 0):
+            raise InputError(f"--noise expects COLUMN=SIGMA with SIGMA > 0 (got {item!r})")
+        noise[column.strip()] = sigma
+    return noise
+
+
+def cmd_fit(args) -> int:
+    from .fit_data import read_curve
+    from .fitting import check_parameters, fit
+    from .plotting import plot_fit
+    from .scene import dumps_toml
+
+    scene = resolve_scene(args)
+    params = check_parameters(scene, args.param)
+    noise = _noise_options(args.noise)
+    curves = [read_curve(path, sample_width_m=args.sample_width,
+                         gauge_length_m=args.gauge_length) for path in args.data]
+    out = Path(args.out)
+    res = fit(scene, curves, params, noise=noise, max_evaluations=args.max_evaluations)
+    state = ("fitted" if res.converged else
+             f"BEST POINT SO FAR, the fit did not converge ({res.message})")
+    header = (f"{state}: {', '.join(params)} to {', '.join(args.data)} by woven-nlp fit, "
+              f"started from {scene.name}")
+    _write_files(out, {
+        "fitted-scene.toml": lambda t: t.write_text(dumps_toml(res.scene.to_dict(), header)),
+        "fit.csv": res.to_csv,
+        "correlation.csv": res.correlation_to_csv,
+        "singular_values.csv": res.singular_values_to_csv,
+        "fit.png": lambda t: plot_fit(res).savefig(t, format="png", dpi=110),
+    })
+    print(res.table())
+    s = res.stats
+    print("singular values of the weighted Jacobian in ln p: "
+          + ", ".join(f"{v:.4g}" for v in s.singular_values))
+    for line in res.combinations():
+        print(f"not determined by the data: {line}")
+    for note in res.notes:
+        print(f"note: {note}")
+    print(f"{res.summary()}; wrote {out}/fitted-scene.toml, fit.csv, fit.png, "
+          "correlation.csv, singular_values.csv")
+    if not res.converged:
+        print(f"error: the fit stopped without convergence: {res.message}; "
+              f"{out}/fitted-scene.toml holds the best point so far", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr and exit status 2."""
 
@@ -164,6 +240,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a result column to differentiate (repeatable; default all)")
     p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
     p.set_defaults(func=cmd_sensitivity)
+    p = sub.add_parser("fit", help="fit scene constants to measured curves; write the fitted "
+                                   "scene, parameters with error bars and a figure")
+    add_scene_options(p)
+    p.add_argument("--data", action="append", required=True, metavar="FILE",
+                   help="a measured curve, CSV with units in the column names (repeatable; "
+                        "README: Fitting to measurements)")
+    p.add_argument("--param", action="append", required=True, metavar="KEY",
+                   help="a scene constant to fit, e.g. warp.bending_stiffness_Nm2 (repeatable); "
+                        "its scene value is the start")
+    p.add_argument("--noise", action="append", default=[], metavar="COLUMN=SIGMA",
+                   help="standard deviation of a measured column's noise, in its unit "
+                        "(default: the data's header, else estimated from the residuals)")
+    p.add_argument("--sample-width", type=float, metavar="M",
+                   help="width of the sample for a force_warp_N column [m]")
+    p.add_argument("--gauge-length", type=float, metavar="M",
+                   help="gauge length for elongation columns [m]")
+    p.add_argument("--max-evaluations", type=int, default=100, metavar="N",
+                   help="model evaluations before the fit stops unconverged (default 100)")
+    p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
+    p.set_defaults(func=cmd_fit)
     return parser
 
 
@@ -175,11 +271,13 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT if exc.code else EXIT_OK
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    from .fit_data import DataError
+    from .fitting import FitError
     from .loadpath import SweepError
 
     try:
         return args.func(args)
-    except (SceneError, InputError) as exc:
+    except (SceneError, InputError, DataError, FitError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SweepError as exc:

@@ -19,8 +19,8 @@ underscore), so a sweep's own ``sweep.csv`` is valid data:
 
 Header lines before the column names, ``# key = value``: ``yarn``,
 ``sample_width_m``, ``gauge_length_m``, ``noise_<column>`` (the standard
-deviation of that column's measurement noise, in its unit). Other lines
-starting with ``#`` are comments. Every problem is a :class:`DataError`
+deviation of that column's measurement noise, in its unit); another single
+word before ``=`` is an error. Other lines starting with ``#`` are comments. Every problem is a :class:`DataError`
 whose one-line message names the file, and the row or column.
 """
 
@@ -29,6 +29,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,6 +44,9 @@ COMPRESSION_COLUMNS = ("force_N", "compression_m")
 HEADER_KEYS = ("yarn", "sample_width_m", "gauge_length_m")
 _OWN = ("force_warp_N", "elongation_warp_m", "elongation_weft_m", *COMPRESSION_COLUMNS)
 KNOWN_COLUMNS = tuple(dict.fromkeys((*COLUMNS, *_OWN)))
+
+
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class DataError(ValueError):
@@ -125,9 +129,9 @@ def _header(lines: list[str], source: str) -> tuple[dict, dict, int]:
         if not stripped.startswith("#"):
             return meta, noise, i
         body = stripped.lstrip("#").strip()
-        if "=" not in body:
+        key, _, value = (t.strip() for t in body.partition("="))
+        if not _ or not _IDENTIFIER.fullmatch(key):
             continue  # a comment
-        key, value = (t.strip() for t in body.split("=", 1))
         if key.startswith("noise_"):
             noise[key[len("noise_"):]] = _positive_header(key, value, source)
         elif key == "yarn":

@@ -275,7 +275,9 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
         raise DataError("no data given")
     blocks = _blocks(scene, curves, params, noise)
     model = _Model(scene, blocks, params, tol)
-    theta0 = np.log([_value(scene, k) for k in params])
+    start = np.array([_value(scene, k) for k in params])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        theta0 = np.log(start)
     if not np.all(np.isfinite(theta0)):
         raise FitError("every fit parameter must start at a positive value")
     bounds = (theta0 - math.log(bound_factor), theta0 + math.log(bound_factor))
@@ -342,7 +344,7 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
                   for b, m in zip(blocks, state["model"])]
     notes = [f"{c.source}: {', '.join(c.ignored)} not fitted (the same deformation as "
              f"{', '.join(c.measured)})" for c in curves if c.ignored]
-    return FitResult(scene=fitted, start_scene=scene, params=params, start=np.exp(theta0),
+    return FitResult(scene=fitted, start_scene=scene, params=params, start=start,
                      values=np.exp(theta), stats=st, curves=curves_out, converged=converged,
                      message=message, iterations=iterations, evaluations=model.evaluations,
                      jacobians=model.jacobians, sweeps=model.sweeps,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg", force=False)
@@ -117,4 +119,50 @@ def plot_parameter_ranking(ranking: dict, title: str = ""):
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=8, title="hatched: negative", title_fontsize=7)
     ax.set_title(title)
+    return fig
+
+
+_FIT_LABELS = {"load_warp_N": "warp tension per yarn P_wa [N]",
+               "force_N": "contact force N [N]",
+               "du_warp_m": ("warp elongation Δu (whole yarn)", "mm", 1e3),
+               "du_weft_m": ("weft elongation Δu (whole yarn)", "mm", 1e3),
+               "strain_warp": ("warp strain", "%", 1e2),
+               "strain_weft": ("weft strain", "%", 1e2),
+               "elongation_warp_m": ("warp elongation (gauge length)", "mm", 1e3),
+               "elongation_weft_m": ("weft elongation (gauge length)", "mm", 1e3),
+               "compression_m": ("yarn compression d", "µm", 1e6)}
+
+
+def plot_fit(fit_result):
+    """Per measured column: data (markers) against the fitted model at the measured
+    loads (line), and below it the residuals data − model with ±σ. Returns the Figure."""
+    curves = fit_result.curves
+    n = len(curves)
+    fig, axes = plt.subplots(2, n, figsize=(5 * n, 6.4), squeeze=False, sharex="col",
+                             gridspec_kw={"height_ratios": [2.2, 1]}, constrained_layout=True)
+    for k, c in enumerate(curves):
+        name, unit, scale = _FIT_LABELS[c["column"]]
+        if unit == "mm" and np.max(np.abs(c["data"])) < 1e-4:
+            unit, scale = "µm", 1e6  # a weft's small contraction
+        x = np.asarray(c["load"])
+        top, bottom = axes[0, k], axes[1, k]
+        top.plot(x, scale * c["data"], "ko", ms=4, label="data")
+        top.plot(x, scale * c["model"], "C3-", lw=1.5, label="fitted model")
+        top.set_ylabel(f"{name} [{unit}]")
+        top.set_title(f"{Path(c['source']).name}: {c['column']}"
+                      + (f" ({c['yarn']})" if c.get("yarn") else ""), fontsize=9)
+        top.grid(alpha=0.3)
+        top.legend(fontsize=8)
+        bottom.plot(x, scale * (c["data"] - c["model"]), "ko", ms=3)
+        bottom.axhline(0.0, color="C3", lw=1)
+        sig = scale * c["sigma"]
+        bottom.axhspan(-sig, sig, color="C0", alpha=0.15,
+                       label=f"±σ ({'estimated' if c['sigma_estimated'] else 'given'})")
+        bottom.set_xlabel(_FIT_LABELS[c["load_column"]])
+        bottom.set_ylabel(f"data − model [{unit}]")
+        bottom.grid(alpha=0.3)
+        bottom.legend(fontsize=8)
+    state = "" if fit_result.converged else "  — NOT CONVERGED (best point so far)"
+    fig.suptitle(f"{fit_result.scene.name}: fit of {', '.join(fit_result.params)}{state}",
+                 fontsize=10)
     return fig
