@@ -168,6 +168,8 @@ class _Model:
         """∂r/∂ln p: sensitivities on the sweeps of the residuals, times p (chain rule)."""
         state = self._state(theta)
         self.jacobians += 1
+        log.info("fit: Jacobian %d at %s", self.jacobians,
+                 ", ".join(f"{k} = {math.exp(t):.6g}" for k, t in zip(self.params, theta)))
         scene = state["scene"]
         p = np.exp(np.asarray(theta, float))
         sens = {}
