@@ -134,3 +134,17 @@ def test_bench_increment_calls_runs_and_the_floor_is_below_the_compiled_cost(cap
         compiled = float(line.split("compiled per increment ")[1].split(" us")[0])
         floor = float(line.split("floor ")[1].split(" us")[0])
         assert 0 < floor < compiled, line  # the floor is a part of what an increment computes
+
+
+def test_bench_fit_smoke(capsys):
+    """The fit benchmark's recovery (4 loads) converges to the truth and counts one sweep per
+    model evaluation (one tensile load path)."""
+    import re
+
+    _script("bench_fit").main(["--points", "4"])
+    line = capsys.readouterr().out
+    assert "converged True" in line
+    evaluations, sweeps = map(int, re.search(r"(\d+) model evaluations, (\d+) sweeps",
+                                             line).groups())
+    assert evaluations == sweeps > 0
+    assert float(re.search(r"worst relative error (\S+)", line).group(1)) < 1e-6
