@@ -148,3 +148,26 @@ def test_sample_force_and_elongation_give_the_per_yarn_fit(tmp_path):
     np.testing.assert_allclose(b.values, a.values, rtol=1e-9)  # both at the truth to 1e-9
     with pytest.raises(FitError, match="weave.warp_spacing_m"):
         fit(start, [read_curve(tmp_path / "s.csv")], ["weave.warp_spacing_m"])
+
+
+def test_jacobian_in_log_parameters_matches_central_differences(tmp_path):
+    """The fit's ∂r/∂ln p (sensitivities × p) against central differences of whole sweeps,
+    for a tensile curve and a compression curve together."""
+    from woven_nlp.fitting import _blocks, _Model
+
+    truth = pet_scene()
+    keys = ["warp.bending_stiffness_Nm2", "warp.kawabata_K_m_per_N", "weave.weft_spacing_m",
+            "weft.diameter_m"]
+    curves = [read_curve(tensile_csv(truth, tmp_path / "t.csv")),
+              compression_curve(6, C_WARP, K_WARP, L_C)]
+    model = _Model(truth, _blocks(truth, curves, keys, None), keys, 1e-12)
+    theta = np.log([truth.warp.bending_stiffness_Nm2, K_WARP, truth.weave.weft_spacing_m,
+                    truth.weft.diameter_m])
+    exact = model.jacobian(theta)
+    h = 1e-5  # central difference: truncation ~h² = 1e-10, solver noise 1e-12/h = 1e-7
+    for j in range(len(keys)):
+        step = np.zeros(len(keys))
+        step[j] = h
+        fd = (model.residuals(theta + step) - model.residuals(theta - step)) / (2 * h)
+        scale = np.max(np.abs(exact[:, j]))
+        assert np.max(np.abs(fd - exact[:, j])) < 1e-5 * scale, keys[j]

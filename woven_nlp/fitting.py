@@ -29,6 +29,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -156,7 +157,7 @@ class _Model:
             return np.asarray(kawabata.compression_from_force(
                 b.load, yarn.kawabata_C_m, yarn.kawabata_K_m_per_N, other.diameter_m), float)
         _, _, result, index = state["runs"][self._alpha(b, scene)]
-        rows = [index.get(float(v), 0) for v in b.load]
+        rows = [index[float(v)] for v in b.load]
         column, factor = _model_column(b)
         return factor * result[column][rows]
 
@@ -185,7 +186,7 @@ class _Model:
             else:
                 s = sens[self._alpha(b, scene)]
                 _, _, _, index = state["runs"][self._alpha(b, scene)]
-                rows = [index.get(float(v), 0) for v in b.load]
+                rows = [index[float(v)] for v in b.load]
                 column, factor = _model_column(b)
                 d = factor * np.stack([s.d(column, k)[rows] for k in self.params], axis=1)
                 if not np.all(np.isfinite(d)):
@@ -224,6 +225,9 @@ def _kawabata_jacobian(b: _Block, scene: Scene, params) -> np.ndarray:
 def _blocks(scene: Scene, curves: list[Curve], params: list[str], noise) -> list[_Block]:
     blocks = []
     noise = dict(noise or {})
+    for column, sigma in noise.items():
+        if not (math.isfinite(sigma) and sigma > 0):
+            raise FitError(f"the noise of {column} must be a positive number (got {sigma})")
     used = set()
     for c in curves:
         if c.kind == "tensile" and c.load_column == "force_warp_N" \
@@ -271,8 +275,9 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
         raise FitError("fitting needs scipy: pip install 'woven_nlp[fit]'") from None
     t0 = time.perf_counter()
     params = check_parameters(scene, params)
-    curves = [c if isinstance(c, Curve) else read_curve(c) for c in
-              ([data] if isinstance(data, Curve) else data)]
+    if isinstance(data, (Curve, str, Path)):
+        data = [data]
+    curves = [c if isinstance(c, Curve) else read_curve(c) for c in data]
     if not curves:
         raise DataError("no data given")
     blocks = _blocks(scene, curves, params, noise)
@@ -346,6 +351,10 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
                   for b, m in zip(blocks, state["model"])]
     notes = [f"{c.source}: {', '.join(c.ignored)} not fitted (the same deformation as "
              f"{', '.join(c.measured)})" for c in curves if c.ignored]
+    for key, t, lo, hi in zip(params, theta, *bounds):
+        if min(t - lo, hi - t) < 1e-9:
+            notes.append(f"{key} ended at its bound (start × {bound_factor:g}^±1): its "
+                         "interval is not a confidence interval")
     return FitResult(scene=fitted, start_scene=scene, params=params, start=start,
                      values=np.exp(theta), stats=st, curves=curves_out, converged=converged,
                      message=message, iterations=iterations, evaluations=model.evaluations,
