@@ -318,6 +318,8 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
     theta, n_p, n = theta0, len(params), r0.size
     converged, message, iterations = False, "", 0
     for rnd in range(MAX_REWEIGHTS + 1):
+        if rnd and model.evaluations >= max_evaluations:
+            break  # the weights of the last converged pass stand
         try:
             res = least_squares(fun, theta, jac=jac, bounds=bounds, method="trf",
                                 ftol=fit_tol, xtol=fit_tol, gtol=fit_tol,
@@ -333,6 +335,9 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
         changed = _reestimate(model, theta, blocks, n_p, n)
         if not changed or len(blocks) == 1:
             break
+    estimated = any(b.estimated for b in blocks)
+    if estimated:  # σ from the residuals at the reported point (idempotent after a pass)
+        _reestimate(model, theta, blocks, n_p, n)
     state = model._state(theta)
     try:
         jw = model.jacobian(theta)
@@ -340,7 +345,7 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
         jw = np.zeros((n, n_p))
         message = f"{message}; no Jacobian at the best point: {exc}"
     dof = n - n_p
-    st = statistics(jw, any(b.estimated for b in blocks), dof)
+    st = statistics(jw, estimated, dof)
     fitted = state["scene"].with_values({"name": f"{scene.name}-fit" if converged
                                          else f"{scene.name}-best-unconverged"})
     curves_out = [{"source": b.curve.source, "column": b.column,
