@@ -4,9 +4,11 @@ import csv
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from woven_nlp.cli import main
+from woven_nlp.fit_data import read_curve
 from woven_nlp.scene import load_scene
 
 from fit_curves import pet_scene, tensile_csv
@@ -138,3 +140,26 @@ def test_missing_data_file_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "cannot read" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_example_files_are_what_their_script_writes(tmp_path):
+    """examples/ is reproducible from its stated preset, noise and seed (values to 1e-9 of the
+    column's size: the sweep solves to IPOPT tol 1e-10)."""
+    import importlib
+    import sys
+
+    sys.path.insert(0, str(EXAMPLES.parent / "scripts"))
+    try:
+        make = importlib.import_module("make_fit_examples").make
+    finally:
+        sys.path.pop(0)
+    for written in make(tmp_path):
+        new, old = read_curve(written), read_curve(EXAMPLES / written.name)
+        assert (new.kind, new.yarn, list(new.measured), list(new.noise)) == \
+            (old.kind, old.yarn, list(old.measured), list(old.noise))
+        np.testing.assert_allclose(new.load, old.load, rtol=1e-12)
+        for column in old.measured:
+            size = np.max(np.abs(old.measured[column]))
+            np.testing.assert_allclose(new.measured[column], old.measured[column], rtol=0,
+                                       atol=1e-9 * size)
+            assert new.noise[column] == pytest.approx(old.noise[column], rel=1e-9)
