@@ -643,7 +643,7 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     if kind != "unit-cell":
         from .patch_problem import PatchProblem
 
-        return PatchProblem(scene, kind, tol=tol, reason=reason, **solver_options)
+        return PatchProblem(scene, kind, tol=tol, reason=reason, newton=newton, **solver_options)
     t0 = time.perf_counter()
     model = build_unit_cell(scene, compression_variable)
     solver = Solver(model, tol=tol, **solver_options)

@@ -277,10 +277,11 @@ class PatchModel:
     layout_warp: YarnLayout
     layout_weft: YarnLayout
     length_unit_m: float
-    x: ca.SX
-    p: ca.SX
-    f: ca.SX
-    g: ca.SX
+    #: the decision vector and parameters of the mapped MX graph (no expansion)
+    x_mx: ca.MX
+    p_mx: ca.MX
+    #: (x, p) ↦ (V/(1 N·L), g): the mapped graph, expanded to SX on first use (IPOPT)
+    core: ca.Function
     lbx: np.ndarray
     ubx: np.ndarray
     lbg: np.ndarray
@@ -297,6 +298,22 @@ class PatchModel:
     @property
     def periodic(self) -> bool:
         return self.kind == "periodic-patch"
+
+    def _expanded(self) -> tuple:
+        """(x, p, f, g) as SX: the whole patch expanded (for IPOPT and the KKT of the
+        fallback path only; the joint Newton of woven_nlp.patch_newton never needs it)."""
+        cached = getattr(self, "_sx", None)
+        if cached is None:
+            x = ca.SX.sym("x", self.x_mx.numel())
+            p = ca.SX.sym("p", self.p_mx.numel())
+            f, g = self.core.expand()(x, p)
+            cached = self._sx = (x, p, f, g)
+        return cached
+
+    x = property(lambda self: self._expanded()[0])
+    p = property(lambda self: self._expanded()[1])
+    f = property(lambda self: self._expanded()[2])
+    g = property(lambda self: self._expanded()[3])
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -442,18 +459,15 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
         start += e.numel()
     g_mx = ca.vertcat(*(e for _, e in g_parts))
 
-    # expand the mapped MX graph to SX in C++ (no Python loop over yarns)
-    core = ca.Function("patch_core", [x_mx, p_mx], [potential / scale, g_mx]).expand()
-    x = ca.SX.sym("x", x_mx.numel())
-    p = ca.SX.sym("p", p_mx.numel())
-    f, g = core(x, p)
+    # the mapped MX graph; expanded to SX in C++ (no Python loop over yarns) on first use
+    core = ca.Function("patch_core", [x_mx, p_mx], [potential / scale, g_mx])
 
-    n = x.numel()
+    n = x_mx.numel()
     lbx, ubx = np.full(n, -np.inf), np.full(n, np.inf)
     for name in ("compression_warp", "compression_weft"):
         if name in slices:
             lbx[slices[name]], ubx[slices[name]] = 0.0, 1.0 - XI_MARGIN
-    lbg, ubg = np.zeros(g.numel()), np.zeros(g.numel())
+    lbg, ubg = np.zeros(g_mx.numel()), np.zeros(g_mx.numel())
     ubg[g_slices["gap"]] = np.inf
 
     lam_mx = ca.MX.sym("lam_g", g_mx.numel())
@@ -476,9 +490,9 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
         "max_angle_rad": ca.mmax(ca.horzcat(wa["max_angle"], we["max_angle"])),
     }
     out_fn = ca.Function("outputs", [x_mx, p_mx, lam_mx], list(named.values()),
-                         ["x", "p", "lam_g"], list(named)).expand()
+                         ["x", "p", "lam_g"], list(named))
     patch_derivative = ca.Function("patch_derivative", [x_mx, p_mx, lam_mx], [dlda],
-                                   ["x", "p", "lam_g"], ["dL_da"]).expand()
+                                   ["x", "p", "lam_g"], ["dL_da"])
     kappa = ca.vertcat(ca.vec(sg * wa["turning"]), ca.vec(-sg * we["turning"].T))
     # derivatives along the uniform change of all a_wa and of all a_we (patch Newton)
     seed = np.zeros((p_mx.numel(), 2))
@@ -486,13 +500,13 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     seed[p_slices["semi_axes"].start + n_c:p_slices["semi_axes"].stop, 1] = 1.0
     curvature = ca.Function("curvature", [x_mx, p_mx],
                             [kappa, ca.jacobian(kappa, x_mx), ca.jtimes(kappa, p_mx, ca.DM(seed))],
-                            ["x", "p"], ["kappa", "dkappa_dx", "dkappa_da_uniform"]).expand()
+                            ["x", "p"], ["kappa", "dkappa_dx", "dkappa_da_uniform"])
     yarn_values = ca.Function("yarn_values", [x_mx, p_mx],
                               [wa["rest_lengths"], we["rest_lengths"]],
-                              ["x", "p"], ["warp", "weft"]).expand()
+                              ["x", "p"], ["warp", "weft"])
     return PatchModel(
         scene=scene, kind=kind, layout_warp=lay_wa, layout_weft=lay_we, length_unit_m=unit,
-        x=x, p=p, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,
+        x_mx=x_mx, p_mx=p_mx, core=core, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,
         p_slices=p_slices, g_slices=g_slices, outputs=out_fn,
         patch_derivative=patch_derivative, curvature=curvature, yarn_values=yarn_values,
         sign=sign,

@@ -47,6 +47,7 @@ from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .patch import PatchModel, build_patch, turning_at
+from .patch_newton import PatchNewton
 from .predictor import predicted_start
 from .scene import Domain, Scene
 
@@ -62,14 +63,15 @@ class PatchProblem:
     :class:`woven_nlp.loadpath.Problem` for :func:`woven_nlp.loadpath.sweep`)."""
 
     def __init__(self, scene: Scene, kind: str, tol: float = DEFAULT_TOL, reason: str = "",
-                 **ipopt_extra):
-        from .loadpath import build_problem  # the unit cell gives S and the starting state
+                 newton: bool = True, **ipopt_extra):
+        from .loadpath import PATCH_TOL, build_problem  # the unit cell gives S and the start
 
         t0 = time.perf_counter()
         self.scene, self.kind, self.reason = scene, kind, reason
         self.model: PatchModel = build_patch(scene, kind)
-        # warm-start only: the rest state starts from the unit cell's solution and multipliers
-        self.solver = Solver(self.model, tol=tol, cold=False, **ipopt_extra)
+        self._tol, self._ipopt_extra = tol, ipopt_extra
+        self._solver = None  # IPOPT, built on first need (the fallback of the joint Newton)
+        self.newton = PatchNewton(self.model, tol, PATCH_TOL) if newton else None
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
         uniform = dataclasses.replace(
@@ -82,6 +84,13 @@ class PatchProblem:
         self.arc_lengths = np.zeros(2)
         self.rest_projection = np.zeros(k + j)
         self.build_seconds = time.perf_counter() - t0
+
+    @property
+    def solver(self) -> Solver:
+        """IPOPT on the expanded patch (warm-start only: every solve has a warm start)."""
+        if self._solver is None:
+            self._solver = Solver(self.model, tol=self._tol, cold=False, **self._ipopt_extra)
+        return self._solver
 
     @property
     def distributed(self) -> bool:
@@ -238,9 +247,35 @@ class PatchProblem:
 
     # ----------------------------------------------------------------- solves
     def solve_increment(self, load_warp, load_weft, history):
-        """The next state at this load from the extrapolated path (no joint Newton yet)."""
+        """The next state at this load: the joint Newton solve of x, λ and every patch
+        (woven_nlp.patch_newton) from the extrapolated path, else :meth:`solve_consistent`
+        (IPOPT and the patch iteration) from the same extrapolation."""
+        if self.newton is not None:
+            state = self._joint_newton(load_warp, load_weft,
+                                       self.newton.predicted(history, load_warp))
+            if state is not None:
+                return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)
         return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
+
+    def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None):
+        """The joint Newton solve from z0 as a State, or None."""
+        from .loadpath import State, folded
+
+        if z0 is None:
+            return None
+        p = self.parameters(load_warp, load_weft, np.zeros(2 * self.crossings), arc_lengths,
+                            targets)
+        found = self.newton.solve(p, z0)
+        if found is None:
+            return None
+        sol, a, dlda, z = found
+        values = self.evaluate(sol, self.parameters(load_warp, load_weft, a, arc_lengths,
+                                                    targets))
+        if folded(values):
+            return None
+        return State(load_warp, load_weft, a, sol, values, dlda, 1, sol.iterations,
+                     sol.seconds, newton_point=z)
 
     def solve_consistent(self, load_warp, load_weft, a_start, warm, arc_lengths=None,
                          targets=None):
@@ -307,8 +342,17 @@ class PatchProblem:
         targets = np.concatenate([np.full(k, j * sc.weave.weft_spacing_m),
                                   np.full(j, k * sc.weave.warp_spacing_m)])
         a0 = np.repeat(np.asarray(cell_rest.semi_axes, float), self.crossings)
-        start = self._tile(cell_rest, a0, targets)
-        sol, state = self.solve_consistent(0.0, 0.0, a0, start, self.arc_lengths, targets)
+        state = None
+        if self.newton is not None and np.all(a0 > 0.0):
+            # the tiled cell with the cell's contact multipliers (the closures' are then
+            # the first Newton step's, linear in them)
+            lam_g = np.zeros(self.model.lbg.size)
+            lam_g[self.model.g_slices["gap"]] = cell_rest.solution.lam_g[0]
+            z0 = self.newton.start(self._tile_primal(cell_rest), lam_g, a0)
+            state = self._joint_newton(0.0, 0.0, z0, self.arc_lengths, targets)
+        if state is None:
+            start = self._tile(cell_rest, a0, targets)
+            sol, state = self.solve_consistent(0.0, 0.0, a0, start, self.arc_lengths, targets)
         if state is None:
             raise SweepError(f"rest state of the {self.kind}: IPOPT failed ({sol.status})")
         self.rest_projection = np.concatenate([state.values["projected_warp_m"],
