@@ -67,6 +67,7 @@ from .nlp import DEFAULT_TOL, Solution, Solver
 from .predictor import predicted_start
 from .results import SweepResult, unit_cell_row
 from .scene import Scene, SceneError
+from .topology import topology_key
 
 log = logging.getLogger(__name__)
 
@@ -151,6 +152,21 @@ class Problem:
         f = m.reference_lengths
         self._l0_params = sorted({int(c) for o in range(f.n_out())
                                   for c in f.jac_sparsity(o, 0).get_col()})
+        self._midpoints = (None, None)
+
+    # ----------------------------------------------------------------- reuse
+    def rebind(self, scene: Scene) -> None:
+        """Point this built problem at ``scene``, a variant of the same topology
+        (:func:`woven_nlp.topology.topology_key` equal: only values read at solve time
+        differ), so that one build serves every variant of a study. Resets the scene
+        (also the model's, which fills p), the constant part of p and the rest state;
+        the next ``sweep(scene, problem=self)`` solves the rest state afresh."""
+        if topology_key(scene) != topology_key(self.scene):
+            raise ValueError(f"scene {scene.name!r} has another topology than the built "
+                             f"problem of {self.scene.name!r}: build a problem for it")
+        self.scene = self.model.scene = scene
+        self._p_constants = self.model.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
+        self.arc_lengths, self.rest_projection = np.zeros(2), np.zeros(2)
         self._midpoints = (None, None)
 
     def _patch_function(self) -> ca.Function:
