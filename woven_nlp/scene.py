@@ -198,6 +198,13 @@ def _all_keys() -> list[str]:
     return ["name"] + [f"{t}.{k}" for t, fs in _FIELDS.items() for k in fs]
 
 
+def key_types() -> dict[str, str]:
+    """Every dotted scene key and its value type: "float", "int", "bool", "str" or
+    "tuple[float, ...]" (the optional per-yarn load factors)."""
+    return {"name": "str", **{f"{t}.{k}": str(f.type).replace(" | None", "")
+                              for t, fs in _FIELDS.items() for k, f in fs.items()}}
+
+
 def _suggest(word: str, options: list[str]) -> str:
     near = difflib.get_close_matches(word, options, n=1, cutoff=0.5)
     return f" (did you mean {near[0]!r}?)" if near else ""

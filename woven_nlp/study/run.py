@@ -1,0 +1,208 @@
+"""Running a study over any ``concurrent.futures.Executor``, resumably.
+
+The variants not yet in ``out`` (study.csv of an earlier run or the journals
+of an interrupted one, :mod:`woven_nlp.study.table`) are cut into chunks and
+sent to the executor: in-process for one worker, a process pool over the cores
+by default (the ``forkserver`` start method: a forked child of a process whose
+OpenBLAS or CasADi threads are running may hang), or a Dask cluster
+(``distributed.Client(address).get_executor()``, or any executor passed in).
+Each chunk's rows are journalled as it finishes, in whatever order; the tables
+are compacted in variant order when every variant is done. A variant's row does
+not depend on the worker or on the variants solved before it there
+(loadpath.Problem.rebind resets every scene value), so serial, pool and Dask
+runs write the same table.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import os
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from .outputs import CURVE_HEAD, scalar_names
+from .sampling import variants
+from .study_file import Study, StudyError
+from .table import Journal, StudyTable, cell, read_rows, write_table
+from .worker import Task, run_chunk
+
+log = logging.getLogger(__name__)
+
+TABLE, CURVES = "study.csv", "curves.csv"
+JOURNAL, CURVES_JOURNAL = "study.journal.csv", "curves.journal.csv"
+#: Largest chunk by default (a stop loses at most the chunks in flight).
+MAX_CHUNK = 32
+
+
+@dataclass
+class Progress:
+    done: int          # variants finished, this run and kept from earlier runs
+    failed: int        # of those, not ok (failed or stopped)
+    total: int
+    computed: int      # finished in this run
+    elapsed_s: float   # of this run
+
+    @property
+    def rate(self) -> float:
+        """Variants per second in this run."""
+        return self.computed / self.elapsed_s if self.elapsed_s > 0 else 0.0
+
+    @property
+    def seconds_left(self) -> float:
+        return (self.total - self.done) / self.rate if self.rate > 0 else math.inf
+
+    def line(self) -> str:
+        left = "?" if math.isinf(self.seconds_left) else f"{self.seconds_left:.0f} s"
+        return (f"study: {self.done}/{self.total} done, {self.failed} failed, "
+                f"{self.rate:.1f} variants/s, {left} left")
+
+
+@dataclass
+class StudyRun:
+    table: StudyTable
+    out: Path
+    computed: int                    # variants solved in this run
+    kept: int                        # variants kept from an earlier run
+    builds: dict[str, int] = field(default_factory=dict)  # worker -> problems built
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> int:
+        return int(sum(s != "ok" for s in self.table.column("status")))
+
+
+def header(study: Study) -> list[str]:
+    return ["variant", *study.keys, "status", "reason", *scalar_names(study.outputs), "seconds"]
+
+
+def default_executor(workers: int | None = None, scheduler: str | None = None):
+    """(executor or None for in-process, a closer): Dask at ``scheduler``, else a
+    forkserver process pool of ``workers`` (default: the cores); one worker: None."""
+    if scheduler is not None:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise StudyError("--scheduler needs Dask: pip install 'woven_nlp[dask]'") from None
+        client = Client(scheduler)
+        return client.get_executor(), client.close
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        return None, lambda: None
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["woven_nlp.study.worker"])
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _finished(study: Study, out: Path, cols: list[str], todo: list[dict]):
+    """Rows (variant -> cells) and curve rows already in ``out``, checked against
+    the study: a row whose varied values differ means another study's results."""
+    rows, curves = {}, {}
+    for name in (TABLE, JOURNAL):
+        head, body = read_rows(out / name)
+        if head and head != cols:
+            raise StudyError(f"{out / name} holds another study's results (its columns "
+                             "differ): choose another --out or remove it")
+        for r in body:
+            i = int(r[0])
+            expected = [cell(todo[i].get(k)) for k in study.keys] if i < len(todo) else None
+            if len(r) != len(cols) or r[1:1 + len(study.keys)] != expected:
+                raise StudyError(f"{out / name}: variant {i} has other values than this "
+                                 "study's: choose another --out or remove it")
+            rows[i] = r
+    for name in (CURVES, CURVES_JOURNAL):
+        for r in read_rows(out / name)[1]:  # in file order: _last_block picks the last
+            curves.setdefault(int(r[0]), []).append(r)
+    return rows, curves
+
+
+def _chunks(items: list, size: int) -> list[list]:
+    return [items[k:k + size] for k in range(0, len(items), size)]
+
+
+def run_study(study: Study, out: str | Path, *, executor: Executor | None = None,
+              workers: int | None = None, scheduler: str | None = None,
+              progress: Callable[[Progress], None] | None = None) -> StudyRun:
+    """Run every variant of ``study`` not yet in ``out``; write study.csv (and
+    curves.csv) there in variant order. ``executor``: any concurrent.futures
+    executor (else :func:`default_executor`); ``progress`` is called after each chunk
+    (an exception it raises stops the study, the finished chunks kept)."""
+    t0 = time.perf_counter()
+    out = Path(out)
+    todo = variants(study)
+    cols = header(study)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, curves = _finished(study, out, cols, todo)
+    missing = [i for i in range(len(todo)) if i not in rows]
+    kept = len(todo) - len(missing)
+    study.scene.write(out / "scene.toml")
+    close = lambda: None  # noqa: E731
+    if executor is None and missing:
+        executor, close = default_executor(workers, scheduler)
+    n_workers = workers or getattr(executor, "_max_workers", None) or os.cpu_count() or 1
+    size = study.chunk or max(1, min(MAX_CHUNK, math.ceil(len(missing) / (4 * n_workers))))
+    tasks = [Task(study.scene, [(i, todo[i]) for i in chunk], study.outputs)
+             for chunk in _chunks(missing, size)]
+    journal = Journal(out / JOURNAL, cols)
+    curve_journal = (Journal(out / CURVES_JOURNAL, list(CURVE_HEAD) + list(study.outputs.columns))
+                     if study.outputs.curves else None)
+    builds: dict[str, int] = {}
+    failed = sum(r[cols.index("status")] != "ok" for r in rows.values())
+    computed = 0
+    futures = []
+    try:
+        if executor is None:
+            results = (run_chunk(t) for t in tasks)
+        else:
+            futures = [executor.submit(run_chunk, t) for t in tasks]
+            results = (f.result() for f in as_completed(futures))
+        for chunk in results:
+            cells = [[cell(r["variant"]), *(cell(todo[r["variant"]].get(k)) for k in study.keys),
+                      *(cell(r.get(c)) for c in cols[1 + len(study.keys):])] for r in chunk.rows]
+            if curve_journal is not None:  # curves first: a row means its curve is there
+                curve_journal.append(chunk.curves)
+                for c in chunk.curves:
+                    curves.setdefault(c[0], []).append([cell(v) for v in c])
+            journal.append(cells)
+            for r, c in zip(chunk.rows, cells):
+                rows[r["variant"]] = c
+                failed += r["status"] != "ok"
+            builds[chunk.worker] = builds.get(chunk.worker, 0) + chunk.builds
+            computed += len(chunk.rows)
+            if progress is not None:
+                progress(Progress(kept + computed, failed, len(todo), computed,
+                                  time.perf_counter() - t0))
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
+    finally:
+        journal.close()
+        if curve_journal is not None:
+            curve_journal.close()
+        close()
+    ordered = [rows[i] for i in range(len(todo))]
+    write_table(out / TABLE, cols, ordered)
+    if study.outputs.curves:
+        write_table(out / CURVES, list(CURVE_HEAD) + list(study.outputs.columns),
+                    [c for i in range(len(todo)) for c in _last_block(curves.get(i, []))])
+    for name in (JOURNAL, CURVES_JOURNAL):
+        (out / name).unlink(missing_ok=True)
+    return StudyRun(StudyTable(cols, ordered), out, computed, kept, builds,
+                    time.perf_counter() - t0)
+
+
+def _last_block(group: list[list[str]]) -> list[list[str]]:
+    """The rows of a variant's last curve (a recomputed variant appends its curve again)."""
+    if not group:
+        return []
+    start = 0
+    for k in range(1, len(group)):
+        if float(group[k][1]) == 0.0 and float(group[k - 1][1]) != 0.0:
+            start = k
+    return group[start:]

@@ -1,0 +1,122 @@
+"""One worker's part of a study: a chunk of variants, solved on cached built problems.
+
+Each worker thread keeps the problems it built, keyed by topology
+(:func:`woven_nlp.topology.topology_key`), and points a cached one at each new
+variant (:meth:`woven_nlp.loadpath.Problem.rebind`) instead of building again:
+a study of one topology builds once per worker. The cache is per thread, since
+a built problem holds preallocated buffers (a Dask worker may run several
+threads), and keeps the last ``CACHE_SIZE`` topologies.
+
+A variant that cannot be made (a SceneError, e.g. a spacing below the
+diameter) or solved (a SweepError, any other exception) is a row with status
+``failed`` and the reason; a sweep that stopped early is ``stopped``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+from ..loadpath import Problem, build_problem, sweep
+from ..nlp import DEFAULT_TOL
+from ..scene import Scene
+from ..topology import topology_key
+from .outputs import curve_rows, scalars, sweep_loads
+from .study_file import Outputs
+
+log = logging.getLogger(__name__)
+
+#: Built problems kept per worker thread (one per topology, least recently used dropped).
+CACHE_SIZE = 4
+
+
+@dataclass
+class Task:
+    """A chunk of variants: (index, overrides of the base scene) each."""
+
+    base: Scene
+    variants: list[tuple[int, dict]]
+    outputs: Outputs
+    tol: float = DEFAULT_TOL
+
+
+@dataclass
+class ChunkResult:
+    rows: list[dict]                 # variant, status, reason, scalars, seconds
+    curves: list[list] = field(default_factory=list)
+    builds: int = 0                  # problems built for this chunk
+    worker: str = ""                 # host:pid:thread of the worker that ran it
+
+
+class _Cache(threading.local):
+    def __init__(self):
+        self.problems: OrderedDict = OrderedDict()
+        self.builds = 0
+
+
+_CACHE = _Cache()
+
+
+def worker_name() -> str:
+    return f"{os.uname().nodename}:{os.getpid()}:{threading.get_ident()}"
+
+
+def cached_problem(scene: Scene, tol: float):
+    """A built problem for ``scene`` (returns (problem, built now?))."""
+    key = (topology_key(scene), tol)
+    problems = _CACHE.problems
+    problem = problems.get(key)
+    if problem is None:
+        problem = build_problem(scene, tol=tol)
+        _CACHE.builds += 1
+        problems[key] = problem
+        while len(problems) > CACHE_SIZE:
+            problems.popitem(last=False)
+        return problem, True
+    problems.move_to_end(key)
+    if isinstance(problem, Problem):
+        problem.rebind(scene)
+    return problem, False
+
+
+def builds_so_far() -> int:
+    """Problems this worker thread has built (all studies it ran)."""
+    return _CACHE.builds
+
+
+def run_variant(base: Scene, index: int, overrides: dict, spec: Outputs, tol: float):
+    """(row, curve rows, built?) of one variant; never raises for a bad variant."""
+    t0 = time.perf_counter()
+    row = {"variant": index, "status": "ok", "reason": ""}
+    curves, built = [], False
+    try:
+        scene = base.with_values(overrides)
+        problem, built = cached_problem(scene, tol)
+        result = sweep(scene, tol=tol, progress=False, problem=problem,
+                       loads=sweep_loads(scene, spec))
+        row.update(scalars(result, spec))
+        if spec.curves:
+            curves = curve_rows(index, result, spec)
+        if not result.complete:
+            row["status"], row["reason"] = "stopped", result.stopped
+    except Exception as exc:  # a failed variant is a row, never the end of the study
+        log.info("variant %d failed: %s", index, exc)
+        row["status"] = "failed"
+        row["reason"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    row["seconds"] = time.perf_counter() - t0
+    return row, curves, built
+
+
+def run_chunk(task: Task) -> ChunkResult:
+    """Solve a chunk of variants in this worker (the function sent to an executor)."""
+    out = ChunkResult(rows=[], worker=worker_name())
+    for index, overrides in task.variants:
+        row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
+        out.rows.append(row)
+        out.curves.extend(curves)
+        out.builds += built
+    return out
