@@ -1,15 +1,20 @@
-"""Command line: ``woven-nlp presets | sweep | sensitivity`` (also ``python -m woven_nlp``).
+"""Command line: ``woven-nlp presets | sweep | sensitivity | study`` (also ``python -m woven_nlp``).
 
 Exit status: 0 success; 2 bad input (one line on stderr, nothing written);
 3 the sweep stopped early (partial CSV of the converged increments written,
-the message names the load that failed).
+the message names the load that failed), or a study finished with variants
+that failed or stopped (each a row with its reason); 130 a study interrupted
+(SIGINT, SIGTERM: every finished variant kept, run again to do the rest).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import shutil
+import signal
 import sys
+import threading
 import time
 import tomllib
 from pathlib import Path
@@ -17,7 +22,7 @@ from pathlib import Path
 from . import presets
 from .scene import Scene, SceneError, load_scene
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 2, 3
+EXIT_OK, EXIT_BAD_INPUT, EXIT_STOPPED, EXIT_INTERRUPTED = 0, 2, 3, 130
 
 
 class InputError(Exception):
@@ -131,6 +136,54 @@ def cmd_sensitivity(args) -> int:
     return EXIT_OK
 
 
+def cmd_study(args) -> int:
+    from .study import load_study, run_study
+    from .study.figures import plot_scatter_matrix, plot_tornado
+    from .study.outputs import scalar_names
+    from .scene import key_types
+
+    study = load_study(args.study)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1 (got {args.workers})")
+    out = Path(args.out)
+    last = [0.0]
+
+    def progress(p):
+        now = time.perf_counter()
+        if args.quiet or (now - last[0] < 1.0 and p.done < p.total):
+            return
+        last[0] = now
+        end = "\n" if p.done == p.total or not sys.stderr.isatty() else ""
+        sys.stderr.write(f"\r  {p.line()} " + end)
+        sys.stderr.flush()
+
+    run = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
+                    progress=progress)
+    if Path(args.study).resolve() != (out / "study.toml").resolve():
+        shutil.copyfile(args.study, out / "study.toml")
+    types = key_types()
+    keys = [k for k in study.keys if types[k] in ("float", "int")]
+    outputs = scalar_names(study.outputs)
+    written = ["study.csv"] + (["curves.csv"] if study.outputs.curves else [])
+    if keys and outputs:
+        for name, plot in (("tornado.png", plot_tornado), ("scatter.png", plot_scatter_matrix)):
+            plot(run.table, keys, outputs).savefig(out / name, dpi=110)
+            written.append(name)
+    print(f"study: {len(run.table.rows)} variants ({run.computed} solved, {run.kept} kept "
+          f"from an earlier run), {run.failed} failed or stopped; "
+          f"{sum(run.builds.values())} builds on {len(run.builds)} workers; "
+          f"wall {run.seconds:.2f} s; wrote {out}/{', '.join(written)}, scene.toml, study.toml")
+    if run.failed:
+        print(f"error: {run.failed} variants failed or stopped (see status and reason in "
+              f"{out}/study.csv)", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr and exit status 2."""
 
@@ -164,6 +217,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a result column to differentiate (repeatable; default all)")
     p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
     p.set_defaults(func=cmd_sensitivity)
+    p = sub.add_parser("study", help="run a study (a scene's variants over a grid, a Latin "
+                                     "hypercube, a Monte Carlo sample or a table); write "
+                                     "study.csv, curves.csv and summary figures")
+    p.add_argument("study", help="study file (TOML; see the README, section Studies)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default: the cores; 1: in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a Dask scheduler, e.g. tcp://host:8786 (pip install 'woven_nlp[dask]')")
+    p.add_argument("--out", default="study-out", metavar="DIR",
+                   help="output folder (default ./study-out); a study stopped there resumes")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=cmd_study)
     return parser
 
 
@@ -176,15 +241,28 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     from .loadpath import SweepError
+    from .study import StudyError
 
+    # SIGTERM stops a study as SIGINT does (signal handlers only in the main thread)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
     try:
         return args.func(args)
-    except (SceneError, InputError) as exc:
+    except (SceneError, InputError, StudyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        if args.command != "study":
+            raise
+        print(f"\nerror: interrupted; every finished variant is kept in {args.out}: run "
+              "the same command again to solve the rest", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except SweepError as exc:
         print(f"error: the sweep could not start: {exc}", file=sys.stderr)
         return EXIT_STOPPED
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover
