@@ -160,14 +160,14 @@ class Problem:
         (:func:`woven_nlp.topology.topology_key` equal: only values read at solve time
         differ), so that one build serves every variant of a study. Resets the scene
         (also the model's, which fills p), the constant part of p and the rest state;
-        the next ``sweep(scene, problem=self)`` solves the rest state afresh."""
+        the next ``sweep(scene, problem=self)`` solves the rest state afresh (the
+        rest-length midpoints are cached by the values of p, so need no reset)."""
         if topology_key(scene) != topology_key(self.scene):
             raise ValueError(f"scene {scene.name!r} has another topology than the built "
                              f"problem of {self.scene.name!r}: build a problem for it")
         self.scene = self.model.scene = scene
         self._p_constants = self.model.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
         self.arc_lengths, self.rest_projection = np.zeros(2), np.zeros(2)
-        self._midpoints = (None, None)
 
     def _patch_function(self) -> ca.Function:
         """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da, dx/da, dλ_g/da): the patch Newton's derivatives

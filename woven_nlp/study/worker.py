@@ -83,6 +83,11 @@ def cached_problem(scene: Scene, tol: float):
     return problem, False
 
 
+def clear_cache() -> None:
+    """Forget this worker thread's built problems (the next variant builds again)."""
+    _CACHE.problems.clear()
+
+
 def builds_so_far() -> int:
     """Problems this worker thread has built (all studies it ran)."""
     return _CACHE.builds
