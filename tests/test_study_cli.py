@@ -1,0 +1,63 @@
+"""`woven-nlp study`: the files it writes read back strictly; SIGTERM stops it with
+every finished variant kept (exit 130)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import matplotlib.image
+from test_study import FAILED, N_VARIANTS, STUDY
+
+from woven_nlp import cli
+from woven_nlp.scene import load_scene
+from woven_nlp.study import StudyTable
+from woven_nlp.study.run import JOURNAL
+from woven_nlp.study.table import read_rows
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_study_verb_writes_tables_figures_and_scenes(tmp_path, capsys):
+    # two scalars and the rest crimps: four panels (figures take most of the time)
+    (tmp_path / "study.toml").write_text(STUDY.replace('stiffness = ["secant", "tangent"]', "")
+                                         .replace("at_load_N = [7.5, 20.0]", "at_load_N = [20.0]"))
+    out = tmp_path / "out"
+    # exit 3: the study finished, with variants that failed (rows with their reason)
+    assert cli.main(["study", str(tmp_path / "study.toml"), "--workers", "1",
+                     "--out", str(out)]) == 3
+    captured = capsys.readouterr()
+    assert f"{len(FAILED)} variants failed" in captured.err
+    assert "9/9 done, 3 failed" in captured.err and "variants/s" in captured.err
+    table = StudyTable.read(out / "study.csv")
+    assert len(table.rows) == N_VARIANTS
+    for name in ("tornado.png", "scatter.png"):
+        image = matplotlib.image.imread(out / name)
+        assert image.ndim == 3 and image.shape[0] > 200
+    assert tomllib.loads((out / "study.toml").read_text())["study"]["method"] == "grid"
+    assert load_scene(out / "scene.toml").contact.points == 1
+
+
+def test_sigterm_stops_the_study_keeping_the_finished_variants(tmp_path):
+    study = STUDY.replace('"load.steps" = 4', '"load.steps" = 100').replace(
+        '"discretization.segments_per_half_wave" = 12', '"discretization.segments_per_half_wave" = 48'
+    ).replace("[2.5e-7, 3.1e-7, 3.7e-7]", str([2.5e-7 + 1e-9 * k for k in range(150)]))
+    (tmp_path / "study.toml").write_text(study)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "woven_nlp", "study", str(tmp_path / "study.toml"),
+                             "--workers", "1", "--out", str(out), "--quiet"],
+                            env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(read_rows(out / JOURNAL)[1]) < 2:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "run the same command again" in err
+    header, rows = read_rows(out / JOURNAL)
+    assert 2 <= len(rows) < 450 and all(len(r) == len(header) for r in rows)
+    assert not (out / "study.csv").exists()
