@@ -1,0 +1,168 @@
+"""Study throughput: variants per second per core, worker scaling, Dask against the pool.
+
+    OPENBLAS_NUM_THREADS=1 python scripts/bench_study.py [--variants N] [--repeat R] [--smoke]
+
+glass-case1 on the unit cell, punctual, default mesh (96 segments), 101 load
+points (100 increments), the warp's bending stiffness varied (one topology):
+
+1. throughput after the build: N variants solved in this process on one built
+   problem (woven_nlp.study.worker.run_variant, the problem rebound per variant),
+   variants/s per core; target >= 100;
+2. the same study by ``run_study`` on 1 and on 2 worker processes (each worker
+   builds once), wall time and speed-up; target >= 1.7;
+3. a Dask LocalCluster of 2 worker processes (one thread each) against the
+   process pool of 2 on the same study; target within 20 %;
+4. where one variant's time goes: cProfile of one sweep on the built problem,
+   the functions with the most own time.
+
+Each figure is the best of ``--repeat`` runs (the machine may be shared).
+``--smoke``: 12 segments, 5 increments, a few variants (a test runs it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import tempfile
+import time
+from pathlib import Path
+
+from woven_nlp.loadpath import sweep
+from woven_nlp.study import default_executor, loads_study, run_study
+from woven_nlp.study.outputs import sweep_loads
+from woven_nlp.study.sampling import variants
+from woven_nlp.study.worker import cached_problem, clear_cache, run_variant
+
+STUDY = """
+[study]
+scene = "glass-case1"
+method = "lhs"
+samples = {samples}
+seed = 1
+
+[set]
+"contact.points" = 1
+"load.steps" = {steps}
+"discretization.segments_per_half_wave" = {segments}
+
+[vary]
+"warp.bending_stiffness_Nm2" = {{ distribution = "uniform", low = 2.5e-7, high = 3.7e-7 }}
+
+[outputs]
+columns = ["du_warp_m", "reaction_N"]
+at_load_N = [{top}]
+curves = false
+"""
+
+
+def make_study(samples: int, smoke: bool):
+    return loads_study(STUDY.format(samples=samples, steps=4 if smoke else 100,
+                                    segments=12 if smoke else 96, top=20.0))
+
+
+def throughput(study, repeat: int) -> dict:
+    """Variants per second in this process, after the build (one core): the best of
+    ``repeat`` passes over the variants; and the bare sweeps of the same scenes on the
+    same problem (the rest is the study's own work per variant)."""
+    clear_cache()
+    todo = variants(study)
+    t0 = time.perf_counter()
+    run_variant(study.scene, 0, todo[0], study.outputs, 1e-10)  # the build and first sweep
+    first = time.perf_counter() - t0
+    passes, bare = [], []
+    scenes = [study.scene.with_values(v) for v in todo[1:]]
+    for _ in range(repeat):
+        t1 = time.perf_counter()
+        for i, values in enumerate(todo[1:], start=1):
+            row, _, built = run_variant(study.scene, i, values, study.outputs, 1e-10)
+            assert row["status"] == "ok" and not built, row
+        passes.append(time.perf_counter() - t1)
+        t1 = time.perf_counter()
+        for scene in scenes:
+            problem, _ = cached_problem(scene, 1e-10)
+            sweep(scene, problem=problem, loads=sweep_loads(scene, study.outputs), progress=False)
+        bare.append(time.perf_counter() - t1)
+    n = len(todo) - 1
+    best = min(passes)
+    return {"first_s": first, "variants": n, "seconds": best, "per_s": n / best,
+            "sweep_s": min(bare) / n}
+
+
+def timed_run(study, executor=None, workers=None, repeat: int = 1) -> tuple[float, object]:
+    """The best wall time of ``repeat`` runs of the study (each into a fresh folder)."""
+    times = []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            run = run_study(study, Path(out), executor=executor, workers=workers)
+            times.append(time.perf_counter() - t0)
+    return min(times), run
+
+
+def profile(study, top: int) -> str:
+    """cProfile of one variant's sweep on the built problem: own time per function."""
+    scene = study.scene.with_values(variants(study)[0])
+    problem, _ = cached_problem(scene, 1e-10)
+    loads = sweep_loads(scene, study.outputs)
+    sweep(scene, problem=problem, loads=loads, progress=False)
+    prof = cProfile.Profile()
+    prof.enable()
+    sweep(scene, problem=problem, loads=loads, progress=False)
+    prof.disable()
+    buf = io.StringIO()
+    pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(top)
+    return buf.getvalue()
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", type=int, default=200, help="variants of the scaling runs")
+    ap.add_argument("--smoke", action="store_true", help="a tiny run (the test)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each measurement (best kept)")
+    ap.add_argument("--profile-lines", type=int, default=25)
+    args = ap.parse_args(argv)
+    n = 6 if args.smoke else args.variants
+    repeat = 1 if args.smoke else args.repeat
+    study = make_study(n if args.smoke else 41, args.smoke)
+    tp = throughput(study, repeat)
+    print(f"throughput after the build: {tp['per_s']:.1f} variants/s per core "
+          f"({tp['variants']} variants in {tp['seconds']:.3f} s, "
+          f"{1e3 * tp['seconds'] / tp['variants']:.2f} ms each, of which the bare sweep "
+          f"{1e3 * tp['sweep_s']:.2f} ms; build and first variant {tp['first_s']:.3f} s); "
+          "target >= 100")
+    big = make_study(n, args.smoke)
+    serial_s, serial = timed_run(big, workers=1, repeat=repeat)
+    pool, close = default_executor(workers=2)
+    try:
+        timed_run(make_study(2, args.smoke), executor=pool)  # start the workers
+        pool_s, pooled = timed_run(big, executor=pool, repeat=repeat)
+    finally:
+        close()
+    print(f"{n} variants: 1 worker {serial_s:.3f} s, 2 workers {pool_s:.3f} s "
+          f"(workers started and built beforehand): speed-up {serial_s / pool_s:.2f}; "
+          f"target >= 1.7")
+    figures = {"throughput": tp, "serial_s": serial_s, "pool_s": pool_s,
+               "failed": serial.failed + pooled.failed}
+    try:
+        import distributed
+    except ImportError:
+        print("Dask LocalCluster: not measured (pip install 'woven_nlp[dask]')")
+    else:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      dashboard_address=None) as cluster, \
+                distributed.Client(cluster) as client:
+            executor = client.get_executor()
+            timed_run(make_study(2, args.smoke), executor=executor)  # import and build
+            dask_s, _ = timed_run(big, executor=executor, repeat=repeat)
+        print(f"Dask LocalCluster of 2 workers {dask_s:.3f} s against the process pool "
+              f"{pool_s:.3f} s: {100 * (dask_s / pool_s - 1):+.0f} %; target within 20 %")
+        figures["dask_s"] = dask_s
+    print("one variant's sweep on the built problem, own time per function:")
+    print(profile(study, args.profile_lines))
+    return figures
+
+
+if __name__ == "__main__":
+    main()
