@@ -1,5 +1,5 @@
-"""`woven-nlp study`: the files it writes read back strictly; SIGTERM stops it with
-every finished variant kept (exit 130)."""
+"""`woven-nlp study`: the files it writes read back strictly; SIGTERM or Ctrl-C stops
+it with every finished variant kept (exit 130)."""
 
 import os
 import signal
@@ -10,6 +10,7 @@ import tomllib
 from pathlib import Path
 
 import matplotlib.image
+import pytest
 from test_study import FAILED, N_VARIANTS, STUDY
 
 from woven_nlp import cli
@@ -41,7 +42,10 @@ def test_study_verb_writes_tables_figures_and_scenes(tmp_path, capsys):
     assert load_scene(out / "scene.toml").contact.points == 1
 
 
-def test_sigterm_stops_the_study_keeping_the_finished_variants(tmp_path):
+@pytest.mark.parametrize("how, workers", [("SIGTERM", "1"), ("SIGINT to the group", "2")])
+def test_a_stop_keeps_the_finished_variants(tmp_path, how, workers):
+    """SIGTERM to the study, or a Ctrl-C (SIGINT to the process group, pool workers
+    included): exit 130, every journalled row whole."""
     study = STUDY.replace('"load.steps" = 4', '"load.steps" = 100').replace(
         '"discretization.segments_per_half_wave" = 12', '"discretization.segments_per_half_wave" = 48'
     ).replace("[2.5e-7, 3.1e-7, 3.7e-7]", str([2.5e-7 + 1e-9 * k for k in range(150)]))
@@ -49,12 +53,15 @@ def test_sigterm_stops_the_study_keeping_the_finished_variants(tmp_path):
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "woven_nlp", "study", str(tmp_path / "study.toml"),
-                             "--workers", "1", "--out", str(out), "--quiet"],
-                            env=env, stderr=subprocess.PIPE, text=True)
+                             "--workers", workers, "--out", str(out), "--quiet"],
+                            env=env, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(read_rows(out / JOURNAL)[1]) < 2:
         time.sleep(0.02)
-    proc.send_signal(signal.SIGTERM)
+    if how == "SIGTERM":
+        proc.send_signal(signal.SIGTERM)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "run the same command again" in err

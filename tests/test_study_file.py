@@ -3,6 +3,7 @@ the documented draws (grid order, Latin-hypercube strata, the seeded Generator).
 """
 
 import math
+from pathlib import Path
 from statistics import NormalDist
 
 import numpy as np
@@ -130,3 +131,12 @@ def test_explicit_table_of_variants(tmp_path):
     (tmp_path / "variants.csv").write_text("load.steps\n1.5\n")
     with pytest.raises(StudyError, match="line 2, load.steps"):
         load_study(tmp_path / "study.toml")
+
+
+def test_the_readme_example_is_a_valid_study():
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    section = readme[readme.index("## Studies"):]
+    block = section[section.index("```toml\n") + 8:]
+    study = loads_study(block[:block.index("```")])
+    assert study.keys == ("warp.bending_stiffness_Nm2", "weave.weft_spacing_m")
+    assert len(variants(study)) == 9 and study.scene.contact.points == 1

@@ -29,7 +29,7 @@ from .outputs import CURVE_HEAD, scalar_names
 from .sampling import variants
 from .study_file import Study, StudyError
 from .table import Journal, StudyTable, cell, read_rows, write_table
-from .worker import Task, run_chunk
+from .worker import Task, ignore_interrupts, run_chunk
 
 log = logging.getLogger(__name__)
 
@@ -95,7 +95,8 @@ def default_executor(workers: int | None = None, scheduler: str | None = None):
         return None, lambda: None
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["woven_nlp.study.worker"])
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=ignore_interrupts)
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
 
 

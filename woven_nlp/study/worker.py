@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import threading
 import time
 from collections import OrderedDict
@@ -81,6 +82,12 @@ def cached_problem(scene: Scene, tol: float):
     if isinstance(problem, Problem):
         problem.rebind(scene)
     return problem, False
+
+
+def ignore_interrupts() -> None:
+    """A pool worker's initializer: SIGINT (a Ctrl-C sent to the whole process group)
+    is for the process that runs the study, which stops it and keeps the finished."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def clear_cache() -> None:
