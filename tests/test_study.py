@@ -71,7 +71,7 @@ def test_serial_process_pool_and_dask_give_identical_tables(study, serial, tmp_p
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        dask = run_study(study, tmp_path / "dask", executor=client.get_executor())
+        dask = run_study(study, tmp_path / "dask", executor=client)  # the client itself
     _same(serial, dask)
     # each worker that solved a variant built the one topology once, and reused it
     for run in (serial, pool, dask):

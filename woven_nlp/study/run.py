@@ -122,6 +122,20 @@ def _finished(study: Study, out: Path, cols: list[str], todo: list[dict]):
     return rows, curves
 
 
+def _worker_count(executor) -> int:
+    """Workers of an executor, for the chunk size: a pool's processes, a Dask
+    cluster's threads, else the local cores."""
+    if getattr(executor, "_max_workers", None):
+        return executor._max_workers
+    client = getattr(executor, "_client", None)
+    if client is not None:
+        try:
+            return max(1, sum(client.nthreads().values()))
+        except Exception:  # a client without workers yet
+            pass
+    return os.cpu_count() or 1
+
+
 def _chunks(items: list, size: int) -> list[list]:
     return [items[k:k + size] for k in range(0, len(items), size)]
 
@@ -131,8 +145,9 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
               progress: Callable[[Progress], None] | None = None) -> StudyRun:
     """Run every variant of ``study`` not yet in ``out``; write study.csv (and
     curves.csv) there in variant order. ``executor``: any concurrent.futures
-    executor (else :func:`default_executor`); ``progress`` is called after each chunk
-    (an exception it raises stops the study, the finished chunks kept)."""
+    executor or a Dask client (else :func:`default_executor`); ``progress`` is called
+    after each chunk (an exception it raises stops the study, the finished chunks
+    kept)."""
     t0 = time.perf_counter()
     out = Path(out)
     todo = variants(study)
@@ -143,9 +158,11 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
     kept = len(todo) - len(missing)
     study.scene.write(out / "scene.toml")
     close = lambda: None  # noqa: E731
+    if hasattr(executor, "get_executor"):  # a Dask client itself
+        executor = executor.get_executor()
     if executor is None and missing:
         executor, close = default_executor(workers, scheduler)
-    n_workers = workers or getattr(executor, "_max_workers", None) or os.cpu_count() or 1
+    n_workers = 1 if executor is None else workers or _worker_count(executor)
     size = study.chunk or max(1, min(MAX_CHUNK, math.ceil(len(missing) / (4 * n_workers))))
     tasks = [Task(study.scene, [(i, todo[i]) for i in chunk], study.outputs)
              for chunk in _chunks(missing, size)]
