@@ -13,7 +13,7 @@ import pytest
 from woven_nlp.loadpath import sweep
 from woven_nlp.scene import load_scene
 from woven_nlp.sensitivities import sensitivity
-from woven_nlp.study import StudyTable, default_executor, loads_study, run_study, variants
+from woven_nlp.study import StudyError, StudyTable, default_executor, loads_study, run_study, variants
 from woven_nlp.study.run import CURVES, JOURNAL, TABLE
 from woven_nlp.study.table import read_rows
 from woven_nlp.study.worker import clear_cache
@@ -113,6 +113,20 @@ def test_an_interrupted_study_resumes_and_recomputes_only_the_missing(study, ser
     third = run_study(study, tmp_path, workers=1)  # a finished study: nothing to solve
     assert (third.computed, third.kept) == (0, N_VARIANTS)
     _same(serial, third)
+
+
+def test_results_of_another_study_are_never_mixed_in(study, serial, tmp_path):
+    other = tmp_path / "other"
+    other.mkdir()
+    for name in (TABLE, "scene.toml"):
+        (other / name).write_bytes((serial.out / name).read_bytes())
+    changed_set = loads_study(STUDY.replace('"load.steps" = 4', '"load.steps" = 5'))
+    with pytest.raises(StudyError, match="another base scene"):
+        run_study(changed_set, other, workers=1)
+    changed_values = loads_study(STUDY.replace("3.7e-7", "3.8e-7"))
+    with pytest.raises(StudyError, match="variant 6 has other values"):
+        run_study(changed_values, other, workers=1)
+    assert (other / TABLE).read_bytes() == (serial.out / TABLE).read_bytes()
 
 
 def test_a_line_cut_short_by_a_stop_is_dropped(tmp_path):

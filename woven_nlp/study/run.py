@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..scene import load_scene
 from .outputs import CURVE_HEAD, scalar_names
 from .sampling import variants
 from .study_file import Study, StudyError
@@ -154,6 +155,9 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
     cols = header(study)
     out.mkdir(parents=True, exist_ok=True)
     rows, curves = _finished(study, out, cols, todo)
+    if rows and (out / "scene.toml").exists() and load_scene(out / "scene.toml") != study.scene:
+        raise StudyError(f"{out} holds the results of another base scene ([set] or "
+                         "study.scene changed): choose another --out or remove it")
     missing = [i for i in range(len(todo)) if i not in rows]
     kept = len(todo) - len(missing)
     study.scene.write(out / "scene.toml")
