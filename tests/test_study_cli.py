@@ -42,14 +42,18 @@ def test_study_verb_writes_tables_figures_and_scenes(tmp_path, capsys):
     assert load_scene(out / "scene.toml").contact.points == 1
 
 
+def _slow_study() -> str:
+    """450 variants of 100 increments (a few seconds): long enough to be stopped."""
+    return STUDY.replace('"load.steps" = 4', '"load.steps" = 100').replace(
+        '"discretization.segments_per_half_wave" = 12', '"discretization.segments_per_half_wave" = 48'
+    ).replace("[2.5e-7, 3.1e-7, 3.7e-7]", str([2.5e-7 + 1e-9 * k for k in range(150)]))
+
+
 @pytest.mark.parametrize("how, workers", [("SIGTERM", "1"), ("SIGINT to the group", "2")])
 def test_a_stop_keeps_the_finished_variants(tmp_path, how, workers):
     """SIGTERM to the study, or a Ctrl-C (SIGINT to the process group, pool workers
     included): exit 130, every journalled row whole."""
-    study = STUDY.replace('"load.steps" = 4', '"load.steps" = 100').replace(
-        '"discretization.segments_per_half_wave" = 12', '"discretization.segments_per_half_wave" = 48'
-    ).replace("[2.5e-7, 3.1e-7, 3.7e-7]", str([2.5e-7 + 1e-9 * k for k in range(150)]))
-    (tmp_path / "study.toml").write_text(study)
+    (tmp_path / "study.toml").write_text(_slow_study())
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "woven_nlp", "study", str(tmp_path / "study.toml"),
@@ -68,3 +72,46 @@ def test_a_stop_keeps_the_finished_variants(tmp_path, how, workers):
     header, rows = read_rows(out / JOURNAL)
     assert 2 <= len(rows) < 450 and all(len(r) == len(header) for r in rows)
     assert not (out / "study.csv").exists()
+
+
+def _descendants(pid: int) -> list[int]:
+    """Processes below ``pid``, breadth first (from /proc: pool workers are children of
+    the forkserver, itself a child of the study process)."""
+    parents = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            parents[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    found, frontier = [], [pid]
+    while frontier:
+        frontier = [p for p, parent in parents.items() if parent in frontier]
+        found += frontier
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_a_killed_worker_stops_the_study_keeping_the_finished_variants(tmp_path):
+    (tmp_path / "study.toml").write_text(_slow_study())
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "woven_nlp", "study", str(tmp_path / "study.toml"),
+                             "--workers", "2", "--out", str(out), "--quiet"],
+                            env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(read_rows(out / JOURNAL)[1]) < 2:
+        time.sleep(0.02)
+    workers = [p for p in _descendants(proc.pid) if p not in _children(proc.pid)]
+    os.kill(workers[-1], signal.SIGKILL)  # a pool worker (a grandchild), not the forkserver
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err
+    assert "a worker process died" in err and "run the same command again" in err
+    header, rows = read_rows(out / JOURNAL)
+    assert len(rows) >= 2 and all(len(r) == len(header) for r in rows)
+
+
+def _children(pid: int) -> list[int]:
+    return [p for p in _descendants(pid)
+            if int(Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[1]) == pid]

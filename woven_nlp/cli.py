@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 import tomllib
+from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
 from . import presets
@@ -251,6 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     except (SceneError, InputError, StudyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenExecutor as exc:  # a pool worker killed: what it had finished is kept
+        print(f"error: a worker process died ({exc}); every finished variant is kept in "
+              f"{args.out}: run the same command again to solve the rest", file=sys.stderr)
+        return EXIT_STOPPED
     except KeyboardInterrupt:
         if args.command != "study":
             raise
