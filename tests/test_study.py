@@ -197,3 +197,14 @@ def test_to_pandas(serial):
     assert isinstance(frame, pd.DataFrame) and list(frame.columns) == serial.table.header
     assert frame["du_warp_m@20N"].tolist() == pytest.approx(
         serial.table.column("du_warp_m@20N").tolist(), nan_ok=True)
+
+
+def test_a_curve_written_twice_is_kept_once():
+    """A chunk whose curves reached the journal but not its rows is solved again: the
+    last curve of the variant is kept, even one of the rest state alone."""
+    from woven_nlp.study.run import _last_block
+
+    first = [["3", "0.0", "0.0", "0.0"], ["3", "5.0", "0.0", "1e-3"]]
+    assert _last_block(first + first) == first
+    rest_only = [["4", "0.0", "0.0", "0.0"]]
+    assert _last_block(rest_only + rest_only) == rest_only

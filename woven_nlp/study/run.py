@@ -220,11 +220,7 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
 
 
 def _last_block(group: list[list[str]]) -> list[list[str]]:
-    """The rows of a variant's last curve (a recomputed variant appends its curve again)."""
-    if not group:
-        return []
-    start = 0
-    for k in range(1, len(group)):
-        if float(group[k][1]) == 0.0 and float(group[k - 1][1]) != 0.0:
-            start = k
-    return group[start:]
+    """The rows of a variant's last curve: a curve starts at its one row at zero load
+    (the rest state), and a variant solved again appends its curve again."""
+    starts = [k for k, row in enumerate(group) if float(row[1]) == 0.0]
+    return group[starts[-1]:] if starts else []
