@@ -142,7 +142,9 @@ def main(argv=None) -> dict:
         close()
     print(f"{n} variants: 1 worker {serial_s:.3f} s, 2 workers {pool_s:.3f} s "
           f"(workers started and built beforehand): speed-up {serial_s / pool_s:.2f}; "
-          f"target >= 1.7")
+          f"target >= 1.7; the workers' CPU time {serial.cpu_seconds:.3f} s and "
+          f"{pooled.cpu_seconds:.3f} s (CPU / wall {serial.cpu_seconds / serial_s:.2f} and "
+          f"{pooled.cpu_seconds / pool_s:.2f}: below 1 and 2, the workers waited for a core)")
     figures = {"throughput": tp, "serial_s": serial_s, "pool_s": pool_s,
                "failed": serial.failed + pooled.failed}
     try:
@@ -155,9 +157,10 @@ def main(argv=None) -> dict:
                 distributed.Client(cluster) as client:
             executor = client.get_executor()
             timed_run(make_study(2, args.smoke), executor=executor)  # import and build
-            dask_s, _ = timed_run(big, executor=executor, repeat=repeat)
+            dask_s, dasked = timed_run(big, executor=executor, repeat=repeat)
         print(f"Dask LocalCluster of 2 workers {dask_s:.3f} s against the process pool "
-              f"{pool_s:.3f} s: {100 * (dask_s / pool_s - 1):+.0f} %; target within 20 %")
+              f"{pool_s:.3f} s: {100 * (dask_s / pool_s - 1):+.0f} %; target within 20 %; "
+              f"CPU / wall {dasked.cpu_seconds / dask_s:.2f}")
         figures["dask_s"] = dask_s
     print("one variant's sweep on the built problem, own time per function:")
     print(profile(study, args.profile_lines))

@@ -71,6 +71,7 @@ class StudyRun:
     kept: int                        # variants kept from an earlier run
     builds: dict[str, int] = field(default_factory=dict)  # worker -> problems built
     seconds: float = 0.0
+    cpu_seconds: float = 0.0         # the workers' CPU time on this run's chunks
 
     @property
     def failed(self) -> int:
@@ -175,7 +176,7 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
                      if study.outputs.curves else None)
     builds: dict[str, int] = {}
     failed = sum(r[cols.index("status")] != "ok" for r in rows.values())
-    computed = 0
+    computed, cpu = 0, 0.0
     futures = []
     try:
         if executor is None:
@@ -196,6 +197,7 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
                 failed += r["status"] != "ok"
             builds[chunk.worker] = builds.get(chunk.worker, 0) + chunk.builds
             computed += len(chunk.rows)
+            cpu += chunk.cpu_seconds
             if progress is not None:
                 progress(Progress(kept + computed, failed, len(todo), computed,
                                   time.perf_counter() - t0))
@@ -216,7 +218,7 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
     for name in (JOURNAL, CURVES_JOURNAL):
         (out / name).unlink(missing_ok=True)
     return StudyRun(StudyTable(cols, ordered), out, computed, kept, builds,
-                    time.perf_counter() - t0)
+                    time.perf_counter() - t0, cpu)
 
 
 def _last_block(group: list[list[str]]) -> list[list[str]]:

@@ -51,6 +51,7 @@ class ChunkResult:
     curves: list[list] = field(default_factory=list)
     builds: int = 0                  # problems built for this chunk
     worker: str = ""                 # host:pid:thread of the worker that ran it
+    cpu_seconds: float = 0.0         # CPU time of the worker thread on this chunk
 
 
 class _Cache(threading.local):
@@ -126,9 +127,11 @@ def run_variant(base: Scene, index: int, overrides: dict, spec: Outputs, tol: fl
 def run_chunk(task: Task) -> ChunkResult:
     """Solve a chunk of variants in this worker (the function sent to an executor)."""
     out = ChunkResult(rows=[], worker=worker_name())
+    cpu = time.thread_time()
     for index, overrides in task.variants:
         row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
         out.rows.append(row)
         out.curves.extend(curves)
         out.builds += built
+    out.cpu_seconds = time.thread_time() - cpu
     return out
