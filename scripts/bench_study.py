@@ -91,14 +91,16 @@ def throughput(study, repeat: int) -> dict:
 
 
 def timed_run(study, executor=None, workers=None, repeat: int = 1) -> tuple[float, object]:
-    """The best wall time of ``repeat`` runs of the study (each into a fresh folder)."""
-    times = []
+    """(wall time, run) of the fastest of ``repeat`` runs (each into a fresh folder)."""
+    best = None
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
             run = run_study(study, Path(out), executor=executor, workers=workers)
-            times.append(time.perf_counter() - t0)
-    return min(times), run
+            wall = time.perf_counter() - t0
+        if best is None or wall < best[0]:
+            best = (wall, run)
+    return best
 
 
 def profile(study, top: int) -> str:
