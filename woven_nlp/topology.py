@@ -30,6 +30,11 @@ RUN_TIME_KEYS = (
 )
 
 
+def _frozen(value):
+    """Lists (of lists) as tuples (of tuples): hashable."""
+    return tuple(_frozen(v) for v in value) if isinstance(value, (list, tuple)) else value
+
+
 def topology_key(scene: Scene) -> tuple:
     """A hashable key, equal for scenes one built problem serves (module docstring).
 
@@ -38,7 +43,7 @@ def topology_key(scene: Scene) -> tuple:
     data = scene.to_dict()
     flat = {"name": data.pop("name")}
     flat.update({f"{t}.{k}": v for t, values in data.items() for k, v in values.items()})
-    flat = {k: tuple(v) if isinstance(v, list) else v for k, v in flat.items()}
+    flat = {k: _frozen(v) for k, v in flat.items()}
     uniform = scene.load.uniform and scene.domain.kind in ("auto", "unit-cell")
     blanked = RUN_TIME_KEYS if uniform else ("name",)
     key = {k: (None if k in blanked else v) for k, v in flat.items()}

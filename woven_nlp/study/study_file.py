@@ -136,10 +136,10 @@ def _scene_key(field: str, key: str, types: dict[str, str]) -> str:
 def _check_type(field: str, value: Any, kind: str) -> None:
     """A value of the key's type (a bad value, e.g. a spacing below the diameter, is a
     failed variant; a value of the wrong type is a bad study file)."""
-    ok = {"float": isinstance(value, (int, float)) and not isinstance(value, bool),
-          "int": isinstance(value, int) and not isinstance(value, bool),
-          "bool": isinstance(value, bool), "str": isinstance(value, str)}[kind]
-    if not ok:
+    checks = {"float": isinstance(value, (int, float)) and not isinstance(value, bool),
+              "int": isinstance(value, int) and not isinstance(value, bool),
+              "bool": isinstance(value, bool), "str": isinstance(value, str)}
+    if not checks.get(kind, True):  # a key of another type: the scene checks its value
         raise StudyError(f"{field} must be {'a number' if kind == 'float' else f'of type {kind}'} "
                          f"(got {value!r})")
 
