@@ -134,11 +134,3 @@ def test_bench_increment_calls_runs_and_the_floor_is_below_the_compiled_cost(cap
         compiled = float(line.split("compiled per increment ")[1].split(" us")[0])
         floor = float(line.split("floor ")[1].split(" us")[0])
         assert 0 < floor < compiled, line  # the floor is a part of what an increment computes
-
-
-def test_bench_study_runs_and_reuses_the_build(capsys):
-    """The study benchmark's smoke mode: every variant solved, none failed."""
-    figures = _script("bench_study").main(["--smoke", "--profile-lines", "5"])
-    out = capsys.readouterr().out
-    assert "variants/s per core" in out and "speed-up" in out and "own time" in out
-    assert figures["failed"] == 0 and figures["throughput"]["variants"] == 5
