@@ -154,7 +154,9 @@ def main(argv=None) -> dict:
     except ImportError:
         print("Dask LocalCluster: not measured (pip install 'woven_nlp[dask]')")
     else:
-        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+        # the smoke run: threads in this process (starting worker processes is slow)
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                      processes=not args.smoke,
                                       dashboard_address=None) as cluster, \
                 distributed.Client(cluster) as client:
             executor = client.get_executor()
