@@ -115,3 +115,20 @@ def test_a_killed_worker_stops_the_study_keeping_the_finished_variants(tmp_path)
 def _children(pid: int) -> list[int]:
     return [p for p in _descendants(pid)
             if int(Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[1]) == pid]
+
+
+def test_an_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    import distributed
+
+    def refuse(address, timeout):  # what Client raises after its timeout, without the wait
+        raise OSError(f"Timed out trying to connect to {address} after {timeout} s")
+
+    monkeypatch.setattr(distributed, "Client", refuse)
+    (tmp_path / "study.toml").write_text(STUDY)
+    out = tmp_path / "out"
+    assert cli.main(["study", str(tmp_path / "study.toml"), "--scheduler", "tcp://127.0.0.1:9",
+                     "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--scheduler tcp://127.0.0.1:9" in err
+    assert not out.exists()

@@ -90,7 +90,10 @@ def default_executor(workers: int | None = None, scheduler: str | None = None):
             from distributed import Client
         except ImportError:
             raise StudyError("--scheduler needs Dask: pip install 'woven_nlp[dask]'") from None
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise StudyError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         return client.get_executor(), client.close
     workers = workers or os.cpu_count() or 1
     if workers == 1:
@@ -154,19 +157,19 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
     out = Path(out)
     todo = variants(study)
     cols = header(study)
-    out.mkdir(parents=True, exist_ok=True)
     rows, curves = _finished(study, out, cols, todo)
     if rows and (out / "scene.toml").exists() and load_scene(out / "scene.toml") != study.scene:
         raise StudyError(f"{out} holds the results of another base scene ([set] or "
                          "study.scene changed): choose another --out or remove it")
     missing = [i for i in range(len(todo)) if i not in rows]
     kept = len(todo) - len(missing)
-    study.scene.write(out / "scene.toml")
     close = lambda: None  # noqa: E731
     if hasattr(executor, "get_executor"):  # a Dask client itself
         executor = executor.get_executor()
-    if executor is None and missing:
+    if executor is None and missing:  # before anything is written: it may fail
         executor, close = default_executor(workers, scheduler)
+    out.mkdir(parents=True, exist_ok=True)
+    study.scene.write(out / "scene.toml")
     n_workers = 1 if executor is None else workers or _worker_count(executor)
     size = study.chunk or max(1, min(MAX_CHUNK, math.ceil(len(missing) / (4 * n_workers))))
     tasks = [Task(study.scene, [(i, todo[i]) for i in chunk], study.outputs)
