@@ -1,5 +1,6 @@
 """Every file a run writes reads back: CSVs through a strict reader (tests/strict_csv.py)."""
 
+import importlib.util
 import json
 import logging
 import math
@@ -19,6 +20,8 @@ from woven_nlp.sensitivities import sensitivity
 from strict_csv import read_strict
 
 FAST = ["--contact-points", "1", "--steps", "3", "--segments", "12"]
+#: the sweep set's geometry files (geometry.vtu only where meshio can write it)
+SWEEP_GEOMETRY = ["geometry.png"] + (["geometry.vtu"] if importlib.util.find_spec("meshio") else [])
 
 
 def patch_scene():
@@ -88,7 +91,7 @@ def test_written_scene_files_load_back_equal(tmp_path):
         assert rc == 0
         assert load_scene(out / "scene.toml") == expected
         assert sorted(p.name for p in out.iterdir()) == sorted(
-            ["scene.toml", f"{verb}.csv", f"{verb}.png"])
+            ["scene.toml", f"{verb}.csv", f"{verb}.png"] + (SWEEP_GEOMETRY if verb == "sweep" else []))
 
 
 def test_a_new_set_replaces_the_whole_earlier_set(tmp_path):

@@ -1,7 +1,7 @@
 """SIGTERM and SIGINT during a long sweep: the earlier set or a partial set marked as such.
 
 A folder first holds a complete earlier set (3 increments). A long sweep
-(4000 increments) into the same folder is then signalled at three moments:
+(20000 increments) into the same folder is then signalled at three moments:
 while it starts (build, rest state), in the middle of the increments, and
 as soon as its first temporary file appears (the final write). Each time the
 folder must hold either the earlier set, byte for byte, or a whole new set
@@ -11,6 +11,7 @@ short CSV that looks complete, never files of two runs side by side.
 """
 
 import hashlib
+import importlib.util
 import os
 import pty
 import shutil
@@ -28,9 +29,13 @@ from woven_nlp.cli import main
 
 from strict_csv import read_strict
 
-SET = ("scene.toml", "sweep.csv", "sweep.png")
+#: the sweep's output set (geometry.vtu only where meshio can write it)
+SET = ("scene.toml", "sweep.csv", "sweep.png", "geometry.png") + (
+    ("geometry.vtu",) if importlib.util.find_spec("meshio") else ())
+#: increments enough that the sweep runs well past its 1 s progress delay
+STEPS = 20000
 LONG = ["--preset", "glass-case1", "--contact-points", "1", "--segments", "12",
-        "--steps", "4000"]
+        "--steps", str(STEPS)]
 EXIT = {signal.SIGTERM: 143, signal.SIGINT: 130}
 
 
@@ -111,15 +116,16 @@ def test_signal_leaves_earlier_set_or_marked_partial_set(tmp_path, earlier_set, 
         return
     assert all(now[n] != earlier[n] for n in SET), "files of two runs side by side"
     scene = tomllib.loads((out / "scene.toml").read_text())
-    assert scene["load"]["steps"] == 4000
+    assert scene["load"]["steps"] == STEPS
     rows = read_strict(out / "sweep.csv")
     assert all(r["status"].startswith("converged") for r in rows)
     loads = [r["load_warp_N"] for r in rows]
-    step = 20.0 / 4000
+    step = 20.0 / STEPS
     # converged increments of the path, in order: k·ΔP for k = 0, 1, 2, ...
     assert loads == pytest.approx([k * step for k in range(len(rows))], abs=1e-9)
-    assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    if len(rows) < 4001:
+    for png in ("sweep.png", "geometry.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if len(rows) < STEPS + 1:
         assert rows[-1]["status"].endswith(f"sweep interrupted ({sig.name}) after this row")
         assert all("interrupted" not in r["status"] for r in rows[:-1])
         assert rc == EXIT[sig]

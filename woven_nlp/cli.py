@@ -1,27 +1,44 @@
-"""Command line: ``woven-nlp presets | sweep | sensitivity`` (also ``python -m woven_nlp``).
+"""Command line: ``woven-nlp presets | sweep | sensitivity | fit | study`` (also ``python -m woven_nlp``).
 
-Exit status: 0 success; 2 bad input, the output folder included (one line on
-stderr, nothing written); 3 the sweep stopped early (partial CSV of the
-converged increments written, its last row and the message say so and name
-the load that failed); 130 / 143 interrupted by SIGINT / SIGTERM (the
-converged increments so far written as a partial set, marked in the same
-way; one line on stderr); 1 a bug (one line saying how to report it with -v).
+Exit status:
 
-A run's files (scene.toml with sweep.csv and sweep.png, or with
-sensitivity.csv and sensitivity.png) are one set (:mod:`woven_nlp.outputs`):
-a later run replaces the whole set; a run that fails or is interrupted
-before its files are complete leaves the earlier set untouched.
+- 0 success.
+- 2 bad input: a scene, data or study file, an option, the output folder (one
+  line on stderr naming the field; nothing written).
+- 3 stopped: the sweep stopped early (partial CSV of the converged increments
+  written, its last row and the message say so and name the load that failed),
+  the fit stopped without convergence (the best point so far written, named
+  as such), or a study finished with variants that failed or stopped (each a
+  row with its reason) or lost a worker process.
+- 130 / 143 interrupted by SIGINT / SIGTERM (128 + the signal number; one line
+  on stderr): a sweep or sensitivity run writes the converged increments so
+  far as a partial set, marked in the same way; a fit writes nothing; a study
+  keeps every finished variant (run the same command again to do the rest).
+- 1 a bug (one line saying how to report it with -v).
+
+The files of a sweep (scene.toml, sweep.csv, sweep.png, geometry.png and, with
+meshio, geometry.vtu), of a sensitivity run (scene.toml, sensitivity.csv,
+sensitivity.png) and of a fit (fitted-scene.toml, fit.csv, correlation.csv,
+singular_values.csv, fit.png) are one set (:mod:`woven_nlp.outputs`): a later
+run replaces the whole set; a run that fails or is interrupted before its
+files are complete leaves the earlier set untouched. A study folder is
+appended to as variants finish, so that a stopped study resumes.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import logging
+import math
+import shutil
 import signal
 import sys
+import threading
 import time
 import tomllib
 import traceback
+from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
 from . import presets
@@ -121,18 +138,37 @@ def cmd_sweep(args) -> int:
 
         print(explain(problem), flush=True)
     result = sweep(scene, progress=None if not args.quiet else False, problem=problem)
-    args.output_set = OutputSet(out, ("scene.toml", "sweep.csv", "sweep.png"))
+    names = ["scene.toml", "sweep.csv", "sweep.png", "geometry.png"]
+    if importlib.util.find_spec("meshio") is None:
+        print("note: meshio is not installed (pip install 'woven_nlp[geometry]'): "
+              "geometry.vtu not written", file=sys.stderr)
+    else:
+        names.append("geometry.vtu")
+    args.output_set = OutputSet(out, names)
     with args.output_set as files:
         scene.write(files["scene.toml"])
         result.to_csv(files["sweep.csv"])
         fig = plot_sweep(result)
         fig.savefig(files["sweep.png"], dpi=110)
+        _write_geometry(result, problem, files)
     if not args.quiet:
         print(result.table())
     wall = time.perf_counter() - t0
-    print(f"{result.summary()}; wall {wall:.2f} s; wrote {out}/sweep.csv, sweep.png, scene.toml")
+    print(f"{result.summary()}; wall {wall:.2f} s; wrote {out}/{', '.join(names[1:] + names[:1])}")
     _advice(result)
     return _finish(result, out, "sweep.csv")
+
+
+def _write_geometry(result, problem, files: OutputSet) -> None:
+    """geometry.png (rest and last load) and, when the set has it (meshio is installed),
+    geometry.vtu."""
+    from .geometry import centrelines, write_vtk
+    from .plotting import plot_geometry
+
+    rest, last = (centrelines(result, i, problem.model) for i in (0, -1))
+    plot_geometry(rest, last).savefig(files["geometry.png"], dpi=110)
+    if "geometry.vtu" in files.names:
+        write_vtk(files["geometry.vtu"], last, rest)
 
 
 def cmd_sensitivity(args) -> int:
@@ -161,6 +197,107 @@ def cmd_sensitivity(args) -> int:
     return _finish(sens.result, out, "sensitivity.csv")
 
 
+def _noise_options(items) -> dict[str, float]:
+    noise = {}
+    for item in items:
+        column, sep, value = item.partition("=")
+        try:
+            sigma = float(value)
+        except ValueError:
+            sigma = math.nan
+        if not sep or not (math.isfinite(sigma) and sigma > 0):
+            raise InputError(f"--noise expects COLUMN=SIGMA with SIGMA > 0 (got {item!r})")
+        noise[column.strip()] = sigma
+    return noise
+
+
+def cmd_fit(args) -> int:
+    from .fit_data import read_curve
+    from .fitting import check_parameters, fit
+    from .plotting import plot_fit
+    from .scene import dumps_toml
+
+    scene = resolve_scene(args)
+    params = check_parameters(scene, args.param)
+    noise = _noise_options(args.noise)
+    curves = [read_curve(path, sample_width_m=args.sample_width,
+                         gauge_length_m=args.gauge_length) for path in args.data]
+    out = check_folder(args.out)
+    res = fit(scene, curves, params, noise=noise, max_evaluations=args.max_evaluations)
+    state = ("fitted" if res.converged else
+             f"BEST POINT SO FAR, the fit did not converge ({res.message})")
+    header = (f"{state}: {', '.join(params)} to {', '.join(args.data)} by woven-nlp fit, "
+              f"started from {scene.name}")
+    args.output_set = OutputSet(out, ("fitted-scene.toml", "fit.csv", "correlation.csv",
+                                      "singular_values.csv", "fit.png"))
+    with args.output_set as files:
+        files["fitted-scene.toml"].write_text(dumps_toml(res.scene.to_dict(), header),
+                                              encoding="utf-8")
+        res.to_csv(files["fit.csv"])
+        res.correlation_to_csv(files["correlation.csv"])
+        res.singular_values_to_csv(files["singular_values.csv"])
+        plot_fit(res).savefig(files["fit.png"], format="png", dpi=110)
+    print(res.table())
+    s = res.stats
+    print("singular values of the weighted Jacobian in ln p: "
+          + ", ".join(f"{v:.4g}" for v in s.singular_values))
+    for line in res.combinations():
+        print(f"not determined by the data: {line}")
+    for note in res.notes:
+        print(f"note: {note}")
+    print(f"{res.summary()}; wrote {out}/fitted-scene.toml, fit.csv, fit.png, "
+          "correlation.csv, singular_values.csv")
+    if not res.converged:
+        print(f"error: the fit stopped without convergence: {res.message}; "
+              f"{out}/fitted-scene.toml holds the best point so far", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
+def cmd_study(args) -> int:
+    from .study import load_study, run_study
+    from .study.figures import plot_scatter_matrix, plot_tornado
+    from .study.outputs import scalar_names
+    from .scene import key_types
+
+    study = load_study(args.study)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1 (got {args.workers})")
+    out = Path(args.out)
+    last = [0.0]
+
+    def progress(p):
+        now = time.perf_counter()
+        if args.quiet or (now - last[0] < 1.0 and p.done < p.total):
+            return
+        last[0] = now
+        end = "\n" if p.done == p.total or not sys.stderr.isatty() else ""
+        sys.stderr.write(f"\r  {p.line()} " + end)
+        sys.stderr.flush()
+
+    run = run_study(study, out, workers=args.workers, scheduler=args.scheduler,
+                    progress=progress)
+    if Path(args.study).resolve() != (out / "study.toml").resolve():
+        shutil.copyfile(args.study, out / "study.toml")
+    types = key_types()
+    keys = [k for k in study.keys if types[k] in ("float", "int")]
+    outputs = scalar_names(study.outputs)
+    written = ["study.csv"] + (["curves.csv"] if study.outputs.curves else [])
+    if keys and outputs:
+        for name, plot in (("tornado.png", plot_tornado), ("scatter.png", plot_scatter_matrix)):
+            plot(run.table, keys, outputs).savefig(out / name, dpi=110)
+            written.append(name)
+    print(f"study: {len(run.table.rows)} variants ({run.computed} solved, {run.kept} kept "
+          f"from an earlier run), {run.failed} failed or stopped; "
+          f"{sum(run.builds.values())} builds on {len(run.builds)} workers; "
+          f"wall {run.seconds:.2f} s; wrote {out}/{', '.join(written)}, scene.toml, study.toml")
+    if run.failed:
+        print(f"error: {run.failed} variants failed or stopped (see status and reason in "
+              f"{out}/study.csv)", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
 class _OneLineParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr and exit status 2."""
 
@@ -178,7 +315,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
     p = sub.add_parser("presets", help="list the built-in scenes")
     p.set_defaults(func=cmd_presets)
-    p = sub.add_parser("sweep", help="solve a load sweep; write CSV, figure and resolved scene")
+    p = sub.add_parser("sweep", help="solve a load sweep; write CSV, figures, yarn "
+                                     "centrelines (VTK) and resolved scene")
     add_scene_options(p)
     p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
     p.add_argument("--quiet", action="store_true", help="only the summary line")
@@ -194,6 +332,38 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a result column to differentiate (repeatable; default all)")
     p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
     p.set_defaults(func=cmd_sensitivity)
+    p = sub.add_parser("fit", help="fit scene constants to measured curves; write the fitted "
+                                   "scene, parameters with error bars and a figure")
+    add_scene_options(p)
+    p.add_argument("--data", action="append", required=True, metavar="FILE",
+                   help="a measured curve, CSV with units in the column names (repeatable; "
+                        "README: Fitting to measurements)")
+    p.add_argument("--param", action="append", required=True, metavar="KEY",
+                   help="a scene constant to fit, e.g. warp.bending_stiffness_Nm2 (repeatable); "
+                        "its scene value is the start")
+    p.add_argument("--noise", action="append", default=[], metavar="COLUMN=SIGMA",
+                   help="standard deviation of a measured column's noise, in its unit "
+                        "(default: the data's header, else estimated from the residuals)")
+    p.add_argument("--sample-width", type=float, metavar="M",
+                   help="width of the sample for a force_warp_N column [m]")
+    p.add_argument("--gauge-length", type=float, metavar="M",
+                   help="gauge length for elongation columns [m]")
+    p.add_argument("--max-evaluations", type=int, default=100, metavar="N",
+                   help="model evaluations before the fit stops unconverged (default 100)")
+    p.add_argument("--out", default="woven-out", metavar="DIR", help="output folder (default ./woven-out)")
+    p.set_defaults(func=cmd_fit)
+    p = sub.add_parser("study", help="run a study (a scene's variants over a grid, a Latin "
+                                     "hypercube, a Monte Carlo sample or a table); write "
+                                     "study.csv, curves.csv and summary figures")
+    p.add_argument("study", help="study file (TOML; see the README, section Studies)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default: the cores; 1: in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a Dask scheduler, e.g. tcp://host:8786 (pip install 'woven_nlp[dask]')")
+    p.add_argument("--out", default="study-out", metavar="DIR",
+                   help="output folder (default ./study-out); a study stopped there resumes")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=cmd_study)
     return parser
 
 
@@ -218,18 +388,20 @@ def main(argv: list[str] | None = None) -> int:
     results_level = results_log.level
     if not args.verbose:  # its advisories are printed once, as "warning:" lines
         results_log.setLevel(logging.ERROR)
+    from .fit_data import DataError
+    from .fitting import FitError
     from .loadpath import SweepError
+    from .study import StudyError
 
-    # SIGTERM stops a run as Ctrl-C does: the sweep keeps its converged increments
+    # SIGTERM stops a run as Ctrl-C does: a sweep keeps its converged increments, a
+    # study its finished variants (signal handlers only in the main thread)
     handlers = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
             handlers[sig] = signal.signal(sig, _raise_interrupted)
-        except ValueError:  # not the main thread: leave the handlers alone
-            break
     try:
         return args.func(args)
-    except (SceneError, InputError, ValueError) as exc:
+    except (SceneError, InputError, DataError, FitError, StudyError, ValueError) as exc:
         print(f"error: {_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OutputError as exc:
@@ -240,13 +412,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: cannot write the output files: {exc.strerror or exc}{where}; the "
               f"earlier files of --out are unchanged", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenExecutor as exc:  # a pool worker killed: what it had finished is kept
+        print(f"error: a worker process died ({_line(exc)}); every finished variant is kept "
+              f"in {args.out}: run the same command again to solve the rest", file=sys.stderr)
+        return EXIT_STOPPED
     except SweepError as exc:
         print(f"error: the sweep could not start: {_line(exc)}", file=sys.stderr)
         return EXIT_STOPPED
     except KeyboardInterrupt as exc:  # before the first converged state, or while writing
         name = signal_name(exc)
         written = getattr(args, "output_set", None)
-        if written is not None and written.committed:
+        if args.command == "study":
+            print(f"\nerror: interrupted by {name}; every finished variant is kept in "
+                  f"{args.out}: run the same command again to solve the rest", file=sys.stderr)
+        elif written is not None and written.committed:
             print(f"error: interrupted by {name} after the files were written to "
                   f"{written.folder}", file=sys.stderr)
         else:
@@ -263,7 +442,6 @@ def main(argv: list[str] | None = None) -> int:
         results_log.setLevel(results_level)
         for sig, old in handlers.items():
             signal.signal(sig, old)
-
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

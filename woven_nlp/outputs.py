@@ -1,7 +1,9 @@
 """A run's output files as one set: all of them, or the earlier run's, never a mix.
 
-An output folder holds the files of one run (``scene.toml`` with ``sweep.csv``
-and ``sweep.png``, or with ``sensitivity.csv`` and ``sensitivity.png``)::
+An output folder holds the files of one run (``scene.toml`` with ``sweep.csv``,
+``sweep.png``, ``geometry.png`` and ``geometry.vtu``, or with ``sensitivity.csv``
+and ``sensitivity.png``; or a fit's ``fitted-scene.toml``, ``fit.csv``,
+``correlation.csv``, ``singular_values.csv`` and ``fit.png``)::
 
     with OutputSet(folder, ("scene.toml", "sweep.csv", "sweep.png")) as files:
         scene.write(files["scene.toml"])     # a temporary name in the same folder
@@ -31,8 +33,10 @@ import secrets
 import signal
 from pathlib import Path
 
-#: The files of every output set this module writes (the CLI's sweep and sensitivity).
-SET_FILES = ("scene.toml", "sweep.csv", "sweep.png", "sensitivity.csv", "sensitivity.png")
+#: The files of every output set this module writes (the CLI's sweep, sensitivity and fit).
+SET_FILES = ("scene.toml", "sweep.csv", "sweep.png", "geometry.png", "geometry.vtu",
+             "sensitivity.csv", "sensitivity.png",
+             "fitted-scene.toml", "fit.csv", "correlation.csv", "singular_values.csv", "fit.png")
 _TMP_MARK = ".tmp-"
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg", force=False)
@@ -128,4 +130,107 @@ def plot_parameter_ranking(ranking: dict, title: str = ""):
     ax.grid(alpha=0.3, axis="x")
     ax.legend(fontsize=8, title="hatched: negative", title_fontsize=7)
     ax.set_title(title)
+    return fig
+
+
+def height_exaggeration(*geometries) -> float:
+    """The factor f (1, 2, 5 × 10ⁿ) by which heights are drawn: the smallest one that makes
+    the drawn height range at least a sixth of the larger in-plane extent."""
+    pts = np.concatenate([y.points_m for g in geometries for y in g.yarns])
+    extent = max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]))
+    height = max(np.ptp(pts[:, 2]), 1e-300)
+    for f in (m * 10.0**e for e in range(0, 6) for m in (1, 2, 5)):
+        if f * height >= extent / 6.0:
+            return f
+    return 1e6
+
+
+def plot_geometry(rest, loaded):
+    """Yarn centrelines at rest (grey, dashed) and at the last load (warps blue, wefts red):
+    a 3-D view, the warps seen along y (x–z) and the wefts seen along x (y–z), heights
+    drawn × f (:func:`height_exaggeration`, stated on the axes). Returns the Figure."""
+    mm = 1e3
+    f = height_exaggeration(rest, loaded)
+    zlabel = f"z × {f:g} [mm]"
+    scale_note = f"heights exaggerated ×{f:g}" if f != 1 else "heights to scale"
+    fig = plt.figure(figsize=(12, 10), constrained_layout=True)
+    grid = fig.add_gridspec(3, 1, height_ratios=[2.2, 1, 1])
+    ax = fig.add_subplot(grid[0], projection="3d")
+    colours = {"warp": "C0", "weft": "C3"}
+    for g, style in ((rest, dict(color="0.6", lw=0.8, ls="--")), (loaded, dict(lw=1.6))):
+        for y in g.yarns:
+            p = mm * y.points_m
+            kw = dict(style) if g is rest else dict(style, color=colours[y.family])
+            ax.plot(p[:, 0], p[:, 1], f * p[:, 2], **kw)
+    pts = mm * np.concatenate([y.points_m for y in loaded.yarns + rest.yarns])
+    ax.set_box_aspect((np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), max(f * np.ptp(pts[:, 2]), 1e-9)))
+    ax.set_xlabel("x (warp direction) [mm]")
+    ax.set_ylabel("y (weft direction) [mm]")
+    ax.set_zlabel(zlabel)
+    ax.zaxis.set_major_locator(plt.MaxNLocator(3))
+    ax.set_title(f"{loaded.domain}: rest (grey, dashed) and P_warp = {loaded.load_warp_N:g} N, "
+                 f"P_weft = {loaded.load_weft_N:g} N (warps blue, wefts red); {scale_note}")
+    for row, fam in ((1, "warp"), (2, "weft")):
+        ax = fig.add_subplot(grid[row])
+        axis = 0 if fam == "warp" else 1
+        for g, style in ((rest, dict(color="0.6", lw=0.8, ls="--")),
+                         (loaded, dict(color=colours[fam], lw=1.4))):
+            for i, y in enumerate(g.family(fam)):
+                p = mm * y.points_m
+                label = (f"{fam}s at {'rest' if g is rest else 'the last load'}"
+                         if i == 0 else None)
+                ax.plot(p[:, axis], f * p[:, 2], label=label, **style)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel(f"{'x' if fam == 'warp' else 'y'} along the {fam}s [mm]")
+        ax.set_ylabel(zlabel)
+        ax.set_title(f"{fam}s seen along {'y' if fam == 'warp' else 'x'} "
+                     f"({'x–z' if fam == 'warp' else 'y–z'} plane; {scale_note})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+_FIT_LABELS = {"load_warp_N": "warp tension per yarn P_wa [N]",
+               "force_N": "contact force N [N]",
+               "du_warp_m": ("warp elongation Δu (whole yarn)", "mm", 1e3),
+               "du_weft_m": ("weft elongation Δu (whole yarn)", "mm", 1e3),
+               "strain_warp": ("warp strain", "%", 1e2),
+               "strain_weft": ("weft strain", "%", 1e2),
+               "elongation_warp_m": ("warp elongation (gauge length)", "mm", 1e3),
+               "elongation_weft_m": ("weft elongation (gauge length)", "mm", 1e3),
+               "compression_m": ("yarn compression d", "µm", 1e6)}
+
+
+def plot_fit(fit_result):
+    """Per measured column: data (markers) against the fitted model at the measured
+    loads (line), and below it the residuals data − model with ±σ. Returns the Figure."""
+    curves = fit_result.curves
+    n = len(curves)
+    fig, axes = plt.subplots(2, n, figsize=(5 * n, 6.4), squeeze=False, sharex="col",
+                             gridspec_kw={"height_ratios": [2.2, 1]}, constrained_layout=True)
+    for k, c in enumerate(curves):
+        name, unit, scale = _FIT_LABELS[c["column"]]
+        if unit == "mm" and np.max(np.abs(c["data"])) < 1e-4:
+            unit, scale = "µm", 1e6  # a weft's small contraction
+        x = np.asarray(c["load"])
+        top, bottom = axes[0, k], axes[1, k]
+        top.plot(x, scale * c["data"], "ko", ms=4, label="data")
+        top.plot(x, scale * c["model"], "C3-", lw=1.5, label="fitted model")
+        top.set_ylabel(f"{name} [{unit}]")
+        top.set_title(f"{Path(c['source']).name}: {c['column']}"
+                      + (f" ({c['yarn']})" if c.get("yarn") else ""), fontsize=9)
+        top.grid(alpha=0.3)
+        top.legend(fontsize=8)
+        bottom.plot(x, scale * (c["data"] - c["model"]), "ko", ms=3)
+        bottom.axhline(0.0, color="C3", lw=1)
+        sig = scale * c["sigma"]
+        bottom.axhspan(-sig, sig, color="C0", alpha=0.15,
+                       label=f"±σ ({'estimated' if c['sigma_estimated'] else 'given'})")
+        bottom.set_xlabel(_FIT_LABELS[c["load_column"]])
+        bottom.set_ylabel(f"data − model [{unit}]")
+        bottom.grid(alpha=0.3)
+        bottom.legend(fontsize=8)
+    state = "" if fit_result.converged else "  — NOT CONVERGED (best point so far)"
+    fig.suptitle(f"{fit_result.scene.name}: fit of {', '.join(fit_result.params)}{state}",
+                 fontsize=10)
     return fig

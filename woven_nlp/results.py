@@ -203,6 +203,12 @@ class SweepResult:
                         f"{len(self.rows)} rows kept, up to P_warp = {last:.6g} N")
         self._mark_last(f"sweep interrupted ({self.interrupted}) after this row")
 
+    def raise_if_interrupted(self) -> None:
+        """For a caller that runs many sweeps (a fit, a study): a signal that interrupted
+        this one stops the caller too, as the :class:`Interrupted` it was."""
+        if self.interrupted:
+            raise Interrupted(signal.Signals[self.interrupted].value)
+
     def _mark_last(self, note: str) -> None:
         if self.rows and note not in self.rows[-1]["status"]:
             self.rows[-1]["status"] = f"{self.rows[-1]['status']}; {note}"
