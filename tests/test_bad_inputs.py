@@ -115,7 +115,36 @@ CLI_CASES = [
     ("sensitivity-patch", ["sensitivity", *GLASS, *SMALL, "--set", "load.warp_factors=[1, 0.5]",
                            "--param", "warp.diameter_m"], "computed on the periodic unit cell"),
     ("param-missing", ["sensitivity", *GLASS], "--param"),
+    ("fit-data-nan", ["fit", *GLASS, "--data", "{tmp}/nan-data.csv", "--param",
+                      "warp.kawabata_C_m"], "row 3, column compression_m: nan is not a finite"),
+    ("fit-data-binary", ["fit", *GLASS, "--data", "{tmp}/binary.toml", "--param",
+                         "warp.kawabata_C_m"], "binary.toml"),
+    ("fit-data-missing", ["fit", *GLASS, "--data", "{tmp}/absent.csv", "--param",
+                          "warp.kawabata_C_m"], "cannot read"),
+    ("fit-param-unknown", ["fit", *GLASS, "--data", "{tmp}/data.csv", "--param", "warp.colour"],
+     "'warp.colour' is not a key of the scene"),
+    ("fit-param-integer", ["fit", *GLASS, "--data", "{tmp}/data.csv", "--param",
+                           "weave.warp_count"], "not a real-valued scene constant"),
+    ("study-typo", ["study", "{tmp}/typo-study.toml"], "study.sed"),
+    ("study-malformed", ["study", "{tmp}/malformed.toml"], "malformed.toml"),
+    ("study-binary", ["study", "{tmp}/binary.toml"], "binary.toml"),
+    ("study-missing", ["study", "{tmp}/absent.toml"], "cannot read study file"),
+    ("study-workers-0", ["study", "{tmp}/study.toml", "--workers", "0"], "--workers must be >= 1"),
 ]
+
+#: a measured compression curve (README: Fitting to measurements) and a study file
+DATA = "# yarn = warp\nforce_N,compression_m\n1.0,1e-5\n2.0,2e-5\n3.0,2.5e-5\n"
+STUDY = """[study]
+scene = "glass-case1"
+method = "grid"
+seed = 1
+
+[vary]
+"warp.bending_stiffness_Nm2" = { values = [2.5e-7, 3.1e-7] }
+
+[outputs]
+columns = ["reaction_N"]
+"""
 
 
 def _scene_files(tmp: Path) -> None:
@@ -123,6 +152,10 @@ def _scene_files(tmp: Path) -> None:
     (tmp / "malformed.toml").write_text("name = 'x'\n[warp\n")
     text = presets.get("glass-case1").to_toml().replace("[weave]\n", "[weave]\ncolour = 1\n")
     (tmp / "unknown.toml").write_text(text)
+    (tmp / "data.csv").write_text(DATA)
+    (tmp / "nan-data.csv").write_text(DATA.replace("2e-5", "nan"))
+    (tmp / "study.toml").write_text(STUDY)
+    (tmp / "typo-study.toml").write_text(STUDY.replace("seed = 1", "sed = 1"))
 
 
 def _one_line_error(err: str, needle: str) -> None:

@@ -263,7 +263,7 @@ def cmd_study(args) -> int:
     study = load_study(args.study)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be >= 1 (got {args.workers})")
-    out = Path(args.out)
+    out = check_folder(args.out)
     last = [0.0]
 
     def progress(p):

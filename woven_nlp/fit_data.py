@@ -255,7 +255,9 @@ def read_curve(path: str | Path, **kwargs) -> Curve:
     """:func:`parse_curve` of a file (``DataError`` if it cannot be read)."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
         raise DataError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:  # it has no strerror
+        raise DataError(f"{path}: cannot read: not a UTF-8 text file (byte {exc.start})") from None
     return parse_curve(text, str(path), **kwargs)

@@ -356,7 +356,10 @@ def load_study(path: str | Path) -> Study:
     """Read a study file (module docstring)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise StudyError(f"cannot read study file {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise StudyError(f"study file {str(path)!r} is not a TOML text file (not UTF-8 at "
+                         f"byte {exc.start})") from None
     return loads_study(text, source=str(path), folder=path.parent)
