@@ -20,10 +20,13 @@ TEXT_COLUMNS = frozenset({"status", "flags", "reason", "preset", "label", "faile
                           "validity"})
 
 
-def read_strict(path: str | Path, text_columns=TEXT_COLUMNS, allow_nan=()) -> list[dict]:
+def read_strict(path: str | Path, text_columns=TEXT_COLUMNS, allow_nan=(),
+                allow_empty=lambda row: False) -> list[dict]:
     """The rows of ``path`` as dicts of floats (text columns as str); AssertionError on any
     cell that is not a plain number, on a duplicate header or a ragged row. ``nan`` is
-    accepted only in the columns of ``allow_nan`` (``"*"``: every column)."""
+    accepted only in the columns of ``allow_nan`` (``"*"``: every column); an empty cell
+    (a missing value, read as nan) only in a row for which ``allow_empty(cells)`` is true,
+    ``cells`` the row's text by column name."""
     path = Path(path)
     with path.open(newline="", encoding="utf-8") as fh:
         table = list(csv.reader(fh, strict=True))
@@ -34,9 +37,13 @@ def read_strict(path: str | Path, text_columns=TEXT_COLUMNS, allow_nan=()) -> li
     for n, cells in enumerate(body, start=2):
         assert len(cells) == len(header), f"{path.name}:{n}: {len(cells)} cells, header {len(header)}"
         row = {}
+        empty_ok = allow_empty(dict(zip(header, cells)))
         for name, cell in zip(header, cells):
             if name in text_columns:
                 row[name] = cell
+                continue
+            if cell == "" and empty_ok:
+                row[name] = math.nan
                 continue
             assert NUMBER.fullmatch(cell), f"{path.name}:{n}: {name} = {cell!r} is not a number"
             value = float(cell)

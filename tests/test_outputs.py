@@ -17,7 +17,7 @@ from woven_nlp.results import COLUMNS
 from woven_nlp.scene import load_scene, loads_scene
 from woven_nlp.sensitivities import sensitivity
 
-from strict_csv import read_strict
+from strict_csv import TEXT_COLUMNS, read_strict
 
 FAST = ["--contact-points", "1", "--steps", "3", "--segments", "12"]
 #: the sweep set's geometry files (geometry.vtu only where meshio can write it)
@@ -234,3 +234,71 @@ def test_a_stopped_sweep_names_the_last_row_it_kept():
     assert [row["load_warp_N"] for row in r.rows] == [0.0, 10.0]
     assert f"after {MAX_CUTS} step halvings; rows up to P_warp = 10 N kept" in r.stopped
     assert r.rows[-1]["status"] == "converged; sweep stopped after this row"
+
+
+# ------------------------------------------------------------------ fit, study, geometry
+def test_fit_csvs_are_plain_numbers(tmp_path):
+    from pathlib import Path
+
+    import numpy as np
+
+    examples = Path(__file__).resolve().parent.parent / "examples"
+    out = tmp_path / "o"
+    params = ["warp.kawabata_C_m", "warp.kawabata_K_m_per_N"]
+    assert main(["fit", "--preset", "pet", "--data", str(examples / "pet-warp-compression.csv"),
+                 "--param", params[0], "--param", params[1], "--out", str(out)]) == 0
+    words = TEXT_COLUMNS | {"parameter", "identifiable", "determined"}
+    fit = read_strict(out / "fit.csv", text_columns=words)
+    assert [r["parameter"] for r in fit] == params
+    assert all(r["ci95_low"] < r["value"] < r["ci95_high"] for r in fit)
+    corr = read_strict(out / "correlation.csv", text_columns=words)
+    c = np.array([[r[p] for p in params] for r in corr])
+    # a correlation matrix: unit diagonal and symmetric, to the rounding of its products
+    np.testing.assert_allclose(np.diag(c), 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c, c.T, rtol=0, atol=1e-12)
+    sv = read_strict(out / "singular_values.csv", text_columns=words)
+    s = [r["singular_value"] for r in sv]
+    assert s == sorted(s, reverse=True) and len(s) == len(params)
+    assert [r["relative"] for r in sv] == pytest.approx([x / s[0] for x in s], rel=1e-12)
+    # the right singular vectors are orthonormal (rounding of the SVD)
+    v = np.array([[r[f"v_{p}"] for p in params] for r in sv])
+    np.testing.assert_allclose(v @ v.T, np.eye(len(params)), rtol=0, atol=1e-12)
+    assert tomllib.loads((out / "fitted-scene.toml").read_text(encoding="utf-8"))
+
+
+def test_study_csvs_are_plain_numbers(tmp_path):
+    from test_study import FAILED, N_VARIANTS, STUDY
+
+    (tmp_path / "study.toml").write_text(STUDY)
+    out = tmp_path / "out"
+    # exit 3: the study finished with variants that failed (the spacing below the diameter)
+    assert main(["study", str(tmp_path / "study.toml"), "--workers", "1", "--out", str(out),
+                 "--quiet"]) == 3
+    # a failed variant has no outputs: empty cells (read as NaN), in its rows only
+    rows = read_strict(out / "study.csv", allow_empty=lambda cells: cells["status"] == "failed")
+    assert [r["variant"] for r in rows] == list(range(N_VARIANTS))
+    assert {int(r["variant"]) for r in rows if r["status"] == "failed"} == FAILED
+    for r in rows:
+        if r["status"] == "ok":
+            assert not any(isinstance(v, float) and math.isnan(v) for v in r.values())
+    curves = read_strict(out / "curves.csv")
+    assert {int(r["variant"]) for r in curves} == set(range(N_VARIANTS)) - FAILED
+    for k in set(range(N_VARIANTS)) - FAILED:
+        loads = [r["load_warp_N"] for r in curves if r["variant"] == k]
+        # from rest, increasing, through the loads the study asks its outputs at
+        assert loads[0] == 0.0 and loads == sorted(loads) and {7.5, 20.0} <= set(loads)
+
+
+def test_a_sweep_without_meshio_leaves_no_stale_geometry_vtu(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "geometry.vtu").write_text("<VTKFile> of an earlier run </VTKFile>\n")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "meshio" else real(name, *a))
+    assert main(["sweep", "--preset", "glass-case1", *FAST, "--out", str(out), "--quiet"]) == 0
+    assert "geometry.vtu not written" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == [
+        "geometry.png", "scene.toml", "sweep.csv", "sweep.png"]
