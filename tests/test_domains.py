@@ -43,9 +43,19 @@ def ipopt_cell(sc):
     return build_problem(sc, newton=False)
 
 
-def assert_same_csv(a, b):
+def ipopt_sweep(sc):
+    """A sweep of ``sc`` with every solve by IPOPT (cell or patch: the patches' joint Newton
+    off as well, so that both sides carry IPOPT's barrier share alike)."""
+    return sweep(sc, problem=build_problem(sc, newton=False))
+
+
+#: IPOPT's barrier share near the Kawabata limit (~2e-7 relative, ipopt_cell) is in these
+COMPRESSION = ("compression_warp_m", "compression_weft_m", "energy_compression_J")
+
+
+def assert_same_csv(a, b, skip=()):
     for col in COLUMNS:
-        if col in BOOKKEEPING:
+        if col in BOOKKEEPING or col in skip:
             continue
         x, y = a[col], b[col]
         # 1e-8 relative to the column's scale: both are IPOPT solutions at tol 1e-10 and
@@ -64,10 +74,15 @@ def test_periodic_patch_reproduces_the_unit_cell(warps, wefts, points, compressi
     sc = scene(warps, wefts, contact__points=points, contact__compression=compression,
                load__biaxial_ratio=alpha)
     cell = sweep(sc, problem=ipopt_cell(sc))
-    patch = sweep(sc.with_values({"domain.kind": "periodic-patch"}))
+    patch = ipopt_sweep(sc.with_values({"domain.kind": "periodic-patch"}))
     assert cell.domain == "unit-cell" and patch.domain == "periodic-patch"
     assert cell.complete and patch.complete
     assert_same_csv(cell, patch)
+    # the joint Newton of the patch (exact KKT points, no barrier share) likewise, but for
+    # the compressions, which the barrier share moves by more than 1e-8 near the limit
+    newton = sweep(sc.with_values({"domain.kind": "periodic-patch"}))
+    assert newton.complete
+    assert_same_csv(cell, newton, skip=COMPRESSION if compression else ())
 
 
 @pytest.mark.parametrize("warps, wefts, points", [(4, 4, 15), (6, 4, 1)])
@@ -76,7 +91,7 @@ def test_finite_patch_equals_the_unit_cell_under_uniform_load(warps, wefts, poin
     # point-symmetric (z = 0, no moment): the pinned ends reproduce it exactly, at every count.
     sc = scene(warps, wefts, contact__points=points, load__biaxial_ratio=0.5)
     cell = sweep(sc, problem=ipopt_cell(sc))
-    finite = sweep(sc.with_values({"domain.kind": "finite-patch"}))
+    finite = ipopt_sweep(sc.with_values({"domain.kind": "finite-patch"}))
     assert finite.domain == "finite-patch" and finite.complete
     assert_same_csv(cell, finite)
 
