@@ -302,3 +302,19 @@ def test_a_sweep_without_meshio_leaves_no_stale_geometry_vtu(tmp_path, monkeypat
     assert "geometry.vtu not written" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == [
         "geometry.png", "scene.toml", "sweep.csv", "sweep.png"]
+
+
+@pytest.mark.parametrize("pattern", ["plain", "twill-2/2", "satin-5",
+                                     [[1, 1, 0, 0, 0], [0, 1, 1, 0, 0], [0, 0, 1, 1, 0],
+                                      [0, 0, 0, 1, 1], [1, 0, 0, 0, 1]]],
+                         ids=["plain", "twill", "satin", "matrix"])
+def test_weave_pattern_round_trips_through_toml(pattern):
+    """The weave.pattern key, a name or an interlacing matrix, as a strict TOML reader reads
+    it and back into an equal scene."""
+    n = 5 if pattern in ("satin-5",) or isinstance(pattern, list) else 4  # a whole repeat
+    scene = presets.get("pet").with_values({"weave.warp_count": n, "weave.weft_count": n,
+                                            "weave.pattern": pattern})
+    text = scene.to_toml()
+    assert tomllib.loads(text)["weave"]["pattern"] == pattern
+    back = loads_scene(text)
+    assert back == scene and back.weave.pattern == scene.weave.pattern
