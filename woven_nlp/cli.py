@@ -99,6 +99,16 @@ def resolve_scene(args) -> Scene:
     return scene.with_values(overrides) if overrides else scene
 
 
+def save_figure(fig, path) -> None:
+    """Write a figure as PNG and close it (a run's figures are not kept open)."""
+    import matplotlib.pyplot as plt
+
+    try:
+        fig.savefig(path, format="png", dpi=110)
+    finally:
+        plt.close(fig)
+
+
 def cmd_presets(args) -> int:
     for name in presets.names():
         print(f"{name:14s} {presets.description(name)}")
@@ -146,8 +156,7 @@ def cmd_sweep(args) -> int:
     with args.output_set as files:
         scene.write(files["scene.toml"])
         result.to_csv(files["sweep.csv"])
-        fig = plot_sweep(result)
-        fig.savefig(files["sweep.png"], dpi=110)
+        save_figure(plot_sweep(result), files["sweep.png"])
         _write_geometry(result, problem, files)
     if not args.quiet:
         print(result.table())
@@ -164,7 +173,7 @@ def _write_geometry(result, problem, files: OutputSet) -> None:
     from .plotting import plot_geometry
 
     rest, last = (centrelines(result, i, problem.model) for i in (0, -1))
-    plot_geometry(rest, last).savefig(files["geometry.png"], dpi=110)
+    save_figure(plot_geometry(rest, last), files["geometry.png"])
     if "geometry.vtu" in files.names:
         write_vtk(files["geometry.vtu"], last, rest)
 
@@ -181,8 +190,7 @@ def cmd_sensitivity(args) -> int:
     with args.output_set as files:
         scene.write(files["scene.toml"])
         sens.to_csv(files["sensitivity.csv"])
-        fig = plot_sensitivity(sens)
-        fig.savefig(files["sensitivity.png"], dpi=110)
+        save_figure(plot_sensitivity(sens), files["sensitivity.png"])
     flagged = sum(bool(f) for f in sens.flags)
     print(f"{sens.result.summary()}; derivatives of {len(sens.outputs)} columns in "
           f"{len(sens.params)} parameters in {sens.seconds_derivatives:.2f} s "

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from .cli import EXIT_OK, EXIT_STOPPED, InputError, resolve_scene
+from .cli import EXIT_OK, EXIT_STOPPED, InputError, resolve_scene, save_figure
 from .outputs import OutputSet, check_folder
 
 
@@ -52,7 +52,7 @@ def cmd_fit(args) -> int:
         res.to_csv(files["fit.csv"])
         res.correlation_to_csv(files["correlation.csv"])
         res.singular_values_to_csv(files["singular_values.csv"])
-        plot_fit(res).savefig(files["fit.png"], format="png", dpi=110)
+        save_figure(plot_fit(res), files["fit.png"])
     print(res.table())
     s = res.stats
     print("singular values of the weighted Jacobian in ln p: "
@@ -101,7 +101,7 @@ def cmd_study(args) -> int:
     written = ["study.csv"] + (["curves.csv"] if study.outputs.curves else [])
     if keys and outputs:
         for name, plot in (("tornado.png", plot_tornado), ("scatter.png", plot_scatter_matrix)):
-            plot(run.table, keys, outputs).savefig(out / name, dpi=110)
+            save_figure(plot(run.table, keys, outputs), out / name)
             written.append(name)
     print(f"study: {len(run.table.rows)} variants ({run.computed} solved, {run.kept} kept "
           f"from an earlier run), {run.failed} failed or stopped; "
