@@ -23,7 +23,7 @@ from woven_nlp.scene import SceneError
 
 GLASS = presets.get("glass-case1")
 #: solver bookkeeping, not physics: these columns differ between two different NLPs
-BOOKKEEPING = ("iterations", "patch_iterations", "solve_time_s", "status", "validity")
+BOOKKEEPING = ("iterations", "patch_iterations", "solve_time_s", "status")
 
 
 def scene(warps=4, wefts=4, **values):
@@ -32,32 +32,28 @@ def scene(warps=4, wefts=4, **values):
     return GLASS.with_values(base)
 
 
-def ipopt_cell(sc):
-    """The unit cell solved by IPOPT alone, like the patches.
-
-    The cell's Newton fast path returns the exact KKT point, without IPOPT's
-    barrier share; near the Kawabata limit (glass at rest, 1 − ξ ≈ 3e-3) that
-    share moves d by ~2e-7 relative at tol 1e-10, more than the 1e-8 compared here
-    (Newton against a tight IPOPT: tests/test_newton.py).
-    """
-    return build_problem(sc, newton=False)
+def newton_cell(sc):
+    """The unit cell on its joint Newton path, the exact KKT point of its NLP, as the
+    patches' joint Newton (woven_nlp.patch_newton) gives theirs: near the Kawabata limit
+    (glass at rest, 1 − ξ ≈ 3e-3) IPOPT's barrier share would move d by ~2e-7 relative
+    at tol 1e-10, more than the 1e-8 compared here."""
+    return build_problem(sc)
 
 
-def ipopt_sweep(sc):
-    """A sweep of ``sc`` with every solve by IPOPT (cell or patch: the patches' joint Newton
-    off as well, so that both sides carry IPOPT's barrier share alike)."""
-    return sweep(sc, problem=build_problem(sc, newton=False))
+def assert_newton_path(result):
+    """Every increment (the rest state included) solved by the joint Newton."""
+    statuses = {state.solution.status for state in result.states}
+    assert statuses == {"joint Newton"}, statuses
 
 
-#: IPOPT's barrier share near the Kawabata limit (~2e-7 relative, ipopt_cell) is in these
-COMPRESSION = ("compression_warp_m", "compression_weft_m", "energy_compression_J")
-
-
-def assert_same_csv(a, b, skip=()):
+def assert_same_csv(a, b):
     for col in COLUMNS:
-        if col in BOOKKEEPING or col in skip:
+        if col in BOOKKEEPING:
             continue
         x, y = a[col], b[col]
+        if not np.issubdtype(np.asarray(x).dtype, np.number):  # a flag: the same words
+            assert list(x) == list(y), col
+            continue
         # 1e-8 relative to the column's scale: both are IPOPT solutions at tol 1e-10 and
         # patch sizes consistent to 1e-9 (loadpath.PATCH_TOL) of the same discrete equations
         scale = max(np.max(np.abs(x)), 1e-300)
@@ -73,16 +69,12 @@ def assert_same_csv(a, b, skip=()):
 def test_periodic_patch_reproduces_the_unit_cell(warps, wefts, points, compression, alpha):
     sc = scene(warps, wefts, contact__points=points, contact__compression=compression,
                load__biaxial_ratio=alpha)
-    cell = sweep(sc, problem=ipopt_cell(sc))
-    patch = ipopt_sweep(sc.with_values({"domain.kind": "periodic-patch"}))
+    cell = sweep(sc, problem=newton_cell(sc))
+    patch = sweep(sc.with_values({"domain.kind": "periodic-patch"}))
     assert cell.domain == "unit-cell" and patch.domain == "periodic-patch"
     assert cell.complete and patch.complete
+    assert_newton_path(patch)
     assert_same_csv(cell, patch)
-    # the joint Newton of the patch (exact KKT points, no barrier share) likewise, but for
-    # the compressions, which the barrier share moves by more than 1e-8 near the limit
-    newton = sweep(sc.with_values({"domain.kind": "periodic-patch"}))
-    assert newton.complete
-    assert_same_csv(cell, newton, skip=COMPRESSION if compression else ())
 
 
 @pytest.mark.parametrize("warps, wefts, points", [(4, 4, 15), (6, 4, 1)])
@@ -90,8 +82,8 @@ def test_finite_patch_equals_the_unit_cell_under_uniform_load(warps, wefts, poin
     # The ends sit on the mid-plane at half-wave midpoints, where the periodic solution is
     # point-symmetric (z = 0, no moment): the pinned ends reproduce it exactly, at every count.
     sc = scene(warps, wefts, contact__points=points, load__biaxial_ratio=0.5)
-    cell = sweep(sc, problem=ipopt_cell(sc))
-    finite = ipopt_sweep(sc.with_values({"domain.kind": "finite-patch"}))
+    cell = sweep(sc, problem=newton_cell(sc))
+    finite = sweep(sc.with_values({"domain.kind": "finite-patch"}))
     assert finite.domain == "finite-patch" and finite.complete
     assert_same_csv(cell, finite)
 
@@ -209,7 +201,10 @@ def test_sweep_explain_prints_domain_reason_and_size(tmp_path, capsys):
                                                "load.warp_factors": [1, 1, 2, 1]}))
     size = nlp_size(problem)
     assert (f"NLP: {size['variables']} variables, {size['constraints']} constraints, "
-            f"{size['hessian_nonzeros']} Hessian non-zeros") in out
+            f"joint Newton's border system {size['border_unknowns']} unknowns") in out
+    # per crossing: a warp and a weft height, two compressions, the gap, two closures
+    # (one piece per crossing on each yarn) and two semi-axes; plus the mean height
+    assert size["border_unknowns"] == 9 * 16 + 1
     header = (tmp_path / "sweep.csv").read_text().splitlines()[0]
     assert header == ",".join(COLUMNS)
 
@@ -217,9 +212,15 @@ def test_sweep_explain_prints_domain_reason_and_size(tmp_path, capsys):
 def test_bench_patch_scaling_smoke(capsys):
     path = Path(__file__).parents[1] / "scripts" / "bench_patch_scaling.py"
     bench = runpy.run_path(str(path))["main"]
-    bench(["--sizes", "2", "4", "--steps", "1", "--points", "1", "--no-paper"])
+    rows = bench(["--sizes", "2", "4", "--steps", "2", "--points", "1", "--no-paper"])
     out = capsys.readouterr().out
     assert "growth exponent" in out and "4x4" in out
+    assert [r["n"] for r in rows] == [2, 4] and [r["crossings"] for r in rows] == [4, 16]
+    for r in rows:
+        assert r["complete"] and r["states"] == 3 and r["newton_states"] == 3
+        # the same discrete equations as the unit cell, both solved to the KKT tolerance
+        assert r["cell_difference"] <= 1e-8
+        assert r["border_unknowns"] == 9 * r["crossings"] + 1
 
 
 def test_patch_domains_refuse_what_only_the_unit_cell_can_check():

@@ -49,12 +49,17 @@ def choose_domain(scene: Scene) -> tuple[str, str]:
 
 
 def nlp_size(problem) -> dict[str, int]:
-    """Variables, constraints and non-zeros of the Lagrangian's Hessian (the triangle
-    CasADi gives IPOPT) of a built problem."""
-    solver = problem.solver.warm
-    hess = solver.get_function("nlp_hess_l").sparsity_out(0)
-    return {"variables": int(problem.model.x.numel()),
-            "constraints": int(problem.model.g.numel()),
+    """Variables and constraints of a built problem's NLP, and the size of the system its
+    Newton steps factorise: a patch's border system (woven_nlp.patch_newton: the heights,
+    compressions, multipliers and semi-axes, every yarn's θ and u eliminated), else
+    the non-zeros of the Lagrangian's Hessian (the triangle CasADi gives IPOPT)."""
+    m = problem.model
+    newton = getattr(problem, "newton", None)
+    if hasattr(m, "x_mx") and newton is not None:  # a patch solved by its joint Newton
+        return {"variables": int(m.x_mx.numel()), "constraints": int(m.lbg.size),
+                "border_unknowns": newton.border_size, "border_nonzeros": newton.border_nonzeros}
+    hess = problem.solver.warm.get_function("nlp_hess_l").sparsity_out(0)
+    return {"variables": int(m.x.numel()), "constraints": int(m.g.numel()),
             "hessian_nonzeros": int(hess.nnz())}
 
 
@@ -78,8 +83,11 @@ def explain(problem) -> str:
         "in the scene)",
         f"why: {problem.reason}",
         f"NLP: {size['variables']} variables, {size['constraints']} "
-        f"constraint{'' if size['constraints'] == 1 else 's'}, "
-        f"{size['hessian_nonzeros']} Hessian non-zeros (one triangle)",
+        f"constraint{'' if size['constraints'] == 1 else 's'}, " + (
+            f"{size['hessian_nonzeros']} Hessian non-zeros (one triangle)"
+            if "hessian_nonzeros" in size else
+            f"joint Newton's border system {size['border_unknowns']} unknowns, "
+            f"{size['border_nonzeros']} non-zeros (every yarn's θ and u eliminated)"),
         f"unknowns: {parts}",
         f"left out: {', '.join(omitted) if omitted else 'nothing'}",
         f"build: {problem.build_seconds:.3f} s",

@@ -342,7 +342,7 @@ class PatchModel:
                   "rest_projection": targets,
                   "materials": [getattr(getattr(sc, name.split(".")[0]), name.split(".")[1])
                                 for name in MATERIALS]}
-        p = np.empty(self.p.numel())
+        p = np.empty(self.p_mx.numel())
         for name, sl in self.p_slices.items():
             p[sl] = np.asarray(values[name], float).ravel()
         return p

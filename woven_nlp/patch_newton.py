@@ -45,6 +45,8 @@ import numpy as np
 
 from .contact import hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, XI_MARGIN
+from .increment import NEAR_LIMIT
+from .kkt import MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
 from .patch import MATERIALS, PatchModel, YarnLayout, yarn_function
 from .predictor import extrapolation_weights
@@ -77,46 +79,70 @@ def _punctual_turning(layout: YarnLayout, th, l0, a):
     return ca.vertcat(*out)
 
 
-def yarn_newton_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
-    """One yarn's share of the joint Newton residual and its exact Jacobian, to be mapped.
+def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: int):
+    """One yarn's share of the joint Newton system, to be mapped over a family.
 
-    Inputs: v = [b; a; w; μ] — the yarn's unknowns b = [θ; u/L; z/L], its semi-axes
-    a (one per crossing, m), the signed gap multipliers w and the closure
-    multipliers μ — and S, EA, B, the yarn's load P·f. Outputs: o = [∇_b 𝓛_y; z̄ (m);
-    closure (m); κ (1/m)], the non-zeros of ∂o/∂v (column-major, sparsity
-    ``jacobian_sparsity`` of the returned Function's info) and ∂𝓛_y/∂a·(1 N·L)
-    (J/m, for W_patch).
+    Inputs: b = [θ; u/L], the yarn's interior unknowns; c = [a; w; μ; λ_mean; z/L],
+    its border: semi-axes a (m, one per crossing), signed gap multipliers w, closure
+    multipliers μ, (periodic patch, ``mean_rows`` = 1) the mean-height multiplier, and
+    the heights at its crossings (𝓛 is linear in them); and S, EA, B, the yarn's load
+    P·f. Outputs: ∇_b 𝓛_y and the border outputs e = [z̄ (m); closure (m); κ (1/m);
+    z_first/L; ∇_z 𝓛_y], the blocks H = ∂²𝓛_y/∂b² (banded),
+    ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch).
     """
     base = yarn_function(layout, length_unit_m)
     m, n = layout.size, layout.crossings
     pieces = len(layout.piece_ends)
-    b = ca.SX.sym("b", 2 * m + n)
+    b = ca.SX.sym("b", 2 * m)
     a, w, mu = ca.SX.sym("a", n), ca.SX.sym("w", n), ca.SX.sym("mu", pieces)
+    lam_mean, z = ca.SX.sym("lam_mean", mean_rows), ca.SX.sym("z", n)
     arc, ea, bend_k, load = ca.SX.sym("S"), ca.SX.sym("EA"), ca.SX.sym("B"), ca.SX.sym("P")
-    th, u, z = b[:m], b[m:2 * m], b[2 * m:]
+    th, u = b[:m], b[m:]
     out = base(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=bend_k)
     scale = FORCE_UNIT_N * length_unit_m
+    first = z[:mean_rows]  # the height of the first crossing node (periodic: mean row)
     lag = ((out["bending"] + out["extension"] - load * out["projected"]) / scale
            + ca.dot(w, out["patch_height"]) / length_unit_m
-           + ca.dot(mu, out["closure"]) / length_unit_m)
+           + ca.dot(mu, out["closure"]) / length_unit_m + ca.dot(lam_mean, first))
     if layout.patch_segments > 0:
         kappa = out["turning"]
     else:
         kappa = _punctual_turning(layout, th, out["rest_lengths"], a)
-    v = ca.vertcat(b, a, w, mu)
+    c = ca.vertcat(a, w, mu, lam_mean, z)
     hess, grad = ca.hessian(lag, b)
-    rest = ca.vertcat(out["patch_height"], out["closure"], kappa)
-    o = ca.vertcat(grad, rest)
+    e = ca.vertcat(out["patch_height"], out["closure"], kappa, first, ca.gradient(lag, z))
     # by blocks: the banded Hessian by symmetric colouring, the few border columns
-    # (a, w, μ) forward and the few border rows (z̄, closures, κ) in reverse; one
-    # Jacobian of o would need a colour per entry of a dense closure row
-    border = ca.vertcat(a, w, mu)
-    jac = ca.blockcat([[hess, ca.jacobian(grad, border)],
-                       [ca.jacobian(rest, b), ca.jacobian(rest, border)]])
-    fn = ca.Function("yarn_newton", [v, arc, ea, bend_k, load],
-                     [o, jac.nz[:], ca.gradient(lag, a) * scale],
-                     ["v", "S", "EA", "B", "P"], ["o", "jac", "dlda"])
-    return fn, jac.sparsity()
+    # forward and the few border rows in reverse (one Jacobian of [∇𝓛; e] would need
+    # a colour per entry of a closure row, which spans a whole piece)
+    return ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
+                       [grad, e, hess, ca.jacobian(grad, c), ca.jacobian(e, b),
+                        ca.jacobian(e, c), ca.gradient(lag, a) * scale],
+                       ["b", "c", "S", "EA", "B", "P"],
+                       ["grad", "e", "H", "Hc", "Eb", "Ec", "dlda"])
+
+
+def _schur_function(fn: ca.Function) -> ca.Function:
+    """Per yarn: b eliminated by one sparse LU of its banded Hessian,
+
+        X = H⁻¹ [∇_b𝓛, ∂∇_b𝓛/∂c],   M = ∂e/∂c − ∂e/∂b X_c,   q = −∂e/∂b X_r,
+
+    so that δe = M δc + q for the Newton step δb = −X_r − X_c δc."""
+    b = ca.MX.sym("b", fn.size1_in(0))
+    c = ca.MX.sym("c", fn.size1_in(1))
+    rest = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(2, fn.n_in())]
+    grad, e, hess, hc, eb, ec, dlda = fn(b, c, *rest)
+    # sparse LU in AMD order (θ and u interleaved: the band; in the natural order the
+    # fill makes it ~100× slower); a singular H raises, which sends the increment to
+    # the fallback
+    perm = [int(i) for i in np.asarray(fn.sparsity_out(2).amd())]
+    x = ca.MX.zeros(*ca.horzcat(grad, hc).shape)
+    x[perm, :] = ca.solve(hess[perm, perm], ca.horzcat(grad, ca.densify(hc))[perm, :],
+                          "csparse")
+    x_r, x_c = x[:, 0], x[:, 1:]
+    return ca.Function("yarn_schur", [b, c, *rest],
+                       [grad, e, ec - ca.mtimes(eb, x_c), -ca.mtimes(eb, x_r), x_r, x_c, dlda],
+                       ["b", "c", *(fn.name_in(i) for i in range(2, fn.n_in()))],
+                       ["grad", "e", "M", "q", "Xr", "Xc", "dlda"])
 
 
 class PatchNewton:
@@ -137,146 +163,220 @@ class PatchNewton:
         gs, ps = model.g_slices, model.p_slices
         rows_wa, rows_we = 2 * lw.size + J, 2 * lf.size + K
         n_wa, n_we = rows_wa * K, rows_we * J
-        comp = nx - n_wa - n_we  # the compressions, last in x (patch.build_patch)
-        self.n_comp, self.comp_start = comp, n_wa + n_we
+        nb = n_wa + n_we  # the yarns' unknowns come first in x and z; the border after
+        comp = nx - nb    # the compressions, last in x (patch.build_patch)
+        self.n_comp, self.comp_start = comp, nb
+        mean_rows = 1 if "mean_height" in gs else 0
         pieces_wa, pieces_we = len(lw.piece_ends), len(lf.piece_ends)
         sign = model.sign
+        # z in the order of the elimination: every yarn's interior [θ; u/L], then the
+        # border z_B = [every yarn's heights z/L; η; λ; s]
+        interior, heights = [], []
+        for start, rows_y, m_y, count in ((0, rows_wa, lw.size, K), (n_wa, rows_we, lf.size, J)):
+            for q in range(count):
+                base = start + q * rows_y
+                interior.append(np.arange(base, base + 2 * m_y))
+                heights.append(np.arange(base + 2 * m_y, base + rows_y))
+        interior, heights = np.concatenate(interior), np.concatenate(heights)
+        order = [int(i) for i in np.concatenate([interior, heights, np.arange(nb, nz)])]
+        n_int, n_h = interior.size, heights.size
+        n_border = nz - n_int
+        n_int_wa = 2 * lw.size * K
 
-        # v of every yarn as a constant sparse map of z: v = T z
-        def gap_index(j, k):
-            return nx + gs["gap"].start + k * J + j
+        def border_index(g):  # a global z index ≥ nb in z_B
+            return g - nb + n_h
 
+        # every yarn's border c as a constant sparse map of z_B
         rows, cols, vals = [], [], []
         offset = 0
-        for tag, count, nrow, n_cross, pieces in (("warp", K, rows_wa, J, pieces_wa),
-                                                   ("weft", J, rows_we, K, pieces_we)):
-            base = 0 if tag == "warp" else n_wa
-            clo = nx + gs[f"closure_{tag}"].start
+        h_start = 0
+        for tag, count, n_cross, pieces in (("warp", K, J, pieces_wa), ("weft", J, K, pieces_we)):
+            clo = border_index(nx + gs[f"closure_{tag}"].start)
             for q in range(count):
-                for i in range(nrow):  # b
-                    rows.append(offset + i); cols.append(base + q * nrow + i); vals.append(1.0)
-                offset += nrow
                 for c in range(n_cross):  # a = L s
                     j, k = (c, q) if tag == "warp" else (q, c)
-                    s_col = nx + ng + (0 if tag == "warp" else nc) + k * J + j
-                    rows.append(offset + c); cols.append(s_col); vals.append(unit)
+                    rows.append(offset + c)
+                    cols.append(border_index(nx + ng + (0 if tag == "warp" else nc) + k * J + j))
+                    vals.append(unit)
                 offset += n_cross
                 for c in range(n_cross):  # w = ±σ λ_gap
                     j, k = (c, q) if tag == "warp" else (q, c)
-                    rows.append(offset + c); cols.append(gap_index(j, k))
+                    rows.append(offset + c)
+                    cols.append(border_index(nx + gs["gap"].start + k * J + j))
                     vals.append(sign[j, k] if tag == "warp" else -sign[j, k])
                 offset += n_cross
                 for i in range(pieces):  # μ
-                    rows.append(offset + i); cols.append(clo + q * pieces + i); vals.append(1.0)
+                    rows.append(offset + i)
+                    cols.append(clo + q * pieces + i)
+                    vals.append(1.0)
                 offset += pieces
-        n_v = offset
-        select = ca.DM.triplet(rows, cols, ca.DM(vals), n_v, nz)
+                if mean_rows:  # λ_mean / (K + J)
+                    rows.append(offset)
+                    cols.append(border_index(nx + gs["mean_height"].start))
+                    vals.append(1.0 / (K + J))
+                    offset += 1
+                for c in range(n_cross):  # the yarn's heights
+                    rows.append(offset + c)
+                    cols.append(h_start + c)
+                    vals.append(1.0)
+                offset += n_cross
+                h_start += n_cross
+        to_yarns = ca.DM.triplet(rows, cols, ca.DM(vals), offset, n_border)
 
         z, p = ca.MX.sym("z", nz), ca.MX.sym("p", model.p_mx.numel())
+        zp = z[order]
+        held_mx = ca.MX.sym("held", comp)  # 1: the compression held at its Kawabata limit
         mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
         load = p[ps["load"].start:ps["load"].stop]
         arc = p[ps["arc"].start:ps["arc"].stop]
         f_wa = np.asarray(sc.load.warp_factors or [1.0] * K, float)
         f_we = np.asarray(sc.load.weft_factors or [1.0] * J, float)
         load_we = load[1] if sc.load.biaxial_ratio != 0.0 else 0.0
-        v_all = ca.mtimes(select, z)
-        v_wa_len = K * (rows_wa + 2 * J + pieces_wa)
-        fams, blocks = {}, []
-        for tag, layout, count, loads, v_fam in (
-                ("warp", lw, K, load[0] * ca.DM(f_wa).T, v_all[:v_wa_len]),
-                ("weft", lf, J, load_we * ca.DM(f_we).T, v_all[v_wa_len:])):
-            fn, sp = yarn_newton_function(layout, unit)
+        c_all = ca.mtimes(to_yarns, zp[n_int:])
+        nc_wa = K * (3 * J + pieces_wa + mean_rows)
+        fams, values = {}, {}
+        for tag, layout, count, loads, b_fam, c_fam in (
+                ("warp", lw, K, load[0] * ca.DM(f_wa).T, zp[:n_int_wa], c_all[:nc_wa]),
+                ("weft", lf, J, load_we * ca.DM(f_we).T, zp[n_int_wa:n_int], c_all[nc_wa:])):
+            plain = yarn_newton_function(layout, unit, mean_rows)
             d = mat[f"{tag}.diameter_m"]
             ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
-            res = fn.map(count)(v=ca.reshape(v_fam, fn.size1_in(0), count), S=arc[0 if tag == "warp" else 1],
-                                EA=ea, B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
-            fams[tag] = res
-            blocks.append(ca.MX(ca.diagcat(*([sp] * count)), ca.vec(res["jac"])))
-        d_o_d_v = ca.diagcat(*blocks)
-        o_all = ca.vertcat(ca.vec(fams["warp"]["o"]), ca.vec(fams["weft"]["o"]))
+            args = dict(b=ca.reshape(b_fam, plain.size1_in(0), count),
+                        c=ca.reshape(c_fam, plain.size1_in(1), count),
+                        S=arc[0 if tag == "warp" else 1], EA=ea,
+                        B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
+            # the step's elimination (one LU per yarn), and the residual alone for the
+            # checks and outputs (no factorisation)
+            fams[tag] = _schur_function(plain).map(count, "serial")(**args)
+            values[tag] = plain.map(count, "serial")(**args)
+        e_all = ca.vertcat(ca.vec(fams["warp"]["e"]), ca.vec(fams["weft"]["e"]))
+        e_val = ca.vertcat(ca.vec(values["warp"]["e"]), ca.vec(values["weft"]["e"]))
+        grad_b = ca.vertcat(ca.vec(values["warp"]["grad"]), ca.vec(values["weft"]["grad"]))
 
-        # r = R(o, z, p): the residual from the yarns' outputs and the crossings' terms, in
-        # SX (elementwise and linear in o: its Jacobians are cheap and exactly sparse)
-        z_mx, p_mx = z, p
-        z, p = ca.SX.sym("z", nz), ca.SX.sym("p", model.p_mx.numel())
+        border = self._border_function(model, sign, comp, mean_rows, pieces_wa, pieces_we,
+                                       e_all.numel(), n_border, n_h)
+        r_border, dr_de, dr_dz, mu = border(e_all, zp[n_int:], p, held_mx)
+        # δe = blockdiag(M) δc + q, δc = T δz_B: the reduced system in the border alone
+        reduced = self._reduced(fams, dr_de, dr_dz, to_yarns, K, J)
+        q_all = ca.vertcat(ca.vec(fams["warp"]["q"]), ca.vec(fams["weft"]["q"]))
+        rhs = -(r_border + ca.mtimes(dr_de, q_all))
+        pattern = reduced.sparsity()
+        perm = list(np.asarray(pattern.unite(pattern.T).amd()))
+        dz_b = ca.MX.zeros(n_border)
+        dz_b[perm] = ca.solve(reduced[perm, perm], rhs[perm], "csparse")
+        dc = ca.mtimes(to_yarns, dz_b)
+        steps = []
+        for tag, count, start, stop in (("warp", K, 0, nc_wa), ("weft", J, nc_wa, offset)):
+            res = fams[tag]
+            n_b, n_c = res["Xr"].shape[0], (stop - start) // count
+            xr, xc, dcs = ca.MX.sym("Xr", n_b), ca.MX.sym("Xc", n_b, n_c), ca.MX.sym("dc", n_c)
+            back = ca.Function("yarn_back", [xr, xc, dcs], [-xr - ca.mtimes(xc, dcs)])
+            steps.append(ca.vec(back.map(count, "serial")(
+                res["Xr"], res["Xc"], ca.reshape(dc[start:stop], n_c, count))))
+        dz = ca.MX.zeros(nz)
+        dz[order] = ca.vertcat(*steps, dz_b)
+        self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
+        r_border, mu = border(e_val, zp[n_int:], p, held_mx)[::3]
+        residual = ca.vertcat(grad_b, r_border)
+        n_kkt = nx + ng
+        self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
+            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]), ca.norm_1(residual))])
+        dlda = ca.vertcat(ca.vec(values["warp"]["dlda"]), ca.vec(values["weft"]["dlda"].T))
+        y, lam, a = z[:nx], z[nx:nx + ng], unit * z[nx + ng:]
+        xi = -ca.expm1(-y[nb:]) if comp else ca.MX(0, 1)
+        limits = [ca.mmax(lam[gs["gap"]]), ca.mmax(-a)]
+        if comp:  # a free ξ < 1 − ε ⇔ η < −ln ε; a held one's multiplier pushes
+            limits.append(ca.mmax((1 - held_mx) * (y[nb:] + np.log(XI_MARGIN))
+                                  + held_mx * (MULTIPLIER_ACTIVE_TOL - mu)))
+        x = ca.vertcat(y[:nb], xi)
+        lam_x = ca.vertcat(ca.MX.zeros(nb), mu)
+        self._out = ca.Function("patch_newton_outputs", [z, p, held_mx], [
+            x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
+        self.functions = {"residual": ca.Function("patch_newton_residual", [z, p, held_mx],
+                                                  [residual])}
+        self.border_nonzeros = int(pattern.nnz())
+        self.border_size = n_border
+
+    @staticmethod
+    def _reduced(fams, dr_de, dr_dz, to_yarns, K, J):
+        """∂r_B/∂e · blockdiag(M) · T + ∂r_B/∂z_B: the Jacobian of the border rows with
+        every yarn's unknowns eliminated."""
+        blocks = []
+        for tag, count in (("warp", K), ("weft", J)):
+            m = fams[tag]["M"]
+            rows, cols = m.shape[0], m.shape[1] // count
+            sp = ca.diagcat(*[ca.Sparsity.dense(rows, cols)] * count)
+            blocks.append(ca.MX(sp, ca.vec(m)))
+        return ca.mtimes(ca.mtimes(dr_de, ca.diagcat(*blocks)), ca.DM(to_yarns)) + dr_dz
+
+    def _border_function(self, model, sign, comp, mean_rows, pieces_wa, pieces_we, n_e,
+                         n_border, n_h) -> ca.Function:
+        """(e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ): the compressions' stationarity,
+        the constraints and the Hertz rows from the yarns' border outputs e, in SX
+        (elementwise and linear in e: exactly sparse, cheap Jacobians); μ = −∂𝓛/∂ξ of
+        the held compressions (their bound multipliers)."""
+        sc = model.scene
+        J, K = model.shape
+        nc = J * K
+        unit = model.length_unit_m
+        scale = FORCE_UNIT_N * unit
+        gs, ps = model.g_slices, model.p_slices
+        nx, ng = self.nx, self.ng
+        e = ca.SX.sym("e", n_e)
+        zb = ca.SX.sym("z_border", n_border)
+        p = ca.SX.sym("p", model.p_mx.numel())
+        held = ca.SX.sym("held", comp)
         mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
-        o_sym = ca.SX.sym("o", o_all.numel())
-        no_wa = K * (rows_wa + 2 * J + pieces_wa)
-        o_wa = ca.reshape(o_sym[:no_wa], rows_wa + 2 * J + pieces_wa, K)
-        o_we = ca.reshape(o_sym[no_wa:], rows_we + 2 * K + pieces_we, J)
-        y, lam, s = z[:nx], z[nx:nx + ng], z[nx + ng:]
+        ne_wa = K * (3 * J + pieces_wa + mean_rows)
+        e_wa = ca.reshape(e[:ne_wa], 3 * J + pieces_wa + mean_rows, K)
+        e_we = ca.reshape(e[ne_wa:], 3 * K + pieces_we + mean_rows, J)
+        eta = zb[n_h:n_h + comp]
+        lam = zb[n_h + comp:n_h + comp + ng]
+        s = zb[n_h + comp + ng:]
         a = unit * s
         a_wa, a_we = ca.reshape(a[:nc], J, K), ca.reshape(a[nc:], J, K)
         gap_lam = ca.reshape(lam[gs["gap"]], J, K)
         sg = ca.DM(sign)
-        grad_parts = [ca.vec(o_wa[:rows_wa, :]), ca.vec(o_we[:rows_we, :])]
-        zbar_wa = o_wa[rows_wa:rows_wa + J, :]
-        zbar_we = o_we[rows_we:rows_we + K, :]
-        clo_wa = o_wa[rows_wa + J:rows_wa + J + pieces_wa, :]
-        clo_we = o_we[rows_we + K:rows_we + K + pieces_we, :]
-        kap_wa = o_wa[rows_wa + J + pieces_wa:, :]
-        kap_we = o_we[rows_we + K + pieces_we:, :]
+        zbar_wa, zbar_we = e_wa[:J, :], e_we[:K, :]
+        clo_wa, clo_we = e_wa[J:J + pieces_wa, :], e_we[K:K + pieces_we, :]
+        kap_wa = e_wa[J + pieces_wa:2 * J + pieces_wa, :]
+        kap_we = e_we[K + pieces_we:2 * K + pieces_we, :]
         c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
+        # ∇_z 𝓛 of every yarn's heights, in the order of z_B
+        rows = [ca.vec(e_wa[2 * J + pieces_wa + mean_rows:, :]),
+                ca.vec(e_we[2 * K + pieces_we + mean_rows:, :])]
         d_wa = d_we = 0.0
-        xi = ca.SX(0, 1)
+        mu = ca.SX(0, 1)
         if comp:
-            eta = y[n_wa + n_we:]
-            xi = -ca.expm1(-eta)
-            xs = ca.reshape(xi, 2 * J, K)  # per column of the group: [ξ_wa; ξ_we]
-            xw, xf = xs[:J, :], xs[J:, :]
-            # ∂/∂ξ of U_c(ξ)/(1 N·L) + λ_gap C ξ/L, U_c' = −(L_c/K) C ln(1 − ξ) (Eq. C.5)
-            dw = (-(mat["weft.diameter_m"] / mat["warp.kawabata_K_m_per_N"]) * c_wa
-                  * ca.log1p(-xw) / scale + gap_lam * c_wa / unit)
-            df = (-(mat["warp.diameter_m"] / mat["weft.kawabata_K_m_per_N"]) * c_we
-                  * ca.log1p(-xf) / scale + gap_lam * c_we / unit)
-            grad_parts.append(ca.vec(ca.vertcat(dw, df)) * ca.exp(-eta))  # ∂𝓛/∂η
-            d_wa, d_we = c_wa * xw, c_we * xf
-        grad = ca.vertcat(*grad_parts)
+            xs = ca.reshape(-ca.expm1(-eta), 2 * J, K)  # per column of the group: [ξ_wa; ξ_we]
+            es = ca.reshape(eta, 2 * J, K)
+            # ∂/∂ξ of U_c(ξ)/(1 N·L) + λ_gap C ξ/L with U_c' = −(L_c/K) C ln(1 − ξ) = (L_c/K) C η
+            # (Eq. C.5; η exactly, where 1 − ξ would round to 0)
+            dw = ((mat["weft.diameter_m"] / mat["warp.kawabata_K_m_per_N"]) * c_wa
+                  * es[:J, :] / scale + gap_lam * c_wa / unit)
+            df = ((mat["warp.diameter_m"] / mat["weft.kawabata_K_m_per_N"]) * c_we
+                  * es[J:, :] / scale + gap_lam * c_we / unit)
+            dl_dxi = ca.vec(ca.vertcat(dw, df))
+            # ∂𝓛/∂η = ∂𝓛/∂ξ · e^(−η); a held compression's row pins η at −ln ε (ξ = 1 − ε)
+            rows.append((1 - held) * dl_dxi * ca.exp(-eta) + held * (eta + np.log(XI_MARGIN)))
+            mu = held * -dl_dxi
+            d_wa, d_we = c_wa * xs[:J, :], c_we * xs[J:, :]
         r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
         gap = (sg * (zbar_wa - zbar_we.T) - (r_sum - d_wa - d_we)) / unit
-        g_parts = [ca.vec(gap), ca.vec(clo_wa) / unit, ca.vec(clo_we) / unit]
-        if "mean_height" in gs:
-            first = np.zeros(nx)
-            first[model.slices["height_warp"].reshape(K, J)[:, 0]] = 1.0
-            first[model.slices["height_weft"].reshape(J, K)[:, 0]] = 1.0
-            e_first = ca.DM(first) / (K + J)
-            g_parts.append(ca.dot(e_first, y))
-            grad = grad + e_first * lam[gs["mean_height"]]
-        g = ca.vertcat(*g_parts)
+        rows += [ca.vec(gap), ca.vec(clo_wa) / unit, ca.vec(clo_we) / unit]
+        if mean_rows:
+            rows.append((ca.sum2(e_wa[2 * J + pieces_wa, :])
+                         + ca.sum2(e_we[2 * K + pieces_we, :])) / (K + J))
         force = -gap_lam * FORCE_UNIT_N
         k_sum = sum((1.0 - yarn.poisson_ratio**2) / (np.pi * yarn.transverse_modulus_Pa)
                     for yarn in (sc.warp, sc.weft))
         u_wa = 2.0 / mat["weft.diameter_m"] - ca.fmax(sg * kap_wa, 0.0)
         u_we = 2.0 / mat["warp.diameter_m"] - ca.fmax(-sg * kap_we.T, 0.0)
         h_wa, h_we = hertz_relative_curvatures(force, k_sum, a_wa, a_we)
-        hertz = ca.vertcat(ca.vec(ca.log(u_wa) - ca.log(h_wa)),
-                           ca.vec(ca.log(u_we) - ca.log(h_we)))
-        r_expr = ca.vertcat(grad, g, hertz)
-        assemble = ca.Function("patch_residual", [o_sym, z, p],
-                               [r_expr, ca.jacobian(r_expr, o_sym), ca.jacobian(r_expr, z)])
-        z, p = z_mx, p_mx
-        residual, dr_do, dr_dz = assemble(o_all, z, p)
-        jacobian = ca.mtimes(ca.mtimes(dr_do, d_o_d_v), ca.DM(select)) + dr_dz
-        pattern = jacobian.sparsity()
-        perm = list(np.asarray(pattern.unite(pattern.T).amd()))
-        n_kkt = nx + ng
-        dz = ca.MX.zeros(nz)
-        dz[perm] = -ca.solve(jacobian[perm, perm], residual[perm], "csparse")
-        self._step = ca.Function("patch_newton_step", [z, p], [dz])
-        self._check = ca.Function("patch_newton_check", [z, p], [ca.vertcat(
-            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]), ca.norm_1(residual))])
-        self.functions = {"residual": ca.Function("patch_newton_residual", [z, p],
-                                                  [residual, jacobian])}
-        dlda = ca.vertcat(ca.vec(fams["warp"]["dlda"]), ca.vec(fams["weft"]["dlda"].T))
-        y, lam, a = z[:nx], z[nx:nx + ng], unit * z[nx + ng:]
-        xi = -ca.expm1(-y[n_wa + n_we:]) if comp else ca.MX(0, 1)
-        limits = [ca.mmax(lam[gs["gap"]]), ca.mmax(-a)]
-        if comp:
-            limits.append(ca.mmax(xi) - (1.0 - XI_MARGIN))
-        x = ca.vertcat(y[:n_wa + n_we], xi)
-        self._out = ca.Function("patch_newton_outputs", [z, p], [
-            x, lam, a, dlda, ca.mmax(ca.vertcat(*limits))])
-        self.jacobian_nonzeros = int(pattern.nnz())
+        rows += [ca.vec(ca.log(u_wa) - ca.log(h_wa)), ca.vec(ca.log(u_we) - ca.log(h_we))]
+        r = ca.vertcat(*rows)
+        return ca.Function("patch_border", [e, zb, p, held],
+                           [r, ca.jacobian(r, e), ca.jacobian(r, zb), mu])
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:
@@ -309,29 +409,42 @@ class PatchNewton:
         return z
 
     # ----------------------------------------------------------------- solve
-    def solve(self, p: np.ndarray, z0: np.ndarray):
-        """Newton from z0 at p: (Solution, a, ∂𝓛/∂a, z) or None (module docstring)."""
+    def held_guess(self, solution) -> np.ndarray:
+        """1 for the compressions that ``solution``'s bound multiplier pushes (the guess of
+        the next increment's held set), as in increment.IncrementNewton.held_guess."""
+        return (np.asarray(solution.lam_x)[self.comp_start:] > MULTIPLIER_ACTIVE_TOL).astype(float)
+
+    def near_limit(self, z: np.ndarray) -> np.ndarray:
+        """1 for the compressions of z within increment.NEAR_LIMIT of the Kawabata limit."""
+        return ((1.0 - XI_MARGIN) + np.expm1(-z[self.comp_start:self.nx]) < NEAR_LIMIT
+                ).astype(float)
+
+    def solve(self, p: np.ndarray, z0: np.ndarray, held: np.ndarray | None = None):
+        """Newton from z0 at p, ``held`` compressions at their limit: (Solution, a, ∂𝓛/∂a,
+        z) or None (module docstring)."""
         t0 = time.perf_counter()
         z = np.array(z0, float)
+        held = np.zeros(self.n_comp) if held is None else np.asarray(held, float)
         for steps in range(1, MAX_STEPS + 1):
             try:
-                dz = np.asarray(self._step(z, p)).ravel()
+                dz = np.asarray(self._step(z, p, held)).ravel()
             except RuntimeError:  # a NaN in the factorised matrix
                 return None
             if not np.isfinite(dz.sum()):
                 return None
             z += dz
-            norms = np.asarray(self._check(z, p)).ravel()
+            norms = np.asarray(self._check(z, p, held)).ravel()
             if not np.isfinite(norms[2]):
                 return None
             if norms[0] <= self.tol and norms[1] <= self.patch_tol:
                 break
         else:
             return None
-        x, lam_g, a, dlda, limit = (np.asarray(v).ravel() for v in self._out(z, p))
+        x, lam_g, a, dlda, limit, lam_x = (np.asarray(v).ravel()
+                                           for v in self._out(z, p, held))
         if not (limit[0] < 0.0 and np.isfinite(x.sum() + lam_g.sum() + a.sum())):
             return None
-        sol = Solution(x=x, lam_x=np.zeros(self.nx), lam_g=lam_g, objective=float("nan"),
+        sol = Solution(x=x, lam_x=lam_x, lam_g=lam_g, objective=float("nan"),
                        success=True, status=STATUS, iterations=steps,
                        seconds=time.perf_counter() - t0)
         if not self.distributed:

@@ -251,14 +251,51 @@ class PatchProblem:
         (woven_nlp.patch_newton) from the extrapolated path, else :meth:`solve_consistent`
         (IPOPT and the patch iteration) from the same extrapolation."""
         if self.newton is not None:
-            state = self._joint_newton(load_warp, load_weft,
-                                       self.newton.predicted(history, load_warp))
+            # from the extrapolated path; failing that, from the last converged state (an
+            # extrapolation can leave the Hertz conditions' domain)
+            nt = self.newton
+            state = self._newton_tries(load_warp, load_weft,
+                                       (nt.predicted(history, load_warp), nt.point(history[-1])),
+                                       nt.held_guess(history[-1].solution))
             if state is not None:
                 return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)
-        return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
+        return self._polished(*self.solve_consistent(load_warp, load_weft, start_axes,
+                                                     start_state))
 
-    def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None):
+    def _newton_tries(self, load_warp, load_weft, starts, last, arc_lengths=None,
+                      targets=None):
+        """The joint Newton from each start in turn, the compressions held that ``last``
+        marks (the last state's bound pushed them); failing that, none held or those
+        the start has at the limit (a compression saturating). A State, or None."""
+        nt = self.newton
+        for z0 in starts:
+            if z0 is None:
+                continue
+            second = np.zeros_like(last) if last.any() else nt.near_limit(z0)
+            for held in (last, second) if second.any() != last.any() else (last,):
+                state = self._joint_newton(load_warp, load_weft, z0, arc_lengths, targets,
+                                           held=held)
+                if state is not None:
+                    return state
+        return None
+
+    def _polished(self, sol, state, arc_lengths=None, targets=None):
+        """A state of the nested path polished by the joint Newton from it: the exact KKT
+        point, without IPOPT's barrier share (as the unit cell's active-set Newton)."""
+        if state is None or self.newton is None or not np.all(state.semi_axes > 0.0):
+            return sol, state
+        nt = self.newton
+        polished = self._newton_tries(state.load_warp, state.load_weft, (nt.point(state),),
+                                      nt.held_guess(sol), arc_lengths, targets)
+        if polished is None:
+            return sol, state
+        polished.iterations += state.iterations
+        polished.patch_iterations = state.patch_iterations
+        return polished.solution, polished
+
+    def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None,
+                      held=None):
         """The joint Newton solve from z0 as a State, or None."""
         from .loadpath import State, folded
 
@@ -266,7 +303,7 @@ class PatchProblem:
             return None
         p = self.parameters(load_warp, load_weft, np.zeros(2 * self.crossings), arc_lengths,
                             targets)
-        found = self.newton.solve(p, z0)
+        found = self.newton.solve(p, z0, held)
         if found is None:
             return None
         sol, a, dlda, z = found
@@ -352,7 +389,8 @@ class PatchProblem:
             state = self._joint_newton(0.0, 0.0, z0, self.arc_lengths, targets)
         if state is None:
             start = self._tile(cell_rest, a0, targets)
-            sol, state = self.solve_consistent(0.0, 0.0, a0, start, self.arc_lengths, targets)
+            sol, state = self._polished(*self.solve_consistent(
+                0.0, 0.0, a0, start, self.arc_lengths, targets), self.arc_lengths, targets)
         if state is None:
             raise SweepError(f"rest state of the {self.kind}: IPOPT failed ({sol.status})")
         self.rest_projection = np.concatenate([state.values["projected_warp_m"],
@@ -371,7 +409,7 @@ class PatchProblem:
         x = self._tile_primal(cell_state)
         cell = self.cell.model
         lam_x = np.zeros(x.size)
-        lam_g = np.zeros(m.g.numel())
+        lam_g = np.zeros(m.lbg.size)
         lam_g[m.g_slices["gap"]] = cell_state.solution.lam_g[0]
         if "compression" in cell.slices:
             cx = cell_state.solution.lam_x[cell.slices["compression"]]
@@ -395,7 +433,7 @@ class PatchProblem:
         views = cell.unpack(cell_state.solution.x)
         odd = self.scene.discretization.segments_per_half_wave % 2
         j, k = m.shape
-        x = np.zeros(m.x.numel())
+        x = np.zeros(m.x_mx.numel())
 
         def chain(theta_r, u_r, signs, layout):
             du_r = np.diff(np.concatenate([[0.0], u_r]))
