@@ -472,7 +472,9 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
 
     lam_mx = ca.MX.sym("lam_g", g_mx.numel())
     lag = potential / scale + ca.dot(lam_mx, g_mx)
-    dlda = ca.vertcat(ca.gradient(lag, pm["a_wa"]), ca.gradient(lag, pm["a_we"])) * scale
+    # ∂𝓛/∂a in the order of p (vec a_wa, vec a_we); the gradient with respect to the matrix
+    # symbols a_wa, a_we themselves came out permuted on a patch with warp_count ≠ weft_count
+    dlda = ca.gradient(lag, p_mx)[p_slices["semi_axes"]] * scale
     reaction = -lam_mx[g_slices["gap"]] * FORCE_UNIT_N
     named = {
         "reaction_N": reaction,

@@ -57,6 +57,9 @@ MAX_STEPS = 12
 PREDICTOR_POINTS = 4
 #: Solution.status of a state solved here.
 STATUS = "joint Newton"
+#: Border unknowns from which the border system is solved as a dense matrix (glass-case1,
+#: NR = 15: the two LUs take the same time at 8 × 8 yarns, 577 unknowns).
+DENSE_BORDER = 600
 
 
 def _punctual_turning(layout: YarnLayout, th, l0, a):
@@ -135,10 +138,15 @@ def _schur_function(fn: ca.Function) -> ca.Function:
     # fill makes it ~100× slower); a singular H raises, which sends the increment to
     # the fallback
     perm = [int(i) for i in np.asarray(fn.sparsity_out(2).amd())]
-    x = ca.MX.zeros(*ca.horzcat(grad, hc).shape)
-    x[perm, :] = ca.solve(hess[perm, perm], ca.horzcat(grad, ca.densify(hc))[perm, :],
-                          "csparse")
-    x_r, x_c = x[:, 0], x[:, 1:]
+    # only the border columns that reach ∇_b𝓛 (the heights and λ_mean do not: 𝓛 is
+    # linear in them)
+    used = sorted(set(fn.sparsity_out(3).get_col()))
+    rhs = ca.horzcat(grad, ca.densify(hc[:, used]))
+    x = ca.MX.zeros(*rhs.shape)
+    x[perm, :] = ca.solve(hess[perm, perm], rhs[perm, :], "csparse")
+    x_r = x[:, 0]
+    x_c = ca.MX.zeros(b.numel(), c.numel())
+    x_c[:, used] = x[:, 1:]
     return ca.Function("yarn_schur", [b, c, *rest],
                        [grad, e, ec - ca.mtimes(eb, x_c), -ca.mtimes(eb, x_r), x_r, x_c, dlda],
                        ["b", "c", *(fn.name_in(i) for i in range(2, fn.n_in()))],
@@ -263,7 +271,11 @@ class PatchNewton:
         pattern = reduced.sparsity()
         perm = list(np.asarray(pattern.unite(pattern.T).amd()))
         dz_b = ca.MX.zeros(n_border)
-        dz_b[perm] = ca.solve(reduced[perm, perm], rhs[perm], "csparse")
+        # the border system fills in (every yarn's block of M is dense, and every warp
+        # meets every weft): CSparse's sparse LU while it is small, LAPACK's dense LU
+        # (BLAS-3 kernels) from DENSE_BORDER unknowns on
+        solver = "lapacklu" if n_border >= DENSE_BORDER else "csparse"
+        dz_b[perm] = ca.solve(reduced[perm, perm], rhs[perm], solver)
         dc = ca.mtimes(to_yarns, dz_b)
         steps = []
         for tag, count, start, stop in (("warp", K, 0, nc_wa), ("weft", J, nc_wa, offset)):
