@@ -18,9 +18,11 @@ exhausts a workstation; the error names the key, the limit and why it is there:
   the NLP finite (1e308 N overflows to inf).
 * on a patch (non-uniform load factors or ``domain.kind`` set to a patch),
   the estimated number of NLP unknowns, about 4 · warps · wefts ·
-  (segments + contact points), ≤ :data:`MAX_PATCH_UNKNOWNS`: the build holds
-  about 10 kB per unknown (CasADi's expression graph and IPOPT's KKT
-  factor), so the limit is about 2 GB.
+  (segments + contact points), ≤ :data:`MAX_PATCH_UNKNOWNS`: the joint
+  Newton's build holds about 4 kB per unknown, IPOPT's (the fallback, and the
+  path of patches whose border system is too large for the joint Newton)
+  about 10 kB (CasADi's expression graph and the KKT factor), so the limit
+  is about 4 GB.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ MAX_STEPS = 100_000
 MAX_SEGMENTS = 1_000
 MAX_CONTACT_POINTS = 255
 MAX_YARNS = 10_000
-MAX_PATCH_UNKNOWNS = 200_000
+MAX_PATCH_UNKNOWNS = 400_000
 MAX_LOAD_PER_EA = 100.0
 
 
@@ -149,5 +151,5 @@ def limit_problem(scene) -> str | None:
             return (f"weave.warp_count × weave.weft_count = {w.warp_count} × {w.weft_count} "
                     f"at {scene.discretization.segments_per_half_wave} segments makes a patch "
                     f"NLP of about {n} unknowns, over the limit {MAX_PATCH_UNKNOWNS} (about "
-                    "10 kB each to build, 2 GB at the limit); use fewer yarns or segments")
+                    "10 kB each to build by IPOPT, 4 GB at the limit); use fewer yarns or segments")
     return None

@@ -60,6 +60,19 @@ STATUS = "joint Newton"
 #: Border unknowns from which the border system is solved as a dense matrix (glass-case1,
 #: NR = 15: the two LUs take the same time at 8 × 8 yarns, 577 unknowns).
 DENSE_BORDER = 600
+#: Border unknowns beyond which a patch is solved by the nested IPOPT path instead: the
+#: border system is dense (every warp meets every weft through the yarns' eliminated
+#: interiors), so its LU grows as the cube of the crossings (16 × 16 yarns: 2305
+#: unknowns, 32 × 32: 9217, where one step takes longer than IPOPT's whole increment).
+MAX_NEWTON_BORDER = 4000
+
+
+def border_unknowns(model: PatchModel) -> int:
+    """The size of a patch's border system: per crossing a warp and a weft height, two
+    semi-axes and (compression on) two compressions, plus every constraint's multiplier."""
+    J, K = model.shape
+    comp = 2 * J * K if model.scene.contact.compression else 0
+    return 4 * J * K + comp + int(model.lbg.size)
 
 
 def _punctual_turning(layout: YarnLayout, th, l0, a):
@@ -308,6 +321,7 @@ class PatchNewton:
                                                   [residual])}
         self.border_nonzeros = int(pattern.nnz())
         self.border_size = n_border
+        assert n_border == border_unknowns(model)
 
     @staticmethod
     def _reduced(fams, dr_de, dr_dz, to_yarns, K, J):

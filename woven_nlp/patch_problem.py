@@ -47,7 +47,7 @@ from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .patch import PatchModel, build_patch, turning_at
-from .patch_newton import PatchNewton
+from .patch_newton import MAX_NEWTON_BORDER, PatchNewton, border_unknowns
 from .predictor import predicted_start
 from .scene import Domain, Scene
 
@@ -71,7 +71,8 @@ class PatchProblem:
         self.model: PatchModel = build_patch(scene, kind)
         self._tol, self._ipopt_extra = tol, ipopt_extra
         self._solver = None  # IPOPT, built on first need (the fallback of the joint Newton)
-        self.newton = PatchNewton(self.model, tol, PATCH_TOL) if newton else None
+        self.newton = (PatchNewton(self.model, tol, PATCH_TOL)
+                       if newton and border_unknowns(self.model) <= MAX_NEWTON_BORDER else None)
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
         uniform = dataclasses.replace(
