@@ -50,20 +50,15 @@ def _load_problem(scene) -> str | None:
     if abs(ld.warp_max_N) > limit:
         return f"load.warp_max_N = {ld.warp_max_N!r} is {why}"
     weft = ld.warp_max_N * ld.biaxial_ratio
-    if on_patch(scene):
-        for key, v in (("load.warp_max_N", ld.warp_max_N), ("load.biaxial_ratio", ld.biaxial_ratio)):
-            if v < 0:
-                return (f"{key} = {v!r} < 0 on a {scene.domain.kind if scene.domain.kind != 'auto' else 'patch'}: "
-                        "in-plane compression is checked for stability on the unit cell only "
-                        "(uniform load)")
     if abs(weft) > limit:
         return f"load.biaxial_ratio = {ld.biaxial_ratio!r} makes a weft load of {weft:.4g} N, {why}"
     for n, scale in (("warp_factors", ld.warp_max_N), ("weft_factors", weft)):
         for i, x in enumerate(getattr(ld, n) or ()):
             if x < 0:
                 return (f"load.{n}[{i}] must be >= 0 (got {x!r}): a negative factor compresses "
-                        "that yarn, and in-plane compression is checked for stability on the "
-                        "unit cell only (uniform load)")
+                        "that yarn while the others are pulled, and the stability check runs "
+                        "where the load itself (load.warp_max_N, load.biaxial_ratio) is "
+                        "negative")
             if abs(x * scale) > limit:
                 return f"load.{n}[{i}] = {x!r} makes a load of {x * scale:.4g} N, {why}"
     return None
@@ -100,9 +95,6 @@ def sweep_loads(scene, loads=None, tol: float = 1e-8) -> list[float]:
         if abs(x) > limit or abs(x * scene.load.biaxial_ratio) > limit:
             raise ValueError(f"loads[{i}] = {x!r} N is over {MAX_LOAD_PER_EA:g} × the yarn's "
                              f"axial stiffness EA ({limit:.4g} N)")
-        if x < 0 and on_patch(scene):
-            raise ValueError(f"loads[{i}] = {x!r} N is a compression; in-plane compression "
-                             "is checked for stability on the unit cell only")
         out.append(x)
     if out[0] != 0.0:
         raise ValueError(f"loads[0] must be 0: the load path starts at rest (got {out[0]!r})")

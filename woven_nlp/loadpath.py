@@ -416,6 +416,11 @@ class Problem:
         start_state, start_axes = predicted_start(history, load_warp)
         return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
 
+    def solve_from(self, load_warp, load_weft, stable: State):
+        """A solve at this load warm-started from ``stable`` alone (the bisection of the
+        branch end, woven_nlp.stability): the nested path, which follows the branch."""
+        return self.solve_consistent(load_warp, load_weft, stable.semi_axes, stable)
+
     def _increment_holding(self, held: tuple[int, ...]) -> IncrementNewton:
         """The joint Newton with these compressions held at their limit (built on first
         use, ~0.15 s: only sweeps whose compressions saturate need one)."""
@@ -654,9 +659,6 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     from .domains import choose_domain
 
     kind, reason = choose_domain(scene)
-    if kind != "unit-cell" and (scene.load.warp_max_N < 0 or scene.load.biaxial_ratio < 0):
-        raise SceneError(f"in-plane compression (load < 0) is checked for stability on the "
-                         f"unit cell only; domain {kind!r} cannot say where its yarns buckle")
     if kind != "unit-cell":
         from .patch_problem import PatchProblem
 

@@ -44,7 +44,7 @@ import numpy as np
 
 from .contact import crossed_yarn_ellipse
 from .energy import FORCE_UNIT_N
-from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
+from .kkt import BOUND_ACTIVE_TOL, KKT, MULTIPLIER_ACTIVE_TOL
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .patch import PatchModel, build_patch, turning_at
 from .patch_newton import MAX_NEWTON_BORDER, PatchNewton, border_unknowns
@@ -71,6 +71,7 @@ class PatchProblem:
         self.model: PatchModel = build_patch(scene, kind)
         self._tol, self._ipopt_extra = tol, ipopt_extra
         self._solver = None  # IPOPT, built on first need (the fallback of the joint Newton)
+        self._kkt = None
         self.newton = (PatchNewton(self.model, tol, PATCH_TOL)
                        if newton and border_unknowns(self.model) <= MAX_NEWTON_BORDER else None)
         self._kkt_p = None
@@ -85,6 +86,13 @@ class PatchProblem:
         self.arc_lengths = np.zeros(2)
         self.rest_projection = np.zeros(k + j)
         self.build_seconds = time.perf_counter() - t0
+
+    @property
+    def kkt(self) -> KKT:
+        """The KKT functions of the expanded patch (the stability check; built on first use)."""
+        if self._kkt is None:
+            self._kkt = KKT(self.model)
+        return self._kkt
 
     @property
     def solver(self) -> Solver:
@@ -263,6 +271,18 @@ class PatchProblem:
         start_state, start_axes = predicted_start(history, load_warp)
         return self._polished(*self.solve_consistent(load_warp, load_weft, start_axes,
                                                      start_state))
+
+    def solve_from(self, load_warp, load_weft, stable):
+        """A solve at this load warm-started from ``stable`` alone (the bisection of the
+        branch end, woven_nlp.stability): the joint Newton from it, which follows the
+        branch (IPOPT's minimisation may jump to a bifurcated one), else the nested path."""
+        if self.newton is not None:
+            nt = self.newton
+            state = self._newton_tries(load_warp, load_weft, (nt.point(stable),),
+                                       nt.held_guess(stable.solution))
+            if state is not None:
+                return state.solution, state
+        return self.solve_consistent(load_warp, load_weft, stable.semi_axes, stable)
 
     def _newton_tries(self, load_warp, load_weft, starts, last, arc_lengths=None,
                       targets=None):

@@ -14,8 +14,10 @@ is then the larger space and the test the stricter one.
 Only the modes the model has are tested: the periodic unit cell holds one
 point-symmetric half-wave of each yarn, so μ_min covers the modes that repeat
 from cell to cell with that symmetry. Modes of longer wavelength (a whole
-yarn buckling over many crossings, the fabric wrinkling) are not in the
-unknowns and are not detected.
+yarn buckling over many crossings, the fabric wrinkling) are not in its
+unknowns; a periodic patch of n × m yarns has the modes that repeat every n
+wefts and m warps, among them those that break the half-wave's symmetry, so
+its branch ends at a load no larger in magnitude than the cell's.
 
 End of the compressed branch. Under in-plane compression the crimp grows and
 the contact unloads; the branch of admissible equilibria ends where the first
@@ -66,6 +68,8 @@ class BranchEnd:
     bracket_N: tuple[float, float]
     last_min_eigenvalue: float
     last_reaction_N: float
+    #: the modes the domain holds (module docstring)
+    modes: str = "unit cell: point-symmetric modes only"
 
     @property
     def message(self) -> str:
@@ -73,7 +77,7 @@ class BranchEnd:
         why = REASONS.get(self.status, "IPOPT found no equilibrium")
         return (f"compressed branch ends ({self.status}: {why}) at the critical load "
                 f"P_warp = {self.critical_load_N:.6g} N (bracket [{lo:.7g}, {hi:.7g}] N); "
-                f"no admissible equilibrium beyond it (unit cell: point-symmetric modes only)")
+                f"no admissible equilibrium beyond it ({self.modes})")
 
 
 def reduced_hessian_eigenvalues(problem, state) -> np.ndarray:
@@ -95,11 +99,15 @@ def reduced_hessian(problem, state) -> tuple[np.ndarray, np.ndarray]:
     sol = state.solution
     p = problem.parameters(state.load_warp, state.load_weft, state.semi_axes)
     h, jg, _, _ = (np.asarray(m) for m in problem.kkt.function(sol.x, p, sol.lam_g))
-    lbx, ubx = problem.model.lbx, problem.model.ubx
+    m = problem.model
+    lbx, ubx = m.lbx, m.ubx
     on_bound = (np.isfinite(lbx) & (sol.x - lbx <= BOUND_ACTIVE_TOL)) | \
                (np.isfinite(ubx) & (ubx - sol.x <= BOUND_ACTIVE_TOL))
     free = ~on_bound
-    rows = np.abs(sol.lam_g) > MULTIPLIER_ACTIVE_TOL
+    # the contact rows that push, and every equality (a patch's chain closures and mean
+    # height, whatever their multiplier: without it the heights' common translation
+    # would be a zero mode)
+    rows = (np.abs(sol.lam_g) > MULTIPLIER_ACTIVE_TOL) | (np.asarray(m.lbg) == np.asarray(m.ubg))
     h_ff = h[np.ix_(free, free)]
     a = jg[np.ix_(rows, free)]
     if a.shape[0]:
@@ -121,7 +129,7 @@ def min_reduced_eigenvalue(problem, state) -> float:
 
 def inadmissibility(problem, state) -> str | None:
     """Why a converged state ends the compressed branch, or None when it is admissible."""
-    if state.values["reaction_N"] <= 0.0:
+    if np.min(state.values["reaction_N"]) <= 0.0:  # a patch: every crossing's
         return "Contact_Lost"
     if min_reduced_eigenvalue(problem, state) <= 0.0:
         return "Unstable"
@@ -137,13 +145,20 @@ def _trial(problem, load, alpha, stable):
     from .loadpath import SweepError  # the sweep module imports this one
 
     try:
-        sol, state = problem.solve_consistent(load, alpha * load, stable.semi_axes, stable)
+        sol, state = problem.solve_from(load, alpha * load, stable)
     except SweepError as exc:  # distributed contact: the patch vanished with N
         return None, f"Contact_Lost ({exc})"
     if state is None:
         return None, sol.status
     why = inadmissibility(problem, state)
     return (None, why) if why else (state, "admissible")
+
+
+def _modes(problem) -> str:
+    if problem.kind == "unit-cell":
+        return "unit cell: point-symmetric modes only"
+    j, k = problem.model.shape
+    return f"{problem.kind} of {k} × {j} yarns: the modes that repeat every {k} warps and {j} wefts"
 
 
 def locate_branch_end(problem, stable, bad_load: float, alpha: float,
@@ -172,7 +187,8 @@ def locate_branch_end(problem, stable, bad_load: float, alpha: float,
     end = BranchEnd(critical_load_N=0.5 * (lo + hi), status=status.split(" ")[0],
                     bracket_N=(lo, hi),
                     last_min_eigenvalue=min_reduced_eigenvalue(problem, stable),
-                    last_reaction_N=stable.values["reaction_N"])
+                    last_reaction_N=float(np.min(stable.values["reaction_N"])),
+                    modes=_modes(problem))
     log.info("%s", end.message)
     return end
 

@@ -170,3 +170,35 @@ def test_unstable_at_the_euler_load_of_a_straight_half_wave(check):
     # a 24-segment chain (O(h²), 0.3 % at 12 segments) with the strain P/EA ≈ 3e-3
     # shortening S: measured within 0.1 – 0.8 % for 12 – 48 segments
     check("critical load of the straight half-wave vs π²B/S²", abs(-lo / euler - 1), 1e-2)
+
+
+def test_a_periodic_patch_ends_its_compressed_branch_no_later_than_the_unit_cell(check):
+    """2 × 2 periodic patch under warp compression: its unknowns hold every mode that
+    repeats every two yarns, the cell's point-symmetric ones among them, so its branch
+    ends at a compression no larger than the cell's; the softest mode it stops on is
+    stated (the two warps in phase: the cell's mode, or in antiphase: one the cell
+    cannot see)."""
+    base = dict(contact__points=1, load__warp_max_N=-2.5, load__steps=10,
+                discretization__segments_per_half_wave=24)
+    _, cell = run(scene(**base))
+    problem, patch = run(scene(**base, weave__warp_count=2, weave__weft_count=2,
+                               domain__kind="periodic-patch"))
+    assert not cell.complete and not patch.complete
+    assert "compressed branch ends" in patch.stopped
+    # both bisected to CRITICAL_LOAD_RTOL: a common mode ends both at the same load
+    assert abs(patch.failed_load_N) <= abs(cell.failed_load_N) * (1 + 4 * stability.CRITICAL_LOAD_RTOL)
+    for st in patch.states:  # every reported row admissible on the patch's own modes
+        assert np.min(st.values["reaction_N"]) > 0
+        assert stability.min_reduced_eigenvalue(problem, st) > 0
+    mu, mode = stability.softest_mode(problem, patch.states[-1])
+    m = problem.model
+    warp_angles = mode[m.slices["angle_warp"]].reshape(2, -1)  # one row per warp
+    # warp 1 lies under weft 0 where warp 0 lies over it: in phase means opposite angles
+    in_phase = np.linalg.norm(warp_angles[0] + warp_angles[1])
+    antiphase = np.linalg.norm(warp_angles[0] - warp_angles[1])
+    stated = "warps in phase (the unit cell's mode)" if in_phase < antiphase else \
+        "warps in antiphase (a mode the unit cell does not hold)"
+    check(f"2 × 2 patch: softest mode at the last admissible state, {stated}; "
+          "|P_crit,patch| / |P_crit,cell|", abs(patch.failed_load_N) / abs(cell.failed_load_N),
+          1.0)
+    assert mu > 0
