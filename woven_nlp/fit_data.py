@@ -33,6 +33,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .errors import read_text
 from .results import COLUMNS
 
 #: Columns read as loads; the first present is the curve's load.
@@ -253,11 +254,4 @@ def _biaxial_ratio(load_warp: list[float], load_weft: list[float], source: str) 
 
 def read_curve(path: str | Path, **kwargs) -> Curve:
     """:func:`parse_curve` of a file (``DataError`` if it cannot be read)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:  # it has no strerror
-        raise DataError(f"{path}: cannot read: not a UTF-8 text file (byte {exc.start})") from None
-    return parse_curve(text, str(path), **kwargs)
+    return parse_curve(read_text(path, "data file", DataError, "CSV"), str(path), **kwargs)

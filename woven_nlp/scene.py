@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from . import weaves
-from .errors import SceneError
+from .errors import SceneError, read_text
 from .limits import limit_problem
 
 DOMAIN_KINDS = ("auto", "unit-cell", "periodic-patch", "finite-patch")
@@ -289,15 +289,7 @@ def loads_scene(text: str, source: str = "<string>") -> Scene:
 
 def load_scene(path: str | Path) -> Scene:
     """Read a scene file (TOML, the schema of this module's docstring)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SceneError(f"cannot read scene file {str(path)!r}: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise SceneError(f"scene file {str(path)!r} is not a TOML text file (not UTF-8 at "
-                         f"byte {exc.start})") from None
-    return loads_scene(text, source=str(path))
+    return loads_scene(read_text(path, "scene file", SceneError, "TOML"), source=str(path))
 
 
 # --------------------------------------------------------------------------- validation

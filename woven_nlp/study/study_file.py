@@ -44,6 +44,7 @@ from typing import Any
 
 from .. import presets
 from ..results import COLUMNS
+from ..errors import read_text
 from ..scene import Scene, SceneError, key_types, load_scene
 
 METHODS = ("grid", "lhs", "monte-carlo", "table")
@@ -355,11 +356,5 @@ def loads_study(text: str, source: str = "<string>", folder: str | Path = ".") -
 def load_study(path: str | Path) -> Study:
     """Read a study file (module docstring)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise StudyError(f"cannot read study file {str(path)!r}: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise StudyError(f"study file {str(path)!r} is not a TOML text file (not UTF-8 at "
-                         f"byte {exc.start})") from None
-    return loads_study(text, source=str(path), folder=path.parent)
+    return loads_study(read_text(path, "study file", StudyError, "TOML"), source=str(path),
+                       folder=path.parent)
