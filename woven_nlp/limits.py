@@ -22,7 +22,11 @@ exhausts a workstation; the error names the key, the limit and why it is there:
   Newton's build holds about 4 kB per unknown, IPOPT's (the fallback, and the
   path of patches whose border system is too large for the joint Newton)
   about 10 kB (CasADi's expression graph and the KKT factor), so the limit
-  is about 4 GB.
+  is about 4 GB. Under compression (a negative load) the patch's stability
+  check is a dense eigenvalue problem of the reduced Hessian at every
+  increment and bisection step (:mod:`woven_nlp.stability`), so a compressed
+  patch is limited to :data:`MAX_STABILITY_UNKNOWNS` unknowns (a 2 × 2 patch
+  at 96 segments has about 1,600).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ MAX_SEGMENTS = 1_000
 MAX_CONTACT_POINTS = 255
 MAX_YARNS = 10_000
 MAX_PATCH_UNKNOWNS = 400_000
+MAX_STABILITY_UNKNOWNS = 3_000
 MAX_LOAD_PER_EA = 100.0
 
 
@@ -144,4 +149,10 @@ def limit_problem(scene) -> str | None:
                     f"at {scene.discretization.segments_per_half_wave} segments makes a patch "
                     f"NLP of about {n} unknowns, over the limit {MAX_PATCH_UNKNOWNS} (about "
                     "10 kB each to build by IPOPT, 4 GB at the limit); use fewer yarns or segments")
+        if (scene.load.warp_max_N < 0 or scene.load.biaxial_ratio < 0) and \
+                n > MAX_STABILITY_UNKNOWNS:
+            return (f"load.warp_max_N = {scene.load.warp_max_N!r} (compression) on a patch of "
+                    f"about {n} unknowns, over the limit {MAX_STABILITY_UNKNOWNS} for the "
+                    "stability check of a compressed patch (a dense eigenvalue problem of that "
+                    "size at every increment); use fewer yarns or segments")
     return None
