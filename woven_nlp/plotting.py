@@ -176,6 +176,7 @@ def plot_geometry(rest, loaded):
                      f"({'x–z' if fam == 'warp' else 'y–z'} plane; {scale_note})")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
+    return fig
 
 
 _FIT_LABELS = {"load_warp_N": "warp tension per yarn P_wa [N]",
