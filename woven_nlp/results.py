@@ -154,7 +154,8 @@ class SweepResult:
             w = csv.writer(fh)
             w.writerow(cols)
             for r in self.rows:
-                w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in cols])
+                w.writerow([repr(float(r[c])) if isinstance(r[c], (float, np.floating)) else r[c]
+                           for c in cols])
 
     def table(self, every: int | None = None) -> str:
         """A short text table: load, strain, reaction, contact area, iterations."""
