@@ -40,7 +40,7 @@ class HertzEllipse(NamedTuple):
 def complete_elliptic_integrals(k_prime: float) -> tuple[float, float, float]:
     """Complete elliptic integrals K(e), E(e) and (K - E)/e^2, by the AGM.
 
-    e is the modulus, k' = sqrt(1 - e^2) the complementary modulus, 0 < k' <= 1:
+    e is the modulus, k' = sqrt(1 - e^2) the complementary modulus, 0 < k' <= 1::
 
         K(e) = int_0^{pi/2} dt / sqrt(1 - e^2 sin^2 t) = pi / (2 M(1, k')),
         E(e) = int_0^{pi/2} sqrt(1 - e^2 sin^2 t) dt

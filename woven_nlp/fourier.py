@@ -2,7 +2,7 @@
 
 A yarn of projected length L and bending stiffness B [N m^2], simply
 supported at its ends (ends on the mid-plane), under transverse point forces
-F_i [N] at the abscissae c_i [m] and the axial tension P [N], deflects as
+F_i [N] at the abscissae c_i [m] and the axial tension P [N], deflects as::
 
     w(x) = sum_{n=1}^{N} a_n sin(n pi x / L)                                (B.1)
     a_n  = sum_i 2 F_i L^3 / (B pi^4) sin(n pi c_i / L) / (n^2 (n^2 + P/P_cr)),
