@@ -17,12 +17,13 @@ author = "woven_nlp contributors"
 release = version = woven_nlp.__version__
 copyright = "2026, woven_nlp contributors"
 
-extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.mathjax"]
+# No math extension: the formulas are written in Unicode, so the pages need
+# nothing from the network (MathJax would be loaded from a CDN).
+extensions = ["myst_parser", "sphinx.ext.autodoc"]
 source_suffix = {".md": "markdown"}
 root_doc = "index"
 exclude_patterns = ["_build", "_generated/**/*.md", "Thumbs.db", ".DS_Store"]
 
-myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 
 autodoc_member_order = "bysource"
@@ -33,11 +34,10 @@ html_theme = "alabaster"
 html_title = "woven_nlp documentation"
 html_static_path = []
 html_theme_options = {"description": "plain-weave fabric mechanics as one exact NLP",
-                      "fixed_sidebar": True, "sidebar_width": "250px"}
+                      "fixed_sidebar": True, "sidebar_width": "250px",
+                      "show_powered_by": False, "page_width": "1140px"}
 html_sidebars = {"**": ["about.html", "navigation.html", "searchbox.html"]}
 
-suppress_warnings = []
-nitpicky = False
 
 # Pages whose code blocks are not run: generated reports (their command is a
 # benchmark or the whole test suite) and the paper comparison, whose script

@@ -8,7 +8,7 @@ and the gallery's scripts run with their figures embedded.
   being this checkout's ``python -m woven_nlp``;
 * ```` ```toml ```` blocks are read by tomllib, and those with a ``[warp]`` table
   as scenes (:func:`woven_nlp.loads_scene`);
-* ```` ```text ```` blocks are output and are not run; a block of any other
+* ```` ```text ```` blocks are output (or a formula) and are not run; a block of any other
   language is an error, so nothing is left unchecked by accident.
 
 A failing block, a failing gallery script or a figure it did not write is a
@@ -110,7 +110,10 @@ def _check_toml(code: str) -> str | None:
 def run_examples(app, doctree) -> None:
     """Run every code block of the page just read (see the module docstring)."""
     docname = app.env.docname
-    if docname in app.config.woven_examples_skip or docname.startswith("_generated"):
+    only = app.config.woven_examples_only
+    only = only.split(",") if isinstance(only, str) else list(only)
+    if docname in app.config.woven_examples_skip or docname.startswith("_generated") or (
+            any(only) and docname not in only):
         return
     blocks = [n for n in doctree.findall(nodes.literal_block)
               if not n.get("woven_output")]
@@ -203,6 +206,8 @@ class GalleryScript(SphinxDirective):
 def setup(app):
     app.add_config_value("woven_repo_root", "", "env")
     app.add_config_value("woven_examples_skip", [], "env")
+    # Run the code blocks of these pages only (comma-separated; empty: every page).
+    app.add_config_value("woven_examples_only", "", "env")
     app.add_directive("gallery-script", GalleryScript)
     app.connect("doctree-read", run_examples)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
