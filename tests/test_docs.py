@@ -151,3 +151,16 @@ def test_a_failing_shell_block_a_bad_scene_and_an_unmarked_block_are_warnings(tm
     assert "index.md:3" in warnings[0] and "exit status 2" in warnings[0], warnings
     assert "index.md:7" in warnings[1] and "SceneError" in warnings[1], warnings
     assert "index.md:13" in warnings[2] and "neither run nor marked" in warnings[2], warnings
+
+
+def test_the_readme_example_runs_and_its_links_resolve(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.M | re.S)
+    assert len(blocks) == 1 and len(blocks[0].strip().splitlines()) <= 10
+    monkeypatch.chdir(tmp_path)
+    exec(compile(blocks[0], "README.md", "exec"), {"__name__": "readme"})  # noqa: S102
+    assert (tmp_path / "sweep.csv").is_file()
+    for target in re.findall(r"\]\(([^)#]+)", text):
+        assert (ROOT / target).is_file(), target
+    assert "pip install -e . && woven-nlp sweep --preset glass-case1" in text
+    assert 'pip install -e ".[test]" && python -m pytest -q' in text
