@@ -1,4 +1,4 @@
-"""Cost of a fit and coverage of its intervals (README: Fitting to measurements).
+"""Cost of a fit and coverage of its intervals (docs/guides/fitting.md).
 
 Recovery: the PET preset with punctual contact and 16 segments per half-wave,
 the warp's and weft's elongation at 8 loads to 5 N (noise-free, from the

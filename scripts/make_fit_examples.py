@@ -1,4 +1,4 @@
-"""Write the example measured curves of examples/ (README: Fitting to measurements).
+"""Write the example measured curves of examples/ (docs/guides/fitting.md).
 
 * ``pet-tensile.csv``: the warp and weft elongation of the PET preset under
   uniaxial warp tension (punctual contact, 24 segments per half-wave, 12

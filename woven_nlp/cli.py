@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_options(p)
     p.add_argument("--data", action="append", required=True, metavar="FILE",
                    help="a measured curve, CSV with units in the column names (repeatable; "
-                        "README: Fitting to measurements)")
+                        "docs/guides/fitting.md)")
     p.add_argument("--param", action="append", required=True, metavar="KEY",
                    help="a scene constant to fit, e.g. warp.bending_stiffness_Nm2 (repeatable); "
                         "its scene value is the start")

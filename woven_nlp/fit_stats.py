@@ -17,8 +17,8 @@ combination Σ_j v_jk ln p_j that the data determine with standard error 1/s_k.
 It is *not determined* when
 
 * s_k ≤ RANK_RTOL·s_1: numerically zero (the sensitivities agree with
-  central differences of whole sweeps to ~5e-7 of their size, README
-  "Sensitivities"; a singular value below 1e-6 of the largest is within that
+  central differences of whole sweeps to ~5e-7 of their size,
+  docs/guides/sensitivities.md; a singular value below 1e-6 of the largest is within that
   accuracy of zero), or
 * 1/s_k > LOG_SE_MAX: the data, at their noise, fix the combination no better
   than a factor e^LOG_SE_MAX at one standard error.
