@@ -78,6 +78,15 @@ def unit_cell_row(scene: Scene, state, rest_projection_m) -> dict:
 
 @dataclass
 class SweepResult:
+    """The converged increments of a sweep, one row each (module docstring for the columns).
+
+    ``result[column]`` is a column as an array (units in the name, for a whole yarn
+    or the whole scene); ``states`` the solved states, with per-yarn and
+    per-crossing ``values`` for a patch; ``complete`` whether every increment
+    converged, else ``stopped`` says why and ``failed_load_N`` where;
+    ``rest_crimp`` the crimp of warp and weft at rest, S/spacing − 1;
+    :meth:`to_csv` writes ``sweep.csv``."""
+
     scene: Scene
     arc_lengths_m: np.ndarray
     rest_projection_m: np.ndarray

@@ -134,6 +134,14 @@ class Domain:
 
 @dataclass(frozen=True)
 class Scene:
+    """One computation: yarns, weave, contact model, load path, discretisation and domain.
+
+    Frozen and validated when made (:class:`SceneError` names the bad key); the
+    tables are those of the TOML schema of this module's docstring, read with
+    :func:`load_scene` / :func:`loads_scene` and written with :meth:`to_toml` /
+    :meth:`write`. :meth:`with_values` gives a validated copy with values replaced
+    by dotted key."""
+
     name: str
     warp: Yarn
     weft: Yarn
@@ -272,6 +280,7 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
 
 
 def loads_scene(text: str, source: str = "<string>") -> Scene:
+    """A scene from TOML text (``source`` names it in error messages)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
