@@ -101,6 +101,14 @@ def test_api_reference_documents_every_public_name(built_docs):
     missing = [name for name in woven_nlp.__all__
                if f"woven_nlp.{name}" not in ids and f"module-woven_nlp.{name}" not in ids]
     assert missing == []
+    assert [name for name in woven_nlp.__all__ if not _own_docstring(name)] == []
+
+
+def _own_docstring(name: str) -> str:
+    """The docstring of a public name itself: not inherited, not a dataclass's signature."""
+    obj = getattr(woven_nlp, name)
+    doc = (obj.__dict__.get("__doc__") if isinstance(obj, type) else obj.__doc__) or ""
+    return "" if doc.startswith(f"{name}(") else doc.strip()
 
 
 def test_api_reference_carries_the_docstrings_formulas(built_docs):
