@@ -196,7 +196,7 @@ class GalleryScript(SphinxDirective):
         printed = nodes.literal_block(proc.stdout, proc.stdout, language="text")
         printed["woven_output"] = True
         shown = self.arguments[0] if stem == "woven-nlp" else f"python {self.arguments[0]}"
-        command = f"{shown} {self.options.get('args', '')}".strip()
+        command = f"{shown} {self.options.get('args', '')}".replace("{out}", "OUT").strip()
         section += nodes.paragraph("", "", nodes.Text("What "),
                                    nodes.literal(command, command), nodes.Text(" printed:"))
         section += printed
