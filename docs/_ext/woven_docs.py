@@ -11,6 +11,9 @@ and the gallery's scripts run with their figures embedded.
 * ```` ```text ```` blocks are output (or a formula) and are not run; a block of any other
   language is an error, so nothing is left unchecked by accident.
 
+A page listed in the ``woven_examples_require`` setting ({page: module}) runs its
+blocks only where that module can be imported.
+
 A failing block, a failing gallery script or a figure it did not write is a
 warning at its line; the docs are built with ``-W``, so each fails the build.
 
@@ -32,6 +35,8 @@ the script printed.
 from __future__ import annotations
 
 import contextlib
+import importlib.util
+import inspect
 import io
 import os
 import shlex
@@ -44,6 +49,7 @@ from pathlib import Path
 
 from docutils import nodes
 from docutils.parsers.rst import directives
+from docutils.statemachine import StringList
 from sphinx.util import logging
 from sphinx.util.docutils import SphinxDirective
 
@@ -114,6 +120,10 @@ def run_examples(app, doctree) -> None:
     only = only.split(",") if isinstance(only, str) else list(only)
     if docname in app.config.woven_examples_skip or docname.startswith("_generated") or (
             any(only) and docname not in only):
+        return
+    needed = app.config.woven_examples_require.get(docname)
+    if needed and importlib.util.find_spec(needed) is None:
+        log.info(f"{docname}: {needed} is not installed, its examples are not run")
         return
     blocks = [n for n in doctree.findall(nodes.literal_block)
               if not n.get("woven_output")]
@@ -203,11 +213,41 @@ class GalleryScript(SphinxDirective):
         return [section]
 
 
+class PublicApi(SphinxDirective):
+    """The autodoc entries of the public names listed (one per line) that ``woven_nlp``
+    has: a function, a class, an exception or a module each by its own directive.
+    A name ``woven_nlp`` does not have is left out, so a page can list names that come
+    with a module not every checkout has; the tests check that every name of
+    ``woven_nlp.__all__`` is on the page."""
+
+    has_content = True
+
+    def run(self):
+        import woven_nlp
+
+        lines = []
+        for name in (n.strip() for n in self.content if n.strip()):
+            if not hasattr(woven_nlp, name):
+                continue
+            obj = getattr(woven_nlp, name)
+            kind = ("automodule" if inspect.ismodule(obj) else
+                    "autoexception" if isinstance(obj, type) and issubclass(obj, BaseException)
+                    else "autoclass" if isinstance(obj, type) else "autofunction")
+            lines.append(f".. {kind}:: woven_nlp.{name}")
+        container = nodes.container()
+        self.state.nested_parse(StringList(lines, source=self.get_source_info()[0]),
+                                self.content_offset, container)
+        return container.children
+
+
 def setup(app):
     app.add_config_value("woven_repo_root", "", "env")
     app.add_config_value("woven_examples_skip", [], "env")
     # Run the code blocks of these pages only (comma-separated; empty: every page).
     app.add_config_value("woven_examples_only", "", "env")
+    # {page: module}: the page's blocks run only where the module can be imported.
+    app.add_config_value("woven_examples_require", {}, "env")
+    app.add_directive("public-api", PublicApi)
     app.add_directive("gallery-script", GalleryScript)
     app.connect("doctree-read", run_examples)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
