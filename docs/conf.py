@@ -44,6 +44,8 @@ html_sidebars = {"**": ["about.html", "navigation.html", "searchbox.html"]}
 # the gallery runs in its quick mode; the API reference, whose examples are
 # the docstrings' (checked by the tests of the code).
 woven_examples_skip = ["verification", "benchmarks", "paper-results", "api"]
+# The studies guide runs where the study module is (woven_nlp.study).
+woven_examples_require = {"guides/studies": "woven_nlp.study"}
 
 
 def setup(app):

@@ -6,6 +6,7 @@ example must fail to build, naming each.
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import re
 import shutil
@@ -95,12 +96,21 @@ def test_every_code_block_of_the_pages_is_run_or_marked_as_output():
     assert seen["python"] >= 10 and seen["sh"] >= 6 and seen["toml"] >= 1, seen
 
 
+def _public_modules():
+    """woven_nlp, and woven_nlp.study where this checkout has it."""
+    yield woven_nlp
+    if (Path(woven_nlp.__file__).parent / "study").is_dir():  # in this checkout
+        yield importlib.import_module("woven_nlp.study")
+
+
 def test_api_reference_documents_every_public_name(built_docs):
     assert built_docs.returncode == 0, built_docs.log[-3000:]
     ids = parse_page(built_docs.out / "api.html").ids
-    missing = [name for name in woven_nlp.__all__
-               if f"woven_nlp.{name}" not in ids and f"module-woven_nlp.{name}" not in ids]
-    assert missing == []
+    for module in _public_modules():
+        prefix = module.__name__
+        missing = [name for name in module.__all__
+                   if f"{prefix}.{name}" not in ids and f"module-{prefix}.{name}" not in ids]
+        assert missing == [], prefix
     assert [name for name in woven_nlp.__all__ if not _own_docstring(name)] == []
 
 

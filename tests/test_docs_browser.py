@@ -49,7 +49,7 @@ frame.addEventListener('load', function () {
 frame.src = %s;
 </script></body></html>"""
 GUIDES = ["A first sweep", "Scene files and presets", "Domains and the smallest exact model",
-          "Weaves", "Sensitivities", "Fitting to measurements", "Reading the results"]
+          "Weaves", "Sensitivities", "Fitting to measurements", "Studies", "Reading the results"]
 
 
 def find_browser() -> str | None:

@@ -20,15 +20,44 @@ RESULTS = DOCS / "guides" / "results.md"
 CHEAP = ["--contact-points", "1", "--steps", "3", "--segments", "12"]
 EXAMPLES = ROOT / "examples"
 
-#: verb -> the command line that writes its files into {out} (add a verb here).
+STUDY = """[study]
+scene = "glass-case1"
+method = "grid"
+[set]
+"contact.points" = 1
+"load.steps" = 3
+"discretization.segments_per_half_wave" = 12
+[vary]
+"warp.bending_stiffness_Nm2" = { values = [2.5e-7, 3.7e-7] }
+[outputs]
+columns = ["du_warp_m", "reaction_N"]
+at_load_N = [20.0]
+stiffness = ["secant", "tangent"]
+rest_crimp = true
+curves = true
+"""
+
+
+def _study_argv(folder: Path) -> list[str]:
+    (folder / "in").mkdir()
+    (folder / "in" / "study.toml").write_text(STUDY)
+    return ["study", str(folder / "in" / "study.toml"), "--workers", "1", "--quiet"]
+
+
+#: verb -> the command line (given a scratch folder) that writes its files into --out;
+#: a verb is one entry here, its files and columns a table in the results guide.
 VERBS = {
-    "sweep": ["sweep", "--preset", "glass-case1", *CHEAP, "--quiet"],
-    "sensitivity": ["sensitivity", "--preset", "pet", *CHEAP,
-                    "--param", "warp.tensile_modulus_Pa", "--param", "weave.weft_spacing_m"],
-    "fit": ["fit", "--preset", "pet", "--contact-points", "1", "--segments", "12",
-            "--data", str(EXAMPLES / "pet-warp-compression.csv"),
-            "--param", "warp.kawabata_C_m", "--param", "warp.kawabata_K_m_per_N"],
+    "sweep": lambda _: ["sweep", "--preset", "glass-case1", *CHEAP, "--quiet"],
+    "sensitivity": lambda _: ["sensitivity", "--preset", "pet", *CHEAP, "--param",
+                              "warp.tensile_modulus_Pa", "--param", "weave.weft_spacing_m"],
+    "fit": lambda _: ["fit", "--preset", "pet", "--contact-points", "1", "--segments", "12",
+                      "--data", str(EXAMPLES / "pet-warp-compression.csv"),
+                      "--param", "warp.kawabata_C_m", "--param", "warp.kawabata_K_m_per_N"],
 }
+if (Path(cli.__file__).parent / "study").is_dir():  # the study module of this checkout
+    VERBS["study"] = _study_argv
+#: files a verb writes only sometimes: without meshio, or while a study runs or stopped
+SOMETIMES = {"geometry.vtu", "study.journal.csv", "curves.journal.csv"}
 #: unit suffixes of column names and the unit they mean
 SUFFIX_UNITS = {"_N": "N", "_m": "m", "_m2": "m²", "_J": "J", "_s": "s", "_Pa": "Pa"}
 
@@ -73,20 +102,28 @@ def _pattern(name: str) -> re.Pattern:
                                    .replace(r"\>", ">")) + "$")
 
 
+def _literal(pattern: str) -> int:
+    return len(re.sub(r"<[^>]+>", "", pattern))
+
+
 def match(column: str, documented: dict[str, str]) -> str | None:
-    """The documented entry of a written column: its exact name, else the one pattern."""
+    """The documented entry of a written column: its exact name, else the most specific
+    pattern (the most literal characters); None if there is none, or a tie."""
     if column in documented:
         return column
-    hits = [d for d in documented if "<" in d and _pattern(d).match(column)]
-    return hits[0] if len(hits) == 1 else None
+    hits = sorted((d for d in documented if "<" in d and _pattern(d).match(column)),
+                  key=_literal, reverse=True)
+    if not hits or (len(hits) > 1 and _literal(hits[0]) == _literal(hits[1])):
+        return None
+    return hits[0]
 
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory) -> dict[str, Path]:
     out = {}
     for verb, argv in VERBS.items():
-        folder = tmp_path_factory.mktemp(verb)
-        assert cli.main([*argv, "--out", str(folder)]) == 0, verb
+        scratch, folder = tmp_path_factory.mktemp(verb), tmp_path_factory.mktemp(verb)
+        assert cli.main([*argv(scratch), "--out", str(folder)]) == 0, verb
         out[verb] = folder
     return out
 
@@ -104,7 +141,7 @@ def test_every_written_file_is_in_the_table_of_files(written):
     for verb, folder in written.items():
         names = {p.name for p in folder.iterdir()}
         assert names - files.get(verb, set()) == set(), verb
-        assert files[verb] - names <= {"geometry.vtu"}, verb  # only with meshio installed
+        assert files[verb] - names <= SOMETIMES, verb
 
 
 def test_every_written_csv_column_is_documented_with_its_unit(written):
@@ -121,8 +158,9 @@ def test_every_written_csv_column_is_documented_with_its_unit(written):
             unused = set(table) - set(entries.values())
             assert unused == set(), f"{path.name}: documented but not written: {unused}"
             seen.add(path.name)
-    assert seen == {"sweep.csv", "sensitivity.csv", "fit.csv", "correlation.csv",
-                    "singular_values.csv"}
+    expected = {"sweep.csv", "sensitivity.csv", "fit.csv", "correlation.csv",
+                "singular_values.csv"}
+    assert seen == expected | ({"study.csv", "curves.csv"} if "study" in VERBS else set())
 
 
 def test_the_documented_unit_of_a_column_agrees_with_its_name():
@@ -134,8 +172,14 @@ def test_the_documented_unit_of_a_column_agrees_with_its_name():
                 assert unit == SUFFIX_UNITS[suffix], f"{file}: {name} documented in {unit}"
 
 
-def test_the_comparison_catches_an_undocumented_and_a_stale_column():
+def test_the_comparison_catches_an_undocumented_column_and_prefers_the_specific_pattern():
     table = {"load_warp_N": "N", "d_<output>__d_<param>": "unit of the output"}
     assert match("d_strain_warp__d_warp.kawabata_C_m", table) == "d_<output>__d_<param>"
     assert match("load_weft_N", table) is None
     assert match("dln_strain_warp__dln_warp.kawabata_C_m", table) is None
+    study = {"<key>": "the key's", "<column>@<P>N": "the column's",
+             "secant_stiffness_N_per_m@<P>N": "N/m"}
+    assert match("secant_stiffness_N_per_m@20N", study) == "secant_stiffness_N_per_m@<P>N"
+    assert match("du_warp_m@20N", study) == "<column>@<P>N"
+    assert match("weave.weft_spacing_m", study) == "<key>"
+    assert match("x", {"<a>": "1", "<b>": "1"}) is None

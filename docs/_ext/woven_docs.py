@@ -7,7 +7,8 @@ and the gallery's scripts run with their figures embedded.
 * ```` ```sh ```` blocks run in ``bash -e`` in the same folder, ``woven-nlp``
   being this checkout's ``python -m woven_nlp``;
 * ```` ```toml ```` blocks are read by tomllib, and those with a ``[warp]`` table
-  as scenes (:func:`woven_nlp.loads_scene`);
+  as scenes (:func:`woven_nlp.loads_scene`); a block captioned with a file name
+  (``:caption: study.toml``) is written to that file for the blocks after it;
 * ```` ```text ```` blocks are output (or a formula) and are not run; a block of any other
   language is an error, so nothing is left unchecked by accident.
 
@@ -35,6 +36,7 @@ the script printed.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import importlib.util
 import inspect
 import io
@@ -113,6 +115,25 @@ def _check_toml(code: str) -> str | None:
     return None
 
 
+def available(module_name: str, root: Path) -> bool:
+    """Whether ``module_name`` can be imported from this checkout (an installed copy of
+    another checkout does not count)."""
+    try:
+        spec = importlib.util.find_spec(module_name)
+    except ModuleNotFoundError:
+        return False
+    return spec is not None and spec.origin is not None and \
+        Path(spec.origin).resolve().is_relative_to(root)
+
+
+def _caption(block) -> str | None:
+    """The caption of a captioned code block (``:caption: study.toml``), else None."""
+    parent = block.parent
+    if isinstance(parent, nodes.container) and "literal-block-wrapper" in parent["classes"]:
+        return parent[0].astext().strip() or None
+    return None
+
+
 def run_examples(app, doctree) -> None:
     """Run every code block of the page just read (see the module docstring)."""
     docname = app.env.docname
@@ -122,7 +143,7 @@ def run_examples(app, doctree) -> None:
             any(only) and docname not in only):
         return
     needed = app.config.woven_examples_require.get(docname)
-    if needed and importlib.util.find_spec(needed) is None:
+    if needed and not available(needed, repo_root(app)):
         log.info(f"{docname}: {needed} is not installed, its examples are not run")
         return
     blocks = [n for n in doctree.findall(nodes.literal_block)
@@ -149,6 +170,9 @@ def run_examples(app, doctree) -> None:
                     error = _run_python(code, namespace, where)
                 elif lang == "toml":
                     error = _check_toml(code)
+                    name = _caption(block)
+                    if name and not error:
+                        Path(cwd, name).write_text(code + "\n")
                 else:
                     error = _run_sh(code, cwd, root)
                 if error:
@@ -214,26 +238,29 @@ class GalleryScript(SphinxDirective):
 
 
 class PublicApi(SphinxDirective):
-    """The autodoc entries of the public names listed (one per line) that ``woven_nlp``
-    has: a function, a class, an exception or a module each by its own directive.
-    A name ``woven_nlp`` does not have is left out, so a page can list names that come
-    with a module not every checkout has; the tests check that every name of
-    ``woven_nlp.__all__`` is on the page."""
+    """The autodoc entries of the public names listed (one per line) that ``:module:``
+    (default ``woven_nlp``) has: a function, a class, an exception or a module each by
+    its own directive. A name the module does not have, or a module that is not
+    there, is left out, so a page can list names that come with a module not every
+    checkout has; the tests check that every name of each ``__all__`` is on the page."""
 
     has_content = True
+    option_spec = {"module": directives.unchanged}
 
     def run(self):
-        import woven_nlp
-
+        module_name = self.options.get("module", "woven_nlp")
+        if not available(module_name, repo_root(self.env.app)):
+            return []
+        module = importlib.import_module(module_name)
         lines = []
         for name in (n.strip() for n in self.content if n.strip()):
-            if not hasattr(woven_nlp, name):
+            if not hasattr(module, name):
                 continue
-            obj = getattr(woven_nlp, name)
+            obj = getattr(module, name)
             kind = ("automodule" if inspect.ismodule(obj) else
                     "autoexception" if isinstance(obj, type) and issubclass(obj, BaseException)
                     else "autoclass" if isinstance(obj, type) else "autofunction")
-            lines.append(f".. {kind}:: woven_nlp.{name}")
+            lines.append(f".. {kind}:: {module_name}.{name}")
         container = nodes.container()
         self.state.nested_parse(StringList(lines, source=self.get_source_info()[0]),
                                 self.content_offset, container)
