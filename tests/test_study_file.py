@@ -133,10 +133,9 @@ def test_explicit_table_of_variants(tmp_path):
         load_study(tmp_path / "study.toml")
 
 
-def test_the_readme_example_is_a_valid_study():
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    section = readme[readme.index("## Studies"):]
-    block = section[section.index("```toml\n") + 8:]
+def test_the_guide_example_is_a_valid_study():
+    guide = (Path(__file__).resolve().parent.parent / "docs" / "guides" / "studies.md").read_text()
+    block = guide[guide.index(":caption: study.toml\n") + len(":caption: study.toml\n"):]
     study = loads_study(block[:block.index("```")])
     assert study.keys == ("warp.bending_stiffness_Nm2", "weave.weft_spacing_m")
     assert len(variants(study)) == 9 and study.scene.contact.points == 1
