@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from .cli import EXIT_OK, EXIT_STOPPED, InputError, resolve_scene, save_figure
+from .cli_scene import EXIT_OK, EXIT_STOPPED, InputError, resolve_scene, save_figure
 from .outputs import OutputSet, check_folder
 
 

@@ -46,6 +46,7 @@ W_patch = ∫ (∂𝓛/∂a) da (MODEL.md §6).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import sys
@@ -67,7 +68,10 @@ from .newton import ActiveSetNewton
 from .nlp import DEFAULT_TOL, Solution, Solver
 from .predictor import predicted_start
 from .results import SweepResult, unit_cell_row
-from .scene import Scene, SceneError
+from .patch_problem import PatchProblem
+from .scene import Domain, Scene
+from .state import (MAX_CUTS, MAX_PATCH_ITERATIONS, MAX_REST_ITERATIONS, PATCH_TOL,  # noqa: F401
+                    REST_TOL, State, SweepError, folded)
 from .topology import topology_key
 
 log = logging.getLogger(__name__)
@@ -78,46 +82,6 @@ SWEEP_PARAMETERS = ("load_warp_N", "load_weft_N", "semi_axis_warp_m", "semi_axis
                     "rest_projection_weft_m")
 if PARAMETERS[:8] != SWEEP_PARAMETERS:  # Problem.parameters() fills p by position
     raise ImportError("energy.PARAMETERS must start with loadpath.SWEEP_PARAMETERS")
-
-#: Relative tolerance of the patch-size fixed point.
-PATCH_TOL = 1e-9
-MAX_PATCH_ITERATIONS = 60
-#: Relative tolerance of the rest spacings X(S) = spacing.
-REST_TOL = 1e-11
-MAX_REST_ITERATIONS = 60
-MAX_CUTS = 5
-
-
-def folded(values: dict) -> bool:
-    """A state with a non-positive segment length or a vertical segment.
-
-    (ℓ, θ) and (−ℓ, θ + π) describe the same segment: such a state is a folded
-    yarn, never a result (any domain's outputs carry min_stretch, max_angle_rad).
-    """
-    return bool(np.any(values["min_stretch"] <= 0.0)
-                or np.any(values["max_angle_rad"] >= 0.5 * math.pi))
-
-
-class SweepError(RuntimeError):
-    """The sweep could not start (e.g. the rest state has no solution)."""
-
-
-@dataclass
-class State:
-    """A converged equilibrium: load, patch, solution and its outputs (one cell, SI)."""
-
-    load_warp: float
-    load_weft: float
-    semi_axes: np.ndarray
-    solution: Solution
-    values: dict
-    dlda: np.ndarray
-    patch_iterations: int
-    iterations: int
-    seconds: float
-    #: the state's unknowns in the joint Newton's order (increment.IncrementNewton.point)
-    newton_point: np.ndarray | None = None
-
 
 @dataclass
 class Problem:
@@ -660,9 +624,13 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
 
     kind, reason = choose_domain(scene)
     if kind != "unit-cell":
-        from .patch_problem import PatchProblem
-
-        return PatchProblem(scene, kind, tol=tol, reason=reason, newton=newton, **solver_options)
+        # the patch starts from the unit cell of the same scene under uniform load
+        uniform = dataclasses.replace(
+            scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
+            domain=Domain("unit-cell"))
+        cell = build_problem(uniform, tol=tol, **solver_options)
+        return PatchProblem(scene, kind, cell, tol=tol, reason=reason, newton=newton,
+                            **solver_options)
     t0 = time.perf_counter()
     model = build_unit_cell(scene, compression_variable)
     solver = Solver(model, tol=tol, **solver_options)

@@ -176,7 +176,6 @@ class PatchNewton:
         J, K = model.shape
         nc = J * K
         unit = model.length_unit_m
-        scale = FORCE_UNIT_N * unit
         lw, lf = model.layout_warp, model.layout_weft
         nx, ng = model.x_mx.numel(), int(model.lbg.size)
         self.nx, self.ng, self.nc = nx, ng, nc
@@ -347,7 +346,7 @@ class PatchNewton:
         unit = model.length_unit_m
         scale = FORCE_UNIT_N * unit
         gs, ps = model.g_slices, model.p_slices
-        nx, ng = self.nx, self.ng
+        ng = self.ng
         e = ca.SX.sym("e", n_e)
         zb = ca.SX.sym("z_border", n_border)
         p = ca.SX.sym("p", model.p_mx.numel())

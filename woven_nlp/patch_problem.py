@@ -34,7 +34,6 @@ load every yarn and crossing is alike and these equal the unit cell's.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
@@ -49,7 +48,8 @@ from .nlp import DEFAULT_TOL, Solution, Solver
 from .patch import PatchModel, build_patch, turning_at
 from .patch_newton import MAX_NEWTON_BORDER, PatchNewton, border_unknowns
 from .predictor import predicted_start
-from .scene import Domain, Scene
+from .scene import Scene
+from .state import MAX_PATCH_ITERATIONS, PATCH_TOL, State, SweepError, folded
 
 log = logging.getLogger(__name__)
 
@@ -62,10 +62,10 @@ class PatchProblem:
     """A patch's model and solver, built once, plus its rest state (same interface as
     :class:`woven_nlp.loadpath.Problem` for :func:`woven_nlp.loadpath.sweep`)."""
 
-    def __init__(self, scene: Scene, kind: str, tol: float = DEFAULT_TOL, reason: str = "",
+    def __init__(self, scene: Scene, kind: str, cell, tol: float = DEFAULT_TOL, reason: str = "",
                  newton: bool = True, **ipopt_extra):
-        from .loadpath import PATCH_TOL, build_problem  # the unit cell gives S and the start
-
+        """``cell``: the unit cell of the same scene under uniform load (its rest arc
+        length S and rest state start the patch's, module docstring)."""
         t0 = time.perf_counter()
         self.scene, self.kind, self.reason = scene, kind, reason
         self.model: PatchModel = build_patch(scene, kind)
@@ -76,10 +76,7 @@ class PatchProblem:
                        if newton and border_unknowns(self.model) <= MAX_NEWTON_BORDER else None)
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
-        uniform = dataclasses.replace(
-            scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
-            domain=Domain("unit-cell"))
-        self.cell = build_problem(uniform, tol=tol, **ipopt_extra)
+        self.cell = cell
         j, k = self.model.shape
         self.factors_warp = np.asarray(scene.load.warp_factors or [1.0] * k, float)
         self.factors_weft = np.asarray(scene.load.weft_factors or [1.0] * j, float)
@@ -123,8 +120,6 @@ class PatchProblem:
     # ----------------------------------------------------------------- Hertz
     def _ellipses(self, force, kappa):
         """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists)."""
-        from .loadpath import SweepError
-
         sc, n = self.scene, self.crossings
         out = np.empty(2 * n)
         for c in range(n):
@@ -155,8 +150,6 @@ class PatchProblem:
         a = a_Hertz(N, κ(a)) on floats (per-semi-axis secant steps, damped steps where the
         secant slope is unreliable), started from ``guess`` (the predicted semi-axes) when
         it is usable, else from the ellipse without crimp curvature."""
-        from .loadpath import PATCH_TOL, SweepError
-
         n = np.maximum(values["reaction_N"], 0.0)
         if np.any(n == 0.0):
             raise SweepError("a contact opened (N = 0)")
@@ -318,8 +311,6 @@ class PatchProblem:
     def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None,
                       held=None):
         """The joint Newton solve from z0 as a State, or None."""
-        from .loadpath import State, folded
-
         if z0 is None:
             return None
         p = self.parameters(load_warp, load_weft, np.zeros(2 * self.crossings), arc_lengths,
@@ -338,8 +329,6 @@ class PatchProblem:
     def solve_consistent(self, load_warp, load_weft, a_start, warm, arc_lengths=None,
                          targets=None):
         """Solve at one load with every crossing's patch size consistent; None on failure."""
-        from .loadpath import MAX_PATCH_ITERATIONS, PATCH_TOL, State, SweepError, folded
-
         a = np.array(a_start, dtype=float)
         x0, lam_x, lam_g = warm.solution.x, warm.solution.lam_x, warm.solution.lam_g
         iters, seconds = 0, 0.0
@@ -391,8 +380,6 @@ class PatchProblem:
     # ----------------------------------------------------------------- rest
     def solve_rest(self):
         """Rest state: the unit cell's S (module docstring), the patch solved at P = 0."""
-        from .loadpath import SweepError
-
         cell_rest = self.cell.solve_rest()
         self.arc_lengths = self.cell.arc_lengths.copy()
         j, k = self.model.shape
@@ -424,8 +411,6 @@ class PatchProblem:
         """Warm start of the rest state: the unit cell's rest half-wave repeated over every
         yarn, its contact and bound multipliers at every crossing, and the chain conditions'
         multipliers by least squares on the Lagrangian's stationarity."""
-        from .loadpath import State
-
         m = self.model
         x = self._tile_primal(cell_state)
         cell = self.cell.model

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
+from .state import SweepError
 
 log = logging.getLogger(__name__)
 
@@ -142,8 +143,6 @@ def compressed(load_warp: float, load_weft: float) -> bool:
 
 def _trial(problem, load, alpha, stable):
     """Solve at ``load`` warm from ``stable``: (state or None, status)."""
-    from .loadpath import SweepError  # the sweep module imports this one
-
     try:
         sol, state = problem.solve_from(load, alpha * load, stable)
     except SweepError as exc:  # distributed contact: the patch vanished with N
