@@ -15,7 +15,10 @@ from glass_scenes import glass
 from woven_nlp.contact import crossed_yarn_ellipse
 from woven_nlp.increment import STATUS, IncrementNewton
 from woven_nlp.kkt import lagrangian_gradient
-from woven_nlp.loadpath import PATCH_TOL, build_problem, sweep
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.state import Settings
+
+PATCH_TOL = Settings().patch_tol
 from woven_nlp.nlp import DEFAULT_TOL
 
 COLUMNS = ("du_warp_m", "du_weft_m", "reaction_N", "contact_a_m", "contact_b_m",

@@ -215,7 +215,7 @@ def test_a_stopped_sweep_names_the_last_row_it_kept():
     """Increment 2 (10 → 20 N) converges only up to 12 N in cut steps, then fails: the
     sub-steps are not rows, so the message names the last row (10 N), not the last
     converged sub-step (11.875 N)."""
-    from woven_nlp.loadpath import MAX_CUTS, build_problem
+    from woven_nlp.loadpath import build_problem
 
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 12})
@@ -232,7 +232,7 @@ def test_a_stopped_sweep_names_the_last_row_it_kept():
     problem.solve_increment = fails_above_12
     r = sweep(sc, problem=problem, progress=False)
     assert [row["load_warp_N"] for row in r.rows] == [0.0, 10.0]
-    assert f"after {MAX_CUTS} step halvings; rows up to P_warp = 10 N kept" in r.stopped
+    assert f"after {problem.settings.max_cuts} step halvings; rows up to P_warp = 10 N kept" in r.stopped
     assert r.rows[-1]["status"] == "converged; sweep stopped after this row"
 
 

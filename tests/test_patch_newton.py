@@ -7,7 +7,6 @@ against central differences, and the trapezoid ledger's convergence rate
 """
 
 import numpy as np
-import pytest
 
 from woven_nlp import presets
 from woven_nlp.loadpath import build_problem, sweep

@@ -11,7 +11,10 @@ import pytest
 from woven_nlp import presets
 from woven_nlp.chain import angle_at_arc
 from woven_nlp.contact import crossed_yarn_ellipse
-from woven_nlp.loadpath import PATCH_TOL, build_problem, sweep
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.state import Settings
+
+PATCH_TOL = Settings().patch_tol
 from woven_nlp.predictor import extrapolation_weights
 
 

@@ -7,16 +7,17 @@ derivative of V* with the Lagrangian's explicit partial derivative, a different 
 """
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
 
 import woven_nlp
-import woven_nlp.loadpath as loadpath
 from woven_nlp import presets
 from woven_nlp.loadpath import build_problem, sweep
 from woven_nlp.scene import SceneError
 from woven_nlp.sensitivities import OUTPUTS, sensitivity
+from woven_nlp.state import Settings
 
 #: IPOPT tolerance of the differenced sweeps (tight: their noise is divided by the step).
 FD_TOL = 1e-12
@@ -30,12 +31,10 @@ PARAMS = ["warp.tensile_modulus_Pa", "weft.bending_stiffness_Nm2", "warp.kawabat
           "load.biaxial_ratio", "load.warp_max_N"]
 
 
-@pytest.fixture(autouse=True)
-def tight_fixed_points(monkeypatch):
-    # the patch-size and rest-state fixed points stop at 1e-9 and 1e-11 by default; their
-    # residuals, divided by the step, would swamp the differences
-    monkeypatch.setattr(loadpath, "PATCH_TOL", 1e-13)
-    monkeypatch.setattr(loadpath, "REST_TOL", 1e-13)
+#: the patch-size and rest-state fixed points stop at 1e-9 and 1e-11 by default; their
+#: residuals, divided by the step, would swamp the differences
+TIGHT = Settings(patch_tol=1e-13, rest_tol=1e-13)
+FD_SETTINGS = dataclasses.replace(TIGHT, tol=FD_TOL)
 
 
 def pet(**values):
@@ -49,8 +48,8 @@ def pet(**values):
 def central_difference(scene, key, outputs):
     v = getattr(getattr(scene, key.split(".")[0]), key.split(".")[1])
     h = FD_STEP * abs(v)
-    up = sweep(scene.with_values({key: v + h}), tol=FD_TOL)
-    down = sweep(scene.with_values({key: v - h}), tol=FD_TOL)
+    up = sweep(scene.with_values({key: v + h}), settings=FD_SETTINGS)
+    down = sweep(scene.with_values({key: v - h}), settings=FD_SETTINGS)
     return {o: (column(up, o) - column(down, o)) / (2 * h) for o in outputs}
 
 
@@ -59,7 +58,7 @@ def difference_noise(scene, key, outputs):
     size, differenced over 2h (where the derivative is 0, all the difference there is)."""
     v = getattr(getattr(scene, key.split(".")[0]), key.split(".")[1])
     h = FD_STEP * abs(v)
-    base = sweep(scene, tol=FD_TOL)
+    base = sweep(scene, settings=FD_SETTINGS)
     return {o: FD_TOL * np.max(np.abs(column(base, o))) / h for o in outputs}
 
 
@@ -83,13 +82,8 @@ def assert_agrees(sens, key, fd, noise=None):
 @pytest.fixture(scope="module", params=[1, 15], ids=["1R", "15R"])
 def pet_sens(request):
     sc = pet(contact__points=request.param)
-    problem = build_problem(sc, tol=FD_TOL)
-    saved = loadpath.PATCH_TOL, loadpath.REST_TOL  # module fixture: set by hand
-    loadpath.PATCH_TOL, loadpath.REST_TOL = 1e-13, 1e-13
-    try:
-        result = sweep(sc, tol=FD_TOL, problem=problem)
-    finally:
-        loadpath.PATCH_TOL, loadpath.REST_TOL = saved
+    problem = build_problem(sc, settings=FD_SETTINGS)
+    result = sweep(sc, problem=problem)
     return sc, problem, sensitivity(sc, PARAMS, result=result, problem=problem)
 
 
@@ -107,9 +101,9 @@ def test_biaxial_ratio_at_zero_has_the_weft_load_term():
     # α < 0 would compress the weft: one-sided second-order difference instead
     sc = pet(contact__points=15, load__biaxial_ratio=0.0)
     sens = sensitivity(sc, ["load.biaxial_ratio"], ["du_weft_m", "strain_warp", "reaction_N"],
-                       tol=FD_TOL)
+                       settings=FD_SETTINGS)
     h = 1e-4
-    r0, r1, r2 = (sweep(sc.with_values({"load.biaxial_ratio": k * h}), tol=FD_TOL)
+    r0, r1, r2 = (sweep(sc.with_values({"load.biaxial_ratio": k * h}), settings=FD_SETTINGS)
                   for k in (0, 1, 2))
     for o in sens.outputs:
         fd = (-3 * column(r0, o) + 4 * column(r1, o) - column(r2, o)) / (2 * h)  # error O(h²)
@@ -155,7 +149,7 @@ def test_near_the_kawabata_limit_the_barrier_state_is_flagged_and_differentiated
         "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 8,
         "warp.kawabata_K_m_per_N": 2.32e-2, "weft.kawabata_K_m_per_N": 2.32e-2})
     key = "warp.tensile_modulus_Pa"
-    sens = sensitivity(sc, [key], ["du_warp_m", "reaction_N", "compression_warp_m"], tol=FD_TOL)
+    sens = sensitivity(sc, [key], ["du_warp_m", "reaction_N", "compression_warp_m"], settings=FD_SETTINGS)
     # within 1e-9 of the bound it counts as active (kkt.BOUND_ACTIVE_TOL), else barrier zone
     assert all(any(f.startswith(("kawabata_barrier(warp", "kawabata_limit(warp")) for f in fl)
                for fl in sens.flags)
@@ -170,7 +164,7 @@ def test_weakly_active_bound_gives_nan_with_a_reason():
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 8,
         "warp.kawabata_K_m_per_N": 2.32e-2, "weft.kawabata_K_m_per_N": 2.32e-2})
-    problem = build_problem(sc)
+    problem = build_problem(sc, settings=TIGHT)
     result = sweep(sc, problem=problem)
     # the same states with the bound multiplier of row 1 set to 0: a weakly active bound
     weak = copy.deepcopy(result)
@@ -191,7 +185,7 @@ def test_barrier_zone_of_the_kawabata_limit_is_flagged():
     # the Newton fast path returns the exact KKT point, z = 0, never in the barrier zone
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 3, "discretization.segments_per_half_wave": 8})
-    problem = build_problem(sc, newton=False)
+    problem = build_problem(sc, newton=False, settings=TIGHT)
     result = sweep(sc, problem=problem)
     sens = sensitivity(sc, ["warp.tensile_modulus_Pa"], result=result, problem=problem)
     sl = problem.model.slices["compression"]
@@ -273,7 +267,7 @@ def test_scripts_run(tmp_path, capsys):
 
 def test_work_derivatives_withheld_where_the_trapezoid_sum_has_unkept_sub_steps():
     sc = pet(contact__points=1)
-    problem = build_problem(sc)
+    problem = build_problem(sc, settings=TIGHT)
     result = sweep(sc, problem=problem)
     # as if the sweep had cut the second increment: its work holds a sub-step not kept
     cut = copy.deepcopy(result)
@@ -308,7 +302,7 @@ def test_hertz_jacobian_against_differences_of_the_closed_form(kappa):
 
 def test_contact_about_to_open_gives_nan_with_a_reason():
     sc = pet(contact__points=1)
-    problem = build_problem(sc)
+    problem = build_problem(sc, settings=TIGHT)
     result = sweep(sc, problem=problem)
     # gap closed (g = 0 at the solution) but zero reaction: the contact may open either way
     weak = copy.deepcopy(result)

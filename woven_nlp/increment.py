@@ -31,7 +31,7 @@ costs one or two factorisations of a ~200 × 200 banded matrix and little else.
 
 A root is accepted only if it is a KKT point of the NLP at a consistent patch:
 ‖(∇ₓ𝓛, g)‖_∞ ≤ tol (IPOPT's tolerance, the same scaled NLP), |Hertz residual|
-≤ PATCH_TOL (a relative error of a below ~PATCH_TOL), N > 0, every bounded
+≤ patch_tol (a relative error of a below ~patch_tol, state.Settings), N > 0, every bounded
 unknown strictly inside its bounds, a > 0 (punctual: a inside the reduced
 half-wave), no folded segment, every entry finite. Otherwise
 :meth:`Problem.solve_consistent` (IPOPT and the nested patch iteration) solves

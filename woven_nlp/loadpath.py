@@ -13,7 +13,7 @@
    (:mod:`woven_nlp.increment`: unknowns x, the contact multiplier and the
    semi-axes a), started from the cubic extrapolation of the last four
    converged states, accepted only as a KKT point with the patch consistent
-   to ``PATCH_TOL`` and every bound strict, except the compressions that the
+   to ``Settings.patch_tol`` and every bound strict, except the compressions that the
    last state's bound pushed (or predicted at the limit): those are held at
    the Kawabata limit ξ = 1 − ε and their multiplier must push.
 3. Otherwise (e.g. where a compression first reaches the limit, or the
@@ -24,9 +24,9 @@
    consistent with the Hertz ellipse of the computed reaction and crimp
    curvature (MODEL.md §3) by Newton's method on a ← a_Hertz(N(a), κ(a))
    (exact KKT and Hertz derivatives), each re-solve from x + (dx/da)Δa,
-   until |Δa| ≤ ``PATCH_TOL``·a. Punctual contact reports the same fixed
+   until |Δa| ≤ ``Settings.patch_tol``·a. Punctual contact reports the same fixed
    point at fixed x, solved by Newton's method on floats.
-4. A failed increment is retried in halved steps (at most ``MAX_CUTS``
+4. A failed increment is retried in halved steps (at most ``Settings.max_cuts``
    halvings); if it still fails the sweep stops, keeps every converged
    increment and names the load that failed and IPOPT's status.
 5. Under compression (a negative tension) every increment is also checked by
@@ -70,8 +70,7 @@ from .predictor import predicted_start
 from .results import SweepResult, unit_cell_row
 from .patch_problem import PatchProblem
 from .scene import Domain, Scene
-from .state import (MAX_CUTS, MAX_PATCH_ITERATIONS, MAX_REST_ITERATIONS, PATCH_TOL,  # noqa: F401
-                    REST_TOL, State, SweepError, folded)
+from .state import Settings, State, SweepError, folded
 from .topology import topology_key
 
 log = logging.getLogger(__name__)
@@ -93,6 +92,8 @@ class Problem:
     arc_lengths: np.ndarray = field(default_factory=lambda: np.zeros(2))
     rest_projection: np.ndarray = field(default_factory=lambda: np.zeros(2))
     build_seconds: float = 0.0
+    #: tolerances and iteration limits (one frozen object, woven_nlp.state.Settings)
+    settings: Settings = field(default_factory=Settings)
     #: the active-set Newton fast path (woven_nlp.newton), IPOPT its fallback; None: IPOPT only
     newton: ActiveSetNewton | None = None
     #: the joint Newton solve of equilibrium and patch per increment (woven_nlp.increment)
@@ -288,11 +289,12 @@ class Problem:
         if f is None:
             a = self._ellipse(n, np.zeros(2))
             f = residual(a)
+        tol = self.settings.patch_tol
         for _ in range(200):
             if f is None:
                 break
             r, jac = f
-            if abs(r[0]) <= PATCH_TOL * (a[0] + r[0]) and abs(r[1]) <= PATCH_TOL * (a[1] + r[1]):
+            if abs(r[0]) <= tol * (a[0] + r[0]) and abs(r[1]) <= tol * (a[1] + r[1]):
                 return a + r
             step = newton_step(r, jac)
             trial = a if step is None else a + step
@@ -309,7 +311,7 @@ class Problem:
         dN/da and dθ/da come from the exact parametric sensitivity of the NLP
         (:mod:`woven_nlp.kkt`); ∂a_Hertz/∂N = a/(3N) exactly (a ∝ N^(1/3) at fixed
         curvature) and ∂a_Hertz/∂κ exactly (contact.hertz_jacobian). Returns
-        (F, step, (dx/da, dλ_g/da) or None); a converged F (|F| ≤ PATCH_TOL·a)
+        (F, step, (dx/da, dλ_g/da) or None); a converged F (|F| ≤ patch_tol·a)
         needs no derivatives and gets a zero step.
         """
         n = values["reaction_N"]
@@ -317,7 +319,7 @@ class Problem:
         hertz = None
         if "kappa" in ex:  # κ of the solve's own evaluation
             hertz = self._ellipse_jacobian(n, np.asarray(ex["kappa"]).ravel())
-            if np.all(np.abs(hertz[0] - a) <= PATCH_TOL * a):
+            if np.all(np.abs(hertz[0] - a) <= self.settings.patch_tol * a):
                 return hertz[0] - a, np.zeros(2), None
         active_x, active_g, _ = self.kkt.active_sets(sol.x, sol.lam_x, sol.lam_g)
         if "dkappa_da" in ex and not active_x.any() and active_g.all():
@@ -449,7 +451,7 @@ class Problem:
         lam_x = warm.solution.lam_x if warm else None
         lam_g = warm.solution.lam_g if warm else None
         iters, seconds = 0, 0.0
-        for it in range(1, MAX_PATCH_ITERATIONS + 1):
+        for it in range(1, self.settings.max_patch_iterations + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
             # the first solve is followed by a patch step, a re-solve mostly only by its check
             sol = self.solve_nlp(p, x0, lam_x, lam_g, derivatives=it == 1)
@@ -482,7 +484,7 @@ class Problem:
             except SweepError as exc:
                 sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
                 return sol, None
-            if np.all(np.abs(residual) <= PATCH_TOL * a):
+            if np.all(np.abs(residual) <= self.settings.patch_tol * a):
                 break
             # keep the patch positive: never more than halve a in one step
             a_next = np.maximum(a + step, 0.5 * a)
@@ -553,14 +555,14 @@ class Problem:
         self.arc_lengths = s
         slope = np.ones(2)
         warm, prev = None, None
-        for it in range(1, MAX_REST_ITERATIONS + 1):
+        for it in range(1, self.settings.max_rest_iterations + 1):
             self._check_patch_fits(a, s)
             sol, state = self._solve_rest_iterate(a, warm, s, targets)
             if state is None:
                 raise SweepError(f"rest state: IPOPT failed ({sol.status}) at iteration {it}")
             x = np.array([state.values["projected_warp_m"], state.values["projected_weft_m"]])
             resid = targets - x
-            if np.all(np.abs(resid) <= REST_TOL * targets):
+            if np.all(np.abs(resid) <= self.settings.rest_tol * targets):
                 break
             if prev is not None:
                 ds, dx = s - prev[0], x - prev[1]
@@ -571,7 +573,7 @@ class Problem:
             a, warm = state.semi_axes, state
         else:
             raise SweepError("rest state: the spacings were not reached "
-                             f"(residual {resid} m after {MAX_REST_ITERATIONS} iterations)")
+                             f"(residual {resid} m after {self.settings.max_rest_iterations} iterations)")
         self.arc_lengths = s
         self.rest_projection = x
         # Re-evaluate with the final rest projection so that Δu = 0 at rest.
@@ -609,10 +611,13 @@ class Problem:
 
 
 def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: str = "ratio",
-                  newton: bool = True, **solver_options):
+                  newton: bool = True, settings: Settings | None = None, **solver_options):
     """Model and solver of ``scene`` in its domain (domains.choose_domain), built once
     (no rest state yet): a :class:`Problem` for the unit cell, a
     :class:`woven_nlp.patch_problem.PatchProblem` for a patch.
+
+    ``settings``: the solvers' tolerances and iteration limits
+    (:class:`woven_nlp.state.Settings`; default: its defaults with KKT tolerance ``tol``).
 
     ``compression_variable`` chooses the unit cell's compression unknown
     (:func:`woven_nlp.energy.build_unit_cell`); ``newton`` enables the unit
@@ -622,25 +627,27 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     """
     from .domains import choose_domain
 
+    settings = settings or Settings(tol=tol)
+    tol = settings.tol
     kind, reason = choose_domain(scene)
     if kind != "unit-cell":
         # the patch starts from the unit cell of the same scene under uniform load
         uniform = dataclasses.replace(
             scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
             domain=Domain("unit-cell"))
-        cell = build_problem(uniform, tol=tol, **solver_options)
-        return PatchProblem(scene, kind, cell, tol=tol, reason=reason, newton=newton,
-                            **solver_options)
+        cell = build_problem(uniform, settings=settings, **solver_options)
+        return PatchProblem(scene, kind, cell, settings=settings, reason=reason,
+                            newton=newton, **solver_options)
     t0 = time.perf_counter()
     model = build_unit_cell(scene, compression_variable)
     solver = Solver(model, tol=tol, **solver_options)
-    problem = Problem(scene, model, solver)
+    problem = Problem(scene, model, solver, settings=settings)
     if newton:
         problem.newton = ActiveSetNewton(
             model, tol, outputs=problem._outputs,
             derivatives=problem._patch_function() if problem.distributed else None,
             light=problem._curvature_function() if problem.distributed else None)
-        problem.increment = IncrementNewton(problem, tol, PATCH_TOL)
+        problem.increment = IncrementNewton(problem, settings.tol, settings.patch_tol)
     problem.build_seconds = time.perf_counter() - t0
     problem.reason = reason
     return problem
@@ -653,15 +660,17 @@ def _progress(k, steps, load, stream):
 
 
 def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = None,
-          problem: Problem | None = None, loads=None) -> SweepResult:
+          problem: Problem | None = None, loads=None,
+          settings: Settings | None = None) -> SweepResult:
     """Solve the scene's load path; every reported row is a converged equilibrium.
 
     ``loads`` (optional) replaces the path k·ΔP by explicit warp loads
     (the first must be 0). ``progress``: a progress line on stderr (default:
-    when stderr is a terminal and the sweep is long).
+    when stderr is a terminal and the sweep is long). ``settings``: the solvers'
+    tolerances (:class:`woven_nlp.state.Settings`) of the problem built here.
     """
     loads = sweep_loads(scene, loads, tol)  # checked before any build (woven_nlp.limits)
-    problem = problem or build_problem(scene, tol=tol)
+    problem = problem or build_problem(scene, tol=tol, settings=settings)
     t_start = time.perf_counter()  # the sweep's own time; the build is problem.build_seconds
     sc = scene
     alpha = sc.load.biaxial_ratio
@@ -705,7 +714,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
                     if why:
                         state, sol.status = None, why
                 if state is None:
-                    if cuts >= MAX_CUTS:
+                    if cuts >= problem.settings.max_cuts:
                         failure = (trial, sol.status)
                         break
                     cuts += 1
@@ -723,7 +732,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
                     break
             if failure is not None:
                 result.stop(f"no converged equilibrium ({failure[1]}) at P_warp = {failure[0]:.6g} N "
-                            f"after {MAX_CUTS} step halvings; rows up to "
+                            f"after {problem.settings.max_cuts} step halvings; rows up to "
                             f"P_warp = {result.rows[-1]['load_warp_N']:.6g} N kept", failure[0])
                 break
             state = history[-1]

@@ -23,7 +23,7 @@ sensitivity, one sparse factorisation). The blocks are reused, across
 iterates and increments, while each step cuts the residual tenfold (chord steps; the sparse
 KKT factorisation is the expensive part), recomputed otherwise. Under
 uniform load the blocks are exactly the unit cell's Newton Jacobian; either
-way the iteration stops at the same ``PATCH_TOL`` as the unit cell's.
+way the iteration stops at the same ``Settings.patch_tol`` as the unit cell's.
 
 Per-scene values (the CSV columns, results.COLUMNS): displacements, strains
 and crimps are the mean over the yarns of a family (each for the whole yarn),
@@ -44,12 +44,12 @@ import numpy as np
 from .contact import crossed_yarn_ellipse
 from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, KKT, MULTIPLIER_ACTIVE_TOL
-from .nlp import DEFAULT_TOL, Solution, Solver
+from .nlp import Solution, Solver
 from .patch import PatchModel, build_patch, turning_at
 from .patch_newton import MAX_NEWTON_BORDER, PatchNewton, border_unknowns
 from .predictor import predicted_start
 from .scene import Scene
-from .state import MAX_PATCH_ITERATIONS, PATCH_TOL, State, SweepError, folded
+from .state import Settings, State, SweepError, folded
 
 log = logging.getLogger(__name__)
 
@@ -62,17 +62,18 @@ class PatchProblem:
     """A patch's model and solver, built once, plus its rest state (same interface as
     :class:`woven_nlp.loadpath.Problem` for :func:`woven_nlp.loadpath.sweep`)."""
 
-    def __init__(self, scene: Scene, kind: str, cell, tol: float = DEFAULT_TOL, reason: str = "",
-                 newton: bool = True, **ipopt_extra):
+    def __init__(self, scene: Scene, kind: str, cell, settings: Settings = Settings(),
+                 reason: str = "", newton: bool = True, **ipopt_extra):
         """``cell``: the unit cell of the same scene under uniform load (its rest arc
         length S and rest state start the patch's, module docstring)."""
         t0 = time.perf_counter()
         self.scene, self.kind, self.reason = scene, kind, reason
         self.model: PatchModel = build_patch(scene, kind)
-        self._tol, self._ipopt_extra = tol, ipopt_extra
+        self.settings, self._ipopt_extra = settings, ipopt_extra
+        tol, patch_tol = settings.tol, settings.patch_tol
         self._solver = None  # IPOPT, built on first need (the fallback of the joint Newton)
         self._kkt = None
-        self.newton = (PatchNewton(self.model, tol, PATCH_TOL)
+        self.newton = (PatchNewton(self.model, tol, patch_tol)
                        if newton and border_unknowns(self.model) <= MAX_NEWTON_BORDER else None)
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
@@ -95,7 +96,8 @@ class PatchProblem:
     def solver(self) -> Solver:
         """IPOPT on the expanded patch (warm-start only: every solve has a warm start)."""
         if self._solver is None:
-            self._solver = Solver(self.model, tol=self._tol, cold=False, **self._ipopt_extra)
+            self._solver = Solver(self.model, tol=self.settings.tol, cold=False,
+                                  **self._ipopt_extra)
         return self._solver
 
     @property
@@ -160,7 +162,7 @@ class PatchProblem:
         for _ in range(200):
             new = self._ellipses(n, np.maximum(self._punctual_curvatures(x, p, a), 0.0))
             resid = new - a
-            if np.all(np.abs(resid) <= PATCH_TOL * new):
+            if np.all(np.abs(resid) <= self.settings.patch_tol * new):
                 return new
             step = 0.5 * resid
             if prev is not None:
@@ -333,7 +335,7 @@ class PatchProblem:
         x0, lam_x, lam_g = warm.solution.x, warm.solution.lam_x, warm.solution.lam_g
         iters, seconds = 0, 0.0
         blocks, last = self._blocks, np.inf
-        for it in range(1, MAX_PATCH_ITERATIONS + 1):
+        for it in range(1, self.settings.max_patch_iterations + 1):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
             sol = self.solver.solve(p, x0, lam_x, lam_g)
             iters += sol.iterations
@@ -358,7 +360,7 @@ class PatchProblem:
             try:
                 residual, step, blocks = self.patch_newton_step(sol, p, values, a, blocks)
                 size = np.max(np.abs(residual) / a)
-                if size > CHORD_RATE * last and size > PATCH_TOL:
+                if size > CHORD_RATE * last and size > self.settings.patch_tol:
                     # the reused Jacobian no longer contracts well: refresh it
                     residual, step, blocks = self.patch_newton_step(sol, p, values, a)
                 last = size
@@ -366,7 +368,7 @@ class PatchProblem:
                 sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
                 return sol, None
             self._blocks = blocks
-            if np.all(np.abs(residual) <= PATCH_TOL * a):
+            if np.all(np.abs(residual) <= self.settings.patch_tol * a):
                 break
             a = np.maximum(a + step, 0.5 * a)
         else:

@@ -84,6 +84,7 @@ from .loadpath import Problem, build_problem, sweep
 from .nlp import DEFAULT_TOL
 from .results import COLUMNS, SweepResult
 from .scene import Scene, SceneError
+from .state import Settings
 
 log = logging.getLogger(__name__)
 
@@ -380,14 +381,16 @@ class SensitivityResult:
 
 # ---------------------------------------------------------------------- driver
 def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
-                result: SweepResult | None = None,
-                problem: Problem | None = None) -> SensitivityResult:
+                result: SweepResult | None = None, problem: Problem | None = None,
+                settings: Settings | None = None) -> SensitivityResult:
     """d(output)/d(param) at every converged increment of the scene's sweep.
 
     ``params``: dotted real-valued scene keys (:func:`parameter_keys`; one key may be
     given as a string), each once;
     ``outputs``: result columns (default: every differentiable one, :data:`OUTPUTS`).
-    A sweep is run unless ``result`` (with the ``problem`` it was solved with) is given.
+    A sweep is run unless ``result`` (with the ``problem`` it was solved with) is given;
+    ``settings`` (:class:`woven_nlp.state.Settings`) are the solvers' of the problem
+    built here.
     """
     params = [params] if isinstance(params, str) else list(params)
     if not params:
@@ -412,7 +415,7 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
             raise SceneError(f"sensitivities are computed on the periodic unit cell; this "
                              f"scene is solved on a {kind} ({reason})")
     if result is None:
-        problem = problem or build_problem(scene, tol=tol)
+        problem = problem or build_problem(scene, tol=tol, settings=settings)
     if not isinstance(problem, Problem):
         raise SceneError(f"sensitivities are computed on the periodic unit cell; this scene "
                          f"is solved on a {problem.kind} ({problem.reason})")

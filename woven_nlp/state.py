@@ -10,15 +10,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .nlp import Solution
+from .nlp import DEFAULT_TOL, Solution
 
-#: Relative tolerance of the patch-size fixed point.
-PATCH_TOL = 1e-9
-MAX_PATCH_ITERATIONS = 60
-#: Relative tolerance of the rest spacings X(S) = spacing.
-REST_TOL = 1e-11
-MAX_REST_ITERATIONS = 60
-MAX_CUTS = 5
+@dataclass(frozen=True)
+class Settings:
+    """The settings of a problem's solvers, one frozen object for every domain.
+
+    ``tol``: IPOPT's and the Newton solves' KKT tolerance (the scaled NLP);
+    ``patch_tol``: relative tolerance of the patch sizes, |a − a_Hertz| ≤ patch_tol·a;
+    ``rest_tol``: relative tolerance of the rest spacings, |X(S) − spacing| ≤ rest_tol·spacing;
+    the iteration limits of those two fixed points, and the step halvings of a sweep.
+    """
+
+    tol: float = DEFAULT_TOL
+    patch_tol: float = 1e-9
+    rest_tol: float = 1e-11
+    max_patch_iterations: int = 60
+    max_rest_iterations: int = 60
+    max_cuts: int = 5
 
 
 def folded(values: dict) -> bool:
