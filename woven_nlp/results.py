@@ -69,9 +69,15 @@ def crimp_columns(values: dict, rest_arc_m, half_waves=(1, 1)) -> dict:
     """
     out, strains = {}, []
     for i, fam in enumerate(("warp", "weft")):
-        arc = np.asarray(values[f"arc_{fam}_m"], float)
-        x = np.asarray(values[f"projected_{fam}_m"], float)
+        arc, x = values[f"arc_{fam}_m"], values[f"projected_{fam}_m"]
         rest = half_waves[i] * float(rest_arc_m[i])
+        if isinstance(arc, float) and isinstance(x, float):  # the unit cell: one yarn each
+            out[f"crimp_{fam}"] = rest / x - 1.0
+            out[f"takeup_{fam}"] = 1.0 - x / rest
+            out[f"crimp_arc_{fam}"] = arc / x - 1.0
+            strains.append(arc / rest - 1.0)
+            continue
+        arc, x = np.asarray(arc, float), np.asarray(x, float)
         out[f"crimp_{fam}"] = float(np.mean(rest / x - 1.0))
         out[f"takeup_{fam}"] = float(np.mean(1.0 - x / rest))
         out[f"crimp_arc_{fam}"] = float(np.mean(arc / x - 1.0))
