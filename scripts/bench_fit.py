@@ -23,6 +23,7 @@ import scipy.optimize  # noqa: F401  (imported before timing: its import is not 
 
 from woven_nlp import build_problem, fit, presets, sweep
 from woven_nlp.fit_data import parse_curve
+from woven_nlp.fitting import model_curve_text
 
 KEYS = ["warp.bending_stiffness_Nm2", "warp.kawabata_K_m_per_N", "weave.weft_spacing_m"]
 START_FACTORS = np.array([2.0, 0.5, 2.0])
@@ -34,16 +35,7 @@ def scene(segments: int = 16):
 
 
 def curve_text(truth, loads, noise_fraction=0.0, rng=None) -> str:
-    r = sweep(truth, loads=loads, progress=False)
-    lines, cols = [], {"load_warp_N": r["load_warp_N"]}
-    for name in ("du_warp_m", "du_weft_m"):
-        sigma = noise_fraction * float(np.max(np.abs(r[name])))
-        cols[name] = r[name] + (rng.normal(0.0, sigma, len(loads)) if sigma else 0.0)
-        if sigma:
-            lines.append(f"# noise_{name} = {sigma!r}")
-    lines.append(",".join(cols))
-    lines += [",".join(repr(float(v)) for v in row) for row in zip(*cols.values())]
-    return "\n".join(lines) + "\n"
+    return model_curve_text(truth, loads, noise_fraction=noise_fraction, rng=rng)
 
 
 def truth_values(truth) -> np.ndarray:

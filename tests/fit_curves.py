@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from woven_nlp import kawabata, presets, sweep
+from woven_nlp import kawabata, presets
 from woven_nlp.fit_data import Curve
+from woven_nlp.fitting import model_curve_text
 
 #: PET with punctual contact and 16 segments per half-wave: a sweep of a few loads in ms.
 SEGMENTS = 16
@@ -19,17 +20,7 @@ def tensile_csv(scene, path, columns=("du_warp_m", "du_weft_m"), loads=LOADS_N,
                 noise_fraction=0.0, rng=None, header=()):
     """The sweep's values at ``loads``, with Gaussian noise of ``noise_fraction`` of each
     column's largest value (stated in the header); returns the path."""
-    result = sweep(scene, loads=loads, progress=False)
-    lines = [f"# {h}" for h in header]
-    cols = {"load_warp_N": result["load_warp_N"]}
-    for name in columns:
-        sigma = noise_fraction * float(np.max(np.abs(result[name])))
-        cols[name] = result[name] + (rng.normal(0.0, sigma, len(loads)) if sigma else 0.0)
-        if sigma:
-            lines.append(f"# noise_{name} = {sigma!r}")
-    lines.append(",".join(cols))
-    lines += [",".join(repr(float(v)) for v in row) for row in zip(*cols.values())]
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text(model_curve_text(scene, loads, columns, noise_fraction, rng, header))
     return path
 
 

@@ -382,3 +382,22 @@ def _reestimate(model: _Model, theta, blocks, n_p: int, n: int) -> bool:
         changed |= abs(sigma - b.sigma) > REWEIGHT_RTOL * b.sigma
         b.sigma = sigma
     return changed
+
+
+def model_curve_text(scene: Scene, loads, columns=("du_warp_m", "du_weft_m"),
+                     noise_fraction: float = 0.0, rng=None, header=()) -> str:
+    """A tensile curve of the model itself, as a data file :func:`fit` reads: the sweep's
+    ``columns`` at exactly ``loads``, each with Gaussian noise of ``noise_fraction`` × its
+    largest value (σ stated in the header as ``noise_<column>``; ``rng`` a numpy
+    Generator), after the ``header`` lines (``key = value``)."""
+    result = sweep(scene, loads=loads, progress=False)
+    lines = [f"# {h}" for h in header]
+    cols = {"load_warp_N": result["load_warp_N"]}
+    for name in columns:
+        sigma = noise_fraction * float(np.max(np.abs(result[name])))
+        cols[name] = result[name] + (rng.normal(0.0, sigma, len(loads)) if sigma else 0.0)
+        if sigma:
+            lines.append(f"# noise_{name} = {sigma!r}")
+    lines.append(",".join(cols))
+    lines += [",".join(repr(float(v)) for v in row) for row in zip(*cols.values())]
+    return "\n".join(lines) + "\n"
