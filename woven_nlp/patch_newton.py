@@ -146,7 +146,7 @@ def _schur_function(fn: ca.Function) -> ca.Function:
     b = ca.MX.sym("b", fn.size1_in(0))
     c = ca.MX.sym("c", fn.size1_in(1))
     rest = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(2, fn.n_in())]
-    grad, e, hess, hc, eb, ec, dlda = fn(b, c, *rest)
+    grad, e, hess, hc, eb, ec, _ = fn(b, c, *rest)
     # sparse LU in AMD order (θ and u interleaved: the band; in the natural order the
     # fill makes it ~100× slower); a singular H raises, which sends the increment to
     # the fallback
@@ -161,9 +161,9 @@ def _schur_function(fn: ca.Function) -> ca.Function:
     x_c = ca.MX.zeros(b.numel(), c.numel())
     x_c[:, used] = x[:, 1:]
     return ca.Function("yarn_schur", [b, c, *rest],
-                       [grad, e, ec - ca.mtimes(eb, x_c), -ca.mtimes(eb, x_r), x_r, x_c, dlda],
+                       [e, ec - ca.mtimes(eb, x_c), -ca.mtimes(eb, x_r), x_r, x_c],
                        ["b", "c", *(fn.name_in(i) for i in range(2, fn.n_in()))],
-                       ["grad", "e", "M", "q", "Xr", "Xc", "dlda"])
+                       ["e", "M", "q", "Xr", "Xc"])
 
 
 class PatchNewton:
@@ -316,8 +316,6 @@ class PatchNewton:
         lam_x = ca.vertcat(ca.MX.zeros(nb), mu)
         self._out = ca.Function("patch_newton_outputs", [z, p, held_mx], [
             x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
-        self.functions = {"residual": ca.Function("patch_newton_residual", [z, p, held_mx],
-                                                  [residual])}
         self.border_nonzeros = int(pattern.nnz())
         self.border_size = n_border
         assert n_border == border_unknowns(model)
