@@ -341,11 +341,19 @@ class PatchModel:
         values = {"load": [load_warp, load_weft], "semi_axes": semi_axes, "arc": arc_lengths,
                   "rest_projection": targets,
                   "materials": [getattr(getattr(sc, name.split(".")[0]), name.split(".")[1])
-                                for name in MATERIALS]}
+                                for name in MATERIALS],
+                  "load_factors": load_factors(sc)}
         p = np.empty(self.p_mx.numel())
         for name, sl in self.p_slices.items():
             p[sl] = np.asarray(values[name], float).ravel()
         return p
+
+
+def load_factors(scene: Scene) -> np.ndarray:
+    """[f_k of every warp; f_j of every weft] (load.warp_factors, load.weft_factors; 1 if unset)."""
+    w, ld = scene.weave, scene.load
+    return np.concatenate([np.asarray(ld.warp_factors or [1.0] * w.warp_count, float),
+                           np.asarray(ld.weft_factors or [1.0] * w.weft_count, float)])
 
 
 def build_patch(scene: Scene, kind: str) -> PatchModel:
@@ -369,14 +377,19 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     pm = {"load": ca.MX.sym("load", 2), "a_wa": ca.MX.sym("a_wa", J, K),
           "a_we": ca.MX.sym("a_we", J, K), "arc": ca.MX.sym("arc", 2),
           "x0_wa": ca.MX.sym("x0_wa", K), "x0_we": ca.MX.sym("x0_we", J),
-          "mat": ca.MX.sym("materials", len(MATERIALS))}
+          "mat": ca.MX.sym("materials", len(MATERIALS)),
+          "f_wa": ca.MX.sym("factors_wa", K), "f_we": ca.MX.sym("factors_we", J)}
     p_mx = ca.vertcat(pm["load"], ca.vec(pm["a_wa"]), ca.vec(pm["a_we"]), pm["arc"],
-                      pm["x0_wa"], pm["x0_we"], pm["mat"])
+                      pm["x0_wa"], pm["x0_we"], pm["mat"], pm["f_wa"], pm["f_we"])
     n_c = J * K
     p_slices = {"load": slice(0, 2), "semi_axes": slice(2, 2 + 2 * n_c),
                 "arc": slice(2 + 2 * n_c, 4 + 2 * n_c),
                 "rest_projection": slice(4 + 2 * n_c, 4 + 2 * n_c + K + J),
                 "materials": slice(4 + 2 * n_c + K + J, 4 + 2 * n_c + K + J + len(MATERIALS))}
+    # the per-yarn load factors f_k, f_j (load.warp_factors, load.weft_factors): parameters,
+    # so that a sensitivity can differentiate with respect to one yarn's factor
+    end = p_slices["materials"].stop
+    p_slices["load_factors"] = slice(end, end + K + J)
     mat = {name: pm["mat"][i] for i, name in enumerate(MATERIALS)}
 
     # unknowns
@@ -436,13 +449,11 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
     gap = sg * (wa["patch_height"] - we["patch_height"].T) - (r_sum - d_wa - d_we)
 
-    factors_wa = np.asarray(scene.load.warp_factors or [1.0] * K, float)
-    factors_we = np.asarray(scene.load.weft_factors or [1.0] * J, float)
     du_wa = wa["projected"].T - pm["x0_wa"]
     du_we = we["projected"].T - pm["x0_we"]
-    work = pm["load"][0] * ca.dot(ca.DM(factors_wa), du_wa)
+    work = pm["load"][0] * ca.dot(pm["f_wa"], du_wa)
     if scene.load.biaxial_ratio != 0.0:
-        work = work + pm["load"][1] * ca.dot(ca.DM(factors_we), du_we)
+        work = work + pm["load"][1] * ca.dot(pm["f_we"], du_we)
     u_bend = ca.sum2(wa["bending"]) + ca.sum2(we["bending"])
     u_ext = ca.sum2(wa["extension"]) + ca.sum2(we["extension"])
     potential = u_bend + u_ext + u_comp - work

@@ -249,15 +249,14 @@ class PatchNewton:
         mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
         load = p[ps["load"].start:ps["load"].stop]
         arc = p[ps["arc"].start:ps["arc"].stop]
-        f_wa = np.asarray(sc.load.warp_factors or [1.0] * K, float)
-        f_we = np.asarray(sc.load.weft_factors or [1.0] * J, float)
+        factors = p[ps["load_factors"].start:ps["load_factors"].stop]
         load_we = load[1] if sc.load.biaxial_ratio != 0.0 else 0.0
         c_all = ca.mtimes(to_yarns, zp[n_int:])
         nc_wa = K * (3 * J + pieces_wa + mean_rows)
         fams, values = {}, {}
         for tag, layout, count, loads, b_fam, c_fam in (
-                ("warp", lw, K, load[0] * ca.DM(f_wa).T, zp[:n_int_wa], c_all[:nc_wa]),
-                ("weft", lf, J, load_we * ca.DM(f_we).T, zp[n_int_wa:n_int], c_all[nc_wa:])):
+                ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
+                ("weft", lf, J, load_we * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
             plain = yarn_newton_function(layout, unit, mean_rows)
             d = mat[f"{tag}.diameter_m"]
             ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
