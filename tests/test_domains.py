@@ -9,7 +9,6 @@ non-uniform load; closed-form unknown counts for the builder.
 import runpy
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -180,10 +179,10 @@ def test_builder_leaves_out_what_the_scene_does_not_use():
     assert nlp_size(problem)["variables"] == 4 * j * k * n_seg + 2 * j * k
     # contacts + one chain condition per half-wave + the mean height
     assert m.g.numel() == j * k + 2 * j * k + 1
-    load_weft = m.p[m.p_slices["load"].start + 1]
-    assert not ca.depends_on(m.f, load_weft)  # no weft load term at alpha = 0
-    biaxial = build_problem(sc.with_values({"load.biaxial_ratio": 1.0})).model
-    assert ca.depends_on(biaxial.f, biaxial.p[biaxial.p_slices["load"].start + 1])
+    # the patch keeps its weft load term at alpha = 0 (d/d alpha is exact there), with
+    # P_we = 0 in p: the weft's work is then zero
+    p0 = problem.parameters(2.0, 0.0, np.zeros(2 * j * k))
+    assert p0[m.p_slices["load"].start + 1] == 0.0
     cell = build_problem(sc.with_values({"domain.kind": "auto"})).model
     assert "compression" not in cell.slices
     assert cell.x.numel() == 4 * (n_seg // 2)  # two reduced chains: θ and u of n_seg/2 segments

@@ -265,7 +265,9 @@ def turning_at(theta, l0, layout: YarnLayout, semi_axes) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- the patch
-MATERIALS = tuple(f"{t}.{k}" for t in ("warp", "weft") for k in YARN_KEYS)
+#: the yarn constants in p: the energy's (energy.YARN_KEYS) and Hertz's elastic constants
+MATERIALS = tuple(f"{t}.{k}" for t in ("warp", "weft")
+                  for k in YARN_KEYS + ("transverse_modulus_Pa", "poisson_ratio"))
 
 
 @dataclass
@@ -451,9 +453,8 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
 
     du_wa = wa["projected"].T - pm["x0_wa"]
     du_we = we["projected"].T - pm["x0_we"]
-    work = pm["load"][0] * ca.dot(pm["f_wa"], du_wa)
-    if scene.load.biaxial_ratio != 0.0:
-        work = work + pm["load"][1] * ca.dot(pm["f_we"], du_we)
+    # the weft term stays at α = 0 (P_we = 0 there): ∂/∂P_we, hence d/dα, is exact
+    work = pm["load"][0] * ca.dot(pm["f_wa"], du_wa) + pm["load"][1] * ca.dot(pm["f_we"], du_we)
     u_bend = ca.sum2(wa["bending"]) + ca.sum2(we["bending"])
     u_ext = ca.sum2(wa["extension"]) + ca.sum2(we["extension"])
     potential = u_bend + u_ext + u_comp - work

@@ -250,13 +250,12 @@ class PatchNewton:
         load = p[ps["load"].start:ps["load"].stop]
         arc = p[ps["arc"].start:ps["arc"].stop]
         factors = p[ps["load_factors"].start:ps["load_factors"].stop]
-        load_we = load[1] if sc.load.biaxial_ratio != 0.0 else 0.0
         c_all = ca.mtimes(to_yarns, zp[n_int:])
         nc_wa = K * (3 * J + pieces_wa + mean_rows)
         fams, values = {}, {}
         for tag, layout, count, loads, b_fam, c_fam in (
                 ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
-                ("weft", lf, J, load_we * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
+                ("weft", lf, J, load[1] * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
             plain = yarn_newton_function(layout, unit, mean_rows)
             d = mat[f"{tag}.diameter_m"]
             ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
@@ -301,6 +300,9 @@ class PatchNewton:
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
         r_border, mu = border(e_val, zp[n_int:], p, held_mx)[::3]
         residual = ca.vertcat(grad_b, r_border)
+        #: R(z, p, held): the system's residual (its Jacobians give the sensitivities)
+        self.residual = ca.Function("patch_newton_residual", [z, p, held_mx], [residual],
+                                    ["z", "p", "held"], ["r"])
         n_kkt = nx + ng
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]), ca.norm_1(residual))])
@@ -337,7 +339,6 @@ class PatchNewton:
         the constraints and the Hertz rows from the yarns' border outputs e, in SX
         (elementwise and linear in e: exactly sparse, cheap Jacobians); μ = −∂𝓛/∂ξ of
         the held compressions (their bound multipliers)."""
-        sc = model.scene
         J, K = model.shape
         nc = J * K
         unit = model.length_unit_m
@@ -390,8 +391,8 @@ class PatchNewton:
             rows.append((ca.sum2(e_wa[2 * J + pieces_wa, :])
                          + ca.sum2(e_we[2 * K + pieces_we, :])) / (K + J))
         force = -gap_lam * FORCE_UNIT_N
-        k_sum = sum((1.0 - yarn.poisson_ratio**2) / (np.pi * yarn.transverse_modulus_Pa)
-                    for yarn in (sc.warp, sc.weft))
+        k_sum = sum((1.0 - mat[f"{t}.poisson_ratio"]**2) / (np.pi * mat[f"{t}.transverse_modulus_Pa"])
+                    for t in ("warp", "weft"))
         u_wa = 2.0 / mat["weft.diameter_m"] - ca.fmax(sg * kap_wa, 0.0)
         u_we = 2.0 / mat["warp.diameter_m"] - ca.fmax(-sg * kap_we.T, 0.0)
         h_wa, h_we = hertz_relative_curvatures(force, k_sum, a_wa, a_we)
