@@ -230,5 +230,3 @@ def test_patch_domains_refuse_what_only_the_unit_cell_can_check():
          "domain.kind": "periodic-patch", "load.steps": 2})
     with pytest.raises(SceneError, match="compression"):
         woven_nlp.sweep(patch.with_values({"load.warp_max_N": -1.0}))
-    with pytest.raises(SceneError, match="unit cell"):
-        woven_nlp.sensitivity(patch, params=["warp.tensile_modulus_Pa"], outputs=["du_warp_m"])

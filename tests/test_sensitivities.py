@@ -284,7 +284,7 @@ def test_work_derivatives_withheld_where_the_trapezoid_sum_has_unkept_sub_steps(
                                    (0.0, 1500.0), (3000.0, 10.0)])
 def test_hertz_jacobian_against_differences_of_the_closed_form(kappa):
     from woven_nlp.contact import crossed_yarn_ellipse
-    from woven_nlp.sensitivities import hertz_jacobian
+    from woven_nlp.contact import hertz_jacobian
 
     args = np.array([2.5, 0.58e-3, kappa[0], 0.45e-3, kappa[1], 1.8e9, 0.8, 2.5e9, 0.4])
     a, jac = hertz_jacobian(args)

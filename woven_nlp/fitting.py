@@ -40,6 +40,7 @@ from .loadpath import SweepError, build_problem, sweep
 from .nlp import DEFAULT_TOL
 from .scene import Scene, SceneError
 from .sensitivities import parameter_keys, sensitivity
+from .sensitivity_result import scene_value
 
 log = logging.getLogger(__name__)
 
@@ -82,11 +83,6 @@ def check_parameters(scene: Scene, params) -> list[str]:
     if len(set(params)) != len(params):
         raise FitError("a fit parameter is given twice")
     return params
-
-
-def _value(scene: Scene, key: str) -> float:
-    table, name = key.split(".")
-    return float(getattr(getattr(scene, table), name))
 
 
 @dataclass
@@ -283,7 +279,7 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
         raise DataError("no data given")
     blocks = _blocks(scene, curves, params, noise)
     model = _Model(scene, blocks, params, tol)
-    start = np.array([_value(scene, k) for k in params])
+    start = np.array([scene_value(scene, k) for k in params])
     with np.errstate(divide="ignore", invalid="ignore"):
         theta0 = np.log(start)
     if not np.all(np.isfinite(theta0)):

@@ -300,9 +300,6 @@ class PatchNewton:
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
         r_border, mu = border(e_val, zp[n_int:], p, held_mx)[::3]
         residual = ca.vertcat(grad_b, r_border)
-        #: R(z, p, held): the system's residual (its Jacobians give the sensitivities)
-        self.residual = ca.Function("patch_newton_residual", [z, p, held_mx], [residual],
-                                    ["z", "p", "held"], ["r"])
         n_kkt = nx + ng
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]), ca.norm_1(residual))])

@@ -1,0 +1,113 @@
+"""Sensitivities on a patch (woven_nlp.patch_sensitivity) against independent computations.
+
+References: central differences of whole sweeps of perturbed scenes (nothing of the
+derivative machinery is shared), the unit cell's own sensitivities (the KKT system of
+another model, woven_nlp.cell_sensitivity) on a patch under uniform load, and the
+envelope theorem (dV*/dθ = ∂𝓛/∂p · dp/dθ, without dz/dθ).
+"""
+
+import numpy as np
+import pytest
+
+from woven_nlp import presets
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.scene import SceneError
+from woven_nlp.sensitivities import sensitivity
+from woven_nlp.sensitivity_result import scene_value
+from woven_nlp.state import Settings
+
+#: the differenced sweeps: tight KKT, patch and rest tolerances (their residuals, divided
+#: by the step, would swamp the differences)
+FD_SETTINGS = Settings(tol=1e-12, patch_tol=1e-13, rest_tol=1e-13)
+#: relative step: truncation O(h²) ≈ 1e-8 of the derivative, noise ≈ 1e-12/h of the output
+FD_STEP = 1e-4
+#: agreement asked for, relative to the size of the derivative along the path
+AGREEMENT = 1e-6
+
+#: 4 × 6 periodic patch, NR = 7, the warps pulled unevenly, biaxial (PET: compressions far
+#: from the Kawabata limit)
+UNEVEN = {"weave.warp_count": 4, "weave.weft_count": 6, "contact.points": 7,
+          "load.warp_factors": [1.0, 1.3, 0.8, 1.1], "load.warp_max_N": 3.0,
+          "load.biaxial_ratio": 0.3, "load.steps": 3,
+          "discretization.segments_per_half_wave": 16, "domain.kind": "periodic-patch"}
+PARAMS = ["load.warp_factors[1]", "warp.tensile_modulus_Pa", "weft.transverse_modulus_Pa",
+          "weave.weft_spacing_m", "load.biaxial_ratio", "warp.kawabata_K_m_per_N"]
+
+
+def perturbed(scene, key, value):
+    if key.startswith("load.warp_factors["):
+        factors = list(scene.load.warp_factors)
+        factors[int(key[len("load.warp_factors["):-1])] = value
+        return scene.with_values({"load.warp_factors": factors})
+    return scene.with_values({key: value})
+
+
+def column(result, name):
+    if name == "potential_J":  # V* of the whole patch, from the model's own outputs
+        return np.array([st.values["potential_J"] for st in result.states])
+    return result[name]
+
+
+@pytest.fixture(scope="module")
+def uneven():
+    sc = presets.get("pet").with_values(UNEVEN)
+    problem = build_problem(sc, settings=FD_SETTINGS)
+    result = sweep(sc, problem=problem)
+    return sc, result, sensitivity(sc, PARAMS, result=result, problem=problem)
+
+
+@pytest.mark.parametrize("key", PARAMS)
+def test_patch_derivatives_agree_with_central_differences_of_sweeps(uneven, key):
+    sc, base, sens = uneven
+    assert {s.solution.status for s in base.states} == {"joint Newton"}
+    assert all(not f for f in sens.flags) and all(not r for r in sens.reasons)
+    v = scene_value(sc, key)
+    h = FD_STEP * abs(v)
+    up = sweep(perturbed(sc, key, v + h), settings=FD_SETTINGS)
+    down = sweep(perturbed(sc, key, v - h), settings=FD_SETTINGS)
+    for o in sens.outputs:
+        fd = (column(up, o) - column(down, o)) / (2 * h)
+        exact = sens.d(o, key)
+        # the sweeps' own noise, ~1e-12 of the output, over the step 2h
+        noise = 1e-12 * np.max(np.abs(column(base, o))) / h
+        assert np.all(np.abs(exact - fd) <= AGREEMENT * np.max(np.abs(fd)) + noise), \
+            (key, o, exact, fd)
+    if key == "load.warp_factors[1]":  # the pulled yarn moves, the others barely
+        assert np.max(np.abs(sens.d("du_warp_m", key))) > 0
+
+
+def test_envelope_theorem_on_a_patch(uneven):
+    # dV*/dθ through the Newton system's tangent = ∂𝓛/∂p · dp/dθ (explicit partial)
+    _, _, sens = uneven
+    for i in range(len(sens.flags)):
+        explicit = sens.lagrangian_dp[i] @ sens.dp_dparam[i]
+        total = sens.jacobian[i, sens.outputs.index("potential_J")]
+        scale = np.abs(sens.lagrangian_dp[i]) @ np.abs(sens.dp_dparam[i])
+        assert np.all(np.abs(total - explicit) <= 1e-7 * scale + 1e-300), (i, total, explicit)
+
+
+@pytest.mark.parametrize("points", [1, 7])
+def test_uniform_patch_has_the_unit_cell_sensitivities(points):
+    # a 2 × 2 periodic patch under uniform load is the unit cell tiled: the derivatives of
+    # the same columns from the cell's KKT system and from the patch's Newton system
+    values = {"contact.points": points, "load.steps": 3, "load.biaxial_ratio": 0.5,
+              "discretization.segments_per_half_wave": 16, "weave.warp_count": 2,
+              "weave.weft_count": 2}
+    cell = presets.get("pet").with_values(values)
+    patch = cell.with_values({"domain.kind": "periodic-patch"})
+    params = ["warp.bending_stiffness_Nm2", "weft.diameter_m", "weave.warp_spacing_m",
+              "load.warp_max_N", "warp.poisson_ratio"]
+    a = sensitivity(cell, params, settings=FD_SETTINGS)
+    b = sensitivity(patch, params, settings=FD_SETTINGS)
+    assert a.result.domain == "unit-cell" and b.result.domain == "periodic-patch"
+    for o in a.outputs:
+        for k in params:
+            x, y = a.d(o, k), b.d(o, k)
+            # both from states converged to 1e-12 (KKT) and 1e-13 (patch)
+            assert np.all(np.abs(x - y) <= 1e-7 * np.max(np.abs(x)) + 1e-300), (o, k, x, y)
+
+
+def test_load_factor_of_the_unit_cell_is_refused():
+    sc = presets.get("pet").with_values({"load.steps": 2})
+    with pytest.raises(SceneError, match=r"load.warp_factors\[0\].*on a patch only"):
+        sensitivity(sc, ["load.warp_factors[0]"])

@@ -1,0 +1,289 @@
+r"""Sensitivities on a patch: the implicit function theorem on its joint Newton system.
+
+A converged increment of a periodic or finite patch is a root z = (η, λ, s) of
+the joint Newton system R(z, p) = 0 of :mod:`woven_nlp.patch_newton`
+(equilibrium, constraints and every crossing's Hertz conditions; the
+compressions the Kawabata limit holds are pinned there). For a scene constant θ,
+
+    J_z dz/dθ = −R_p dp/dθ,        J_z = ∂R/∂z,  R_p = ∂R/∂p,
+
+the forward derivative of the Newton step itself (its own factorisation), at every
+converged increment. The
+parameter vector moves as
+
+    dp/dθ = (∂p/∂θ)_direct + E_S dS/dθ + E_X⁰ dX⁰/dθ,
+
+* direct: a yarn constant (energy and Hertz: ``patch.MATERIALS``), a yarn's load
+  factor ``load.warp_factors[k]`` / ``load.weft_factors[j]`` (0-based), the loads
+  (dP_wa/dP_max = P_wa/P_max, dP_we/dα = P_wa);
+* S, the rest arc length per half-wave of each family (docs/model.md §2), fixed
+  at P = 0 by the mean projected length of the warps, J·s_weft, and of the
+  wefts, K·s_warp (the unit cell's calibration, tiled):
+  (X̄_z T_S + X̄_p E_S) dS/dθ = d(J s_weft, K s_warp)/dθ − X̄_z T_d − X̄_p (∂p/∂θ)_d,
+  with T = −J_z⁻¹R_p at the rest state;
+* X⁰, every yarn's rest projection, dX⁰ = X_z dz₀ + X_p dp₀ (it moves no state:
+  P·X⁰ is a constant of the energy, it moves the displacements).
+
+Every CSV column is one symbolic function y(z, p) of a state (means over
+yarns and crossings as :meth:`woven_nlp.patch_problem.PatchProblem.row_values`
+and :func:`woven_nlp.results.crimp_columns`), so dy/dθ = y_z dz/dθ + y_p dp/dθ
+exactly; the works are the trapezoid sums of the sweep, differentiated term by term.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .energy import FORCE_UNIT_N
+from .patch import MATERIALS
+from .scene import Scene, SceneError
+from .sensitivity_result import check_works, trapezoid
+
+#: The columns of y(z, p), then its vectors: every yarn's du, ∂𝓛/∂a and a of every
+#: crossing, every yarn's projected length.
+_SCALARS = ("load_warp_N", "load_weft_N", "du_warp_m", "du_warp_flex_m", "du_warp_ext_m",
+            "du_weft_m", "du_weft_flex_m", "du_weft_ext_m", "strain_warp", "strain_weft",
+            "reaction_N", "contact_a_m", "contact_b_m", "contact_area_m2",
+            "compression_warp_m", "compression_weft_m", "energy_bending_J",
+            "energy_extension_J", "energy_compression_J", "crimp_warp", "crimp_weft",
+            "takeup_warp", "takeup_weft", "crimp_arc_warp", "crimp_arc_weft", "potential_J",
+            "mean_projected_warp_m", "mean_projected_weft_m")
+_S = {name: i for i, name in enumerate(_SCALARS)}
+
+
+def patch_parameter_keys(scene: Scene) -> list[str]:
+    """The per-yarn load factors, which a patch adds to the scene's real-valued keys."""
+    w = scene.weave
+    return ([f"load.warp_factors[{k}]" for k in range(w.warp_count)]
+            + [f"load.weft_factors[{j}]" for j in range(w.weft_count)])
+
+
+class PatchSensitivity:
+    """The functions of one patch problem (built once) and the derivative of its sweep."""
+
+    def __init__(self, problem):
+        if problem.newton is None:
+            raise SceneError(f"sensitivities on a {problem.kind} need its joint Newton system, "
+                             "which this patch is too large for (limits of woven_nlp."
+                             "patch_newton)")
+        self.problem, self.model, self.newton = problem, problem.model, problem.newton
+        m, nt = self.model, self.newton
+        z = ca.MX.sym("z", nt.nz)
+        p = ca.MX.sym("p", m.p_mx.numel())
+        self._rows = ca.Function("patch_rows", [z, p], [self._outputs(z, p)])
+        self._forward = {}  # (function, directions) ↦ its forward derivative
+
+    # ----------------------------------------------------------------- symbolic
+    def _outputs(self, z, p):
+        """[the scalars of _SCALARS; du of every yarn; ∂𝓛/∂a; a; X of every yarn] at (z, p)."""
+        m, nt = self.model, self.newton
+        j, k = m.shape
+        nc = j * k
+        y = z[:nt.nx]
+        x = (ca.vertcat(y[:nt.comp_start], -ca.expm1(-y[nt.comp_start:])) if nt.n_comp
+             else y)
+        lam = z[nt.nx:nt.nx + nt.ng]
+        a = m.length_unit_m * z[nt.nx + nt.ng:]
+        sl, ps = m.p_slices["semi_axes"], m.p_slices
+        pa = ca.vertcat(p[:sl.start], a, p[sl.stop:])  # the semi-axes of the state
+        o = m.outputs(x=x, p=pa, lam_g=lam)
+        x0 = p[ps["rest_projection"].start:ps["rest_projection"].stop]
+        arc = p[ps["arc"].start:ps["arc"].stop]
+
+        def mean(v):
+            return ca.sum1(ca.vec(v)) / v.numel()
+
+        col = {"load_warp_N": p[ps["load"].start], "load_weft_N": p[ps["load"].start + 1],
+               "strain_warp": mean(o["du_warp_m"] / x0[:k]),
+               "strain_weft": mean(o["du_weft_m"] / x0[k:]),
+               "contact_a_m": mean(a[:nc]), "contact_b_m": mean(a[nc:]),
+               "contact_area_m2": mean(np.pi * a[:nc] * a[nc:]),
+               "mean_projected_warp_m": mean(o["projected_warp_m"]),
+               "mean_projected_weft_m": mean(o["projected_weft_m"])}
+        for name in ("du_warp_m", "du_warp_flex_m", "du_warp_ext_m", "du_weft_m",
+                     "du_weft_flex_m", "du_weft_ext_m", "reaction_N", "compression_warp_m",
+                     "compression_weft_m"):
+            col[name] = mean(o[name])
+        for name in ("energy_bending_J", "energy_extension_J", "energy_compression_J",
+                     "potential_J"):
+            col[name] = o[name]
+        # results.crimp_columns: a warp's unstretched length is J rest half-waves
+        for i, (fam, half_waves) in enumerate((("warp", j), ("weft", k))):
+            rest, proj = half_waves * arc[i], o[f"projected_{fam}_m"]
+            col[f"crimp_{fam}"] = mean(rest / proj - 1.0)
+            col[f"takeup_{fam}"] = mean(1.0 - proj / rest)
+            col[f"crimp_arc_{fam}"] = mean(o[f"arc_{fam}_m"] / proj - 1.0)
+        dlda = m.patch_derivative(x, pa, lam)
+        return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], dlda,
+                          a, o["projected_warp_m"], o["projected_weft_m"])
+
+    # ----------------------------------------------------------------- numeric
+    def _derivative(self, fn, n):
+        """``fn``'s forward derivative in n directions (built once per count: a sweep asks
+        for n_θ + 2 at rest and n_θ after, which are padded to one count)."""
+        key = (fn.name(), n)
+        if key not in self._forward:
+            self._forward[key] = fn.forward(n)
+        return self._forward[key]
+
+    def _padded(self, fn, args, seeds, width):
+        n = seeds[0].shape[1]
+        wide = [np.hstack([s, np.zeros((s.shape[0], width - n))]) for s in seeds]
+        return np.asarray(self._derivative(fn, width)(*args, *wide))[:, :n]
+
+    def _tangent(self, z, p, held, directions) -> np.ndarray:
+        """dz along the columns of ``directions`` (n_p × n): the forward derivative in p
+        of the Newton step δz = −J_z⁻¹R at the root, −J_z⁻¹R_p·directions (its term in
+        ∂J_z/∂p is a multiple of R, which the converged state holds below tolerance)."""
+        n = directions.shape[1]
+        return self._padded(self.newton._step, (z, p, held, np.zeros(z.size)),
+                            (np.zeros((z.size, n)), directions, np.zeros((held.size, n))),
+                            self.width)
+
+    def _rows_along(self, z, p, dz, dp) -> np.ndarray:
+        """y_z dz + y_p dp: the forward derivative of the outputs y(z, p)."""
+        return self._padded(self._rows, (z, p, np.zeros(self._rows.size1_out(0))), (dz, dp),
+                            self.width)
+
+    def _seeds(self, keys):
+        """∂p/∂θ direct (n_p × n), d(targets)/dθ (2 × n), and the loads' coefficients:
+        dP_wa/dθ = c_wa P_wa, dP_we/dθ = c_we P_we + c_α P_wa."""
+        sc, m = self.problem.scene, self.model
+        j, k = m.shape
+        ps = m.p_slices
+        n = len(keys)
+        direct, targets = np.zeros((m.p_mx.numel(), n)), np.zeros((2, n))
+        c_wa, c_we, c_alpha = np.zeros(n), np.zeros(n), np.zeros(n)
+        factor_keys = patch_parameter_keys(sc)
+        for c, key in enumerate(keys):
+            if key in MATERIALS:
+                direct[ps["materials"].start + MATERIALS.index(key), c] = 1.0
+            elif key in factor_keys:
+                direct[ps["load_factors"].start + factor_keys.index(key), c] = 1.0
+            elif key == "weave.weft_spacing_m":
+                targets[0, c] = j
+            elif key == "weave.warp_spacing_m":
+                targets[1, c] = k
+            elif key == "load.warp_max_N":
+                c_wa[c] = c_we[c] = 1.0 / sc.load.warp_max_N
+            elif key == "load.biaxial_ratio":
+                c_alpha[c] = 1.0
+            else:
+                raise SceneError(f"{key!r} is not a parameter of the {self.problem.kind}")
+        return direct, targets, (c_wa, c_we, c_alpha)
+
+    def differentiate(self, result, keys) -> dict:
+        """Values and derivatives of the columns at every state of ``result`` (the sweep of
+        this problem): {"y", "dy", "dp", "dlag", "flags", "reasons"} per row."""
+        pr, m, nt = self.problem, self.model, self.newton
+        ps = m.p_slices
+        direct, dtargets, (c_wa, c_we, c_alpha) = self._seeds(keys)
+        n_t = len(keys)
+        self.width = n_t + 2
+        e_s = np.zeros((m.p_mx.numel(), 2))
+        e_s[ps["arc"].start, 0] = e_s[ps["arc"].start + 1, 1] = 1.0
+        x0_rows = np.arange(ps["rest_projection"].start, ps["rest_projection"].stop)
+        j, k = m.shape
+        nc = j * k
+        a_rows = slice(len(_SCALARS) + k + j + 2 * nc, len(_SCALARS) + k + j + 4 * nc)
+        out = {"y": [], "dy": [], "dp": [], "dlag": [], "flags": [], "reasons": []}
+        ds = dx0 = None
+        for i, st in enumerate(result.states):
+            p = pr.parameters(st.load_warp, st.load_weft, np.zeros(2 * nc))
+            held = nt.held_guess(st.solution)
+            z = nt.point(st)
+            flags, reasons = [], []
+            if held.any():
+                flags.append(f"kawabata_limit({int(held.sum())} compressions held)")
+            norms = np.asarray(nt._check(z, p, held)).ravel()
+            if not (norms[0] <= 10 * pr.settings.tol and norms[1] <= 10 * pr.settings.patch_tol):
+                reasons.append("the state is not a root of the joint Newton system (nested "
+                               "path): no derivative")
+            elif i > 0 and ds is None:
+                reasons.append("the rest state has no derivative")
+            y = np.asarray(self._rows(z, p)).ravel()
+            dp = np.full((m.p_mx.numel(), n_t), np.nan)
+            dy = np.full((y.size, n_t), np.nan)
+            if not reasons:
+                dp = direct.copy()
+                dp[ps["load"].start] += c_wa * st.load_warp
+                dp[ps["load"].start + 1] += c_we * st.load_weft + c_alpha * st.load_warp
+                if i == 0:  # the rest calibration of S, then X⁰ (module docstring)
+                    seeds = np.hstack([dp, e_s])
+                    t = self._tangent(z, p, held, seeds)
+                    xbar = self._rows_along(z, p, t, seeds)[[_S["mean_projected_warp_m"],
+                                                             _S["mean_projected_weft_m"]]]
+                    ds = np.linalg.solve(xbar[:, n_t:], dtargets - xbar[:, :n_t])
+                    dp += e_s @ ds
+                    dz = t[:, :n_t] + t[:, n_t:] @ ds
+                    dx0 = self._rows_along(z, p, dz, dp)[-(k + j):]
+                    dp[x0_rows] += dx0
+                else:
+                    dp += e_s @ ds
+                    dp[x0_rows] += dx0
+                    dz = self._tangent(z, p, held, dp)
+                dy = self._rows_along(z, p, dz, dp)
+                dp[ps["semi_axes"]] = dy[a_rows]  # da/dθ: the state's semi-axes in p
+            out["y"].append(y)
+            out["dy"].append(dy)
+            out["dp"].append(dp)
+            out["dlag"].append(self._lagrangian_dp(st, p, z))
+            out["flags"].append(flags)
+            out["reasons"].append(reasons)
+        return out
+
+    def _lagrangian_dp(self, st, p, z) -> np.ndarray:
+        """∂𝓛/∂p (J per unit of p) at the state, its semi-axes in p (the envelope theorem:
+        dV*/dθ = ∂𝓛/∂p · dp/dθ)."""
+        m = self.model
+        if not hasattr(self, "_lag"):
+            x, pp, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("p", m.p_mx.numel()), \
+                ca.MX.sym("lam", m.lbg.size)
+            f, g = m.core(x, pp)
+            scale = FORCE_UNIT_N * m.length_unit_m
+            self._lag = ca.Function("patch_lagrangian_dp", [x, pp, lam],
+                                    [ca.gradient((f + ca.dot(lam, g)) * scale, pp)])
+        sol = st.solution
+        pa = np.array(p)
+        pa[m.p_slices["semi_axes"]] = st.semi_axes
+        return np.asarray(self._lag(sol.x, pa, sol.lam_g)).ravel()
+
+
+def patch_columns(problem, result, keys, outputs) -> dict:
+    """CSV-column values and derivatives of a patch's sweep (the fields of
+    :class:`woven_nlp.sensitivity_result.SensitivityResult`); the functions are built on
+    the problem's first call and kept with it."""
+    sens = getattr(problem, "sensitivity_functions", None)
+    if sens is None:
+        sens = problem.sensitivity_functions = PatchSensitivity(problem)
+    d = sens.differentiate(result, keys)
+    m = sens.model
+    j, k = m.shape
+    nc = j * k
+    rows, n_t, n_s = len(result.states), len(keys), len(_SCALARS)
+    y, dy = np.array(d["y"]), np.array(d["dy"])
+    col_v = {c: y[:, _S[c]] for c in _SCALARS}
+    col_d = {c: dy[:, _S[c]] for c in _SCALARS}
+    # works (PatchProblem.work_increment): Σ_yarns f P dΔu and Σ_c (∂𝓛/∂a) da, trapezoids
+    du, ddu = y[:, n_s:n_s + k + j], dy[:, n_s:n_s + k + j]
+    f_p = np.array([dp[m.p_slices["load_factors"]] for dp in d["dp"]])  # d f / dθ
+    factors = np.concatenate([sens.problem.factors_warp, sens.problem.factors_weft])
+    load = np.column_stack([col_v["load_warp_N"]] * k + [col_v["load_weft_N"]] * j)
+    dload = np.stack([col_d["load_warp_N"]] * k + [col_d["load_weft_N"]] * j, axis=1)
+    w_ext, dw_ext = trapezoid(load * factors, dload * factors[None, :, None]
+                              + load[:, :, None] * f_p, du, ddu)
+    lo, hi = n_s + k + j, n_s + k + j + 2 * nc
+    w_patch, dw_patch = trapezoid(y[:, lo:hi], dy[:, lo:hi], y[:, hi:hi + 2 * nc],
+                                  dy[:, hi:hi + 2 * nc])
+    if not sens.problem.distributed:
+        w_patch, dw_patch = np.zeros(rows), np.zeros((rows, n_t))
+    col_v["work_external_J"], col_d["work_external_J"] = w_ext, dw_ext
+    col_v["work_patch_J"], col_d["work_patch_J"] = w_patch, dw_patch
+    reasons = d["reasons"]
+    notes = check_works(col_v, col_d, result, reasons)
+    values = np.stack([col_v[o] for o in outputs], axis=1)
+    jac = np.stack([col_d[o] for o in outputs], axis=1)
+    return {"values": values, "jacobian": jac, "flags": d["flags"], "reasons": reasons,
+            "dp_dparam": np.array(d["dp"]), "lagrangian_dp": np.array(d["dlag"]),
+            "notes": notes}
