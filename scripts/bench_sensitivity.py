@@ -1,12 +1,18 @@
 """Cost of the Jacobian of every result column in ten scene parameters, relative to the sweep.
 
     python scripts/bench_sensitivity.py [--preset NAME] [--steps K] [--repeat N]
+                                        [--patch WARPS WEFTS]
 
 For NR = 1 and NR = 15 prints the median over N runs of: the sweep (rest
 state and K increments, model and solver built), the derivatives of all
 differentiable columns (woven_nlp.sensitivities.OUTPUTS) in ten parameters at
 every increment (derivative functions built), their ratio, and for comparison
 the cost of the same Jacobian by central differences (20 extra sweeps).
+With ``--patch K J`` the scene is a K × J periodic patch whose warps are pulled
+unevenly (factors 1, 1.2, 1, 1.2, ...), and the first warp's load factor
+replaces load.biaxial_ratio among the ten parameters; the derivative time is
+then also split into the functions' build (first call) and their evaluation
+(a second call on the same problem).
 """
 
 from __future__ import annotations
@@ -25,21 +31,33 @@ TEN = ["warp.diameter_m", "warp.tensile_modulus_Pa", "warp.bending_stiffness_Nm2
        "load.biaxial_ratio"]
 
 
-def measure(preset: str, points: int, steps: int, repeat: int) -> dict:
-    scene = presets.get(preset).with_values({"contact.points": points, "load.steps": steps})
-    sweeps, derivs = [], []
+def measure(preset: str, points: int, steps: int, repeat: int, patch=None) -> dict:
+    values = {"contact.points": points, "load.steps": steps}
+    params = TEN
+    if patch:
+        k, j = patch
+        values.update({"weave.warp_count": k, "weave.weft_count": j,
+                       "domain.kind": "periodic-patch",
+                       "load.warp_factors": [1.0 + 0.2 * (i % 2) for i in range(k)]})
+        params = TEN[:-1] + ["load.warp_factors[0]"]
+    scene = presets.get(preset).with_values(values)
+    sweeps, derivs, again = [], [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
         problem = build_problem(scene)
         result = sweep(scene, problem=problem, progress=False)
         t1 = time.perf_counter()
-        sens = sensitivity(scene, TEN, result=result, problem=problem)
+        sens = sensitivity(scene, params, result=result, problem=problem)
         t2 = time.perf_counter()
+        sensitivity(scene, params, result=result, problem=problem)
+        t3 = time.perf_counter()
         sweeps.append(t1 - t0)
         derivs.append(t2 - t1)
+        again.append(t3 - t2)
     s, d = statistics.median(sweeps), statistics.median(derivs)
     return {"sweep_s": s, "jacobian_s": d, "ratio": d / s, "outputs": len(sens.outputs),
-            "flagged": sum(bool(f) for f in sens.flags), "rows": len(sens.flags)}
+            "flagged": sum(bool(f) for f in sens.flags), "rows": len(sens.flags),
+            "again_s": statistics.median(again), "domain": result.domain}
 
 
 def main(argv=None):
@@ -47,14 +65,17 @@ def main(argv=None):
     parser.add_argument("--preset", default="glass-case1")
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--patch", type=int, nargs=2, metavar=("WARPS", "WEFTS"))
     args = parser.parse_args(argv)
     for nr in (1, 15):
-        m = measure(args.preset, nr, args.steps, args.repeat)
-        print(f"{args.preset} NR={nr:2d}, {args.steps} increments: sweep {1e3 * m['sweep_s']:7.1f} ms, "
+        m = measure(args.preset, nr, args.steps, args.repeat, args.patch)
+        print(f"{args.preset} {m['domain']} NR={nr:2d}, {args.steps} increments: "
+              f"sweep {1e3 * m['sweep_s']:7.1f} ms, "
               f"Jacobian of {m['outputs']} columns x {len(TEN)} parameters at {m['rows']} rows "
               f"{1e3 * m['jacobian_s']:7.1f} ms; ratio {m['ratio']:.2f} "
               f"(central differences: 20 sweeps = {20 * m['sweep_s']:.2f} s); "
-              f"{m['flagged']} flagged rows")
+              f"{m['flagged']} flagged rows; again on the same problem "
+              f"{1e3 * m['again_s']:7.1f} ms (ratio {m['again_s'] / m['sweep_s']:.2f})")
 
 
 if __name__ == "__main__":

@@ -263,6 +263,11 @@ def test_scripts_run(tmp_path, capsys):
     _script("bench_sensitivity").main(["--preset", "pet", "--steps", "2", "--repeat", "1"])
     out = capsys.readouterr().out
     assert "weft.diameter_m" in out and "ratio" in out
+    _script("bench_sensitivity").main(["--preset", "pet", "--steps", "2", "--repeat", "1",
+                                       "--patch", "2", "2"])
+    lines = capsys.readouterr().out.splitlines()
+    # one line per NR, on the patch, every row differentiated (rest + 2 increments)
+    assert len(lines) == 2 and all("periodic-patch" in ln and "at 3 rows" in ln for ln in lines)
 
 
 def test_work_derivatives_withheld_where_the_trapezoid_sum_has_unkept_sub_steps():
