@@ -17,9 +17,8 @@ from woven_nlp.contact import (
     hertz_coefficients,
     hertz_ellipse,
     hertz_relative_curvatures,
-    patch_offsets,
-    strip_weights,
 )
+from woven_nlp.contact_points import patch_offsets, strip_weights
 
 EPS = np.finfo(float).eps
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from woven_nlp.contact import strip_weights
+from woven_nlp.contact_points import strip_weights
 from woven_nlp.fourier import (
     alternating_crossing_loads,
     deflection,

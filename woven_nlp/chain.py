@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .contact import strip_weights
+from .contact_points import strip_weights
 
 
 @dataclass(frozen=True)

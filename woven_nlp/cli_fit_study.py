@@ -31,7 +31,7 @@ def cmd_fit(args) -> int:
     from .fit_data import read_curve
     from .fitting import check_parameters, fit
     from .plotting import plot_fit
-    from .scene import dumps_toml
+    from .toml_text import dumps_toml
 
     scene = resolve_scene(args)
     params = check_parameters(scene, args.param)

@@ -10,15 +10,14 @@ an ellipse of semi-axes a >= b carrying the pressure (Eq. 3)
 
 with k_i = (1 - nu_i^2) / (pi E_i) (Eqs. 4, 6, A.2). The coefficients m(tau),
 n(tau) are computed from the complete elliptic integrals (never from a
-printed table), tau from the curvatures (Eq. 5, A.3). The patch is discretised
-into NR strips whose shares of N are the integrals of p over each strip
-(Eqs. 8, 9). All quantities are SI.
+printed table), tau from the curvatures (Eq. 5, A.3). The patch's NR strips
+and their shares of N (Eqs. 8, 9) are :mod:`woven_nlp.contact_points`. All
+quantities are SI.
 """
 
 from __future__ import annotations
 
 import math
-import numbers
 from typing import NamedTuple
 
 import numpy as np
@@ -328,41 +327,6 @@ def hertz_jacobian(args: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                   da_dk * (-c_wa / e_wa), da_dk * (-2.0 * nu_wa / (math.pi * e_wa)),
                   da_dk * (-c_we / e_we), da_dk * (-2.0 * nu_we / (math.pi * e_we)))
     return a, jac
-
-
-def _check_points(points: int) -> int:
-    if isinstance(points, bool) or not isinstance(points, numbers.Integral):
-        raise ValueError(f"number of contact points must be an integer, got {points!r}")
-    points = int(points)
-    if points < 1:
-        raise ValueError(f"number of contact points must be >= 1, got {points}")
-    return points
-
-
-def strip_weights(points: int) -> np.ndarray:
-    """Shares w_p of the normal force carried by the NR contact points (Eq. 9).
-
-    The Hertz pressure integrated across the ellipse gives the load per unit
-    length along the axis, (3N/4)(1 - xi^2) in units of the semi-axis, so the
-    strip [xi_p-, xi_p+] of width 2/NR (strips covering [-1, 1]) carries
-
-        w_p = F(xi_p+) - F(xi_p-),   F(xi) = 3/4 (xi - xi^3/3),   sum_p w_p = 1.
-    """
-    points = _check_points(points)
-    edges = np.linspace(-1.0, 1.0, points + 1)
-    cumulative = 0.75 * (edges - edges**3 / 3.0)
-    return np.diff(cumulative)
-
-
-def patch_offsets(points: int) -> np.ndarray:
-    """Offsets of the NR contact points in units of the semi-axis (Eq. 8).
-
-    xi_p = 2 (p - (NR + 1)/2) / NR, p = 1..NR: the centres of the NR strips of
-    width 2/NR covering [-1, 1].
-    """
-    points = _check_points(points)
-    p = np.arange(1, points + 1, dtype=float)
-    return 2.0 * (p - 0.5 * (points + 1)) / points
 
 
 #: Duplication steps of :func:`carlson_rd`: each divides the spread of its arguments

@@ -22,7 +22,7 @@ import numbers
 
 import numpy as np
 
-from woven_nlp.contact import patch_offsets, strip_weights
+from woven_nlp.contact_points import patch_offsets, strip_weights
 
 
 def _check_count(value, name: str) -> int:

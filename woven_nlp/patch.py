@@ -57,7 +57,7 @@ import casadi as ca
 import numpy as np
 
 from . import kawabata
-from .contact import strip_weights
+from .contact_points import strip_weights
 from .energy import FORCE_UNIT_N, XI_MARGIN, YARN_KEYS
 from .scene import Scene, SceneError
 
