@@ -222,11 +222,12 @@ def test_bench_patch_scaling_smoke(capsys):
         assert r["border_unknowns"] == 9 * r["crossings"] + 1
 
 
-def test_patch_domains_refuse_what_only_the_unit_cell_can_check():
+def test_a_compressed_patch_beyond_the_stability_checks_size_is_refused():
     import woven_nlp
 
     patch = presets.get("glass-case1").with_values(
         {"contact.points": 1, "weave.warp_count": 4, "weave.weft_count": 4,
          "domain.kind": "periodic-patch", "load.steps": 2})
-    with pytest.raises(SceneError, match="compression"):
+    # 4 × 4 yarns × 96 segments: a dense eigenvalue problem over limits.MAX_STABILITY_UNKNOWNS
+    with pytest.raises(SceneError, match=r"load.warp_max_N = -1.0 \(compression\).*stability"):
         woven_nlp.sweep(patch.with_values({"load.warp_max_N": -1.0}))
