@@ -1,7 +1,9 @@
 r"""The energy of a patch of whole yarns: periodic patch and finite patch (MODEL.md §7).
 
 Warps k = 0..K−1 run along x, wefts j = 0..J−1 along y (K = warp_count,
-J = weft_count); warp k lies on top at crossing (j, k) when j + k is even.
+J = weft_count); warp k lies on top at crossing (j, k) where the scene's pattern says
+so (``weave.pattern`` tiled over the patch, :func:`woven_nlp.weaves.crossing_signs`;
+the plain weave: where j + k is even).
 Every yarn is a chain of its own (paper Appendix C, MODEL.md §2) with its
 own angles θ, nodal axial displacements u (u = 0 at the first node: no axial
 rigid motion) and its own heights z at its crossing nodes; every crossing has its own contact condition, its own compressions
@@ -57,211 +59,13 @@ import casadi as ca
 import numpy as np
 
 from . import kawabata
-from .contact import strip_weights
 from .energy import FORCE_UNIT_N, XI_MARGIN, YARN_KEYS
 from .scene import Scene, SceneError
+from .weaves import crossing_signs
+from .yarn_layout import YARN_OUTPUTS, YarnLayout, turning_at, yarn_function, yarn_layout
 
-
-# --------------------------------------------------------------------------- layout
-@dataclass(frozen=True)
-class YarnLayout:
-    """Segments of one whole yarn: reference lengths ℓ⁰ = s_coef·S + a_coef·a, crossing nodes,
-    Hertz weights of the patch points and the segments that bracket arc ±a at each crossing."""
-
-    crossings: int
-    segments_per_half_wave: int
-    points: int
-    periodic: bool
-    s_coef: np.ndarray          # (M,)
-    a_coef: np.ndarray          # (M, crossings)
-    crossing_nodes: np.ndarray  # (crossings,)
-    weights: np.ndarray         # (crossings, M + 1): z̄ = weights @ z_nodes
-    after: np.ndarray           # (crossings, ps + 1) segment indices from the crossing on
-    before: np.ndarray          # (crossings, ps + 1) segment indices back from the crossing
-    drops: np.ndarray           # (crossings, M): z̄_j = z_j − drops @ (ℓ sin θ)
-    pieces: np.ndarray          # (pieces, M): 1 on the segments of each piece between heights
-    piece_ends: tuple           # ((start crossing | -1 for an end on the mid-plane, end ...), ...)
-
-    @property
-    def size(self) -> int:
-        return self.s_coef.size
-
-    @property
-    def patch_segments(self) -> int:
-        nr = self.points
-        return (nr - 1) // 2 if nr % 2 else nr // 2
-
-    def reference_lengths(self, arc_length, semi_axes):
-        """ℓ⁰ = s_coef·S + a_coef·a (CasADi) for rest arc S per half-wave and the semi-axes."""
-        return ca.DM(self.s_coef) * arc_length + ca.mtimes(ca.DM(self.a_coef), semi_axes)
-
-
-def _patch_side(points: int) -> list[float]:
-    """Patch segment lengths in units of a, from the crossing node outwards."""
-    nr = points
-    if nr == 1:
-        return []
-    if nr % 2:
-        return [2.0 / nr] * ((nr - 1) // 2)
-    return [1.0 / nr] + [2.0 / nr] * (nr // 2 - 1)
-
-
-def yarn_layout(crossings: int, segments: int, points: int, periodic: bool) -> YarnLayout:
-    """Layout of a periodic or finite yarn (module docstring)."""
-    n, nr = crossings, points
-    q = (nr - 1) / nr
-    side = _patch_side(nr)
-    ps = len(side)
-    rows_s, rows_a = [], []
-
-    def patch(j, reverse):
-        for c in (side[::-1] if reverse else side):
-            rows_s.append(0.0)
-            r = np.zeros(n)
-            r[j] = c
-            rows_a.append(r)
-
-    def regular(j1, j2, count):
-        for _ in range(count):
-            rows_s.append(1.0 / segments)
-            r = np.zeros(n)
-            r[j1] -= q / segments
-            r[j2] -= q / segments
-            rows_a.append(r)
-
-    period = 2 * ps + segments
-    if periodic:
-        for j in range(n):
-            patch(j, False)
-            regular(j, (j + 1) % n, segments)
-            patch((j + 1) % n, True)
-        nodes = np.arange(n) * period
-    else:
-        if segments % 2:
-            raise SceneError("domain.kind = 'finite-patch' needs an even "
-                             "discretization.segments_per_half_wave: the yarn ends sit at "
-                             "half-wave midpoints, which are nodes only for an even count")
-        regular(0, 0, segments // 2)
-        patch(0, True)
-        for j in range(n - 1):
-            patch(j, False)
-            regular(j, j + 1, segments)
-            patch(j + 1, True)
-        patch(n - 1, False)
-        regular(n - 1, n - 1, segments // 2)
-        nodes = segments // 2 + ps + np.arange(n) * period
-    m = len(rows_s)
-    weights = np.zeros((n, m + 1))
-    w = strip_weights(nr)
-    for j, c in enumerate(nodes):
-        if nr % 2:
-            mid = (nr - 1) // 2
-            offsets = {off: w[mid + off] for off in range(-mid, mid + 1)}
-        else:
-            half = nr // 2
-            offsets = {i: w[half + i - 1] for i in range(1, half + 1)}
-            offsets.update({-i: w[half - i] for i in range(1, half + 1)})
-        for off, wt in offsets.items():
-            weights[j, (c + off) % m if periodic else c + off] += wt
-    after = np.array([[(c + i) % m for i in range(ps + 1)] for c in nodes])
-    before = np.array([[(c - 1 - i) % m for i in range(ps + 1)] for c in nodes])
-    # z_p − z_c = −Σ_{c ≤ i < p} ℓᵢ sin θᵢ after the crossing, +Σ_{p ≤ i < c} before it
-    drops = np.zeros((n, m))
-    for j, c in enumerate(nodes):
-        for node in range(m + 1):
-            wt = weights[j, node]
-            if wt == 0.0:
-                continue
-            off = (node - c + m // 2) % m - m // 2 if periodic else node - c
-            for i in range(c, c + off):
-                drops[j, i % m] += wt
-            for i in range(c + off, c):
-                drops[j, i % m] -= wt
-    bounds = [(-1, 0, 0, nodes[0])] if not periodic else []
-    bounds += [(j, j + 1, nodes[j], nodes[j + 1]) for j in range(n - 1)]
-    bounds += [(n - 1, 0, nodes[-1], m)] if periodic else [(n - 1, -1, nodes[-1], m)]
-    pieces = np.zeros((len(bounds), m))
-    for r, (_, _, lo, hi) in enumerate(bounds):
-        pieces[r, lo:hi] = 1.0
-    return YarnLayout(n, segments, nr, periodic, np.array(rows_s), np.array(rows_a), nodes,
-                      weights, after, before, drops, pieces,
-                      tuple((a, b) for a, b, _, _ in bounds))
-
-
-# --------------------------------------------------------------------------- one yarn
-YARN_OUTPUTS = ("bending", "extension", "projected", "inextensible", "extensional", "arc",
-                "closure", "patch_height", "turning", "min_stretch", "max_angle", "rest_lengths")
-
-
-def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
-    """Energies and kinematics of one yarn as a ``ca.Function`` (SX), to be mapped over yarns.
-
-    Inputs θ (M), u/L (M; u₀ = 0 before them), z/L at the crossing nodes, a (crossings),
-    S, EA, B. ``closure`` holds one condition per piece between two heights (a
-    half-wave, or an end piece from the mid-plane z = 0): z_end − z_start + Σ ℓ sin θ = 0,
-    so that every constraint involves only the segments of one piece.
-    ``turning`` is (θ(+a) − θ(−a))/(2a) at each crossing, θ interpolated
-    between the midpoints of the last patch segment and the first regular
-    one on each side (chain.crimp_curvature); zero for punctual contact.
-    """
-    m, n = layout.size, layout.crossings
-    th, u = ca.SX.sym("theta", m), ca.SX.sym("u", m)
-    zc, a = ca.SX.sym("z", n), ca.SX.sym("a", n)
-    arc, ea, bend_k = ca.SX.sym("S"), ca.SX.sym("EA"), ca.SX.sym("B")
-    l0 = layout.reference_lengths(arc, a)
-    disp = length_unit_m * u
-    du = disp - ca.vertcat(0, disp[:-1])
-    l = l0 + du
-    c, s = ca.cos(th), ca.sin(th)
-    ext = ca.sum1(0.5 * ea / l0 * du**2)
-    if layout.periodic:
-        th_prev, l0_prev = ca.vertcat(th[-1], th[:-1]), ca.vertcat(l0[-1], l0[:-1])
-        bend = ca.sum1(bend_k / (l0 + l0_prev) * (th - th_prev) ** 2)  # ½ B/ℓ̄ Δθ², ℓ̄ = mean
-    else:
-        bend = ca.sum1(bend_k / (l0[1:] + l0[:-1]) * (th[1:] - th[:-1]) ** 2)
-    rise = l * s
-    zc_m = length_unit_m * zc
-    zbar = zc_m - ca.mtimes(ca.DM(layout.drops), rise)
-    start = ca.vertcat(*(zc_m[i] if i >= 0 else 0 for i, _ in layout.piece_ends))
-    end = ca.vertcat(*(zc_m[i] if i >= 0 else 0 for _, i in layout.piece_ends))
-    closure = end - start + ca.mtimes(ca.DM(layout.pieces), rise)
-    ps = layout.patch_segments
-    turning = ca.SX.zeros(n)
-    if ps > 0:
-        for j in range(n):
-            sides = []
-            for idx in (layout.after[j], layout.before[j]):
-                seg = l0[list(idx)]
-                mids = ca.cumsum(seg) - 0.5 * seg
-                t = (a[j] - mids[ps - 1]) / (mids[ps] - mids[ps - 1])
-                sides.append(th[int(idx[ps - 1])] + t * (th[int(idx[ps])] - th[int(idx[ps - 1])]))
-            turning[j] = (sides[0] - sides[1]) / (2.0 * a[j])
-    values = [bend, ext, ca.sum1(l * c), ca.sum1(l0 * c), ca.sum1(du * c), ca.sum1(l),
-              closure, zbar, turning, ca.mmin(l / l0), ca.mmax(ca.fabs(th)), l0]
-    return ca.Function("yarn", [th, u, zc, a, arc, ea, bend_k], values,
-                       ["theta", "u", "z", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
-
-
-def turning_at(theta, l0, layout: YarnLayout, semi_axes) -> np.ndarray:
-    """(θ(+a) − θ(−a))/(2a) at each crossing on floats, θ linear between segment midpoints
-    and equal to the mean of its two segments on the crossing node (punctual reporting)."""
-    theta, l0 = np.asarray(theta, float), np.asarray(l0, float)
-    out = np.empty(layout.crossings)
-    m = layout.size
-    reach = layout.segments_per_half_wave + 2 * layout.patch_segments
-    for j, c in enumerate(layout.crossing_nodes):
-        node_theta = 0.5 * (theta[c % m] + theta[(c - 1) % m]) if (
-            layout.periodic or 0 < c < m) else theta[c]
-        sides = []
-        for idx in (np.arange(c, c + reach), np.arange(c - 1, c - 1 - reach, -1)):
-            if not layout.periodic:
-                idx = idx[(idx >= 0) & (idx < m)]
-            idx = idx % m
-            seg = l0[idx]
-            mids = np.concatenate([[0.0], np.cumsum(seg) - 0.5 * seg])
-            sides.append(np.interp(semi_axes[j], mids, np.concatenate([[node_theta], theta[idx]])))
-        out[j] = (sides[0] - sides[1]) / (2.0 * semi_axes[j])
-    return out
+__all__ = ["YARN_OUTPUTS", "YarnLayout", "turning_at", "yarn_function", "yarn_layout",
+           "MATERIALS", "PatchModel", "build_patch", "load_factors"]
 
 
 # --------------------------------------------------------------------------- the patch
@@ -336,9 +140,11 @@ class PatchModel:
         return out
 
     def parameter_vector(self, load_warp, load_weft, semi_axes, arc_lengths, targets) -> np.ndarray:
-        """p from the loads, semi-axes [vec a_wa; vec a_we] (J×K, column-major), S and X⁰."""
+        """p from the loads, semi-axes [vec a_wa; vec a_we] (J×K, column-major), the rest
+        arcs S (:meth:`arc_vector`) and X⁰."""
         sc = self.scene
-        values = {"load": [load_warp, load_weft], "semi_axes": semi_axes, "arc": arc_lengths,
+        values = {"load": [load_warp, load_weft], "semi_axes": semi_axes,
+                  "arc": self.arc_vector(arc_lengths),
                   "rest_projection": targets,
                   "materials": [getattr(getattr(sc, name.split(".")[0]), name.split(".")[1])
                                 for name in MATERIALS],
@@ -347,6 +153,25 @@ class PatchModel:
         for name, sl in self.p_slices.items():
             p[sl] = np.asarray(values[name], float).ravel()
         return p
+
+
+    @property
+    def piece_counts(self) -> tuple[int, int]:
+        """Rest arcs of the warps (pieces × K) and of the wefts (pieces × J) in p's "arc"."""
+        j, k = self.shape
+        return self.layout_warp.piece_count * k, self.layout_weft.piece_count * j
+
+    def arc_vector(self, arc_lengths) -> np.ndarray:
+        """The rest arc of every piece, p's "arc" slice: [the pieces of warp 0, of warp 1, ...,
+        of weft 0, ...]; ``arc_lengths`` is that vector or (S_warp, S_weft), one S per family
+        (every interval a half-wave of the same arc: the plain weave)."""
+        s = np.asarray(arc_lengths, float).ravel()
+        n_wa, n_we = self.piece_counts
+        if s.size == 2:
+            return np.concatenate([np.full(n_wa, s[0]), np.full(n_we, s[1])])
+        if s.size != n_wa + n_we:
+            raise ValueError(f"{s.size} rest arcs for {n_wa} + {n_we} pieces")
+        return s
 
 
 def load_factors(scene: Scene) -> np.ndarray:
@@ -363,9 +188,8 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     periodic = kind == "periodic-patch"
     w = scene.weave
     K, J = w.warp_count, w.weft_count
-    if periodic and (K % 2 or J % 2):
-        raise SceneError("domain.kind = 'periodic-patch' needs even weave.warp_count and "
-                         f"weave.weft_count (the plain weave repeats every 2 yarns; got {K} × {J})")
+    sign = crossing_signs(w.pattern, K, J)  # (J, K), +1 where the warp is on top; checks
+    # that the counts are multiples of the pattern's repeat
     nr, n_seg = scene.contact.points, scene.discretization.segments_per_half_wave
     lay_wa = yarn_layout(J, n_seg, nr, periodic)
     lay_we = yarn_layout(K, n_seg, nr, periodic)
@@ -375,17 +199,20 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
 
     # parameters
     pm = {"load": ca.MX.sym("load", 2), "a_wa": ca.MX.sym("a_wa", J, K),
-          "a_we": ca.MX.sym("a_we", J, K), "arc": ca.MX.sym("arc", 2),
+          "a_we": ca.MX.sym("a_we", J, K), "arc": ca.MX.sym("arc", lay_wa.piece_count * K + lay_we.piece_count * J),
           "x0_wa": ca.MX.sym("x0_wa", K), "x0_we": ca.MX.sym("x0_we", J),
           "mat": ca.MX.sym("materials", len(MATERIALS)),
           "f_wa": ca.MX.sym("factors_wa", K), "f_we": ca.MX.sym("factors_we", J)}
     p_mx = ca.vertcat(pm["load"], ca.vec(pm["a_wa"]), ca.vec(pm["a_we"]), pm["arc"],
                       pm["x0_wa"], pm["x0_we"], pm["mat"], pm["f_wa"], pm["f_we"])
     n_c = J * K
+    n_arc = pm["arc"].numel()
+    n_arc_wa = lay_wa.piece_count * K
     p_slices = {"load": slice(0, 2), "semi_axes": slice(2, 2 + 2 * n_c),
-                "arc": slice(2 + 2 * n_c, 4 + 2 * n_c),
-                "rest_projection": slice(4 + 2 * n_c, 4 + 2 * n_c + K + J),
-                "materials": slice(4 + 2 * n_c + K + J, 4 + 2 * n_c + K + J + len(MATERIALS))}
+                "arc": slice(2 + 2 * n_c, 2 + 2 * n_c + n_arc)}
+    start = p_slices["arc"].stop
+    p_slices["rest_projection"] = slice(start, start + K + J)
+    p_slices["materials"] = slice(start + K + J, start + K + J + len(MATERIALS))
     # the per-yarn load factors f_k, f_j (load.warp_factors, load.weft_factors): parameters,
     # so that a sensitivity can differentiate with respect to one yarn's factor
     end = p_slices["materials"].stop
@@ -431,11 +258,10 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
         return fn(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=mat[f"{tag}.bending_stiffness_Nm2"])
 
     wa = family("warp", f_wa, sym["angle_warp"], sym["displacement_warp"], sym["height_warp"],
-                pm["a_wa"], pm["arc"][0])
+                pm["a_wa"], ca.reshape(pm["arc"][:n_arc_wa], lay_wa.piece_count, K))
     we = family("weft", f_we, sym["angle_weft"], sym["displacement_weft"], sym["height_weft"],
-                pm["a_we"].T, pm["arc"][1])
+                pm["a_we"].T, ca.reshape(pm["arc"][n_arc_wa:], lay_we.piece_count, J))
 
-    sign = np.where((np.add.outer(np.arange(J), np.arange(K)) % 2) == 0, 1.0, -1.0)
     sg = ca.DM(sign)
     d_wa = d_we = ca.MX.zeros(J, K)
     u_comp = ca.MX(0)

@@ -112,7 +112,7 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     b = ca.SX.sym("b", 2 * m)
     a, w, mu = ca.SX.sym("a", n), ca.SX.sym("w", n), ca.SX.sym("mu", pieces)
     lam_mean, z = ca.SX.sym("lam_mean", mean_rows), ca.SX.sym("z", n)
-    arc, ea, bend_k, load = ca.SX.sym("S"), ca.SX.sym("EA"), ca.SX.sym("B"), ca.SX.sym("P")
+    arc, ea, bend_k, load = ca.SX.sym("S", layout.piece_count), ca.SX.sym("EA"), ca.SX.sym("B"), ca.SX.sym("P")
     th, u = b[:m], b[m:]
     out = base(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=bend_k)
     scale = FORCE_UNIT_N * length_unit_m
@@ -262,7 +262,9 @@ class PatchNewton:
             ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
             args = dict(b=ca.reshape(b_fam, plain.size1_in(0), count),
                         c=ca.reshape(c_fam, plain.size1_in(1), count),
-                        S=arc[0 if tag == "warp" else 1], EA=ea,
+                        S=ca.reshape(arc[:lw.piece_count * K] if tag == "warp" else
+                                     arc[lw.piece_count * K:], layout.piece_count, count),
+                        EA=ea,
                         B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
             # the step's elimination (one LU per yarn), and the residual alone for the
             # checks and outputs (no factorisation)
