@@ -10,7 +10,11 @@
   the mid-plane, load at the ends (:mod:`woven_nlp.patch`).
 
 ``kind = "auto"`` picks the unit cell when every load factor is 1 and the
-periodic patch otherwise. Every builder leaves out what the scene does not
+periodic patch otherwise. A weave other than plain (MODEL.md §11) has no
+reduced cell: under uniform load ``auto`` picks one repeat of its pattern as a
+periodic patch (:mod:`woven_nlp.weave_patch`; the scene's yarn counts must be
+multiples of the repeat), under per-yarn loads the periodic patch of every
+yarn. Every builder leaves out what the scene does not
 use: no compression unknowns when compression is off, no patch-point
 segments when NR = 1, no weft-load term when α = 0.
 """
@@ -18,7 +22,7 @@ segments when NR = 1, no weft-load term when α = 0.
 from __future__ import annotations
 
 from .scene import Scene, SceneError
-from .weaves import require_solved
+from .weaves import describe, is_plain, require_solved, smallest_repeat
 
 
 def _non_uniform(scene: Scene) -> str:
@@ -36,15 +40,25 @@ def choose_domain(scene: Scene) -> tuple[str, str]:
     require_solved(scene)
     kind = scene.domain.kind
     uneven = _non_uniform(scene)
+    pattern = scene.weave.pattern
+    plain = is_plain(pattern)
     if kind == "auto":
         if uneven:
             return "periodic-patch", (f"auto: {uneven}, so the yarns are not all alike and only "
                                       "a patch of every yarn is exact")
+        if not plain:
+            rows, cols = smallest_repeat(pattern).shape
+            return "periodic-patch", (
+                f"auto: uniform load on the weave {describe(pattern)}, every repeat alike: one "
+                f"repeat ({rows} warps × {cols} wefts), periodic in x and y, is exact")
         return "unit-cell", ("auto: uniform load on a periodic fabric, all warps alike and all "
                              "wefts alike: one half-wave of each and their crossing are exact")
     if kind == "unit-cell" and uneven:
         raise SceneError(f"domain.kind = 'unit-cell' needs a uniform load ({uneven}); "
                          "use 'periodic-patch' or 'auto'")
+    if kind == "unit-cell" and not plain:
+        raise SceneError(f"domain.kind = 'unit-cell' is the plain weave's reduced cell; "
+                         f"weave.pattern = {describe(pattern)} needs 'auto' or 'periodic-patch'")
     return kind, f"domain.kind = {kind!r} set in the scene"
 
 
@@ -65,7 +79,7 @@ def nlp_size(problem) -> dict[str, int]:
 
 def explain(problem) -> str:
     """The chosen domain, why, and the NLP size (``woven-nlp sweep --explain``)."""
-    sc = problem.scene
+    sc = getattr(problem, "full_scene", problem.scene)  # a weave's repeat stands for it
     size = nlp_size(problem)
     m = problem.model
     unknowns = {k: (s.stop - s.start if isinstance(s, slice) else len(s))

@@ -163,8 +163,11 @@ def _patch(result, state, model) -> Geometry:
     j, k = model.shape
     a = (np.asarray(state.semi_axes, float) if sc.contact.points > 1
          else np.zeros(2 * j * k))
-    p = model.parameter_vector(state.load_warp, state.load_weft, a, result.arc_lengths_m,
-                               result.rest_projection_m)
+    j_scene, k_scene = result.scene.weave.weft_count, result.scene.weave.warp_count
+    along = np.repeat([j_scene / j, k_scene / k], [k, j])  # one repeat may stand for the scene
+    p = model.parameter_vector(state.load_warp, state.load_weft, a,
+                               state.values.get("rest_arc_pieces_m", result.arc_lengths_m),
+                               np.asarray(result.rest_projection_m) / along)
     x = state.solution.x
     views = model.unpack(x)
     l0 = dict(zip(FAMILIES, (np.asarray(v, float) for v in model.yarn_values(x, p))))
@@ -187,8 +190,10 @@ def build_model(result):
 
         return build_unit_cell(result.scene)
     from .patch import build_patch
+    from .weaves import one_repeat, repeat_scene
 
-    return build_patch(result.scene, result.domain)
+    scene = result.scene
+    return build_patch(repeat_scene(scene) if one_repeat(scene) else scene, result.domain)
 
 
 def centrelines(result, index: int = -1, model=None) -> Geometry:

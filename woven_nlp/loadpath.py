@@ -69,6 +69,8 @@ from .nlp import DEFAULT_TOL, Solution, Solver
 from .predictor import predicted_start
 from .results import SweepResult, unit_cell_row
 from .patch_problem import PatchProblem
+from .weave_patch import WeavePatchProblem
+from .weaves import is_plain, one_repeat
 from .scene import Domain, Scene
 from .state import Settings, State, SweepError, folded
 from .topology import topology_key
@@ -630,6 +632,9 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     settings = settings or Settings(tol=tol)
     tol = settings.tol
     kind, reason = choose_domain(scene)
+    if kind != "unit-cell" and not is_plain(scene.weave.pattern):  # no cell to start from
+        return WeavePatchProblem(scene, kind, settings=settings, reason=reason, newton=newton,
+                                 repeat=one_repeat(scene), **solver_options)
     if kind != "unit-cell":
         # the patch starts from the unit cell of the same scene under uniform load
         uniform = dataclasses.replace(

@@ -194,6 +194,8 @@ class SweepResult:
             "validity": "" if row["yarn_strain_max"] <= YARN_STRAIN_LIMIT
             else f"yarn strain over {100 * YARN_STRAIN_LIMIT:g} %",
         })
+        if physics.get("open_crossings"):  # a weave's float lifted off (woven_nlp.weave_patch)
+            row["status"] += f"; {physics['open_crossings']} crossings open (N = 0)"
         if row["validity"] and not any(r["validity"] for r in self.rows):
             log.warning("%s: from P_warp = %.6g N the yarn strain (%.3g %%) is over %g %%, "
                         "beyond the linear-elastic yarn of fixed section the model assumes; "

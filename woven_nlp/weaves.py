@@ -197,10 +197,27 @@ def crossing_signs(pattern: Any, warp_count: int, weft_count: int) -> np.ndarray
     return (2.0 * tiled - 1.0).T
 
 
+def is_plain(pattern) -> bool:
+    """Whether the pattern is the plain weave (up to a shift by whole yarns)."""
+    return same_fabric(pattern, "plain")
+
+
+def one_repeat(scene) -> bool:
+    """Whether ``scene`` is solved on one repeat of its pattern: a weave other than plain,
+    under uniform load, with the domain chosen automatically."""
+    return (not is_plain(scene.weave.pattern) and scene.domain.kind == "auto"
+            and scene.load.uniform)
+
+
+def repeat_scene(scene):
+    """``scene`` cut to one repeat of its pattern, a periodic patch."""
+    rows, cols = smallest_repeat(scene.weave.pattern).shape  # rows = warps, cols = wefts
+    return scene.with_values({"weave.warp_count": rows, "weave.weft_count": cols,
+                              "domain.kind": "periodic-patch"})
+
+
 def require_solved(scene) -> None:
-    """SceneError unless the scene's weave is one the engine solves: so far the plain
-    weave (up to a shift by whole yarns)."""
-    pattern = scene.weave.pattern
-    if not same_fabric(pattern, "plain"):
-        raise SceneError(f"{FIELD} = {describe(pattern)} cannot be solved yet: only the plain "
-                         "weave ('plain' or a shift of [[1, 0], [0, 1]]) is solved so far")
+    """SceneError (naming the field) unless the scene's pattern is a weave whose repeat
+    tiles its yarns: every such weave is solved (woven_nlp.weave_patch)."""
+    w = scene.weave
+    validate(w.pattern, w.warp_count, w.weft_count)

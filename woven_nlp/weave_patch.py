@@ -1,0 +1,130 @@
+r"""A patch of any single-layer weave (MODEL.md §7, §11).
+
+* Rest state: the load-free equilibrium with the rest arc calibrated per
+  interval between crossings (:mod:`woven_nlp.weave_rest`); there is no unit
+  cell to tile.
+* One repeat for the scene: under uniform load the smallest exact domain is
+  one repeat of the pattern (R warps × C wefts), periodic in x and y
+  (:func:`woven_nlp.weaves.one_repeat`). Its results are reported for the scene's whole
+  yarns and the whole scene, as every domain's (MODEL.md §7): per yarn,
+  displacements, projected and arc lengths × n_wa = weft_count / C along a
+  warp and × n_we = warp_count / R along a weft; energies × n_wa·n_we (the
+  repeat's copies); W_ext = Σ_families P̄ ΔΔu × (yarns of the scene per yarn of
+  the repeat); W_patch × n_wa·n_we. Reactions, semi-axes, compressions,
+  strains and crimps are intensive and stay as solved.
+* Open crossings: a crossing whose gap has opened (a float lifted off a yarn)
+  reports N = 0 and no contact patch (a = 0); the row's status counts them.
+  A closed contact's gap is zero to the solver's constraint tolerance
+  (1e-10 L, the scaled NLP), an open one's multiplier is IPOPT's barrier
+  remainder (≪ 1e-9 N): a crossing is open where gap > OPEN_GAP·L or
+  N ≤ kkt.MULTIPLIER_ACTIVE_TOL.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import weave_rest
+from .kkt import MULTIPLIER_ACTIVE_TOL
+from .patch_problem import PatchProblem
+from .scene import Scene
+from .state import Settings
+from .weaves import repeat_scene
+
+#: Gap, in units of the weft spacing L, beyond which a crossing counts as open (ten times
+#: the constraint tolerance of the scaled NLP).
+OPEN_GAP = 1e-9
+#: Per-yarn values that are lengths along the whole yarn (scaled to the scene's yarn).
+_ALONG = ("du_{}_m", "du_{}_flex_m", "du_{}_ext_m", "projected_{}_m", "arc_{}_m")
+_ENERGIES = ("energy_bending_J", "energy_extension_J", "energy_compression_J", "potential_J")
+
+
+class WeavePatchProblem(PatchProblem):
+    """A :class:`~woven_nlp.patch_problem.PatchProblem` of any weave (module docstring).
+
+    ``repeat``: solve one repeat of the pattern for the scene (uniform load); otherwise the
+    patch holds every yarn of the scene. ``piece_arcs`` are the rest arcs of every piece
+    (p's "arc" slice); ``arc_lengths`` their means per family (a half-wave's S for the
+    plain weave), which, times the intervals of a yarn, give its rest arc."""
+
+    def __init__(self, scene: Scene, kind: str, settings: Settings = Settings(),
+                 reason: str = "", newton: bool = True, repeat: bool = False, **ipopt_extra):
+        self.full_scene = scene
+        domain = repeat_scene(scene) if repeat else scene
+        super().__init__(domain, kind, None, settings=settings, reason=reason, newton=newton,
+                         **ipopt_extra)
+        full, rep = scene.weave, domain.weave
+        #: along a warp, along a weft: the scene's yarn per yarn of the domain
+        self.along = np.array([full.weft_count / rep.weft_count,
+                               full.warp_count / rep.warp_count])
+        self.copies = float(np.prod(self.along))
+        self.piece_arcs: np.ndarray | None = None
+
+    def parameters(self, load_warp, load_weft, semi_axes, arc_lengths=None, targets=None):
+        if arc_lengths is None:
+            arc_lengths = self.arc_lengths if self.piece_arcs is None else self.piece_arcs
+        if targets is None:  # the domain's yarns, not the scene's
+            j, k = self.model.shape
+            targets = self.rest_projection / np.repeat(self.along, [k, j])
+        return super().parameters(load_warp, load_weft, semi_axes, arc_lengths, targets)
+
+    def evaluate(self, sol, p) -> dict:
+        """The outputs, for the scene's whole yarns (module docstring), N = 0 where open, and
+        ``rest_arc_pieces_m``, the rest arc of every piece."""
+        v = super().evaluate(sol, p)
+        v["rest_arc_pieces_m"] = np.asarray(p, float)[self.model.p_slices["arc"]].copy()
+        open_ = ((v["gap_m"] > OPEN_GAP * self.model.length_unit_m)
+                 | (v["reaction_N"] <= MULTIPLIER_ACTIVE_TOL))
+        v["reaction_N"] = np.where(open_, 0.0, v["reaction_N"])
+        for fam, factor in zip(("warp", "weft"), self.along):
+            for key in _ALONG:
+                v[key.format(fam)] = v[key.format(fam)] * factor
+        for key in _ENERGIES:
+            v[key] = v[key] * self.copies
+        return v
+
+    def solve_rest(self):
+        """The load-free state with every interval at its spacing (woven_nlp.weave_rest)."""
+        state, arcs = weave_rest.solve_rest(self)
+        self.piece_arcs = arcs
+        n_wa = self.model.piece_counts[0]
+        self.arc_lengths = np.array([arcs[:n_wa].mean(), arcs[n_wa:].mean()])
+        v = state.values
+        self.rest_projection = np.concatenate([v["projected_warp_m"], v["projected_weft_m"]])
+        state.values = self.evaluate(state.solution, self.parameters(0.0, 0.0, state.semi_axes))
+        return state
+
+    def _reported_axes(self, values, x, p, guess):
+        """Punctual contact: the Hertz ellipse of every closed crossing, a = 0 at an open one.
+
+        Each crossing's fixed point a = a_Hertz(N, κ(a)) involves its own a only, so the
+        open crossings run on a stand-in force (the largest N) and are then set to 0."""
+        force = values["reaction_N"]
+        open_ = force <= 0.0
+        if not open_.any() or open_.all():
+            return super()._reported_axes(values, x, p, guess)
+        stand_in = dict(values, reaction_N=np.where(open_, np.max(force), force))
+        a = np.array(super()._reported_axes(stand_in, x, p, guess), float)
+        a[np.tile(open_, 2)] = 0.0
+        return a
+
+    def row_values(self, state) -> dict:
+        """The CSV columns (means as for every patch) and ``open_crossings``, the crossings
+        with N = 0 (the row's status says how many)."""
+        row = super().row_values(state)
+        row["open_crossings"] = int(np.sum(state.values["reaction_N"] <= 0.0))
+        return row
+
+    def work_increment(self, prev, state) -> tuple[float, float]:
+        """W_ext and W_patch increments of the whole scene (module docstring)."""
+        v, pv = state.values, prev.values
+        across = self.along[::-1]  # scene's warps per warp of the domain, wefts likewise
+        w = 0.0
+        for fam, factors, load, load_prev, n in (
+                ("warp", self.factors_warp, state.load_warp, prev.load_warp, across[0]),
+                ("weft", self.factors_weft, state.load_weft, prev.load_weft, across[1])):
+            du = v[f"du_{fam}_m"] - pv[f"du_{fam}_m"]
+            w += n * 0.5 * (load + load_prev) * float(np.dot(factors, du))
+        wp = self.copies * float(np.dot(0.5 * (state.dlda + prev.dlda),
+                                        state.semi_axes - prev.semi_axes))
+        return w, wp
