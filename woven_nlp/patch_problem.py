@@ -203,6 +203,12 @@ class PatchProblem:
         sol_[perm] = np.asarray(ca.solve(kkt[perm, perm], rhs[perm, :], "csparse"))
         return sol_[:nx], sol_[nx:]
 
+    def _require_closed(self, values) -> None:
+        """SweepError where a contact opened (N = 0): no Hertz patch to spread it over."""
+        if np.any(values["reaction_N"] <= 0.0):
+            raise SweepError("a contact opened (N = 0): no Hertz patch to spread the "
+                             "reaction over; use punctual contact for this scene")
+
     def patch_jacobian(self, sol: Solution, p, values, kappa, h) -> np.ndarray:
         """(n, 2, 2) blocks ∂F_c/∂(ā_wa, ā_we) along the uniform directions (module docstring):
         dN/dā and dθ/dā by the exact KKT sensitivity, ∂a_Hertz/∂N = a/(3N) exactly,
@@ -354,9 +360,7 @@ class PatchProblem:
                     log.warning("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
                     a = np.full(2 * self.crossings, np.nan)
                 break
-            if np.any(values["reaction_N"] <= 0.0):
-                raise SweepError("a contact opened (N = 0): no Hertz patch to spread the "
-                                 "reaction over; use punctual contact for this scene")
+            self._require_closed(values)
             try:
                 residual, step, blocks = self.patch_newton_step(sol, p, values, a, blocks)
                 size = np.max(np.abs(residual) / a)

@@ -22,6 +22,8 @@ r"""A patch of any single-layer weave (MODEL.md §7, §11).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from . import weave_rest
@@ -108,11 +110,33 @@ class WeavePatchProblem(PatchProblem):
         a[np.tile(open_, 2)] = 0.0
         return a
 
+    def _require_closed(self, values) -> None:
+        """Open crossings are allowed (a float lifted off): their patch is held."""
+
+    def patch_newton_step(self, sol, p, values, a, blocks=None):
+        """Distributed contact: the base step at the closed crossings; an open crossing's
+        semi-axes are held (no Hertz patch: they only place its mesh nodes), its residual 0.
+
+        The blocks are per crossing, so the open ones run on a stand-in force (the largest
+        N) and are then discarded."""
+        force = values["reaction_N"]
+        open_ = force <= 0.0
+        if not open_.any() or open_.all():
+            return super().patch_newton_step(sol, p, values, a, blocks)
+        stand_in = dict(values, reaction_N=np.where(open_, np.max(force), force))
+        residual, step, blocks = super().patch_newton_step(sol, p, stand_in, a, blocks)
+        both = np.tile(open_, 2)
+        residual[both], step[both] = 0.0, 0.0
+        return residual, step, blocks
+
     def row_values(self, state) -> dict:
-        """The CSV columns (means as for every patch) and ``open_crossings``, the crossings
-        with N = 0 (the row's status says how many)."""
-        row = super().row_values(state)
-        row["open_crossings"] = int(np.sum(state.values["reaction_N"] <= 0.0))
+        """The CSV columns (means as for every patch, a = 0 at an open crossing: no contact
+        patch) and ``open_crossings``, the crossings with N = 0 (the row's status counts them)."""
+        open_ = state.values["reaction_N"] <= 0.0
+        shown = dataclasses.replace(state, semi_axes=np.where(np.tile(open_, 2), 0.0,
+                                                              state.semi_axes))
+        row = super().row_values(shown)
+        row["open_crossings"] = int(np.sum(open_))
         return row
 
     def work_increment(self, prev, state) -> tuple[float, float]:
