@@ -19,7 +19,7 @@ def test_presets_lists_one_line_each():
     assert out.returncode == 0
     lines = out.stdout.strip().splitlines()
     assert [line.split()[0] for line in lines] == ["carbon-case1", "carbon-case2", "glass-case1",
-                                                  "glass-case2", "pet"]
+                                                  "glass-case2", "pet", "satin-5", "twill-2-2"]
 
 
 def test_sweep_writes_csv_figure_and_resolved_scene(tmp_path, capsys):

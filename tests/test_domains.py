@@ -153,8 +153,9 @@ def test_one_warp_pulled_harder_shares_load_as_statics_requires(one_warp_pulled)
 
 
 @pytest.mark.parametrize("name", presets.names())
-def test_auto_picks_the_unit_cell_for_every_preset(name):
-    assert choose_domain(presets.get(name))[0] == "unit-cell"
+def test_auto_picks_the_unit_cell_for_every_plain_preset(name):
+    plain = presets.get(name).weave.pattern == "plain"  # else one repeat (test_weave_mechanics)
+    assert choose_domain(presets.get(name))[0] == ("unit-cell" if plain else "periodic-patch")
 
 
 def test_auto_picks_a_patch_as_soon_as_one_factor_differs():

@@ -153,9 +153,7 @@ def test_dotted_override_of_the_pattern():
     assert shifted.weave.pattern == ((0, 1), (1, 0))
     assert choose_domain(shifted)[0] == "unit-cell"  # the plain weave, shifted: solved
     twill = scene.with_values({"weave.pattern": "twill-2/2"})
-    with pytest.raises(SceneError, match=r"^weave.pattern = 'twill-2/2' cannot be solved yet: "
-                                         "only the plain weave"):
-        choose_domain(twill)
+    assert choose_domain(twill)[0] == "periodic-patch"  # one repeat (test_weave_mechanics)
 
 
 BAD_PATTERNS = [
@@ -171,7 +169,8 @@ BAD_PATTERNS = [
     ("weave.pattern=3", "weave.pattern must be a weave name or a non-empty matrix"),
     ("weave.pattern=twill-2/1", "weave.warp_count = 16 is not a multiple of the repeat"),
     ("weave.pattern=[[1,0,0],[0,1,1]]", "weave.weft_count = 16 is not a multiple of the repeat"),
-    ("weave.pattern=twill-2/2", "weave.pattern = 'twill-2/2' cannot be solved yet"),
+    ("weave.pattern=satin-5", "weave.warp_count = 16 is not a multiple of the repeat of 'satin-5'"),
+    ("weave.pattern=[[1,0,0],[0,1,1],[1,0,1]]", "weave.warp_count = 16 is not a multiple"),
 ]
 
 
@@ -188,10 +187,10 @@ def test_bad_pattern_exits_2_with_one_line(setting, message, tmp_path, capsys):
 def test_bad_pattern_from_the_shell(tmp_path):
     out = tmp_path / "o"
     res = subprocess.run([sys.executable, "-m", "woven_nlp", "sweep", "--preset", "glass-case1",
-                          "--set", "weave.warp_count=10", "--set", "weave.weft_count=10",
+                          "--set", "weave.warp_count=10", "--set", "weave.weft_count=12",
                           "--set", "weave.pattern=satin-5", "--out", str(out)],
                          capture_output=True, text=True)
     assert res.returncode == 2 and "Traceback" not in res.stderr
     err = res.stderr.strip().splitlines()
-    assert len(err) == 1 and "weave.pattern = 'satin-5' cannot be solved yet" in err[0]
+    assert len(err) == 1 and "weave.weft_count = 12 is not a multiple of the repeat" in err[0]
     assert not out.exists()

@@ -1,0 +1,182 @@
+"""Mechanics of weaves other than plain (MODEL.md §11): twill, satin, any 0/1 pattern.
+
+Independent references: the reduced unit cell (another NLP, one half-wave per
+family) for the plain weave sent through the general repeat path; the same
+fabric written another way (a matrix for a name, a shift by one yarn); the
+pattern's own shift symmetry; the patch of every yarn of the scene for the
+repeat that stands for it; convergence rates (mesh, ledger); and the
+complementarity of an open contact (gap > 0 where N = 0).
+"""
+
+import numpy as np
+import pytest
+
+from woven_nlp import presets
+from woven_nlp.cli import main
+from woven_nlp.domains import choose_domain, explain
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.results import COLUMNS
+from woven_nlp.scene import SceneError
+from woven_nlp.weave_patch import WeavePatchProblem
+from woven_nlp.weaves import twill
+
+GLASS = presets.get("glass-case1")
+#: solver bookkeeping, not physics
+BOOKKEEPING = ("iterations", "patch_iterations", "solve_time_s", "status")
+
+
+def weave(pattern, warps=4, wefts=4, points=1, steps=3, segments=12, **values):
+    return GLASS.with_values({"weave.pattern": pattern, "weave.warp_count": warps,
+                              "weave.weft_count": wefts, "contact.points": points,
+                              "load.steps": steps,
+                              "discretization.segments_per_half_wave": segments, **values})
+
+
+def numeric(result):
+    return {c: np.asarray(result[c], float) for c in COLUMNS
+            if c not in BOOKKEEPING and np.issubdtype(np.asarray(result[c]).dtype, np.number)}
+
+
+def max_relative(a, b):
+    """The largest difference of two results' columns, relative to each column's scale."""
+    ca, cb = numeric(a), numeric(b)
+    return max(np.max(np.abs(ca[c] - cb[c])) / max(np.max(np.abs(ca[c])), 1e-300) for c in ca)
+
+
+@pytest.mark.parametrize("points", [1, 3])
+def test_plain_matrix_through_the_general_repeat_is_the_unit_cell(points):
+    cell_scene = weave("plain", 2, 2, points=points)
+    cell = sweep(cell_scene)
+    general = cell_scene.with_values({"weave.pattern": [[1, 0], [0, 1]],
+                                      "domain.kind": "periodic-patch"})
+    problem = WeavePatchProblem(general, "periodic-patch")  # calibrated per interval
+    result = sweep(general, problem=problem)
+    assert cell.domain == "unit-cell" and result.complete
+    assert problem.piece_arcs.size == 8  # 2 intervals of each of 2 warps and 2 wefts
+    # both solved to KKT tolerance 1e-10, patch sizes to 1e-9, rest spacings to 1e-11
+    assert max_relative(cell, result) <= 1e-8
+    assert np.allclose(problem.piece_arcs, cell.arc_lengths_m[0], rtol=1e-9, atol=0.0)
+
+
+@pytest.fixture(scope="module")
+def twill_run():
+    sc = weave("twill-2/2")
+    problem = build_problem(sc)
+    return problem, sweep(sc, problem=problem)
+
+
+def test_matrix_and_name_are_one_computation(twill_run):
+    _, by_name = twill_run
+    by_matrix = sweep(weave(twill(2, 2).tolist()))
+    ca, cb = numeric(by_name), numeric(by_matrix)
+    for c in ca:  # the same matrix: the same floating-point operations
+        assert np.array_equal(ca[c], cb[c]), c
+
+
+def test_a_shift_by_one_yarn_is_the_same_fabric(twill_run):
+    _, reference = twill_run
+    for axis in (0, 1):  # one warp, one weft further
+        shifted = sweep(weave(np.roll(twill(2, 2), 1, axis=axis).tolist()))
+        # the same equations in another order: KKT tolerance 1e-10 of the scaled NLP
+        assert max_relative(reference, shifted) <= 1e-9
+
+
+@pytest.mark.parametrize("pattern", ["twill-2/2", "twill-2/1"])
+def test_every_warp_carries_the_same_history(pattern, twill_run):
+    """Shift symmetry of a twill: warp k + 1 at weft j + 1 is warp k at weft j."""
+    problem, result = twill_run if pattern == "twill-2/2" else (None, sweep(weave(pattern, 3, 3)))
+    spread = 0.0
+    for state in result.states:
+        n = state.values["reaction_N"].reshape(state.values["du_weft_m"].size, -1, order="F")
+        for k in range(n.shape[1]):
+            # KKT tolerance 1e-10 on reactions of order 1 N
+            assert np.max(np.abs(n[:, k] - np.roll(n[:, 0], k))) <= 1e-9 * np.max(n)
+        du = state.values["du_warp_m"]
+        assert np.max(np.abs(du - du[0])) <= 1e-9 * max(np.max(np.abs(du)), 1e-12)
+        spread = max(spread, np.ptp(n))
+    if pattern == "twill-2/1":  # the crossings differ: the check compares unequal numbers
+        assert spread > 0.1 * np.max(n)
+
+
+def test_one_repeat_stands_for_the_whole_scene():
+    sc = weave("twill-2/2", 8, 4, steps=2)
+    repeat = build_problem(sc)
+    whole = build_problem(sc.with_values({"domain.kind": "periodic-patch"}))
+    assert repeat.model.shape == (4, 4) and whole.model.shape == (4, 8)
+    a, b = sweep(sc, problem=repeat), sweep(sc, problem=whole)
+    # two NLPs of the same equilibrium at KKT tolerance 1e-10
+    assert max_relative(a, b) <= 1e-8
+    text = explain(repeat)
+    assert "one repeat (4 warps × 4 wefts)" in text and "(8 warps × 4 wefts in the scene)" in text
+
+
+def test_discretisation_converges_at_second_order():
+    values = []
+    for segments in (12, 24, 48):
+        r = sweep(weave("twill-2/2", steps=2, segments=segments))
+        values.append([r["reaction_N"][-1], r["du_warp_m"][-1], r["crimp_warp"][0]])
+    v = np.array(values)
+    rates = np.log2(np.abs(v[0] - v[1]) / np.abs(v[1] - v[2]))
+    # midpoint-rule chains: error c h² (1 + O(h)); 12 → 48 segments leave ±0.2 on the rate
+    assert np.all(np.abs(rates - 2.0) <= 0.2), rates
+
+
+def test_ledger_closes_at_second_order():
+    errors = []
+    for steps in (4, 8, 16):
+        r = sweep(weave("twill-2/2", points=3, steps=steps, **{"load.warp_max_N": 2.0}))
+        assert r.complete
+        errors.append(abs(r.ledger_error()[-1]))
+    assert np.max(np.abs(r["work_patch_J"])) > 0.0  # distributed: W_patch takes part
+    rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    # the trapezoid rule's error is c ΔP² (1 + O(ΔP²)): the rate tends to 2
+    assert abs(rates[-1] - 2.0) <= 0.1, rates
+
+
+@pytest.mark.parametrize("points", [1, 3])
+def test_a_float_that_lifts_off_reports_zero_force(points):
+    problem = build_problem(weave("satin-5", 5, 5, points=points, steps=2))
+    result = sweep(problem.full_scene, problem=problem)
+    assert result.complete
+    last = result.states[-1].values
+    n, gap = last["reaction_N"], last["gap_m"]
+    open_ = n == 0.0
+    assert open_.any() and not open_.all()
+    assert np.all(n >= 0.0)
+    # complementarity: an open crossing has a gap (>> the constraint tolerance 1e-10 L)
+    assert np.all(gap[open_] > 1e-6 * GLASS.weave.weft_spacing_m)
+    assert np.all(np.abs(gap[~open_]) <= 1e-9 * GLASS.weave.weft_spacing_m)
+    assert f"{int(open_.sum())} crossings open (N = 0)" in result["status"][-1]
+    assert np.all(result["reaction_N"] >= 0.0)
+    # the reported patch of an open crossing is none: the mean is over the closed ones only
+    a = result.states[-1].semi_axes[:n.size] if points > 1 else None
+    if a is not None:
+        assert result["contact_a_m"][-1] == pytest.approx(np.sum(a[~open_]) / n.size, rel=1e-12)
+
+
+def test_unit_cell_refused_for_a_twill_and_auto_picks_one_repeat():
+    sc = weave("twill-2/2", 16, 16)
+    kind, reason = choose_domain(sc)
+    assert kind == "periodic-patch" and "one repeat (4 warps × 4 wefts)" in reason
+    with pytest.raises(SceneError, match=r"^domain.kind = 'unit-cell' is the plain weave's"):
+        choose_domain(sc.with_values({"domain.kind": "unit-cell"}))
+    # the plain weave keeps its reduced unit cell, also as a shifted matrix
+    assert choose_domain(sc.with_values({"weave.pattern": [[0, 1], [1, 0]]}))[0] == "unit-cell"
+
+
+@pytest.mark.parametrize("name", ["twill-2-2", "satin-5"])
+def test_weave_presets_are_glass_case1_with_another_pattern(name):
+    sc = presets.get(name)
+    assert sc.warp == GLASS.warp and sc.weft == GLASS.weft and sc.contact == GLASS.contact
+    assert sc.weave.pattern != GLASS.weave.pattern
+    assert "same yarns as glass-case1, other pattern" in presets.description(name)
+    assert choose_domain(sc)[0] == "periodic-patch"
+
+
+def test_explain_on_the_cli_names_the_repeat(tmp_path, capsys):
+    rc = main(["sweep", "--preset", "twill-2-2", "--steps", "1", "--contact-points", "1",
+               "--set", "discretization.segments_per_half_wave=12", "--explain",
+               "--out", str(tmp_path / "o")])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "one repeat (4 warps × 4 wefts)" in out and "16 warps × 16 wefts in the scene" in out
