@@ -8,10 +8,11 @@ repeat that stands for it; convergence rates (mesh, ledger); and the
 complementarity of an open contact (gap > 0 where N = 0).
 """
 
+import meshio
 import numpy as np
 import pytest
 
-from woven_nlp import presets
+from woven_nlp import geometry, presets
 from woven_nlp.cli import main
 from woven_nlp.domains import choose_domain, explain
 from woven_nlp.loadpath import build_problem, sweep
@@ -180,3 +181,25 @@ def test_explain_on_the_cli_names_the_repeat(tmp_path, capsys):
     out = capsys.readouterr().out
     assert rc == 0
     assert "one repeat (4 warps × 4 wefts)" in out and "16 warps × 16 wefts in the scene" in out
+    mesh = meshio.read(tmp_path / "o" / "geometry.vtu")  # the centrelines of the repeat
+    assert len(set(mesh.cell_data_dict["yarn"]["line"].tolist())) == 8  # 4 warps + 4 wefts
+    # punctual contact: a periodic yarn over 4 crossings has 4 · 12 segments, one node more
+    assert mesh.points.shape == (8 * (4 * 12 + 1), 3)
+
+
+def test_centrelines_of_a_twill_follow_its_pattern(twill_run):
+    """At every crossing the yarn on top is the one the pattern says, its centre line
+    R_wa + R_we − d_wa − d_we above the other's (the contact condition, closed)."""
+    problem, result = twill_run
+    pattern = twill(2, 2)  # rows = warps, columns = wefts, 1 = warp on top
+    g = geometry.centrelines(result, model=problem.model)
+    v = result.states[-1].values
+    comp = (v["compression_warp_m"] + v["compression_weft_m"]).reshape(4, 4, order="F")
+    r_sum = GLASS.warp.radius_m + GLASS.weft.radius_m
+    warps, wefts = g.family("warp"), g.family("weft")
+    for k, warp in enumerate(warps):
+        for j, node in enumerate(warp.crossing_nodes):
+            above = warp.height_m[node] - wefts[j].height_m[wefts[j].crossing_nodes[k]]
+            side = 1.0 if pattern[k, j] else -1.0
+            # heights integrated from the chain: the solver's constraint tolerance 1e-10 L
+            assert side * above == pytest.approx(r_sum - comp[j, k], abs=1e-12)
