@@ -129,6 +129,21 @@ class WeavePatchProblem(PatchProblem):
         residual[both], step[both] = 0.0, 0.0
         return residual, step, blocks
 
+    def solve_increment(self, load_warp, load_weft, history):
+        self._last = history[-1]  # its open crossings' semi-axes are held (solve_consistent)
+        return super().solve_increment(load_warp, load_weft, history)
+
+    def solve_consistent(self, load_warp, load_weft, a_start, warm, arc_lengths=None,
+                         targets=None):
+        """The base's nested path, an open crossing's semi-axes held at the last state's
+        (extrapolated along the load path, they would grow until the patch no longer fits)."""
+        last = getattr(self, "_last", None)
+        if self.distributed and last is not None and "reaction_N" in last.values:
+            held = np.tile(last.values["reaction_N"] <= 0.0, 2)
+            a_start = np.where(held, last.semi_axes, a_start)
+        return super().solve_consistent(load_warp, load_weft, a_start, warm, arc_lengths,
+                                        targets)
+
     def row_values(self, state) -> dict:
         """The CSV columns (means as for every patch, a = 0 at an open crossing: no contact
         patch) and ``open_crossings``, the crossings with N = 0 (the row's status counts them)."""
