@@ -203,3 +203,22 @@ def test_centrelines_of_a_twill_follow_its_pattern(twill_run):
             side = 1.0 if pattern[k, j] else -1.0
             # heights integrated from the chain: the solver's constraint tolerance 1e-10 L
             assert side * above == pytest.approx(r_sum - comp[j, k], abs=1e-12)
+
+
+def test_rest_crossings_sit_at_uniform_spacings(twill_run):
+    """The rest arcs are calibrated per interval (a float's differs from a half-wave's) so
+    that at rest every crossing is at its nominal place: the centrelines' crossing nodes,
+    integrated node by node from the solved angles, are one spacing apart."""
+    problem, result = twill_run
+    arcs = problem.piece_arcs
+    assert np.ptp(arcs) > 1e-2 * np.mean(arcs)  # the twill's intervals are not alike
+    rest = geometry.centrelines(result, 0, model=problem.model)
+    spacing = GLASS.weave.weft_spacing_m  # = warp spacing in glass-case1
+    for yarn in rest.yarns:
+        along = yarn.points_m[:, yarn.axis]
+        nodes = np.append(yarn.crossing_nodes, along.size - 1)  # periodic: the end closes it
+        # Settings.rest_tol = 1e-11 relative to the spacing, summed over ≤ 4 intervals
+        np.testing.assert_allclose(np.diff(along[nodes]), spacing, rtol=1e-10, atol=0.0)
+    # the crimp at rest per yarn (rest arc / spacing − 1) is the row's, every warp alike
+    crimp = [arcs[4 * k:4 * k + 4].sum() / (4 * spacing) - 1.0 for k in range(4)]
+    assert np.allclose(crimp, result.rest_crimp[0], rtol=1e-9, atol=0.0)

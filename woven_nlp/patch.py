@@ -65,7 +65,7 @@ from .weaves import crossing_signs
 from .yarn_layout import YARN_OUTPUTS, YarnLayout, turning_at, yarn_function, yarn_layout
 
 __all__ = ["YARN_OUTPUTS", "YarnLayout", "turning_at", "yarn_function", "yarn_layout",
-           "MATERIALS", "PatchModel", "build_patch", "load_factors"]
+           "MATERIALS", "PatchModel", "build_patch", "load_factors", "piece_arcs"]
 
 
 # --------------------------------------------------------------------------- the patch
@@ -141,10 +141,11 @@ class PatchModel:
 
     def parameter_vector(self, load_warp, load_weft, semi_axes, arc_lengths, targets) -> np.ndarray:
         """p from the loads, semi-axes [vec a_wa; vec a_we] (J×K, column-major), the rest
-        arcs S (:meth:`arc_vector`) and X⁰."""
+        arcs (:meth:`arc_split`) and X⁰."""
         sc = self.scene
+        family_arcs, offsets = self.arc_split(arc_lengths)
         values = {"load": [load_warp, load_weft], "semi_axes": semi_axes,
-                  "arc": self.arc_vector(arc_lengths),
+                  "arc": family_arcs, "arc_offsets": offsets,
                   "rest_projection": targets,
                   "materials": [getattr(getattr(sc, name.split(".")[0]), name.split(".")[1])
                                 for name in MATERIALS],
@@ -154,24 +155,40 @@ class PatchModel:
             p[sl] = np.asarray(values[name], float).ravel()
         return p
 
-
     @property
     def piece_counts(self) -> tuple[int, int]:
-        """Rest arcs of the warps (pieces × K) and of the wefts (pieces × J) in p's "arc"."""
+        """Pieces of all warps (pieces × K) and of all wefts (pieces × J): p's "arc_offsets"."""
         j, k = self.shape
         return self.layout_warp.piece_count * k, self.layout_weft.piece_count * j
 
-    def arc_vector(self, arc_lengths) -> np.ndarray:
-        """The rest arc of every piece, p's "arc" slice: [the pieces of warp 0, of warp 1, ...,
-        of weft 0, ...]; ``arc_lengths`` is that vector or (S_warp, S_weft), one S per family
-        (every interval a half-wave of the same arc: the plain weave)."""
+    def arc_split(self, arc_lengths) -> tuple[np.ndarray, np.ndarray]:
+        """(S_warp, S_weft), p's "arc", and every piece's offset from its family's S, p's
+        "arc_offsets" ([the pieces of warp 0, of warp 1, ..., of weft 0, ...]), from either
+        (S_warp, S_weft) (offsets 0: every interval a half-wave of the same arc, the plain
+        weave) or the rest arc of every piece (S the family's mean)."""
         s = np.asarray(arc_lengths, float).ravel()
         n_wa, n_we = self.piece_counts
         if s.size == 2:
-            return np.concatenate([np.full(n_wa, s[0]), np.full(n_we, s[1])])
+            return s, np.zeros(n_wa + n_we)
         if s.size != n_wa + n_we:
             raise ValueError(f"{s.size} rest arcs for {n_wa} + {n_we} pieces")
-        return s
+        family = np.array([s[:n_wa].mean(), s[n_wa:].mean()])
+        return family, s - np.repeat(family, [n_wa, n_we])
+
+    def piece_arcs(self, p) -> np.ndarray:
+        """The rest arc of every piece in p: its family's S plus its offset."""
+        p = np.asarray(p, float).ravel()
+        n_wa, n_we = self.piece_counts
+        return (np.repeat(p[self.p_slices["arc"]], [n_wa, n_we])
+                + p[self.p_slices["arc_offsets"]])
+
+
+def piece_arcs(arc, offsets, layout_warp, warps, layout_weft, wefts):
+    """(pieces × K, pieces × J) rest arcs of every piece of the warps and of the wefts:
+    S_warp, S_weft (``arc``) plus each piece's offset (CasADi, p's "arc_offsets")."""
+    n_wa = layout_warp.piece_count * warps
+    return (arc[0] + ca.reshape(offsets[:n_wa], layout_warp.piece_count, warps),
+            arc[1] + ca.reshape(offsets[n_wa:], layout_weft.piece_count, wefts))
 
 
 def load_factors(scene: Scene) -> np.ndarray:
@@ -199,24 +216,26 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
 
     # parameters
     pm = {"load": ca.MX.sym("load", 2), "a_wa": ca.MX.sym("a_wa", J, K),
-          "a_we": ca.MX.sym("a_we", J, K), "arc": ca.MX.sym("arc", lay_wa.piece_count * K + lay_we.piece_count * J),
+          "a_we": ca.MX.sym("a_we", J, K), "arc": ca.MX.sym("arc", 2),
           "x0_wa": ca.MX.sym("x0_wa", K), "x0_we": ca.MX.sym("x0_we", J),
           "mat": ca.MX.sym("materials", len(MATERIALS)),
-          "f_wa": ca.MX.sym("factors_wa", K), "f_we": ca.MX.sym("factors_we", J)}
+          "f_wa": ca.MX.sym("factors_wa", K), "f_we": ca.MX.sym("factors_we", J),
+          "arc_off": ca.MX.sym("arc_offsets", lay_wa.piece_count * K + lay_we.piece_count * J)}
     p_mx = ca.vertcat(pm["load"], ca.vec(pm["a_wa"]), ca.vec(pm["a_we"]), pm["arc"],
-                      pm["x0_wa"], pm["x0_we"], pm["mat"], pm["f_wa"], pm["f_we"])
+                      pm["x0_wa"], pm["x0_we"], pm["mat"], pm["f_wa"], pm["f_we"], pm["arc_off"])
     n_c = J * K
-    n_arc = pm["arc"].numel()
-    n_arc_wa = lay_wa.piece_count * K
     p_slices = {"load": slice(0, 2), "semi_axes": slice(2, 2 + 2 * n_c),
-                "arc": slice(2 + 2 * n_c, 2 + 2 * n_c + n_arc)}
-    start = p_slices["arc"].stop
-    p_slices["rest_projection"] = slice(start, start + K + J)
-    p_slices["materials"] = slice(start + K + J, start + K + J + len(MATERIALS))
+                "arc": slice(2 + 2 * n_c, 4 + 2 * n_c),
+                "rest_projection": slice(4 + 2 * n_c, 4 + 2 * n_c + K + J),
+                "materials": slice(4 + 2 * n_c + K + J, 4 + 2 * n_c + K + J + len(MATERIALS))}
     # the per-yarn load factors f_k, f_j (load.warp_factors, load.weft_factors): parameters,
     # so that a sensitivity can differentiate with respect to one yarn's factor
     end = p_slices["materials"].stop
     p_slices["load_factors"] = slice(end, end + K + J)
+    # the rest arc of every piece between crossings is its family's S plus an offset (0 for
+    # the plain weave; calibrated per interval for any weave, woven_nlp.weave_rest)
+    p_slices["arc_offsets"] = slice(end + K + J, end + K + J + pm["arc_off"].numel())
+    arcs_wa, arcs_we = piece_arcs(pm["arc"], pm["arc_off"], lay_wa, K, lay_we, J)
     mat = {name: pm["mat"][i] for i, name in enumerate(MATERIALS)}
 
     # unknowns
@@ -258,9 +277,9 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
         return fn(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=mat[f"{tag}.bending_stiffness_Nm2"])
 
     wa = family("warp", f_wa, sym["angle_warp"], sym["displacement_warp"], sym["height_warp"],
-                pm["a_wa"], ca.reshape(pm["arc"][:n_arc_wa], lay_wa.piece_count, K))
+                pm["a_wa"], arcs_wa)
     we = family("weft", f_we, sym["angle_weft"], sym["displacement_weft"], sym["height_weft"],
-                pm["a_we"].T, ca.reshape(pm["arc"][n_arc_wa:], lay_we.piece_count, J))
+                pm["a_we"].T, arcs_we)
 
     sg = ca.DM(sign)
     d_wa = d_we = ca.MX.zeros(J, K)

@@ -48,7 +48,7 @@ from .energy import FORCE_UNIT_N, XI_MARGIN
 from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
-from .patch import MATERIALS, PatchModel, YarnLayout, yarn_function
+from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function
 from .predictor import extrapolation_weights
 
 #: Newton steps before the increment goes to the fallback.
@@ -112,7 +112,8 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     b = ca.SX.sym("b", 2 * m)
     a, w, mu = ca.SX.sym("a", n), ca.SX.sym("w", n), ca.SX.sym("mu", pieces)
     lam_mean, z = ca.SX.sym("lam_mean", mean_rows), ca.SX.sym("z", n)
-    arc, ea, bend_k, load = ca.SX.sym("S", layout.piece_count), ca.SX.sym("EA"), ca.SX.sym("B"), ca.SX.sym("P")
+    arc = ca.SX.sym("S", layout.piece_count)  # the rest arc of each piece
+    ea, bend_k, load = ca.SX.sym("EA"), ca.SX.sym("B"), ca.SX.sym("P")
     th, u = b[:m], b[m:]
     out = base(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=bend_k)
     scale = FORCE_UNIT_N * length_unit_m
@@ -249,6 +250,7 @@ class PatchNewton:
         mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
         load = p[ps["load"].start:ps["load"].stop]
         arc = p[ps["arc"].start:ps["arc"].stop]
+        arcs = piece_arcs(arc, p[ps["arc_offsets"].start:ps["arc_offsets"].stop], lw, K, lf, J)
         factors = p[ps["load_factors"].start:ps["load_factors"].stop]
         load_we = load[1] if sc.load.biaxial_ratio != 0.0 else 0.0
         c_all = ca.mtimes(to_yarns, zp[n_int:])
@@ -262,9 +264,7 @@ class PatchNewton:
             ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
             args = dict(b=ca.reshape(b_fam, plain.size1_in(0), count),
                         c=ca.reshape(c_fam, plain.size1_in(1), count),
-                        S=ca.reshape(arc[:lw.piece_count * K] if tag == "warp" else
-                                     arc[lw.piece_count * K:], layout.piece_count, count),
-                        EA=ea,
+                        S=arcs[0 if tag == "warp" else 1], EA=ea,
                         B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
             # the step's elimination (one LU per yarn), and the residual alone for the
             # checks and outputs (no factorisation)

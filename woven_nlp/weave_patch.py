@@ -74,7 +74,7 @@ class WeavePatchProblem(PatchProblem):
         """The outputs, for the scene's whole yarns (module docstring), N = 0 where open, and
         ``rest_arc_pieces_m``, the rest arc of every piece."""
         v = super().evaluate(sol, p)
-        v["rest_arc_pieces_m"] = np.asarray(p, float)[self.model.p_slices["arc"]].copy()
+        v["rest_arc_pieces_m"] = self.model.piece_arcs(p)
         open_ = ((v["gap_m"] > OPEN_GAP * self.model.length_unit_m)
                  | (v["reaction_N"] <= MULTIPLIER_ACTIVE_TOL))
         v["reaction_N"] = np.where(open_, 0.0, v["reaction_N"])
