@@ -219,6 +219,8 @@ def test_rest_crossings_sit_at_uniform_spacings(twill_run):
         nodes = np.append(yarn.crossing_nodes, along.size - 1)  # periodic: the end closes it
         # Settings.rest_tol = 1e-11 relative to the spacing, summed over ≤ 4 intervals
         np.testing.assert_allclose(np.diff(along[nodes]), spacing, rtol=1e-10, atol=0.0)
-    # the crimp at rest per yarn (rest arc / spacing − 1) is the row's, every warp alike
+    # the crimp at rest per yarn (rest arc / nominal length − 1) is the row's, every warp alike
     crimp = [arcs[4 * k:4 * k + 4].sum() / (4 * spacing) - 1.0 for k in range(4)]
-    assert np.allclose(crimp, result.rest_crimp[0], rtol=1e-9, atol=0.0)
+    warps, wefts = problem.rest_crimp_per_yarn()
+    np.testing.assert_allclose(warps, crimp, rtol=1e-9)  # X⁰ = 4 spacings to rest_tol
+    assert np.allclose(np.concatenate([warps, wefts]), result.rest_crimp[0], rtol=1e-9, atol=0)

@@ -96,6 +96,16 @@ class WeavePatchProblem(PatchProblem):
         state.values = self.evaluate(state.solution, self.parameters(0.0, 0.0, state.semi_axes))
         return state
 
+    def rest_crimp_per_yarn(self) -> tuple[np.ndarray, np.ndarray]:
+        """Crimp at rest of every warp and every weft of the domain, Σ_r S_r / X⁰ − 1 (the
+        yarn's rest arc over its rest projection; their means are the rows' rest crimps)."""
+        j, k = self.model.shape
+        n_wa = self.model.piece_counts[0]
+        arcs = self.piece_arcs
+        rest_wa = arcs[:n_wa].reshape(k, -1).sum(axis=1) * self.along[0]
+        rest_we = arcs[n_wa:].reshape(j, -1).sum(axis=1) * self.along[1]
+        return rest_wa / self.rest_projection[:k] - 1.0, rest_we / self.rest_projection[k:] - 1.0
+
     def _reported_axes(self, values, x, p, guess):
         """Punctual contact: the Hertz ellipse of every closed crossing, a = 0 at an open one.
 
