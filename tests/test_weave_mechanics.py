@@ -224,3 +224,27 @@ def test_rest_crossings_sit_at_uniform_spacings(twill_run):
     warps, wefts = problem.rest_crimp_per_yarn()
     np.testing.assert_allclose(warps, crimp, rtol=1e-9)  # X⁰ = 4 spacings to rest_tol
     assert np.allclose(np.concatenate([warps, wefts]), result.rest_crimp[0], rtol=1e-9, atol=0)
+
+
+def test_finite_twill_rest_has_its_spacings_and_no_stretch():
+    """Finite patch (ends on the mid-plane half a spacing from the first and last crossing):
+    its warps are not alike (the ends break the shift symmetry), each has its own rest arc,
+    and at rest a yarn is stretched only by the crossings' shear (no load at its ends), every
+    crossing at its nominal place."""
+    sc = weave("twill-2/2", steps=1, **{"domain.kind": "finite-patch"})
+    problem = build_problem(sc)
+    result = sweep(sc, problem=problem)
+    warps, wefts = problem.rest_crimp_per_yarn()
+    assert np.ptp(warps) > 1e-3  # unequal yarns: the per-yarn rest arcs matter
+    # P = 0: the axial force of an inclined segment is at most the crossing shear, N ≤ max N,
+    # so the stretch is at most max N / EA (a common rest arc for unequal yarns: 6 %)
+    ea = GLASS.warp.tensile_modulus_Pa * np.pi * GLASS.warp.diameter_m**2 / 4
+    assert 0.0 < result["yarn_strain_max"][0] <= np.max(result.states[0].values["reaction_N"]) / ea
+    assert result["crimp_warp"][0] == pytest.approx(np.mean(warps), rel=1e-9)
+    rest = geometry.centrelines(result, 0, model=problem.model)
+    spacing = GLASS.weave.weft_spacing_m
+    for yarn in rest.yarns:
+        along = yarn.points_m[:, yarn.axis]
+        nodes = np.concatenate([[0], yarn.crossing_nodes, [along.size - 1]])
+        expected = np.array([0.5] + [1.0] * 3 + [0.5]) * spacing
+        np.testing.assert_allclose(np.diff(along[nodes]), expected, rtol=1e-10, atol=0.0)

@@ -70,7 +70,8 @@ def crimp_columns(values: dict, rest_arc_m, half_waves=(1, 1)) -> dict:
     out, strains = {}, []
     for i, fam in enumerate(("warp", "weft")):
         arc, x = values[f"arc_{fam}_m"], values[f"projected_{fam}_m"]
-        rest = half_waves[i] * float(rest_arc_m[i])
+        # a weave's patch gives every yarn's own rest arc (woven_nlp.weave_patch)
+        rest = values.get(f"rest_arc_{fam}_m", half_waves[i] * float(rest_arc_m[i]))
         if isinstance(arc, float) and isinstance(x, float):  # the unit cell: one yarn each
             out[f"crimp_{fam}"] = rest / x - 1.0
             out[f"takeup_{fam}"] = 1.0 - x / rest

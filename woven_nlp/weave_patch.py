@@ -75,6 +75,9 @@ class WeavePatchProblem(PatchProblem):
         ``rest_arc_pieces_m``, the rest arc of every piece."""
         v = super().evaluate(sol, p)
         v["rest_arc_pieces_m"] = self.model.piece_arcs(p)
+        for fam, rest, factor in zip(("warp", "weft"), self._rest_arcs(v["rest_arc_pieces_m"]),
+                                     self.along):
+            v[f"rest_arc_{fam}_m"] = rest * factor  # every yarn's (results.crimp_columns)
         open_ = ((v["gap_m"] > OPEN_GAP * self.model.length_unit_m)
                  | (v["reaction_N"] <= MULTIPLIER_ACTIVE_TOL))
         v["reaction_N"] = np.where(open_, 0.0, v["reaction_N"])
@@ -89,21 +92,29 @@ class WeavePatchProblem(PatchProblem):
         """The load-free state with every interval at its spacing (woven_nlp.weave_rest)."""
         state, arcs = weave_rest.solve_rest(self)
         self.piece_arcs = arcs
-        n_wa = self.model.piece_counts[0]
-        self.arc_lengths = np.array([arcs[:n_wa].mean(), arcs[n_wa:].mean()])
+        j, k = self.model.shape
+        rest_wa, rest_we = self._rest_arcs()
+        # per family, the mean rest arc per crossing: × the crossings of a yarn, its rest arc
+        self.arc_lengths = np.array([rest_wa.mean() / j, rest_we.mean() / k])
         v = state.values
         self.rest_projection = np.concatenate([v["projected_warp_m"], v["projected_weft_m"]])
         state.values = self.evaluate(state.solution, self.parameters(0.0, 0.0, state.semi_axes))
         return state
 
-    def rest_crimp_per_yarn(self) -> tuple[np.ndarray, np.ndarray]:
-        """Crimp at rest of every warp and every weft of the domain, Σ_r S_r / X⁰ − 1 (the
-        yarn's rest arc over its rest projection; their means are the rows' rest crimps)."""
+    def _rest_arcs(self, piece_arcs=None) -> tuple[np.ndarray, np.ndarray]:
+        """The rest arc of every warp and every weft of the domain, Σ_r share_r S_r
+        (weave_rest.piece_shares: ½ S_r for a finite yarn's end piece)."""
         j, k = self.model.shape
         n_wa = self.model.piece_counts[0]
-        arcs = self.piece_arcs
-        rest_wa = arcs[:n_wa].reshape(k, -1).sum(axis=1) * self.along[0]
-        rest_we = arcs[n_wa:].reshape(j, -1).sum(axis=1) * self.along[1]
+        arcs = self.piece_arcs if piece_arcs is None else piece_arcs
+        arcs = arcs * weave_rest.piece_shares(self.model)
+        return arcs[:n_wa].reshape(k, -1).sum(axis=1), arcs[n_wa:].reshape(j, -1).sum(axis=1)
+
+    def rest_crimp_per_yarn(self) -> tuple[np.ndarray, np.ndarray]:
+        """Crimp at rest of every warp and every weft of the domain: its rest arc over its
+        rest projection X⁰, − 1 (their means are the rows' rest crimps)."""
+        j, k = self.model.shape
+        rest_wa, rest_we = (r * f for r, f in zip(self._rest_arcs(), self.along))
         return rest_wa / self.rest_projection[:k] - 1.0, rest_we / self.rest_projection[k:] - 1.0
 
     def _reported_axes(self, values, x, p, guess):

@@ -44,16 +44,20 @@ from .state import State, SweepError
 log = logging.getLogger(__name__)
 
 
-def piece_targets(model) -> np.ndarray:
-    """The nominal projected length s_r of every piece, in the order of p's "arc" slice."""
-    w = model.scene.weave
+def piece_shares(model) -> np.ndarray:
+    """Every piece's rest arc in units of its S_r: ½ for an end piece of a finite yarn (half
+    a half-wave), else 1 (order of :meth:`woven_nlp.patch.PatchModel.piece_arcs`)."""
     j, k = model.shape
-    out = []
-    for layout, count, spacing in ((model.layout_warp, k, w.weft_spacing_m),
-                                   (model.layout_weft, j, w.warp_spacing_m)):
-        per = np.array([0.5 if -1 in ends else 1.0 for ends in layout.piece_ends]) * spacing
-        out.append(np.tile(per, count))
-    return np.concatenate(out)
+    return np.concatenate([
+        np.tile([0.5 if -1 in ends else 1.0 for ends in layout.piece_ends], count)
+        for layout, count in ((model.layout_warp, k), (model.layout_weft, j))])
+
+
+def piece_targets(model) -> np.ndarray:
+    """The nominal projected length s_r of every piece (order of piece_shares)."""
+    w = model.scene.weave
+    n_wa, n_we = model.piece_counts
+    return piece_shares(model) * np.repeat([w.weft_spacing_m, w.warp_spacing_m], [n_wa, n_we])
 
 
 def piece_projections(model, x, p) -> np.ndarray:
