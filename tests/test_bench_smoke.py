@@ -153,3 +153,11 @@ def test_bench_fit_smoke(capsys):
                                              line).groups())
     assert evaluations == sweeps > 0
     assert float(re.search(r"worst relative error (\S+)", line).group(1)) < 1e-6
+
+
+def test_compare_weaves_runs_in_its_smoke_mode(capsys):
+    rows = _script("compare_weaves").main(["--smoke"])
+    assert [r["preset"] for r in rows] == ["glass-case1", "twill-2-2", "satin-5"]
+    assert [r["domain"] for r in rows] == ["unit-cell", "periodic-patch", "periodic-patch"]
+    assert all(r["complete"] and r["rows"] == 3 for r in rows)
+    assert len(capsys.readouterr().out.strip().splitlines()) == 4
