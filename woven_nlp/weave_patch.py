@@ -14,6 +14,8 @@ r"""A patch of any single-layer weave (MODEL.md §7, §11).
   strains and crimps are intensive and stay as solved.
 * Open crossings: a crossing whose gap has opened (a float lifted off a yarn)
   reports N = 0 and no contact patch (a = 0); the row's status counts them.
+  With distributed contact its semi-axes are held at the last state's (they
+  only place its mesh nodes: the patch points carry no force).
   A closed contact's gap is zero to the solver's constraint tolerance
   (1e-10 L, the scaled NLP), an open one's multiplier is IPOPT's barrier
   remainder (≪ 1e-9 N): a crossing is open where gap > OPEN_GAP·L or
@@ -46,8 +48,9 @@ class WeavePatchProblem(PatchProblem):
 
     ``repeat``: solve one repeat of the pattern for the scene (uniform load); otherwise the
     patch holds every yarn of the scene. ``piece_arcs`` are the rest arcs of every piece
-    (p's "arc" slice); ``arc_lengths`` their means per family (a half-wave's S for the
-    plain weave), which, times the intervals of a yarn, give its rest arc."""
+    (:meth:`woven_nlp.patch.PatchModel.piece_arcs`); ``arc_lengths`` per family the mean
+    rest arc per crossing (a half-wave's S for the plain weave); every yarn's own rest arc
+    is in each state's values (``rest_arc_warp_m``, ``rest_arc_weft_m``)."""
 
     def __init__(self, scene: Scene, kind: str, settings: Settings = Settings(),
                  reason: str = "", newton: bool = True, repeat: bool = False, **ipopt_extra):
