@@ -41,6 +41,12 @@ S/2; regular length (S − 2(NR−1)a/NR)/segments), pinned at the end (no
 bending term there); segments_per_half_wave must then be even, so that the
 end is a node of the unit cell's mesh.
 
+Rest arcs (MODEL.md §11): every piece r between two heights has its own
+S_r = S_family + δ_r, the family's S in p's "arc" (two values) and the offset
+δ_r in p's "arc_offsets" (0 for the plain weave, whose intervals are all
+half-waves of the same arc; calibrated per interval for any other weave,
+:mod:`woven_nlp.weave_rest`).
+
 Build cost: one yarn's energy and kinematics is a ``ca.Function`` built once
 per family and applied to all yarns by ``Function.map``; the mapped MX graph
 is expanded to SX in C++ (no Python loop over yarns or crossings), so the
