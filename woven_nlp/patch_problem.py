@@ -1,4 +1,4 @@
-"""Rest state, patch-size consistency and per-scene results of a patch (MODEL.md §2, §3, §7).
+"""A patch problem: its solves, rest state and per-scene results (MODEL.md §2, §3, §7).
 
 Rest arc length S: S is a material constant of the woven fabric (MODEL.md
 §2), the arc per half-wave whose load-free equilibrium has the scene's

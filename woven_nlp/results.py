@@ -70,7 +70,8 @@ def crimp_columns(values: dict, rest_arc_m, half_waves=(1, 1)) -> dict:
     out, strains = {}, []
     for i, fam in enumerate(("warp", "weft")):
         arc, x = values[f"arc_{fam}_m"], values[f"projected_{fam}_m"]
-        rest = half_waves[i] * float(rest_arc_m[i])
+        # a weave's patch gives every yarn's own rest arc (woven_nlp.weave_patch)
+        rest = values.get(f"rest_arc_{fam}_m", half_waves[i] * float(rest_arc_m[i]))
         if isinstance(arc, float) and isinstance(x, float):  # the unit cell: one yarn each
             out[f"crimp_{fam}"] = rest / x - 1.0
             out[f"takeup_{fam}"] = 1.0 - x / rest
@@ -194,6 +195,8 @@ class SweepResult:
             "validity": "" if row["yarn_strain_max"] <= YARN_STRAIN_LIMIT
             else f"yarn strain over {100 * YARN_STRAIN_LIMIT:g} %",
         })
+        if physics.get("open_crossings"):  # a weave's float lifted off (woven_nlp.weave_patch)
+            row["status"] += f"; {physics['open_crossings']} crossings open (N = 0)"
         if row["validity"] and not any(r["validity"] for r in self.rows):
             log.warning("%s: from P_warp = %.6g N the yarn strain (%.3g %%) is over %g %%, "
                         "beyond the linear-elastic yarn of fixed section the model assumes; "

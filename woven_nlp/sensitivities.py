@@ -32,6 +32,7 @@ from .results import SweepResult
 from .scene import Scene, SceneError
 from .sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
 from .state import Settings
+from .weaves import describe, is_plain
 
 __all__ = ["OUTPUTS", "SensitivityResult", "parameter_keys", "sensitivity"]
 
@@ -67,6 +68,10 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
             raise SceneError(f"{o!r} is not a differentiable result column; choose from "
                              f"{', '.join(OUTPUTS)}")
     t0 = time.perf_counter()
+    if not is_plain(scene.weave.pattern):
+        raise SceneError(f"weave.pattern = {describe(scene.weave.pattern)}: sensitivities are "
+                         "computed for the plain weave (a weave's rest arcs per interval are "
+                         "calibrated at rest, and their derivatives are not part of them yet)")
     if problem is None:
         kind, _ = choose_domain(scene)  # refused before any build
     else:
