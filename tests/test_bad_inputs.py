@@ -236,6 +236,13 @@ API_CASES = [
      "given twice"),
     ("sens-tol", lambda: woven_nlp.sensitivity(SCENE, ["warp.diameter_m"], tol=-1), ValueError,
      "tol must be a positive"),
+    ("sens-weave", lambda: woven_nlp.sensitivity(SCENE.with_values(
+        {"weave.pattern": "twill-2/2", "weave.warp_count": 4, "weave.weft_count": 4}),
+        ["warp.diameter_m"]), SceneError, "weave.pattern = 'twill-2/2': sensitivities are "),
+    ("repeat-too-big", lambda: SCENE.with_values(
+        {"weave.pattern": [[int((7 * i + j) % 97 == 0) for j in range(97)] for i in range(97)],
+         "weave.warp_count": 97, "weave.weft_count": 97}), SceneError,
+     "= 97 × 97 at 96 segments makes a patch NLP of about"),
     ("sens-factor-range", lambda: woven_nlp.sensitivity(PATCH, ["load.warp_factors[7]"]),
      SceneError, "'load.warp_factors[7]' is not a real-valued scene key of the periodic-patch"),
     ("scene-steps", lambda: SCENE.with_values({"load.steps": 10**9}), SceneError, "load.steps"),

@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import math
 
+from . import weaves
+
 MAX_STEPS = 100_000
 MAX_SEGMENTS = 1_000
 MAX_CONTACT_POINTS = 255
@@ -112,11 +114,18 @@ def patch_unknowns(warp_count: int, weft_count: int, segments: int, points: int)
     return 4 * warp_count * weft_count * (segments + (points if points > 1 else 1))
 
 
-def on_patch(scene) -> bool:
-    """Whether ``scene`` is solved on a patch (domains.choose_domain, without its errors)."""
-    if scene.domain.kind in ("periodic-patch", "finite-patch"):
-        return True
-    return scene.domain.kind == "auto" and not scene.load.uniform
+def patch_size(scene) -> tuple[int, int] | None:
+    """(warps, wefts) of the patch ``scene`` is solved on (domains.choose_domain, without
+    its errors): under uniform load with ``auto``, none for the plain weave (the unit cell)
+    and one repeat of any other weave; every yarn of the scene otherwise."""
+    w = scene.weave
+    if scene.domain.kind == "unit-cell":
+        return None
+    if scene.domain.kind == "auto" and scene.load.uniform:
+        if weaves.is_plain(w.pattern):
+            return None
+        return weaves.smallest_repeat(w.pattern).shape
+    return w.warp_count, w.weft_count
 
 
 def limit_problem(scene) -> str | None:
@@ -140,12 +149,15 @@ def limit_problem(scene) -> str | None:
     too_big = _load_problem(scene)
     if too_big:
         return too_big
-    if on_patch(scene):
-        w = scene.weave
-        n = patch_unknowns(w.warp_count, w.weft_count, scene.discretization.segments_per_half_wave,
+    size = patch_size(scene)
+    if size is not None:
+        n = patch_unknowns(*size, scene.discretization.segments_per_half_wave,
                            scene.contact.points)
         if n > MAX_PATCH_UNKNOWNS:
-            return (f"weave.warp_count × weave.weft_count = {w.warp_count} × {w.weft_count} "
+            what = ("weave.warp_count × weave.weft_count" if size == (
+                scene.weave.warp_count, scene.weave.weft_count) else
+                f"one repeat of weave.pattern = {weaves.describe(scene.weave.pattern)}")
+            return (f"{what} = {size[0]} × {size[1]} "
                     f"at {scene.discretization.segments_per_half_wave} segments makes a patch "
                     f"NLP of about {n} unknowns, over the limit {MAX_PATCH_UNKNOWNS} (about "
                     "10 kB each to build by IPOPT, 4 GB at the limit); use fewer yarns or segments")
