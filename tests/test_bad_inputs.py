@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 import woven_nlp
+import woven_nlp.factory
 import woven_nlp.loadpath
 import woven_nlp.patch_problem
 from woven_nlp import presets
@@ -34,7 +35,7 @@ def _no_build(*args, **kwargs):
 
 @pytest.fixture
 def no_build(monkeypatch):
-    monkeypatch.setattr(woven_nlp.loadpath, "build_unit_cell", _no_build)
+    monkeypatch.setattr(woven_nlp.factory, "build_unit_cell", _no_build)
     monkeypatch.setattr(woven_nlp.patch_problem, "PatchProblem", _no_build)
 
 
@@ -248,7 +249,7 @@ API_CASES = [
 @pytest.mark.parametrize("call, kind, needle", [c[1:] for c in API_CASES],
                          ids=[c[0] for c in API_CASES])
 def test_api_bad_input(monkeypatch, call, kind, needle):
-    monkeypatch.setattr(woven_nlp.loadpath, "build_unit_cell", _no_build)
+    monkeypatch.setattr(woven_nlp.factory, "build_unit_cell", _no_build)
     monkeypatch.setattr(woven_nlp.patch_problem, "PatchProblem", _no_build)
     with pytest.raises(kind) as info:
         call()

@@ -1,0 +1,287 @@
+"""The unit cell's problem: its model and solvers, built once, and the solve of one load.
+
+One increment is first the joint Newton solve of x, λ and the patch
+(:mod:`woven_nlp.increment`) from the cubic extrapolation of the path, accepted only
+as a KKT point with a consistent patch; else the nested path
+(:meth:`Problem.solve_consistent`): the NLP at fixed a by the active-set Newton
+(:mod:`woven_nlp.newton`) or IPOPT, and a made consistent with the Hertz ellipse by
+Newton's method on a ← a_Hertz(N(a), κ(a)) (:mod:`woven_nlp.cell_hertz`). The rest
+state is :mod:`woven_nlp.cell_rest`, the sweep loop :mod:`woven_nlp.sweep_loop`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .cell_hertz import CellHertz
+from .cell_rest import CellRest
+from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell
+from .increment import IncrementNewton
+from .kkt import KKT
+from .newton import ActiveSetNewton
+from .nlp import Solution, Solver
+from .predictor import predicted_start
+from .results import unit_cell_row
+from .scene import Scene
+from .state import Settings, State, SweepError, folded
+from .topology import topology_key
+
+log = logging.getLogger(__name__)
+
+#: The parameters a sweep changes, in their order at the head of energy.PARAMETERS.
+SWEEP_PARAMETERS = ("load_warp_N", "load_weft_N", "semi_axis_warp_m", "semi_axis_weft_m",
+                    "arc_warp_m", "arc_weft_m", "rest_projection_warp_m",
+                    "rest_projection_weft_m")
+if PARAMETERS[:8] != SWEEP_PARAMETERS:  # Problem.parameters() fills p by position
+    raise ImportError("energy.PARAMETERS must start with cell_problem.SWEEP_PARAMETERS")
+
+@dataclass
+class Problem(CellHertz, CellRest):
+    """A scene's model and solver, built once, plus its rest state."""
+
+    scene: Scene
+    model: UnitCell
+    solver: Solver
+    arc_lengths: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    rest_projection: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    build_seconds: float = 0.0
+    #: tolerances and iteration limits (one frozen object, woven_nlp.state.Settings)
+    settings: Settings = field(default_factory=Settings)
+    #: the active-set Newton fast path (woven_nlp.newton), IPOPT its fallback; None: IPOPT only
+    newton: ActiveSetNewton | None = None
+    #: the joint Newton solve of equilibrium and patch per increment (woven_nlp.increment)
+    increment: IncrementNewton | None = None
+
+    def __post_init__(self):
+        self.kkt = KKT(self.model)
+        self._held_increments: dict[tuple[int, ...], IncrementNewton] = {}
+        self._a_columns = [PARAMETERS.index("semi_axis_warp_m"),
+                           PARAMETERS.index("semi_axis_weft_m")]
+        m = self.model
+        x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+        lam = ca.MX.sym("lam_g", m.g.numel())
+        #: every named output in one vector (one call and one conversion per state)
+        self._output_names = m.outputs.name_out()
+        self._outputs = ca.Function("outputs_vector", [x, p, lam],
+                                    [ca.vertcat(*m.outputs(x, p, lam))])
+        self._patch_derivatives = None
+        #: p with the scene's constants; parameters() fills the eight sweep entries
+        self._p_constants = m.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
+        #: the parameters the rest lengths depend on, and the last rest-length midpoints
+        f = m.reference_lengths
+        self._l0_params = sorted({int(c) for o in range(f.n_out())
+                                  for c in f.jac_sparsity(o, 0).get_col()})
+        self._midpoints = (None, None)
+
+    # ----------------------------------------------------------------- reuse
+    def rebind(self, scene: Scene) -> None:
+        """Point this built problem at ``scene``, a variant of the same topology
+        (:func:`woven_nlp.topology.topology_key` equal: only values read at solve time
+        differ), so that one build serves every variant of a study. Resets the scene
+        (also the model's, which fills p), the constant part of p and the rest state;
+        the next ``sweep(scene, problem=self)`` solves the rest state afresh (the
+        rest-length midpoints are cached by the values of p, so need no reset)."""
+        if topology_key(scene) != topology_key(self.scene):
+            raise ValueError(f"scene {scene.name!r} has another topology than the built "
+                             f"problem of {self.scene.name!r}: build a problem for it")
+        self.scene = self.model.scene = scene
+        self._p_constants = self.model.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
+        self.arc_lengths, self.rest_projection = np.zeros(2), np.zeros(2)
+
+    def _patch_function(self) -> ca.Function:
+        """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da, dx/da, dλ_g/da): the patch Newton's derivatives
+        in one call (kkt.KKT.solve_function for dx/da and dλ/da; built on first use)."""
+        if self._patch_derivatives is None:
+            m = self.model
+            x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+            lam = ca.MX.sym("lam_g", m.g.numel())
+            free, act = ca.MX.sym("free", m.x.numel()), ca.MX.sym("active", m.g.numel())
+            kappa, dk_dx, dk_da = m.curvature(x, p)
+            dx, dlam = self.kkt.solve_function(self._a_columns)(x, p, lam, free, act)
+            self._patch_derivatives = ca.Function(
+                "patch_derivatives", [x, p, lam, free, act],
+                [kappa, ca.mtimes(dk_dx, dx) + dk_da, -dlam[0, :] * FORCE_UNIT_N, dx, dlam,
+                 m.patch_derivative(x, p, lam)],
+                ["x", "p", "lam_g", "free", "active"],
+                ["kappa", "dkappa_da", "dN_da", "dx_da", "dlam_da", "dlda"])
+        return self._patch_derivatives
+
+    def _curvature_function(self) -> ca.Function:
+        """(x, p, λ_g) ↦ (κ, ∂𝓛/∂a): the patch curvature and the patch derivative of the
+        Lagrangian alone (a solve whose patch check needs no Newton step)."""
+        m = self.model
+        x, p = ca.MX.sym("x", m.x.numel()), ca.MX.sym("p", m.p.numel())
+        lam = ca.MX.sym("lam_g", m.g.numel())
+        return ca.Function("patch_curvature", [x, p, lam],
+                           [m.curvature(x, p)[0], m.patch_derivative(x, p, lam)],
+                           ["x", "p", "lam_g"], ["kappa", "dlda"])
+
+    @property
+    def distributed(self) -> bool:
+        return self.scene.contact.points > 1
+
+    def parameters(self, load_warp, load_weft, semi_axes, arc_lengths=None, targets=None):
+        s = self.arc_lengths if arc_lengths is None else arc_lengths
+        x0 = self.rest_projection if targets is None else targets
+        a = semi_axes if self.distributed else (0.0, 0.0)
+        p = self._p_constants.copy()
+        p[:8] = (load_warp, load_weft, a[0], a[1], s[0], s[1], x0[0], x0[1])
+        return p
+
+    # ----------------------------------------------------------------- solves
+    def evaluate(self, sol: Solution, p: np.ndarray) -> dict:
+        out = np.asarray(self._outputs(sol.x, p, sol.lam_g)).ravel().tolist()
+        return dict(zip(self._output_names, out))
+
+    def solve_nlp(self, p, x0, lam_x=None, lam_g=None, derivatives: bool = True) -> Solution:
+        """One NLP solve at fixed p: the active-set Newton step when warm, else IPOPT.
+        ``derivatives=False``: the Newton solve evaluates κ without the patch derivatives."""
+        if self.newton is not None and lam_g is not None:
+            sol = self.newton.solve(p, x0, lam_g, derivatives)
+            if sol is not None:
+                return sol
+        sol = self.solver.solve(p, x0, lam_x, lam_g)
+        return self.newton.polish(sol, p) if self.newton is not None else sol
+
+    def solve_increment(self, load_warp, load_weft, history):
+        """The next state of the path at this load: the joint Newton solve of x, λ and
+        the patch (woven_nlp.increment) from the extrapolated path, else
+        :meth:`solve_consistent` from the same extrapolation. Returns (sol, state or None)."""
+        inc = self.increment
+        if inc is not None:
+            z0 = inc.predicted(history, load_warp)
+            # compressions held at the Kawabata limit: those the last state's bound pushed
+            last = inc.held_guess(history[-1].solution)
+            state = self._joint_newton(load_warp, load_weft, z0,
+                                       increment=self._increment_holding(last))
+            if state is None and z0 is not None:
+                # failing that: none (a saturated one let go), or those predicted at the
+                # limit (a compression saturating)
+                second = () if last else inc.near_limit(z0)
+                if second != last:
+                    state = self._joint_newton(load_warp, load_weft, z0,
+                                               increment=self._increment_holding(second))
+            if state is not None:
+                return state.solution, state
+        start_state, start_axes = predicted_start(history, load_warp)
+        return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
+
+    def solve_from(self, load_warp, load_weft, stable: State):
+        """A solve at this load warm-started from ``stable`` alone (the bisection of the
+        branch end, woven_nlp.stability): the nested path, which follows the branch."""
+        return self.solve_consistent(load_warp, load_weft, stable.semi_axes, stable)
+
+    def _increment_holding(self, held: tuple[int, ...]) -> IncrementNewton:
+        """The joint Newton with these compressions held at their limit (built on first
+        use, ~0.15 s: only sweeps whose compressions saturate need one)."""
+        if not held:
+            return self.increment
+        inc = self._held_increments.get(held)
+        if inc is None:
+            inc = IncrementNewton(self, self.increment.tol, self.increment.patch_tol, held)
+            self._held_increments[held] = inc
+        return inc
+
+    def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None,
+                      increment: IncrementNewton | None = None) -> State | None:
+        """The joint Newton solve (woven_nlp.increment) from z0, as a State, or None."""
+        if z0 is None:
+            return None
+        p = self.parameters(load_warp, load_weft, (0.0, 0.0), arc_lengths, targets)
+        found = (increment or self.increment).solve(p, z0)
+        if found is None:
+            return None
+        sol, a, values, dlda, z = found
+        values = dict(zip(self._output_names, values))
+        if folded(values):
+            return None
+        return State(load_warp, load_weft, a, sol, values, dlda, 1, sol.iterations,
+                     sol.seconds, newton_point=z)
+
+
+    def solve_consistent(self, load_warp, load_weft, a_start, warm: State | None,
+                         arc_lengths=None, targets=None):
+        """Solve at one load with the patch size made consistent; None on failure."""
+        a = np.array(a_start, dtype=float)
+        x0 = warm.solution.x if warm else self.initial_guess()
+        lam_x = warm.solution.lam_x if warm else None
+        lam_g = warm.solution.lam_g if warm else None
+        iters, seconds = 0, 0.0
+        for it in range(1, self.settings.max_patch_iterations + 1):
+            p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
+            # the first solve is followed by a patch step, a re-solve mostly only by its check
+            sol = self.solve_nlp(p, x0, lam_x, lam_g, derivatives=it == 1)
+            iters += sol.iterations
+            seconds += sol.seconds
+            if not sol.success:
+                return sol, None
+            if sol.extras and "values" in sol.extras:  # evaluated with the solve, at this p
+                values = dict(zip(self._output_names, sol.extras["values"].ravel().tolist()))
+            else:
+                values = self.evaluate(sol, p)
+            if folded(values):
+                sol.success, sol.status = False, "Folded_Yarn"
+                return sol, None
+            x0, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
+            if not self.distributed:
+                # punctual: the ellipse is only reported; where Hertz has no
+                # solution it is reported as NaN and the row says why
+                try:
+                    a = self.hertz_semi_axes(values, sol.x, p, a)
+                except SweepError as exc:
+                    log.debug("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
+                    a = np.full(2, np.nan)
+                break
+            if values["reaction_N"] <= 0.0:
+                raise SweepError("the contact opened (N = 0): no Hertz patch to spread the "
+                                 "reaction over; use punctual contact for this scene")
+            try:
+                residual, step, derivs = self.patch_newton_step(sol, p, values, a)
+            except SweepError as exc:
+                sol.success, sol.status = False, f"No_Hertz_Ellipse ({exc})"
+                return sol, None
+            if np.all(np.abs(residual) <= self.settings.patch_tol * a):
+                break
+            # keep the patch positive: never more than halve a in one step
+            a_next = np.maximum(a + step, 0.5 * a)
+            if derivs is not None:  # first-order predictor of the re-solve: x + (dx/da) Δa
+                da = a_next - a
+                x0 = sol.x + np.asarray(derivs[0]) @ da
+                lam_g = sol.lam_g + np.asarray(derivs[1]) @ da
+            a = a_next
+        else:
+            sol.success, sol.status = False, "Patch_Size_Not_Consistent"
+            return sol, None
+        if not self.distributed:
+            dlda = np.zeros(2)
+        elif sol.extras and "dlda" in sol.extras:  # evaluated with the solve, at this p
+            dlda = np.asarray(sol.extras["dlda"]).ravel()
+        else:
+            dlda = np.asarray(self.model.patch_derivative(sol.x, p, sol.lam_g)).ravel()
+        state = State(load_warp, load_weft, a, sol, values, dlda, it, iters, seconds)
+        return sol, state
+
+
+    # ----------------------------------------------------------------- results
+    kind = "unit-cell"
+    reason = ""
+
+    def row_values(self, state: State) -> dict:
+        """The per-scene physics columns (results.unit_cell_row)."""
+        return unit_cell_row(self.scene, state, self.rest_projection)
+
+    def work_increment(self, prev: State, state: State) -> tuple[float, float]:
+        """Trapezoid increments of W_ext and W_patch for the whole scene (cells copies)."""
+        sc = self.scene
+        cells = sc.weave.warp_count * sc.weave.weft_count
+        v, pv = state.values, prev.values
+        w_ext = cells * (0.5 * (state.load_warp + prev.load_warp) * (v["du_warp_m"] - pv["du_warp_m"])
+                         + 0.5 * (state.load_weft + prev.load_weft) * (v["du_weft_m"] - pv["du_weft_m"]))
+        w_patch = cells * float(np.dot(0.5 * (state.dlda + prev.dlda),
+                                       state.semi_axes - prev.semi_axes))
+        return w_ext, w_patch
+

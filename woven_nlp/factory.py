@@ -1,0 +1,59 @@
+"""build_problem: the model and solvers of a scene in its domain, built once."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+from .cell_problem import Problem
+from .energy import build_unit_cell
+from .increment import IncrementNewton
+from .newton import ActiveSetNewton
+from .nlp import DEFAULT_TOL, Solver
+from .patch_problem import PatchProblem
+from .scene import Domain, Scene
+from .state import Settings
+
+
+def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: str = "ratio",
+                  newton: bool = True, settings: Settings | None = None, **solver_options):
+    """Model and solver of ``scene`` in its domain (domains.choose_domain), built once
+    (no rest state yet): a :class:`Problem` for the unit cell, a
+    :class:`woven_nlp.patch_problem.PatchProblem` for a patch.
+
+    ``settings``: the solvers' tolerances and iteration limits
+    (:class:`woven_nlp.state.Settings`; default: its defaults with KKT tolerance ``tol``).
+
+    ``compression_variable`` chooses the unit cell's compression unknown
+    (:func:`woven_nlp.energy.build_unit_cell`); ``newton`` enables the unit
+    cell's active-set Newton fast path (:mod:`woven_nlp.newton`, IPOPT the
+    fallback; False: every solve by IPOPT); ``solver_options`` go to
+    :class:`woven_nlp.nlp.Solver` (graph, jit, warm_start, IPOPT options).
+    """
+    from .domains import choose_domain
+
+    settings = settings or Settings(tol=tol)
+    tol = settings.tol
+    kind, reason = choose_domain(scene)
+    if kind != "unit-cell":
+        # the patch starts from the unit cell of the same scene under uniform load
+        uniform = dataclasses.replace(
+            scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
+            domain=Domain("unit-cell"))
+        cell = build_problem(uniform, settings=settings, **solver_options)
+        return PatchProblem(scene, kind, cell, settings=settings, reason=reason,
+                            newton=newton, **solver_options)
+    t0 = time.perf_counter()
+    model = build_unit_cell(scene, compression_variable)
+    solver = Solver(model, tol=tol, **solver_options)
+    problem = Problem(scene, model, solver, settings=settings)
+    if newton:
+        problem.newton = ActiveSetNewton(
+            model, tol, outputs=problem._outputs,
+            derivatives=problem._patch_function() if problem.distributed else None,
+            light=problem._curvature_function() if problem.distributed else None)
+        problem.increment = IncrementNewton(problem, settings.tol, settings.patch_tol)
+    problem.build_seconds = time.perf_counter() - t0
+    problem.reason = reason
+    return problem
+

@@ -1,0 +1,116 @@
+"""The sweep loop: increments, step cutting, the branch end under compression, works.
+
+Every reported row is a converged equilibrium (the module docstring of
+:mod:`woven_nlp.loadpath` describes the path). The loop is the same for every
+domain: the unit cell's :class:`woven_nlp.cell_problem.Problem`, a patch's
+:class:`woven_nlp.patch_problem.PatchProblem`.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+
+from . import stability
+from .factory import build_problem
+from .limits import sweep_loads
+from .nlp import DEFAULT_TOL
+from .results import SweepResult
+from .scene import Scene
+from .state import Settings, State
+
+log = logging.getLogger(__name__)
+
+
+def _progress(k, steps, load, stream):
+    if stream is not None:
+        stream.write(f"\r  increment {k}/{steps}  P_warp = {load:.4g} N ")
+        stream.flush()
+
+
+def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = None,
+          problem=None, loads=None,
+          settings: Settings | None = None) -> SweepResult:
+    """Solve the scene's load path; every reported row is a converged equilibrium.
+
+    ``loads`` (optional) replaces the path k·ΔP by explicit warp loads
+    (the first must be 0). ``progress``: a progress line on stderr (default:
+    when stderr is a terminal and the sweep is long). ``settings``: the solvers'
+    tolerances (:class:`woven_nlp.state.Settings`) of the problem built here.
+    """
+    loads = sweep_loads(scene, loads, tol)  # checked before any build (woven_nlp.limits)
+    problem = problem or build_problem(scene, tol=tol, settings=settings)
+    t_start = time.perf_counter()  # the sweep's own time; the build is problem.build_seconds
+    sc = scene
+    alpha = sc.load.biaxial_ratio
+    # progress line: asked for, or by default on a terminal once the sweep has run 1 s
+    stream = sys.stderr if (progress or (progress is None and sys.stderr.isatty())) else None
+    show_after = 0.0 if progress else 1.0
+
+    rest = problem.solve_rest()
+    result = SweepResult(scene=sc, arc_lengths_m=problem.arc_lengths.copy(),
+                         rest_projection_m=problem.rest_projection.copy(),
+                         build_seconds=problem.build_seconds, domain=problem.kind)
+    result.add(rest, works=(0.0, 0.0), physics=problem.row_values(rest))
+    history = [rest]
+    w_ext, w_patch = 0.0, 0.0
+
+    def accept(state: State):
+        nonlocal w_ext, w_patch
+        d_ext, d_patch = problem.work_increment(history[-1], state)
+        w_ext += d_ext
+        w_patch += d_patch
+        history.append(state)
+
+    try:  # SIGINT / SIGTERM: keep the converged rows, marked (results.SweepResult.interrupt)
+        for k, target in enumerate(loads[1:], start=1):
+            if time.perf_counter() - t_start >= show_after:
+                _progress(k, len(loads) - 1, target, stream)
+            start = history[-1].load_warp
+            step = target - start
+            cuts, load = 0, start
+            failure = None
+            iters = patch_iters = 0
+            seconds = 0.0
+            while load != target:
+                trial = target if abs(step) >= abs(target - load) else load + step
+                sol, state = problem.solve_increment(trial, alpha * trial, history)
+                iters += sol.iterations
+                seconds += sol.seconds
+                if state is not None and stability.compressed(trial, alpha * trial):
+                    # compression: a state that is unstable or has lost contact ends the branch
+                    why = stability.inadmissibility(problem, state)
+                    if why:
+                        state, sol.status = None, why
+                if state is None:
+                    if cuts >= problem.settings.max_cuts:
+                        failure = (trial, sol.status)
+                        break
+                    cuts += 1
+                    step *= 0.5
+                    log.info("increment %d: %s at P = %.6g N, halving the step", k,
+                             sol.status, trial)
+                    continue
+                patch_iters += state.patch_iterations
+                accept(state)
+                load = trial
+            if failure is not None and stability.compressed(failure[0], alpha * failure[0]):
+                end = stability.locate_branch_end(problem, history[-1], failure[0], alpha)
+                if end is not None:
+                    result.stop(end.message, end.critical_load_N)
+                    break
+            if failure is not None:
+                result.stop(f"no converged equilibrium ({failure[1]}) at P_warp = {failure[0]:.6g} N "
+                            f"after {problem.settings.max_cuts} step halvings; rows up to "
+                            f"P_warp = {result.rows[-1]['load_warp_N']:.6g} N kept", failure[0])
+                break
+            state = history[-1]
+            state.iterations, state.patch_iterations, state.seconds = iters, patch_iters, seconds
+            result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
+    except KeyboardInterrupt as exc:
+        result.interrupt(exc, target)
+    if stream is not None and time.perf_counter() - t_start >= show_after:
+        stream.write("\n")
+    result.wall_seconds = time.perf_counter() - t_start
+    return result
