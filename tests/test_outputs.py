@@ -216,10 +216,12 @@ def test_a_stopped_sweep_names_the_last_row_it_kept():
     sub-steps are not rows, so the message names the last row (10 N), not the last
     converged sub-step (11.875 N)."""
     from woven_nlp.loadpath import build_problem
+    from woven_nlp.state import Settings
 
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 12})
-    problem = build_problem(sc)
+    # the increment loop: the compiled path (Settings.compiled_path) calls no solve_increment
+    problem = build_problem(sc, settings=Settings(compiled_path=False))
     solve = problem.solve_increment
 
     def fails_above_12(load_warp, load_weft, history):

@@ -139,10 +139,12 @@ def test_api_sweep_interrupted_keeps_the_converged_rows(tmp_path):
     from woven_nlp import presets
     from woven_nlp.loadpath import build_problem, sweep
     from woven_nlp.results import Interrupted
+    from woven_nlp.state import Settings
 
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 5, "discretization.segments_per_half_wave": 12})
-    problem = build_problem(sc)
+    # the increment loop: the compiled path (Settings.compiled_path) calls no solve_increment
+    problem = build_problem(sc, settings=Settings(compiled_path=False))
     solve, calls = problem.solve_increment, []
 
     def interrupted_third(*args, **kwargs):

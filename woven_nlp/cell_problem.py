@@ -19,9 +19,11 @@ import numpy as np
 
 from .cell_hertz import CellHertz
 from .cell_rest import CellRest
+from .cell_rows import path_rows
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell
 from .increment import IncrementNewton
 from .kkt import KKT
+from .load_chain import LoadChain
 from .newton import ActiveSetNewton
 from .nlp import Solution, Solver
 from .predictor import predicted_start
@@ -76,6 +78,10 @@ class Problem(CellHertz, CellRest):
         self._l0_params = sorted({int(c) for o in range(f.n_out())
                                   for c in f.jac_sparsity(o, 0).get_col()})
         self._midpoints = (None, None)
+        #: the compiled load paths (woven_nlp.load_chain) by held compressions
+        self._load_chains: dict[tuple[int, ...], LoadChain] = {}
+        #: increments the last sweep solved by the compiled path (solve_path)
+        self.compiled_increments = 0
 
     # ----------------------------------------------------------------- reuse
     def rebind(self, scene: Scene) -> None:
@@ -169,6 +175,31 @@ class Problem(CellHertz, CellRest):
                 return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)
         return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
+
+    def solve_path(self, loads_warp_N, loads_weft_N, history: list[State],
+                   works: tuple[float, float]) -> tuple[list[State], list[dict]]:
+        """The increments at these loads after the converged states ``history`` by
+        compiled calls (woven_nlp.load_chain), with the compressions held that the last
+        state's bound pushes (IncrementNewton.held_guess), as far as they verify: their
+        states and rows (woven_nlp.cell_rows, the works continued from ``works``).
+        Empty without the joint Newton or with ``settings.compiled_path`` off."""
+        if self.increment is None or not self.settings.compiled_path or len(loads_warp_N) == 0:
+            return [], []
+        held = self.increment.held_guess(history[-1].solution)
+        chain = self._load_chains.get(held)
+        if chain is None:
+            chain = self._load_chains[held] = LoadChain(self._increment_holding(held))
+        base = self.parameters(0.0, 0.0, (0.0, 0.0))
+        p = np.repeat(base[:, None], len(loads_warp_N), axis=1)
+        p[0], p[1] = loads_warp_N, loads_weft_N
+        states, arrays = chain.run(loads_warp_N, loads_weft_N, p, history)
+        if not states:
+            return [], []
+        n = len(states)
+        rows = path_rows(self.scene, self._output_names, arrays, loads_warp_N[:n],
+                         loads_weft_N[:n], history[-1], works, self.arc_lengths,
+                         self.rest_projection)
+        return states, rows
 
     def solve_from(self, load_warp, load_weft, stable: State):
         """A solve at this load warm-started from ``stable`` alone (the bisection of the

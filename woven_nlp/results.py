@@ -195,12 +195,24 @@ class SweepResult:
             else f"yarn strain over {100 * YARN_STRAIN_LIMIT:g} %",
         })
         if row["validity"] and not any(r["validity"] for r in self.rows):
-            log.warning("%s: from P_warp = %.6g N the yarn strain (%.3g %%) is over %g %%, "
-                        "beyond the linear-elastic yarn of fixed section the model assumes; "
-                        "such rows are flagged in the validity column", self.scene.name,
-                        state.load_warp, 100 * row["yarn_strain_max"], 100 * YARN_STRAIN_LIMIT)
+            self._warn_validity(row)
         self.rows.append({c: row[c] for c in COLUMNS})
         self.states.append(state)
+
+    def extend(self, states: list, rows: list[dict]) -> None:
+        """Rows computed together (woven_nlp.cell_rows.path_rows, the same columns as
+        :meth:`add`), one per state."""
+        flagged = next((r for r in rows if r["validity"]), None)
+        if flagged is not None and not any(r["validity"] for r in self.rows):
+            self._warn_validity(flagged)
+        self.rows.extend(rows)
+        self.states.extend(states)
+
+    def _warn_validity(self, row: dict) -> None:
+        log.warning("%s: from P_warp = %.6g N the yarn strain (%.3g %%) is over %g %%, "
+                    "beyond the linear-elastic yarn of fixed section the model assumes; "
+                    "such rows are flagged in the validity column", self.scene.name,
+                    row["load_warp_N"], 100 * row["yarn_strain_max"], 100 * YARN_STRAIN_LIMIT)
 
     def stop(self, message: str, load: float) -> None:
         """The sweep ended before its last load: the rows so far are kept, the last one

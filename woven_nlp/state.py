@@ -19,7 +19,10 @@ class Settings:
     ``tol``: IPOPT's and the Newton solves' KKT tolerance (the scaled NLP);
     ``patch_tol``: relative tolerance of the patch sizes, |a − a_Hertz| ≤ patch_tol·a;
     ``rest_tol``: relative tolerance of the rest spacings, |X(S) − spacing| ≤ rest_tol·spacing;
-    the iteration limits of those two fixed points, and the step halvings of a sweep.
+    the iteration limits of those two fixed points, and the step halvings of a sweep;
+    ``compiled_path``: the unit cell's increments first by one compiled call over the
+    whole path (woven_nlp.load_chain), the per-increment loop from the first increment
+    that call does not verify (False: the loop for every increment).
     """
 
     tol: float = DEFAULT_TOL
@@ -28,6 +31,7 @@ class Settings:
     max_patch_iterations: int = 60
     max_rest_iterations: int = 60
     max_cuts: int = 5
+    compiled_path: bool = True
 
 
 def folded(values: dict) -> bool:

@@ -12,6 +12,8 @@ import logging
 import sys
 import time
 
+import numpy as np
+
 from . import stability
 from .factory import build_problem
 from .limits import sweep_loads
@@ -27,6 +29,46 @@ def _progress(k, steps, load, stream):
     if stream is not None:
         stream.write(f"\r  increment {k}/{steps}  P_warp = {load:.4g} N ")
         stream.flush()
+
+
+#: Increments per compiled-path call of the sweep (a progress line and an interrupt
+#: between calls; a call that fails early wastes no more than its increments).
+PATH_BLOCK = 100
+
+
+def _compiled_prefix(problem, loads, first, alpha, history, result,
+                     works: tuple[float, float], report) -> tuple[int, tuple[float, float]]:
+    """Solve the increments from ``loads[first]`` on by the compiled path
+    (Problem.solve_path, PATH_BLOCK at a time, ``report(k)`` after each) as far as it
+    verifies them and as far as they are admissible under compression (the loop's
+    check, woven_nlp.stability); add them to ``history`` and ``result``. Returns the
+    index in ``loads`` of the first increment left to the loop and the works
+    (W_ext, W_patch) up to it."""
+    if not hasattr(problem, "solve_path"):  # a patch: the loop solves every increment
+        return first, works
+    targets = np.asarray(loads[first:], float)
+    repeated = np.flatnonzero(np.diff(np.asarray(loads[first - 1:], float)) == 0.0)
+    if repeated.size:  # a load equal to the last is the loop's (it keeps the last state)
+        targets = targets[:repeated[0]]
+    done = 0
+    while done < len(targets):
+        block = targets[done:done + PATH_BLOCK]
+        states, rows = problem.solve_path(block, alpha * block, history, works)
+        for i, state in enumerate(states):
+            if (stability.compressed(state.load_warp, state.load_weft)
+                    and stability.inadmissibility(problem, state)):
+                states, rows = states[:i], rows[:i]
+                break
+        if states:
+            result.extend(states, rows)
+            history.extend(states)
+            problem.compiled_increments += len(states)
+            works = (rows[-1]["work_external_J"], rows[-1]["work_patch_J"])
+            done += len(states)
+        if len(states) < len(block):
+            break
+        report(first + done)
+    return first + done, works
 
 
 def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = None,
@@ -63,8 +105,21 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         w_patch += d_patch
         history.append(state)
 
+    def report(k):
+        if k < len(loads) and time.perf_counter() - t_start >= show_after:
+            _progress(k, len(loads) - 1, loads[k], stream)
+
+    target, k = (loads[1] if len(loads) > 1 else 0.0), 1
+    problem.compiled_increments = 0
     try:  # SIGINT / SIGTERM: keep the converged rows, marked (results.SweepResult.interrupt)
-        for k, target in enumerate(loads[1:], start=1):
+        while k < len(loads):
+            # the unit cell: as far as the compiled path goes; the loop takes the increment
+            # it leaves, then the compiled path again
+            k, (w_ext, w_patch) = _compiled_prefix(problem, loads, k, alpha, history, result,
+                                                   (w_ext, w_patch), report)
+            if k == len(loads):
+                break
+            target = loads[k]
             if time.perf_counter() - t_start >= show_after:
                 _progress(k, len(loads) - 1, target, stream)
             start = history[-1].load_warp
@@ -108,6 +163,7 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
             state = history[-1]
             state.iterations, state.patch_iterations, state.seconds = iters, patch_iters, seconds
             result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
+            k += 1
     except KeyboardInterrupt as exc:
         result.interrupt(exc, target)
     if stream is not None and time.perf_counter() - t_start >= show_after:
