@@ -104,7 +104,7 @@ class CellRest:
                 sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio))
         self._a_guess = a
         self.arc_lengths = s
-        slope = np.ones(2)
+        slope = np.eye(2)  # J ≈ dX/dS, the projections' response to the arc lengths
         warm, prev = None, None
         for it in range(1, self.settings.max_rest_iterations + 1):
             self._check_patch_fits(a, s)
@@ -115,12 +115,18 @@ class CellRest:
             resid = targets - x
             if np.all(np.abs(resid) <= self.settings.rest_tol * targets):
                 break
-            if prev is not None:
+            if prev is not None:  # Broyden's update of J ≈ dX/dS by the last secant
                 ds, dx = s - prev[0], x - prev[1]
-                ok = np.abs(ds) > 0
-                slope[ok] = np.where(np.abs(dx[ok] / ds[ok]) > 0.1, dx[ok] / ds[ok], slope[ok])
+                if ds @ ds > 0.0:
+                    slope = slope + np.outer(dx - slope @ ds, ds) / (ds @ ds)
             prev = (s.copy(), x)
-            s = s + resid / slope
+            try:
+                step = np.linalg.solve(slope, resid)
+            except np.linalg.LinAlgError:
+                step = np.full(2, np.nan)
+            if not np.all(np.isfinite(step)):  # a singular secant: start again from J = I
+                slope, step = np.eye(2), resid
+            s = s + step
             a, warm = state.semi_axes, state
         else:
             raise SweepError("rest state: the spacings were not reached "
