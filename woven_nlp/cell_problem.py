@@ -176,6 +176,14 @@ class Problem(CellHertz, CellRest):
         start_state, start_axes = predicted_start(history, load_warp)
         return self.solve_consistent(load_warp, load_weft, start_axes, start_state)
 
+    def load_chain(self, held: tuple[int, ...] = ()) -> LoadChain:
+        """The compiled load path with these compressions held (built on first use)."""
+        increment = self._increment_holding(held)
+        chain = self._load_chains.get(held)
+        if chain is None or chain.increment is not increment:  # built, or built again
+            chain = self._load_chains[held] = LoadChain(increment)
+        return chain
+
     def solve_path(self, loads_warp_N, loads_weft_N, history: list[State],
                    works: tuple[float, float]) -> tuple[list[State], list[dict]]:
         """The increments at these loads after the converged states ``history`` by
@@ -185,10 +193,7 @@ class Problem(CellHertz, CellRest):
         Empty without the joint Newton or with ``settings.compiled_path`` off."""
         if self.increment is None or not self.settings.compiled_path or len(loads_warp_N) == 0:
             return [], []
-        held = self.increment.held_guess(history[-1].solution)
-        chain = self._load_chains.get(held)
-        if chain is None:
-            chain = self._load_chains[held] = LoadChain(self._increment_holding(held))
+        chain = self.load_chain(self.increment.held_guess(history[-1].solution))
         base = self.parameters(0.0, 0.0, (0.0, 0.0))
         p = np.repeat(base[:, None], len(loads_warp_N), axis=1)
         p[0], p[1] = loads_warp_N, loads_weft_N

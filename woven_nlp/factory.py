@@ -53,6 +53,8 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
             derivatives=problem._patch_function() if problem.distributed else None,
             light=problem._curvature_function() if problem.distributed else None)
         problem.increment = IncrementNewton(problem, settings.tol, settings.patch_tol)
+        if settings.compiled_path:
+            problem.load_chain()
     problem.build_seconds = time.perf_counter() - t0
     problem.reason = reason
     return problem

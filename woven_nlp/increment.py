@@ -52,6 +52,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from .compiled_code import compiled
 from .contact import hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, PARAMETERS
 from .kkt import MULTIPLIER_ACTIVE_TOL
@@ -238,6 +239,8 @@ class IncrementNewton:
         zh, ph = np.zeros(self.nz), np.zeros(p.numel())
         self._hessian = (_bound(hessian, [zh, ph]), zh, ph,
                          (np.asarray(rows), np.asarray(cols)), np.zeros((nx, nx)))
+        if problem.settings.compiled_code:  # C code where a compiler is found
+            check, schur, outputs = (compiled(f) or f for f in (check, schur, outputs))
         self._z, self._p = np.zeros(self.nz), np.zeros(p.numel())
         self._check = _bound(check, [self._z, self._p])
         self._step = _bound(step, [self._z, self._p])

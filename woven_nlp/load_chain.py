@@ -72,6 +72,8 @@ class LoadChain:
     """The compiled path of one :class:`IncrementNewton` (module docstring)."""
 
     def __init__(self, increment: IncrementNewton, points: int = PREDICTOR_POINTS):
+        """The chain calls the increment's functions (its step, check and outputs: C
+        code where the problem asks for it, woven_nlp.compiled_code)."""
         self.increment, self.points = increment, points
         inc = increment
         nz, lay = inc.nz, inc._layout

@@ -22,7 +22,9 @@ class Settings:
     the iteration limits of those two fixed points, and the step halvings of a sweep;
     ``compiled_path``: the unit cell's increments first by one compiled call over the
     whole path (woven_nlp.load_chain), the per-increment loop from the first increment
-    that call does not verify (False: the loop for every increment).
+    that call does not verify (False: the loop for every increment); ``compiled_code``:
+    that call as C code built by the system's C compiler (woven_nlp.compiled_code: some
+    seconds once per topology and machine, then cached; for studies of many variants).
     """
 
     tol: float = DEFAULT_TOL
@@ -32,6 +34,7 @@ class Settings:
     max_rest_iterations: int = 60
     max_cuts: int = 5
     compiled_path: bool = True
+    compiled_code: bool = False
 
 
 def folded(values: dict) -> bool:

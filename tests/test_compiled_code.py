@@ -1,0 +1,68 @@
+"""Settings.compiled_code: the joint Newton's functions as C code (woven_nlp.compiled_code).
+
+Reference: the same sweep in CasADi's virtual machine. The C code performs the
+same floating-point operations in the same order (-O1, no -ffast-math, no
+contraction into fused multiply-adds on the baseline instruction set), so the rows
+agree exactly, not to a tolerance.
+"""
+
+import logging
+
+import pytest
+
+import woven_nlp.compiled_code
+from woven_nlp import presets
+from woven_nlp.compiled_code import compiler
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.results import COLUMNS, TIMING_COLUMNS
+from woven_nlp.state import Settings
+
+SCENE = presets.get("glass-case1").with_values({
+    "contact.points": 1, "load.steps": 6, "discretization.segments_per_half_wave": 12})
+NAMES = ("check", "schur_step", "outputs")
+
+
+def rows(result):
+    return [{c: r[c] for c in COLUMNS if c not in TIMING_COLUMNS} for r in result.rows]
+
+
+def is_c_code(problem) -> bool:
+    return all(problem.increment.functions[n].is_a("External") for n in NAMES)
+
+
+@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+def test_compiled_code_gives_the_virtual_machines_rows_and_is_built_once(tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("WOVEN_NLP_CACHE", str(cache))
+    reference = sweep(SCENE, problem=build_problem(SCENE), progress=False)
+    problem = build_problem(SCENE, settings=Settings(compiled_code=True))
+    assert is_c_code(problem)
+    libraries = sorted(cache.iterdir())
+    assert [p.suffix for p in libraries] == [".so"] * 3  # no partial file left
+    result = sweep(SCENE, problem=problem, progress=False)
+    assert problem.compiled_increments == len(result) - 1
+    assert rows(result) == rows(reference)
+    # built again: the libraries are loaded from the cache, the compiler is not run
+    stamps = [p.stat().st_mtime_ns for p in libraries]
+
+    def no_compile(*args, **kwargs):
+        raise AssertionError("compiled again")
+
+    monkeypatch.setattr(woven_nlp.compiled_code.subprocess, "run", no_compile)
+    again = build_problem(SCENE, settings=Settings(compiled_code=True))
+    assert is_c_code(again)
+    assert [p.stat().st_mtime_ns for p in sorted(cache.iterdir())] == stamps
+    assert rows(sweep(SCENE, problem=again, progress=False)) == rows(reference)
+
+
+def test_a_failing_compiler_leaves_the_virtual_machine(tmp_path, monkeypatch, caplog):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("WOVEN_NLP_CACHE", str(cache))
+    monkeypatch.setenv("CC", "false")  # exits 1 without writing anything
+    with caplog.at_level(logging.WARNING, logger="woven_nlp.compiled_code"):
+        problem = build_problem(SCENE, settings=Settings(compiled_code=True))
+    assert not is_c_code(problem)
+    assert all(f"compiling increment_{n} failed" in caplog.text for n in NAMES)
+    assert not cache.exists() or list(cache.iterdir()) == []
+    reference = sweep(SCENE, problem=build_problem(SCENE), progress=False)
+    assert rows(sweep(SCENE, problem=problem, progress=False)) == rows(reference)
