@@ -82,6 +82,8 @@ class Problem(CellHertz, CellRest):
         self._load_chains: dict[tuple[int, ...], LoadChain] = {}
         #: increments the last sweep solved by the compiled path (solve_path)
         self.compiled_increments = 0
+        #: what a variant must share with the built scene (rebind)
+        self._topology = topology_key(self.scene)
 
     # ----------------------------------------------------------------- reuse
     def rebind(self, scene: Scene) -> None:
@@ -91,7 +93,8 @@ class Problem(CellHertz, CellRest):
         (also the model's, which fills p), the constant part of p and the rest state;
         the next ``sweep(scene, problem=self)`` solves the rest state afresh (the
         rest-length midpoints are cached by the values of p, so need no reset)."""
-        if topology_key(scene) != topology_key(self.scene):
+        key = topology_key(scene)
+        if key != self._topology:
             raise ValueError(f"scene {scene.name!r} has another topology than the built "
                              f"problem of {self.scene.name!r}: build a problem for it")
         self.scene = self.model.scene = scene
