@@ -1,6 +1,7 @@
 """Study throughput: variants per second per core, worker scaling, Dask against the pool.
 
     OPENBLAS_NUM_THREADS=1 python scripts/bench_study.py [--variants N] [--repeat R] [--smoke]
+                                                         [--compiled-code]
 
 glass-case1 on the unit cell, punctual, default mesh (96 segments), 101 load
 points (100 increments), the warp's bending stiffness varied (one topology):
@@ -8,6 +9,10 @@ points (100 increments), the warp's bending stiffness varied (one topology):
 1. throughput after the build: N variants solved in this process on one built
    problem (woven_nlp.study.worker.run_variant, the problem rebound per variant),
    variants/s per core; target >= 100;
+   and the engine's part alone: each variant rebound to one built problem and swept
+   (Problem.rebind, then sweep with the study's loads), in CasADi's virtual machine
+   and, with ``--compiled-code``, with the joint Newton as C code
+   (Settings.compiled_code; compiled once into the cache before the timing);
 2. the same study by ``run_study`` on 1 and on 2 worker processes (each worker
    builds once), wall time and speed-up; target >= 1.7;
 3. a Dask LocalCluster of 2 worker processes (one thread each) against the
@@ -29,7 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from woven_nlp.loadpath import sweep
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.state import Settings
 from woven_nlp.study import default_executor, loads_study, run_study
 from woven_nlp.study.outputs import sweep_loads
 from woven_nlp.study.sampling import variants
@@ -90,6 +96,28 @@ def throughput(study, repeat: int) -> dict:
             "sweep_s": min(bare) / n}
 
 
+def engine_throughput(study, repeat: int, compiled_code: bool) -> dict:
+    """Variants per second of rebind + sweep on one built problem (one core), the best
+    of ``repeat`` passes; the build (and any compile) before the timing."""
+    todo = variants(study)
+    scenes = [study.scene.with_values(v) for v in todo]
+    problem = build_problem(scenes[0], tol=1e-10,
+                            settings=Settings(tol=1e-10, compiled_code=compiled_code))
+    loads = sweep_loads(scenes[0], study.outputs)
+    sweep(scenes[0], problem=problem, loads=loads, progress=False)
+    passes = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for scene in scenes[1:]:
+            problem.rebind(scene)
+            result = sweep(scene, problem=problem, loads=loads, progress=False)
+            assert result.complete, result.stopped
+        passes.append(time.perf_counter() - t0)
+    n = len(scenes) - 1
+    return {"variants": n, "seconds": min(passes), "per_s": n / min(passes),
+            "compiled": problem.compiled_increments == len(loads) - 1}
+
+
 def timed_run(study, executor=None, workers=None, repeat: int = 1) -> tuple[float, object]:
     """(wall time, run) of the fastest of ``repeat`` runs (each into a fresh folder)."""
     best = None
@@ -124,6 +152,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--smoke", action="store_true", help="a tiny run (the test)")
     ap.add_argument("--repeat", type=int, default=3, help="runs of each measurement (best kept)")
     ap.add_argument("--profile-lines", type=int, default=25)
+    ap.add_argument("--compiled-code", action="store_true",
+                    help="also the engine with the joint Newton as C code (Settings.compiled_code)")
     args = ap.parse_args(argv)
     n = 6 if args.smoke else args.variants
     repeat = 1 if args.smoke else args.repeat
@@ -134,6 +164,12 @@ def main(argv=None) -> dict:
           f"{1e3 * tp['seconds'] / tp['variants']:.2f} ms each, of which the bare sweep "
           f"{1e3 * tp['sweep_s']:.2f} ms; build and first variant {tp['first_s']:.3f} s); "
           "target >= 100")
+    engine = {}
+    for code in (False, True) if args.compiled_code else (False,):
+        eng = engine[("virtual machine", "C code")[code]] = engine_throughput(study, repeat, code)
+        print(f"  the engine alone (rebind + sweep, {'C code' if code else 'virtual machine'}): "
+              f"{eng['per_s']:.1f} variants/s per core ({1e3 * eng['seconds'] / eng['variants']:.2f}"
+              f" ms each, every increment on the compiled path: {eng['compiled']}); target >= 100")
     big = make_study(n, args.smoke)
     serial_s, serial = timed_run(big, workers=1, repeat=repeat)
     pool, close = default_executor(workers=2)
@@ -147,7 +183,7 @@ def main(argv=None) -> dict:
           f"target >= 1.7; the workers' CPU time {serial.cpu_seconds:.3f} s and "
           f"{pooled.cpu_seconds:.3f} s (CPU / wall {serial.cpu_seconds / serial_s:.2f} and "
           f"{pooled.cpu_seconds / pool_s:.2f}: below 1 and 2, the workers waited for a core)")
-    figures = {"throughput": tp, "serial_s": serial_s, "pool_s": pool_s,
+    figures = {"throughput": tp, "engine": engine, "serial_s": serial_s, "pool_s": pool_s,
                "failed": serial.failed + pooled.failed}
     try:
         import distributed

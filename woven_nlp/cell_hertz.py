@@ -9,6 +9,7 @@ model, settings and KKT; it imports no problem module).
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -16,6 +17,8 @@ import numpy as np
 from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .nlp import Solution
 from .state import SweepError
+
+log = logging.getLogger(__name__)
 
 
 class CellHertz:
@@ -149,6 +152,15 @@ class CellHertz:
                 f_trial = residual(trial)
             a, f = trial, f_trial
         raise SweepError(f"the reported Hertz ellipse did not converge at N = {n:.6g} N")
+
+    def reported_semi_axes(self, values: dict, x, p, guess, load_warp: float) -> np.ndarray:
+        """Punctual contact: :meth:`hertz_semi_axes` of a solved state, or NaN where Hertz
+        has no solution (the row says why)."""
+        try:
+            return self.hertz_semi_axes(values, x, p, guess)
+        except SweepError as exc:
+            log.debug("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
+            return np.full(2, np.nan)
 
     def patch_newton_step(self, sol: Solution, p, values, a):
         """Newton step on F(a) = a_Hertz(N(a), κ(a)) − a, derivatives by the KKT.

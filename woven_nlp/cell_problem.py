@@ -242,6 +242,20 @@ class Problem(CellHertz, CellRest):
                      sol.seconds, newton_point=z)
 
 
+    def _checked_values(self, sol: Solution, p) -> dict | None:
+        """The outputs of a successful solve at p; None for a failed solve or a folded
+        yarn (then its status says so)."""
+        if not sol.success:
+            return None
+        if sol.extras and "values" in sol.extras:  # evaluated with the solve, at this p
+            values = dict(zip(self._output_names, sol.extras["values"].ravel().tolist()))
+        else:
+            values = self.evaluate(sol, p)
+        if folded(values):
+            sol.success, sol.status = False, "Folded_Yarn"
+            return None
+        return values
+
     def solve_consistent(self, load_warp, load_weft, a_start, warm: State | None,
                          arc_lengths=None, targets=None):
         """Solve at one load with the patch size made consistent; None on failure."""
@@ -254,26 +268,13 @@ class Problem(CellHertz, CellRest):
             p = self.parameters(load_warp, load_weft, a, arc_lengths, targets)
             # the first solve is followed by a patch step, a re-solve mostly only by its check
             sol = self.solve_nlp(p, x0, lam_x, lam_g, derivatives=it == 1)
-            iters += sol.iterations
-            seconds += sol.seconds
-            if not sol.success:
-                return sol, None
-            if sol.extras and "values" in sol.extras:  # evaluated with the solve, at this p
-                values = dict(zip(self._output_names, sol.extras["values"].ravel().tolist()))
-            else:
-                values = self.evaluate(sol, p)
-            if folded(values):
-                sol.success, sol.status = False, "Folded_Yarn"
+            iters, seconds = iters + sol.iterations, seconds + sol.seconds
+            values = self._checked_values(sol, p)
+            if values is None:
                 return sol, None
             x0, lam_x, lam_g = sol.x, sol.lam_x, sol.lam_g
-            if not self.distributed:
-                # punctual: the ellipse is only reported; where Hertz has no
-                # solution it is reported as NaN and the row says why
-                try:
-                    a = self.hertz_semi_axes(values, sol.x, p, a)
-                except SweepError as exc:
-                    log.debug("no Hertz ellipse at P_warp = %.6g N: %s", load_warp, exc)
-                    a = np.full(2, np.nan)
+            if not self.distributed:  # punctual: the ellipse is only reported
+                a = self.reported_semi_axes(values, sol.x, p, a, load_warp)
                 break
             if values["reaction_N"] <= 0.0:
                 raise SweepError("the contact opened (N = 0): no Hertz patch to spread the "
