@@ -13,6 +13,7 @@ A mixin of :class:`woven_nlp.cell_problem.Problem` (it imports no problem module
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -22,6 +23,10 @@ from .contact import crossed_yarn_ellipse
 from .energy import FORCE_UNIT_N
 from .kawabata import compression_from_force
 from .state import State, SweepError
+
+#: the starting arc length of a half-wave (a 4001-point quadrature: a study's variants
+#: mostly share their spacings and diameters)
+_sinusoid_arc = functools.lru_cache(maxsize=64)(sinusoid_arc_length)
 
 
 class CellRest:
@@ -82,8 +87,8 @@ class CellRest:
         sc = self.scene
         targets = np.array([sc.weave.weft_spacing_m, sc.weave.warp_spacing_m])
         rises = np.array([sc.warp.diameter_m, sc.weft.diameter_m])
-        s = np.array([sinusoid_arc_length(targets[0], rises[0]),
-                      sinusoid_arc_length(targets[1], rises[1])])
+        s = np.array([_sinusoid_arc(float(targets[0]), float(rises[0])),
+                      _sinusoid_arc(float(targets[1]), float(rises[1]))])
         # Beam estimate of the interlacing force: a half-wave with level ends
         # rises h = (N/2) s³ / (12 B) under the crossing shear N/2.
         compliance = targets**3 / (24.0 * np.array([sc.warp.bending_stiffness_Nm2,

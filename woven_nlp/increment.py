@@ -234,11 +234,13 @@ class IncrementNewton:
                         "lam_x": slice(nx + 7 + k, 2 * nx + 7 + k)}
 
         # H = ∇²ₓ𝓛 at x(y), for hessian_is_positive_definite (own buffers: not in a solve)
+        # and its inertia by a sparse LDLᵀ (the pattern's symbolic factorisation once)
         hessian = ca.Function("increment_hessian", [z, p], [hess])
-        rows, cols = hessian.sparsity_out(0).get_triplet()
         zh, ph = np.zeros(self.nz), np.zeros(p.numel())
-        self._hessian = (_bound(hessian, [zh, ph]), zh, ph,
-                         (np.asarray(rows), np.asarray(cols)), np.zeros((nx, nx)))
+        pattern = hessian.sparsity_out(0)
+        inertia = ca.Linsol("increment_hessian_inertia", "ldl", pattern)
+        inertia.sfact(ca.DM(pattern, 1.0))
+        self._hessian = (_bound(hessian, [zh, ph]), zh, ph, pattern, inertia)
         if problem.settings.compiled_code:  # C code where a compiler is found
             check, schur, outputs = (compiled(f) or f for f in (check, schur, outputs))
         self._z, self._p = np.zeros(self.nz), np.zeros(p.numel())
@@ -265,22 +267,21 @@ class IncrementNewton:
         return ca.vertcat(*kappa)
 
     def hessian_is_positive_definite(self, p: np.ndarray, z: np.ndarray) -> bool:
-        """Whether H = ∇²ₓ𝓛 at z is positive definite (dense Cholesky).
+        """Whether H = ∇²ₓ𝓛 at z is positive definite: every pivot of its sparse LDLᵀ
+        (fill-reducing order, no pivoting) positive, which holds iff every leading
+        minor of the reordered H is, i.e. iff H is positive definite (Sylvester).
 
         Sufficient for a strict local minimum of a KKT point (then Zᵀ H Z is positive
         definite on every subspace Z): a Newton root from a cold start may be a saddle.
         """
-        (_, evaluate, (values,)), zh, ph, (rows, cols), dense = self._hessian
+        (_, evaluate, (values,)), zh, ph, pattern, inertia = self._hessian
         zh[:], ph[:] = z, p
         evaluate()
         if not np.all(np.isfinite(values)):
             return False
-        dense[rows, cols] = values
-        try:
-            np.linalg.cholesky(dense)
-        except np.linalg.LinAlgError:
-            return False
-        return True
+        h = ca.DM(pattern, values)
+        inertia.nfact(h)
+        return inertia.neig(h) == 0 and inertia.rank(h) == self.nx
 
     # ----------------------------------------------------------------- points
     def point(self, state) -> np.ndarray:
