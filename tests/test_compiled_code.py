@@ -1,7 +1,7 @@
 """Settings.compiled_code: the joint Newton's functions as C code (woven_nlp.compiled_code).
 
 Reference: the same sweep in CasADi's virtual machine. The C code performs the
-same floating-point operations in the same order (-O1, no -ffast-math, no
+same floating-point operations in the same order (-O2, no -ffast-math, no
 contraction into fused multiply-adds on the baseline instruction set), so the rows
 agree exactly, not to a tolerance.
 """

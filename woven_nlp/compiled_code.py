@@ -1,7 +1,7 @@
 """CasADi Functions as C code built by the system's C compiler, kept in a disk cache.
 
 CasADi evaluates a Function in its virtual machine, at some 3 ns an operation;
-the same operations as C code compiled with ``-O1`` run about three times faster.
+the same operations as C code compiled with ``-O2`` run two to four times faster.
 :func:`compiled` generates the C code of a Function (``casadi.CodeGenerator``),
 names the library by the SHA-256 of that code, the compiler, its flags and the
 CasADi version, compiles it once into the cache folder (``$WOVEN_NLP_CACHE``, else
@@ -31,7 +31,7 @@ log = logging.getLogger(__name__)
 
 #: Flags of the compile (position independent shared library, optimised without
 #: reordering floating-point operations).
-FLAGS = ("-O1", "-fPIC", "-shared")
+FLAGS = ("-O2", "-fPIC", "-shared")
 #: Seconds a compile may take before it is abandoned.
 COMPILE_TIMEOUT_S = 600
 
