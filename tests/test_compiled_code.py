@@ -1,8 +1,8 @@
 """Settings.compiled_code: the joint Newton's functions as C code (woven_nlp.compiled_code).
 
 Reference: the same sweep in CasADi's virtual machine. The C code performs the
-same floating-point operations in the same order (-O2, no -ffast-math, no
-contraction into fused multiply-adds on the baseline instruction set), so the rows
+same floating-point operations in the same order (-O2 without -ffast-math and
+with -ffp-contract=off: no reassociation, no fused multiply-adds), so the rows
 agree exactly, not to a tolerance.
 """
 

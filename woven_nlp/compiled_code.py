@@ -30,8 +30,8 @@ import casadi as ca
 log = logging.getLogger(__name__)
 
 #: Flags of the compile (position independent shared library, optimised without
-#: reordering floating-point operations).
-FLAGS = ("-O2", "-fPIC", "-shared")
+#: reordering floating-point operations or fusing a multiply and an add on any target).
+FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 #: Seconds a compile may take before it is abandoned.
 COMPILE_TIMEOUT_S = 600
 
