@@ -107,3 +107,31 @@ def test_path_weights_reproduce_cubics_and_match_the_predictor():
     history = [type("S", (), {"load_warp": p})() for p in loads]
     _, direct = extrapolation_weights(history[:-1], loads[-1], 4)
     assert np.array_equal(direct, w[:, -1])
+
+
+def test_an_interrupt_in_the_compiled_path_keeps_the_blocks_before_it(monkeypatch):
+    """The compiled path runs PATH_BLOCK increments a call; SIGTERM in the second call
+    keeps the rest state and the first block's rows, marked as interrupted."""
+    import signal
+
+    import woven_nlp.sweep_loop
+    from woven_nlp.results import Interrupted
+
+    scene = GLASS.with_values({"contact.points": 1, "load.steps": 10,
+                               "discretization.segments_per_half_wave": 12})
+    problem = build_problem(scene)
+    monkeypatch.setattr(woven_nlp.sweep_loop, "PATH_BLOCK", 3)
+    solve, calls = problem.solve_path, []
+
+    def interrupted_second(*args):
+        calls.append(args[0][0])
+        if len(calls) == 2:
+            raise Interrupted(signal.SIGTERM)
+        return solve(*args)
+
+    problem.solve_path = interrupted_second
+    r = sweep(scene, problem=problem, progress=False)
+    assert r.interrupted == "SIGTERM" and not r.complete
+    assert [row["load_warp_N"] for row in r.rows] == [0.0, 2.0, 4.0, 6.0]
+    assert "on the way to P_warp = 8 N" in r.stopped
+    assert r.rows[-1]["status"] == "converged; sweep interrupted (SIGTERM) after this row"

@@ -1,6 +1,6 @@
 """What every domain's solver shares, at the bottom of the stack: the converged state,
 the sweep's error, the folded-yarn test and the tolerances of the patch and rest
-iterations (imported by the unit cell's :mod:`woven_nlp.loadpath` and the patches'
+iterations (imported by the unit cell's :mod:`woven_nlp.cell_problem` and the patches'
 :mod:`woven_nlp.patch_problem` alike, importing neither)."""
 
 from __future__ import annotations

@@ -105,16 +105,22 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
         w_patch += d_patch
         history.append(state)
 
-    def report(k):
-        if k < len(loads) and time.perf_counter() - t_start >= show_after:
-            _progress(k, len(loads) - 1, loads[k], stream)
-
     target, k = (loads[1] if len(loads) > 1 else 0.0), 1
+
+    def report(k):
+        """The compiled path reached loads[k]: the load an interrupt names, the progress line."""
+        nonlocal target
+        if k < len(loads):
+            target = loads[k]
+            if time.perf_counter() - t_start >= show_after:
+                _progress(k, len(loads) - 1, target, stream)
+
     problem.compiled_increments = 0
     try:  # SIGINT / SIGTERM: keep the converged rows, marked (results.SweepResult.interrupt)
         while k < len(loads):
             # the unit cell: as far as the compiled path goes; the loop takes the increment
             # it leaves, then the compiled path again
+            target = loads[k]
             k, (w_ext, w_patch) = _compiled_prefix(problem, loads, k, alpha, history, result,
                                                    (w_ext, w_patch), report)
             if k == len(loads):
