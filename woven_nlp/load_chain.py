@@ -175,6 +175,10 @@ class LoadChain:
         n = len(loads_warp_N)
         t0 = time.perf_counter()
         prior = history[-self.points:]
+        if not all(s.semi_axes[0] > 0.0 and s.semi_axes[1] > 0.0 for s in prior):
+            # a state without a patch (a ≤ 0 or NaN) in the predictor's window: the loop
+            # solves such increments by the nested path (IncrementNewton.predicted: None)
+            return [], {}
         loads = tuple(float(s.load_warp) for s in prior) + tuple(
             np.asarray(loads_warp_N, float).tolist())
         try:
