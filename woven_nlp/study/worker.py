@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from ..loadpath import Problem, build_problem, sweep
 from ..nlp import DEFAULT_TOL
 from ..scene import Scene
+from ..state import Settings
 from ..topology import topology_key
 from .outputs import curve_rows, scalars, sweep_loads
 from .study_file import Outputs
@@ -73,7 +74,9 @@ def cached_problem(scene: Scene, tol: float):
     problems = _CACHE.problems
     problem = problems.get(key)
     if problem is None:
-        problem = build_problem(scene, tol=tol)
+        # the joint Newton as C code (Settings.compiled_code): a compile once per topology
+        # and machine for some 2× the variants per second, the same rows to the last bit
+        problem = build_problem(scene, settings=Settings(tol=tol, compiled_code=True))
         _CACHE.builds += 1
         problems[key] = problem
         while len(problems) > CACHE_SIZE:
