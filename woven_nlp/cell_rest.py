@@ -29,6 +29,14 @@ from .state import State, SweepError
 _sinusoid_arc = functools.lru_cache(maxsize=64)(sinusoid_arc_length)
 
 
+@functools.lru_cache(maxsize=16)
+def _sinusoid(rest_lengths: bytes, spacing: float, rise: float) -> np.ndarray:
+    """The sinusoid's segment angles (chain.sinusoid_angles) for the rest lengths as bytes."""
+    angles = sinusoid_angles(np.frombuffer(rest_lengths), spacing, rise)
+    angles.flags.writeable = False  # shared by the callers
+    return angles
+
+
 class CellRest:
     """The rest-state methods of the unit cell's :class:`~woven_nlp.cell_problem.Problem`."""
 
@@ -68,10 +76,10 @@ class CellRest:
         p = self.parameters(0.0, 0.0, self._a_guess, self.arc_lengths,
                             (sc.weave.weft_spacing_m, sc.weave.warp_spacing_m))
         l0_wa, l0_we = (np.asarray(v).ravel() for v in m.reference_lengths(p))
-        x[m.slices["angle_warp"]] = sinusoid_angles(l0_wa, sc.weave.weft_spacing_m,
-                                                    sc.warp.diameter_m)
-        x[m.slices["angle_weft"]] = sinusoid_angles(l0_we, sc.weave.warp_spacing_m,
-                                                    sc.weft.diameter_m)
+        x[m.slices["angle_warp"]] = _sinusoid(l0_wa.tobytes(), sc.weave.weft_spacing_m,
+                                              sc.warp.diameter_m)
+        x[m.slices["angle_weft"]] = _sinusoid(l0_we.tobytes(), sc.weave.warp_spacing_m,
+                                              sc.weft.diameter_m)
         if "compression" in m.slices:
             n = self._n_guess
             x[m.slices["compression"]] = m.compression_unknown([
