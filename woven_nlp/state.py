@@ -1,6 +1,6 @@
 """What every domain's solver shares, at the bottom of the stack: the converged state,
 the sweep's error, the folded-yarn test and the tolerances of the patch and rest
-iterations (imported by the unit cell's :mod:`woven_nlp.loadpath` and the patches'
+iterations (imported by the unit cell's :mod:`woven_nlp.cell_problem` and the patches'
 :mod:`woven_nlp.patch_problem` alike, importing neither)."""
 
 from __future__ import annotations
@@ -19,7 +19,12 @@ class Settings:
     ``tol``: IPOPT's and the Newton solves' KKT tolerance (the scaled NLP);
     ``patch_tol``: relative tolerance of the patch sizes, |a − a_Hertz| ≤ patch_tol·a;
     ``rest_tol``: relative tolerance of the rest spacings, |X(S) − spacing| ≤ rest_tol·spacing;
-    the iteration limits of those two fixed points, and the step halvings of a sweep.
+    the iteration limits of those two fixed points, and the step halvings of a sweep;
+    ``compiled_path``: the unit cell's increments first by one compiled call over the
+    whole path (woven_nlp.load_chain), the per-increment loop from the first increment
+    that call does not verify (False: the loop for every increment); ``compiled_code``:
+    that call as C code built by the system's C compiler (woven_nlp.compiled_code: some
+    seconds once per topology and machine, then cached; for studies of many variants).
     """
 
     tol: float = DEFAULT_TOL
@@ -28,6 +33,8 @@ class Settings:
     max_patch_iterations: int = 60
     max_rest_iterations: int = 60
     max_cuts: int = 5
+    compiled_path: bool = True
+    compiled_code: bool = False
 
 
 def folded(values: dict) -> bool:
