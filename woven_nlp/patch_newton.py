@@ -43,13 +43,15 @@ import time
 import casadi as ca
 import numpy as np
 
-from .contact import hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, XI_MARGIN
 from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
 from .patch import MATERIALS, PatchModel, YarnLayout, yarn_function
+from .patch_order import newton_clusters
+from .patch_rows import border_function, yarn_border_map
 from .predictor import extrapolation_weights
+from .sparse_order import BlockSystem, nested_dissection
 
 #: Newton steps before the increment goes to the fallback.
 MAX_STEPS = 12
@@ -137,33 +139,13 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
                        ["grad", "e", "H", "Hc", "Eb", "Ec", "dlda"])
 
 
-def _schur_function(fn: ca.Function) -> ca.Function:
-    """Per yarn: b eliminated by one sparse LU of its banded Hessian,
-
-        X = H⁻¹ [∇_b𝓛, ∂∇_b𝓛/∂c],   M = ∂e/∂c − ∂e/∂b X_c,   q = −∂e/∂b X_r,
-
-    so that δe = M δc + q for the Newton step δb = −X_r − X_c δc."""
-    b = ca.MX.sym("b", fn.size1_in(0))
-    c = ca.MX.sym("c", fn.size1_in(1))
-    rest = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(2, fn.n_in())]
-    grad, e, hess, hc, eb, ec, _ = fn(b, c, *rest)
-    # sparse LU in AMD order (θ and u interleaved: the band; in the natural order the
-    # fill makes it ~100× slower); a singular H raises, which sends the increment to
-    # the fallback
-    perm = [int(i) for i in np.asarray(fn.sparsity_out(2).amd())]
-    # only the border columns that reach ∇_b𝓛 (the heights and λ_mean do not: 𝓛 is
-    # linear in them)
-    used = sorted(set(fn.sparsity_out(3).get_col()))
-    rhs = ca.horzcat(grad, ca.densify(hc[:, used]))
-    x = ca.MX.zeros(*rhs.shape)
-    x[perm, :] = ca.solve(hess[perm, perm], rhs[perm, :], "csparse")
-    x_r = x[:, 0]
-    x_c = ca.MX.zeros(b.numel(), c.numel())
-    x_c[:, used] = x[:, 1:]
-    return ca.Function("yarn_schur", [b, c, *rest],
-                       [e, ec - ca.mtimes(eb, x_c), -ca.mtimes(eb, x_r), x_r, x_c],
-                       ["b", "c", *(fn.name_in(i) for i in range(2, fn.n_in()))],
-                       ["e", "M", "q", "Xr", "Xc"])
+def _outputs(fn: ca.Function, names) -> ca.Function:
+    """The SX Function ``fn`` restricted to the outputs ``names`` (and the operations they
+    need)."""
+    args = fn.sx_in()
+    out = fn.call(dict(zip(fn.name_in(), args)))
+    return ca.Function(f"{fn.name()}_{'_'.join(names)}", args, [out[n] for n in names],
+                       fn.name_in(), list(names))
 
 
 class PatchNewton:
@@ -203,46 +185,7 @@ class PatchNewton:
         n_border = nz - n_int
         n_int_wa = 2 * lw.size * K
 
-        def border_index(g):  # a global z index ≥ nb in z_B
-            return g - nb + n_h
-
-        # every yarn's border c as a constant sparse map of z_B
-        rows, cols, vals = [], [], []
-        offset = 0
-        h_start = 0
-        for tag, count, n_cross, pieces in (("warp", K, J, pieces_wa), ("weft", J, K, pieces_we)):
-            clo = border_index(nx + gs[f"closure_{tag}"].start)
-            for q in range(count):
-                for c in range(n_cross):  # a = L s
-                    j, k = (c, q) if tag == "warp" else (q, c)
-                    rows.append(offset + c)
-                    cols.append(border_index(nx + ng + (0 if tag == "warp" else nc) + k * J + j))
-                    vals.append(unit)
-                offset += n_cross
-                for c in range(n_cross):  # w = ±σ λ_gap
-                    j, k = (c, q) if tag == "warp" else (q, c)
-                    rows.append(offset + c)
-                    cols.append(border_index(nx + gs["gap"].start + k * J + j))
-                    vals.append(sign[j, k] if tag == "warp" else -sign[j, k])
-                offset += n_cross
-                for i in range(pieces):  # μ
-                    rows.append(offset + i)
-                    cols.append(clo + q * pieces + i)
-                    vals.append(1.0)
-                offset += pieces
-                if mean_rows:  # λ_mean / (K + J)
-                    rows.append(offset)
-                    cols.append(border_index(nx + gs["mean_height"].start))
-                    vals.append(1.0 / (K + J))
-                    offset += 1
-                for c in range(n_cross):  # the yarn's heights
-                    rows.append(offset + c)
-                    cols.append(h_start + c)
-                    vals.append(1.0)
-                offset += n_cross
-                h_start += n_cross
-        to_yarns = ca.DM.triplet(rows, cols, ca.DM(vals), offset, n_border)
-
+        to_yarns = yarn_border_map(model, comp, n_h)
         z, p = ca.MX.sym("z", nz), ca.MX.sym("p", model.p_mx.numel())
         zp = z[order]
         held_mx = ca.MX.sym("held", comp)  # 1: the compression held at its Kawabata limit
@@ -253,7 +196,7 @@ class PatchNewton:
         load_we = load[1] if sc.load.biaxial_ratio != 0.0 else 0.0
         c_all = ca.mtimes(to_yarns, zp[n_int:])
         nc_wa = K * (3 * J + pieces_wa + mean_rows)
-        fams, values = {}, {}
+        full, residual, blocks = {}, {}, {name: [] for name in ("H", "Hc", "Eb", "Ec")}
         for tag, layout, count, loads, b_fam, c_fam in (
                 ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
                 ("weft", lf, J, load_we * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
@@ -264,47 +207,40 @@ class PatchNewton:
                         c=ca.reshape(c_fam, plain.size1_in(1), count),
                         S=arc[0 if tag == "warp" else 1], EA=ea,
                         B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
-            # the step's elimination (one LU per yarn), and the residual alone for the
-            # checks and outputs (no factorisation)
-            fams[tag] = _schur_function(plain).map(count, "serial")(**args)
-            values[tag] = plain.map(count, "serial")(**args)
-        e_all = ca.vertcat(ca.vec(fams["warp"]["e"]), ca.vec(fams["weft"]["e"]))
-        e_val = ca.vertcat(ca.vec(values["warp"]["e"]), ca.vec(values["weft"]["e"]))
-        grad_b = ca.vertcat(ca.vec(values["warp"]["grad"]), ca.vec(values["weft"]["grad"]))
+            # the whole Jacobian for a step; ∇_b𝓛 and e alone for the checks
+            full[tag] = plain.map(count, "serial")(**args)
+            residual[tag] = _outputs(plain, ("grad", "e")).map(count, "serial")(**args)
+            for name in blocks:  # every yarn's block on the diagonal
+                blocks[name].append(ca.sparsity_cast(full[tag][name], ca.diagcat(
+                    *[plain.sparsity_out(name)] * count)))
+        bd = {name: ca.diagcat(*parts) for name, parts in blocks.items()}
 
-        border = self._border_function(model, sign, comp, mean_rows, pieces_wa, pieces_we,
-                                       e_all.numel(), n_border, n_h)
-        r_border, dr_de, dr_dz, mu = border(e_all, zp[n_int:], p, held_mx)
-        # δe = blockdiag(M) δc + q, δc = T δz_B: the reduced system in the border alone
-        reduced = self._reduced(fams, dr_de, dr_dz, to_yarns, K, J)
-        q_all = ca.vertcat(ca.vec(fams["warp"]["q"]), ca.vec(fams["weft"]["q"]))
-        rhs = -(r_border + ca.mtimes(dr_de, q_all))
-        pattern = reduced.sparsity()
-        perm = list(np.asarray(pattern.unite(pattern.T).amd()))
-        dz_b = ca.MX.zeros(n_border)
-        # the border system fills in (every yarn's block of M is dense, and every warp
-        # meets every weft): CSparse's sparse LU while it is small, LAPACK's dense LU
-        # (BLAS-3 kernels) from DENSE_BORDER unknowns on
-        solver = "lapacklu" if n_border >= DENSE_BORDER else "csparse"
-        dz_b[perm] = ca.solve(reduced[perm, perm], rhs[perm], solver)
-        dc = ca.mtimes(to_yarns, dz_b)
-        steps = []
-        for tag, count, start, stop in (("warp", K, 0, nc_wa), ("weft", J, nc_wa, offset)):
-            res = fams[tag]
-            n_b, n_c = res["Xr"].shape[0], (stop - start) // count
-            xr, xc, dcs = ca.MX.sym("Xr", n_b), ca.MX.sym("Xc", n_b, n_c), ca.MX.sym("dc", n_c)
-            back = ca.Function("yarn_back", [xr, xc, dcs], [-xr - ca.mtimes(xc, dcs)])
-            steps.append(ca.vec(back.map(count, "serial")(
-                res["Xr"], res["Xc"], ca.reshape(dc[start:stop], n_c, count))))
+        def stacked(values, name):
+            return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
+
+        border = border_function(model, comp, stacked(full, "e").numel(), n_h)
+        r_border, dr_de, dr_dz, mu = border(stacked(full, "e"), zp[n_int:], p, held_mx)
+        # the residual (∇_b𝓛; r_B) and its Jacobian in (b; z_B), c = T z_B
+        tm = ca.DM(to_yarns)
+        jac = [[bd["H"], ca.mtimes(bd["Hc"], tm)],
+               [ca.mtimes(dr_de, bd["Eb"]), ca.mtimes(ca.mtimes(dr_de, bd["Ec"]), tm) + dr_dz]]
+        system = BlockSystem(jac)
+        perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
+        rhs = -ca.vertcat(stacked(full, "grad"), r_border)
+        dzp = ca.MX.zeros(nz)
+        # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
+        # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
+        # which sends the increment to the fallback
+        dzp[perm] = ca.solve(system.permuted(perm), rhs[perm], "csparse")
         dz = ca.MX.zeros(nz)
-        dz[order] = ca.vertcat(*steps, dz_b)
+        dz[order] = dzp
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
-        r_border, mu = border(e_val, zp[n_int:], p, held_mx)[::3]
-        residual = ca.vertcat(grad_b, r_border)
+        res = ca.vertcat(stacked(residual, "grad"),
+                         border(stacked(residual, "e"), zp[n_int:], p, held_mx)[0])
         n_kkt = nx + ng
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
-            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]), ca.norm_1(residual))])
-        dlda = ca.vertcat(ca.vec(values["warp"]["dlda"]), ca.vec(values["weft"]["dlda"].T))
+            ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
+        dlda = ca.vertcat(ca.vec(full["warp"]["dlda"]), ca.vec(full["weft"]["dlda"].T))
         y, lam, a = z[:nx], z[nx:nx + ng], unit * z[nx + ng:]
         xi = -ca.expm1(-y[nb:]) if comp else ca.MX(0, 1)
         limits = [ca.mmax(lam[gs["gap"]]), ca.mmax(-a)]
@@ -315,90 +251,9 @@ class PatchNewton:
         lam_x = ca.vertcat(ca.MX.zeros(nb), mu)
         self._out = ca.Function("patch_newton_outputs", [z, p, held_mx], [
             x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
-        self.border_nonzeros = int(pattern.nnz())
+        self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
         assert n_border == border_unknowns(model)
-
-    @staticmethod
-    def _reduced(fams, dr_de, dr_dz, to_yarns, K, J):
-        """∂r_B/∂e · blockdiag(M) · T + ∂r_B/∂z_B: the Jacobian of the border rows with
-        every yarn's unknowns eliminated."""
-        blocks = []
-        for tag, count in (("warp", K), ("weft", J)):
-            m = fams[tag]["M"]
-            rows, cols = m.shape[0], m.shape[1] // count
-            sp = ca.diagcat(*[ca.Sparsity.dense(rows, cols)] * count)
-            blocks.append(ca.MX(sp, ca.vec(m)))
-        return ca.mtimes(ca.mtimes(dr_de, ca.diagcat(*blocks)), ca.DM(to_yarns)) + dr_dz
-
-    def _border_function(self, model, sign, comp, mean_rows, pieces_wa, pieces_we, n_e,
-                         n_border, n_h) -> ca.Function:
-        """(e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ): the compressions' stationarity,
-        the constraints and the Hertz rows from the yarns' border outputs e, in SX
-        (elementwise and linear in e: exactly sparse, cheap Jacobians); μ = −∂𝓛/∂ξ of
-        the held compressions (their bound multipliers)."""
-        sc = model.scene
-        J, K = model.shape
-        nc = J * K
-        unit = model.length_unit_m
-        scale = FORCE_UNIT_N * unit
-        gs, ps = model.g_slices, model.p_slices
-        ng = self.ng
-        e = ca.SX.sym("e", n_e)
-        zb = ca.SX.sym("z_border", n_border)
-        p = ca.SX.sym("p", model.p_mx.numel())
-        held = ca.SX.sym("held", comp)
-        mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
-        ne_wa = K * (3 * J + pieces_wa + mean_rows)
-        e_wa = ca.reshape(e[:ne_wa], 3 * J + pieces_wa + mean_rows, K)
-        e_we = ca.reshape(e[ne_wa:], 3 * K + pieces_we + mean_rows, J)
-        eta = zb[n_h:n_h + comp]
-        lam = zb[n_h + comp:n_h + comp + ng]
-        s = zb[n_h + comp + ng:]
-        a = unit * s
-        a_wa, a_we = ca.reshape(a[:nc], J, K), ca.reshape(a[nc:], J, K)
-        gap_lam = ca.reshape(lam[gs["gap"]], J, K)
-        sg = ca.DM(sign)
-        zbar_wa, zbar_we = e_wa[:J, :], e_we[:K, :]
-        clo_wa, clo_we = e_wa[J:J + pieces_wa, :], e_we[K:K + pieces_we, :]
-        kap_wa = e_wa[J + pieces_wa:2 * J + pieces_wa, :]
-        kap_we = e_we[K + pieces_we:2 * K + pieces_we, :]
-        c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
-        # ∇_z 𝓛 of every yarn's heights, in the order of z_B
-        rows = [ca.vec(e_wa[2 * J + pieces_wa + mean_rows:, :]),
-                ca.vec(e_we[2 * K + pieces_we + mean_rows:, :])]
-        d_wa = d_we = 0.0
-        mu = ca.SX(0, 1)
-        if comp:
-            xs = ca.reshape(-ca.expm1(-eta), 2 * J, K)  # per column of the group: [ξ_wa; ξ_we]
-            es = ca.reshape(eta, 2 * J, K)
-            # ∂/∂ξ of U_c(ξ)/(1 N·L) + λ_gap C ξ/L with U_c' = −(L_c/K) C ln(1 − ξ) = (L_c/K) C η
-            # (Eq. C.5; η exactly, where 1 − ξ would round to 0)
-            dw = ((mat["weft.diameter_m"] / mat["warp.kawabata_K_m_per_N"]) * c_wa
-                  * es[:J, :] / scale + gap_lam * c_wa / unit)
-            df = ((mat["warp.diameter_m"] / mat["weft.kawabata_K_m_per_N"]) * c_we
-                  * es[J:, :] / scale + gap_lam * c_we / unit)
-            dl_dxi = ca.vec(ca.vertcat(dw, df))
-            # ∂𝓛/∂η = ∂𝓛/∂ξ · e^(−η); a held compression's row pins η at −ln ε (ξ = 1 − ε)
-            rows.append((1 - held) * dl_dxi * ca.exp(-eta) + held * (eta + np.log(XI_MARGIN)))
-            mu = held * -dl_dxi
-            d_wa, d_we = c_wa * xs[:J, :], c_we * xs[J:, :]
-        r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
-        gap = (sg * (zbar_wa - zbar_we.T) - (r_sum - d_wa - d_we)) / unit
-        rows += [ca.vec(gap), ca.vec(clo_wa) / unit, ca.vec(clo_we) / unit]
-        if mean_rows:
-            rows.append((ca.sum2(e_wa[2 * J + pieces_wa, :])
-                         + ca.sum2(e_we[2 * K + pieces_we, :])) / (K + J))
-        force = -gap_lam * FORCE_UNIT_N
-        k_sum = sum((1.0 - yarn.poisson_ratio**2) / (np.pi * yarn.transverse_modulus_Pa)
-                    for yarn in (sc.warp, sc.weft))
-        u_wa = 2.0 / mat["weft.diameter_m"] - ca.fmax(sg * kap_wa, 0.0)
-        u_we = 2.0 / mat["warp.diameter_m"] - ca.fmax(-sg * kap_we.T, 0.0)
-        h_wa, h_we = hertz_relative_curvatures(force, k_sum, a_wa, a_we)
-        rows += [ca.vec(ca.log(u_wa) - ca.log(h_wa)), ca.vec(ca.log(u_we) - ca.log(h_we))]
-        r = ca.vertcat(*rows)
-        return ca.Function("patch_border", [e, zb, p, held],
-                           [r, ca.jacobian(r, e), ca.jacobian(r, zb), mu])
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:

@@ -1,0 +1,92 @@
+"""Where each unknown of a patch's joint Newton system sits, for its fill-reducing order.
+
+The unknowns in the order of woven_nlp.patch_newton — every yarn's [θ; u/L],
+every yarn's heights, then the compressions η, the multipliers λ and the
+semi-axes s — are grouped in clusters placed on the plane of the fabric
+(x along the warps in crossings, y along the wefts): one cluster per yarn
+node (its θ and u), one per crossing (its two heights, its gap multiplier,
+its compressions and semi-axes, and the closure multipliers of the pieces
+that start at it). Within a crossing's cluster the closure multipliers come
+first, then the heights, then the rest: a height's diagonal is zero (𝓛 is
+linear in it) until a closure multiplier has been eliminated, and the gap
+multiplier's is zero until a height has (woven_nlp.sparse_order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .patch import PatchModel, YarnLayout
+
+#: the unknowns' order within a cluster
+RANK_NODE, RANK_CLOSURE, RANK_HEIGHT, RANK_CROSSING = 0, 1, 2, 3
+#: the leaf keys of closure and crossing clusters: after every yarn's nodes
+CLOSURE_KEY, CROSSING_KEY = 10**9, 2 * 10**9
+
+
+def _along(layout: YarnLayout) -> np.ndarray:
+    """Each segment's position along its yarn, in crossings (crossing c at c)."""
+    period = 2 * layout.patch_segments + layout.segments_per_half_wave
+    return (np.arange(layout.size) + 0.5 - layout.crossing_nodes[0]) / period
+
+
+def _on_plane(tag: str, q: int, t: np.ndarray) -> np.ndarray:
+    """(x, y) of points at positions t along warp (or weft) number q."""
+    other = np.full_like(t, float(q))
+    return np.stack([t, other] if tag == "warp" else [other, t], axis=1)
+
+
+def newton_clusters(model: PatchModel, n_comp: int):
+    """(cluster, xy, keys, rank) of the unknowns in the joint Newton's order (module
+    docstring; the arguments of woven_nlp.sparse_order.nested_dissection)."""
+    J, K = model.shape
+    families = {"warp": (model.layout_warp, K), "weft": (model.layout_weft, J)}
+    cluster, rank, xy, keys = [], [], [], []
+
+    def new_clusters(points, key_rows, unknowns_per_cluster, unknown_rank):
+        first = sum(len(x) for x in xy)
+        ids = first + np.arange(len(points))
+        xy.append(points)
+        keys.append(key_rows)
+        cluster.append(np.tile(ids, unknowns_per_cluster))
+        rank.append(np.full(ids.size * unknowns_per_cluster, unknown_rank))
+        return ids
+
+    for tag, (layout, count) in families.items():  # θ and u of every node of every yarn
+        t = _along(layout)
+        for q in range(count):
+            new_clusters(_on_plane(tag, q, t), np.stack([t, np.full_like(t, len(xy))]), 2,
+                         RANK_NODE)
+    # crossing (j, k) is cluster base + k J + j; its unknowns come later in z
+    base = new_clusters(np.stack(np.meshgrid(np.arange(J), np.arange(K)), -1)
+                        .reshape(-1, 2).astype(float),
+                        np.stack([np.arange(J * K, dtype=float), np.full(J * K, CROSSING_KEY)]),
+                        0, RANK_NODE)[0]
+    jk = base + np.arange(J * K)
+
+    def add(ids, unknown_rank):
+        cluster.append(np.asarray(ids))
+        rank.append(np.full(np.size(ids), unknown_rank))
+
+    for tag, (layout, count) in families.items():  # every yarn's heights
+        c = np.arange(layout.crossings)
+        for q in range(count):
+            add(base + (c * J + q if tag == "weft" else q * J + c), RANK_HEIGHT)
+    if n_comp:  # η: per column k of the group, [ξ_warp(j); ξ_weft(j)]
+        e = np.arange(n_comp)
+        add(base + (e // (2 * J)) * J + e % J, RANK_CROSSING)
+    for name, sl in sorted(model.g_slices.items(), key=lambda item: item[1].start):
+        if name == "gap":
+            add(jk, RANK_CROSSING)
+        elif name.startswith("closure_"):  # a cluster per piece, at its middle
+            tag = name[len("closure_"):]
+            layout, count = families[tag]
+            t = layout.pieces @ _along(layout) / layout.pieces.sum(axis=1)
+            for q in range(count):
+                new_clusters(_on_plane(tag, q, t), np.stack([t, np.full_like(t, CLOSURE_KEY)]),
+                             1, RANK_CLOSURE)
+        else:  # the mean height couples every yarn: last
+            add(np.full(sl.stop - sl.start, -1), RANK_CROSSING)
+    add(np.concatenate([jk, jk]), RANK_CROSSING + 1)  # s of the warp and of the weft
+    return (np.concatenate(cluster), np.concatenate(xy), np.concatenate(keys, axis=1),
+            np.concatenate(rank))
