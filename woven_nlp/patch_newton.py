@@ -196,7 +196,8 @@ class PatchNewton:
         load_we = load[1] if sc.load.biaxial_ratio != 0.0 else 0.0
         c_all = ca.mtimes(to_yarns, zp[n_int:])
         nc_wa = K * (3 * J + pieces_wa + mean_rows)
-        full, residual, blocks = {}, {}, {name: [] for name in ("H", "Hc", "Eb", "Ec")}
+        full, residual, dlda = {}, {}, {}
+        blocks = {name: [] for name in ("H", "Hc", "Eb", "Ec")}
         for tag, layout, count, loads, b_fam, c_fam in (
                 ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
                 ("weft", lf, J, load_we * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
@@ -207,9 +208,11 @@ class PatchNewton:
                         c=ca.reshape(c_fam, plain.size1_in(1), count),
                         S=arc[0 if tag == "warp" else 1], EA=ea,
                         B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
-            # the whole Jacobian for a step; ∇_b𝓛 and e alone for the checks
-            full[tag] = plain.map(count, "serial")(**args)
-            residual[tag] = _outputs(plain, ("grad", "e")).map(count, "serial")(**args)
+            # the residual and its Jacobian for a step, the residual alone for the checks,
+            # ∂𝓛/∂a alone for the outputs
+            for values, names in ((full, ("grad", "e", *blocks)), (residual, ("grad", "e")),
+                                  (dlda, ("dlda",))):
+                values[tag] = _outputs(plain, names).map(count, "serial")(**args)
             for name in blocks:  # every yarn's block on the diagonal
                 blocks[name].append(ca.sparsity_cast(full[tag][name], ca.diagcat(
                     *[plain.sparsity_out(name)] * count)))
@@ -219,7 +222,7 @@ class PatchNewton:
             return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
 
         border = border_function(model, comp, stacked(full, "e").numel(), n_h)
-        r_border, dr_de, dr_dz, mu = border(stacked(full, "e"), zp[n_int:], p, held_mx)
+        r_border, dr_de, dr_dz, _ = border(stacked(full, "e"), zp[n_int:], p, held_mx)
         # the residual (∇_b𝓛; r_B) and its Jacobian in (b; z_B), c = T z_B
         tm = ca.DM(to_yarns)
         jac = [[bd["H"], ca.mtimes(bd["Hc"], tm)],
@@ -235,12 +238,13 @@ class PatchNewton:
         dz = ca.MX.zeros(nz)
         dz[order] = dzp
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
-        res = ca.vertcat(stacked(residual, "grad"),
-                         border(stacked(residual, "e"), zp[n_int:], p, held_mx)[0])
+        r_border, _, _, mu = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
+        res = ca.vertcat(stacked(residual, "grad"), r_border)
         n_kkt = nx + ng
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
-        dlda = ca.vertcat(ca.vec(full["warp"]["dlda"]), ca.vec(full["weft"]["dlda"].T))
+        dlda = (ca.vertcat(ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))
+                if self.distributed else ca.MX.zeros(2 * nc))  # punctual: no W_patch
         y, lam, a = z[:nx], z[nx:nx + ng], unit * z[nx + ng:]
         xi = -ca.expm1(-y[nb:]) if comp else ca.MX(0, 1)
         limits = [ca.mmax(lam[gs["gap"]]), ca.mmax(-a)]
@@ -324,6 +328,4 @@ class PatchNewton:
         sol = Solution(x=x, lam_x=lam_x, lam_g=lam_g, objective=float("nan"),
                        success=True, status=STATUS, iterations=steps,
                        seconds=time.perf_counter() - t0)
-        if not self.distributed:
-            dlda = np.zeros(2 * self.nc)
         return sol, a, dlda, z

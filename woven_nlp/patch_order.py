@@ -24,10 +24,15 @@ RANK_NODE, RANK_CLOSURE, RANK_HEIGHT, RANK_CROSSING = 0, 1, 2, 3
 CLOSURE_KEY, CROSSING_KEY = 10**9, 2 * 10**9
 
 
-def _along(layout: YarnLayout) -> np.ndarray:
-    """Each segment's position along its yarn, in crossings (crossing c at c)."""
+def _along(layout: YarnLayout, pieces: bool = False) -> np.ndarray:
+    """Each segment's (or piece's middle's) position along its yarn, in crossings
+    (crossing c at c); a periodic yarn's in [−1/2, n − 1/2), so that it closes midway
+    between two crossings, where a cut of the dissection costs least."""
     period = 2 * layout.patch_segments + layout.segments_per_half_wave
-    return (np.arange(layout.size) + 0.5 - layout.crossing_nodes[0]) / period
+    t = (np.arange(layout.size) + 0.5 - layout.crossing_nodes[0]) / period
+    if pieces:
+        t = layout.pieces @ t / layout.pieces.sum(axis=1)
+    return (t + 0.5) % layout.crossings - 0.5 if layout.periodic else t
 
 
 def _on_plane(tag: str, q: int, t: np.ndarray) -> np.ndarray:
@@ -57,12 +62,13 @@ def newton_clusters(model: PatchModel, n_comp: int):
         for q in range(count):
             new_clusters(_on_plane(tag, q, t), np.stack([t, np.full_like(t, len(xy))]), 2,
                          RANK_NODE)
-    # crossing (j, k) is cluster base + k J + j; its unknowns come later in z
-    base = new_clusters(np.stack(np.meshgrid(np.arange(J), np.arange(K)), -1)
-                        .reshape(-1, 2).astype(float),
-                        np.stack([np.arange(J * K, dtype=float), np.full(J * K, CROSSING_KEY)]),
-                        0, RANK_NODE)[0]
-    jk = base + np.arange(J * K)
+    # per crossing (j, k) three clusters: the warp's (cluster warp + k J + j), the
+    # weft's and the compressions'; their unknowns come later in z
+    crossings = np.stack(np.meshgrid(np.arange(J), np.arange(K)), -1).reshape(-1, 2)
+    first = {tag: new_clusters(crossings.astype(float), np.stack(
+        [np.arange(J * K, dtype=float), np.full(J * K, CROSSING_KEY)]), 0, RANK_NODE)[0]
+        for tag in ("warp", "weft", "compression")}
+    jk = np.arange(J * K)
 
     def add(ids, unknown_rank):
         cluster.append(np.asarray(ids))
@@ -71,22 +77,22 @@ def newton_clusters(model: PatchModel, n_comp: int):
     for tag, (layout, count) in families.items():  # every yarn's heights
         c = np.arange(layout.crossings)
         for q in range(count):
-            add(base + (c * J + q if tag == "weft" else q * J + c), RANK_HEIGHT)
+            add(first[tag] + (c * J + q if tag == "weft" else q * J + c), RANK_HEIGHT)
     if n_comp:  # η: per column k of the group, [ξ_warp(j); ξ_weft(j)]
         e = np.arange(n_comp)
-        add(base + (e // (2 * J)) * J + e % J, RANK_CROSSING)
+        add(first["compression"] + (e // (2 * J)) * J + e % J, RANK_CROSSING)
     for name, sl in sorted(model.g_slices.items(), key=lambda item: item[1].start):
-        if name == "gap":
-            add(jk, RANK_CROSSING)
+        if name == "gap":  # after the warp's height, its pivot
+            add(first["warp"] + jk, RANK_CROSSING)
         elif name.startswith("closure_"):  # a cluster per piece, at its middle
             tag = name[len("closure_"):]
             layout, count = families[tag]
-            t = layout.pieces @ _along(layout) / layout.pieces.sum(axis=1)
+            t = _along(layout, pieces=True)
             for q in range(count):
                 new_clusters(_on_plane(tag, q, t), np.stack([t, np.full_like(t, CLOSURE_KEY)]),
                              1, RANK_CLOSURE)
         else:  # the mean height couples every yarn: last
             add(np.full(sl.stop - sl.start, -1), RANK_CROSSING)
-    add(np.concatenate([jk, jk]), RANK_CROSSING + 1)  # s of the warp and of the weft
+    add(np.concatenate([first["warp"] + jk, first["weft"] + jk]), RANK_CROSSING + 1)  # s
     return (np.concatenate(cluster), np.concatenate(xy), np.concatenate(keys, axis=1),
             np.concatenate(rank))

@@ -89,7 +89,7 @@ def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
         lo, hi = xy[v].min(axis=0), xy[v].max(axis=0)
         axis = int(np.argmax(hi - lo))
         coord = xy[v, axis]
-        cut = np.floor(np.median(coord)) + 0.5  # between two lines of crossings
+        cut = np.round(np.median(coord))  # through a line of crossings, if inside
         if not (coord.min() < cut < coord.max()):
             cut = np.median(coord)
         below = coord < cut
