@@ -22,11 +22,18 @@ import casadi as ca
 import numpy as np
 
 
+def _distinct(values: np.ndarray) -> np.ndarray:
+    """The sorted distinct values (np.unique by sorting: its hashing is far slower on
+    large integer arrays)."""
+    values = np.sort(values)
+    return values[np.concatenate([[True], values[1:] != values[:-1]])] if values.size else values
+
+
 def _graph(src, dst, n: int) -> tuple[np.ndarray, np.ndarray]:
     """(indptr, indices) of the symmetric graph of the edges src–dst, no self loops."""
     off = src != dst
     src, dst = np.concatenate([src[off], dst[off]]), np.concatenate([dst[off], src[off]])
-    key = np.unique(src * n + dst)
+    key = _distinct(src * n + dst)
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.add.at(indptr, key // n + 1, 1)
     return np.cumsum(indptr), key % n
@@ -56,11 +63,11 @@ def _separator(indptr, indices, side, part_a):
     u, v = u[cut], v[cut]
     if u.size == 0:
         return u
-    ends = np.concatenate([u, v])
-    found, count = np.unique(ends, return_counts=True)
-    hubs = found[count > 2]
-    open_ = ~(np.isin(u, hubs) | np.isin(v, hubs))
-    ua, vb = np.unique(u[open_]), np.unique(v[open_])
+    count = np.bincount(np.concatenate([u, v]), minlength=side.size)
+    hub = count > 2
+    hubs = np.flatnonzero(hub)
+    open_ = ~(hub[u] | hub[v])
+    ua, vb = _distinct(u[open_]), _distinct(v[open_])
     return np.concatenate([hubs, ua if ua.size <= vb.size else vb])
 
 
