@@ -50,8 +50,9 @@ def choose_domain(scene: Scene) -> tuple[str, str]:
 
 def nlp_size(problem) -> dict[str, int]:
     """Variables and constraints of a built problem's NLP, and the size of the system its
-    Newton steps factorise: a patch's border system (woven_nlp.patch_newton: the heights,
-    compressions, multipliers and semi-axes, every yarn's θ and u eliminated), else
+    Newton steps factorise: a patch's border unknowns (woven_nlp.patch_newton: the
+    heights, compressions, multipliers and semi-axes) and the non-zeros of its whole
+    Jacobian (those and every yarn's θ and u), else
     the non-zeros of the Lagrangian's Hessian (the triangle CasADi gives IPOPT)."""
     m = problem.model
     newton = getattr(problem, "newton", None)
@@ -87,7 +88,7 @@ def explain(problem) -> str:
             f"{size['hessian_nonzeros']} Hessian non-zeros (one triangle)"
             if "hessian_nonzeros" in size else
             f"joint Newton's border system {size['border_unknowns']} unknowns, "
-            f"{size['border_nonzeros']} non-zeros (every yarn's θ and u eliminated)"),
+            f"{size['border_nonzeros']} non-zeros in the Jacobian of the whole system"),
         f"unknowns: {parts}",
         f"left out: {', '.join(omitted) if omitted else 'nothing'}",
         f"build: {problem.build_seconds:.3f} s",

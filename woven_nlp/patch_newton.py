@@ -19,12 +19,19 @@ Built per yarn, not per patch: 𝓛 splits into one term per yarn,
 
 (w_c = ±λ_gap,c, the sign of the yarn's side at crossing c), plus the
 compressions' Σ_c [U_c(ξ)/(1 N·L) + λ_gap,c (d_wa + d_we)/L] and the mean-height
-row. The gradient of 𝓛_y, its patch heights z̄, closures and crimp curvatures κ
-are one SX ``Function`` per family (:func:`yarn_newton_function`) mapped over
-the yarns; the Jacobian of the whole residual is CasADi's sparse Jacobian of
-that mapped graph (exact sparsity: block diagonal per yarn, bordered by the
-contact rows), and each step is one sparse LU of it in AMD order. Nothing is
-expanded for the whole patch, so the build grows with the number of yarns.
+row. The gradient of 𝓛_y, its patch heights z̄, closures and crimp curvatures κ,
+and their derivatives, are one SX ``Function`` per family
+(:func:`yarn_newton_function`) mapped over the yarns; the border rows
+(:mod:`woven_nlp.patch_rows`) follow from those outputs. The Jacobian of the
+whole residual in z (exact sparsity: every yarn's banded block, bordered by the
+contact rows, couplings only between neighbours on the fabric) is gathered from
+these blocks in one nested-dissection order (:mod:`woven_nlp.patch_order`,
+:mod:`woven_nlp.sparse_order`), and each step is one sparse LU of it (CSparse).
+Eliminating every yarn's θ and u first would couple all crossings of a yarn, and
+the remaining border system, dense because every warp meets every weft, would
+cost the cube of the crossings; in this order the LU costs near their first
+power at the sizes of a patch. Nothing is expanded for the whole patch, so the
+build grows with the number of yarns.
 
 Punctual contact: a is only reported; κ is (θ(+a) − θ(−a))/(2a), θ linear
 between segment midpoints and the mean of its two segments on the crossing node
@@ -59,22 +66,8 @@ MAX_STEPS = 12
 PREDICTOR_POINTS = 4
 #: Solution.status of a state solved here.
 STATUS = "joint Newton"
-#: Border unknowns from which the border system is solved as a dense matrix (glass-case1,
-#: NR = 15: the two LUs take the same time at 8 × 8 yarns, 577 unknowns).
-DENSE_BORDER = 600
-#: Border unknowns beyond which a patch is solved by the nested IPOPT path instead: the
-#: border system is dense (every warp meets every weft through the yarns' eliminated
-#: interiors), so its LU grows as the cube of the crossings (16 × 16 yarns: 2305
-#: unknowns, 32 × 32: 9217, where one step takes longer than IPOPT's whole increment).
-MAX_NEWTON_BORDER = 4000
-
-
-def border_unknowns(model: PatchModel) -> int:
-    """The size of a patch's border system: per crossing a warp and a weft height, two
-    semi-axes and (compression on) two compressions, plus every constraint's multiplier."""
-    J, K = model.shape
-    comp = 2 * J * K if model.scene.contact.compression else 0
-    return 4 * J * K + comp + int(model.lbg.size)
+#: The outputs of :func:`yarn_newton_function`.
+YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
 
 
 def _punctual_turning(layout: YarnLayout, th, l0, a):
@@ -97,7 +90,8 @@ def _punctual_turning(layout: YarnLayout, th, l0, a):
     return ca.vertcat(*out)
 
 
-def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: int):
+def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: int,
+                         outputs=YARN_NEWTON_OUTPUTS):
     """One yarn's share of the joint Newton system, to be mapped over a family.
 
     Inputs: b = [θ; u/L], the yarn's interior unknowns; c = [a; w; μ; λ_mean; z/L],
@@ -106,7 +100,8 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     the heights at its crossings (𝓛 is linear in them); and S, EA, B, the yarn's load
     P·f. Outputs: ∇_b 𝓛_y and the border outputs e = [z̄ (m); closure (m); κ (1/m);
     z_first/L; ∇_z 𝓛_y], the blocks H = ∂²𝓛_y/∂b² (banded),
-    ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch).
+    ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch); those named
+    in ``outputs``, or one Function for each tuple of names if it is a list of them.
     """
     base = yarn_function(layout, length_unit_m)
     m, n = layout.size, layout.crossings
@@ -132,20 +127,14 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     # by blocks: the banded Hessian by symmetric colouring, the few border columns
     # forward and the few border rows in reverse (one Jacobian of [∇𝓛; e] would need
     # a colour per entry of a closure row, which spans a whole piece)
-    return ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
-                       [grad, e, hess, ca.jacobian(grad, c), ca.jacobian(e, b),
-                        ca.jacobian(e, c), ca.gradient(lag, a) * scale],
-                       ["b", "c", "S", "EA", "B", "P"],
-                       ["grad", "e", "H", "Hc", "Eb", "Ec", "dlda"])
-
-
-def _outputs(fn: ca.Function, names) -> ca.Function:
-    """The SX Function ``fn`` restricted to the outputs ``names`` (and the operations they
-    need)."""
-    args = fn.sx_in()
-    out = fn.call(dict(zip(fn.name_in(), args)))
-    return ca.Function(f"{fn.name()}_{'_'.join(names)}", args, [out[n] for n in names],
-                       fn.name_in(), list(names))
+    found = dict(zip(YARN_NEWTON_OUTPUTS, (
+        grad, e, hess, ca.jacobian(grad, c), ca.jacobian(e, b), ca.jacobian(e, c),
+        ca.gradient(lag, a) * scale)))
+    functions = [ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
+                             [found[name] for name in names], ["b", "c", "S", "EA", "B", "P"],
+                             list(names)) for names in ([outputs] if isinstance(outputs, tuple)
+                                                       else outputs)]
+    return functions[0] if isinstance(outputs, tuple) else functions
 
 
 class PatchNewton:
@@ -169,9 +158,8 @@ class PatchNewton:
         comp = nx - nb    # the compressions, last in x (patch.build_patch)
         self.n_comp, self.comp_start = comp, nb
         mean_rows = 1 if "mean_height" in gs else 0
-        pieces_wa, pieces_we = len(lw.piece_ends), len(lf.piece_ends)
-        sign = model.sign
-        # z in the order of the elimination: every yarn's interior [θ; u/L], then the
+        pieces_wa = len(lw.piece_ends)
+        # z in the order of the blocks: every yarn's interior b = [θ; u/L], then the
         # border z_B = [every yarn's heights z/L; η; λ; s]
         interior, heights = [], []
         for start, rows_y, m_y, count in ((0, rows_wa, lw.size, K), (n_wa, rows_we, lf.size, J)):
@@ -201,18 +189,19 @@ class PatchNewton:
         for tag, layout, count, loads, b_fam, c_fam in (
                 ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
                 ("weft", lf, J, load_we * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
-            plain = yarn_newton_function(layout, unit, mean_rows)
+            # the residual and its Jacobian for a step, the residual alone for the checks,
+            # ∂𝓛/∂a alone for the outputs
+            kinds = (full, ("grad", "e", *blocks)), (residual, ("grad", "e")), (dlda, ("dlda",))
+            fns = yarn_newton_function(layout, unit, mean_rows, [names for _, names in kinds])
+            plain = fns[0]
             d = mat[f"{tag}.diameter_m"]
             ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
             args = dict(b=ca.reshape(b_fam, plain.size1_in(0), count),
                         c=ca.reshape(c_fam, plain.size1_in(1), count),
                         S=arc[0 if tag == "warp" else 1], EA=ea,
                         B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
-            # the residual and its Jacobian for a step, the residual alone for the checks,
-            # ∂𝓛/∂a alone for the outputs
-            for values, names in ((full, ("grad", "e", *blocks)), (residual, ("grad", "e")),
-                                  (dlda, ("dlda",))):
-                values[tag] = _outputs(plain, names).map(count, "serial")(**args)
+            for (values, _), fn in zip(kinds, fns):
+                values[tag] = fn.map(count, "serial")(**args)
             for name in blocks:  # every yarn's block on the diagonal
                 blocks[name].append(ca.sparsity_cast(full[tag][name], ca.diagcat(
                     *[plain.sparsity_out(name)] * count)))
@@ -230,13 +219,13 @@ class PatchNewton:
         system = BlockSystem(jac)
         perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
         rhs = -ca.vertcat(stacked(full, "grad"), r_border)
-        dzp = ca.MX.zeros(nz)
         # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
         # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
         # which sends the increment to the fallback
-        dzp[perm] = ca.solve(system.permuted(perm), rhs[perm], "csparse")
-        dz = ca.MX.zeros(nz)
-        dz[order] = dzp
+        dz_perm = ca.solve(system.permuted(perm), rhs[[int(i) for i in perm]], "csparse")
+        back = np.empty(nz, dtype=np.int64)
+        back[np.asarray(order)[perm]] = np.arange(nz)
+        dz = dz_perm[[int(i) for i in back]]
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
         r_border, _, _, mu = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
         res = ca.vertcat(stacked(residual, "grad"), r_border)
@@ -257,7 +246,6 @@ class PatchNewton:
             x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
         self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
-        assert n_border == border_unknowns(model)
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:

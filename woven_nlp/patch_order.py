@@ -2,14 +2,17 @@
 
 The unknowns in the order of woven_nlp.patch_newton — every yarn's [θ; u/L],
 every yarn's heights, then the compressions η, the multipliers λ and the
-semi-axes s — are grouped in clusters placed on the plane of the fabric
-(x along the warps in crossings, y along the wefts): one cluster per yarn
-node (its θ and u), one per crossing (its two heights, its gap multiplier,
-its compressions and semi-axes, and the closure multipliers of the pieces
-that start at it). Within a crossing's cluster the closure multipliers come
-first, then the heights, then the rest: a height's diagonal is zero (𝓛 is
-linear in it) until a closure multiplier has been eliminated, and the gap
-multiplier's is zero until a height has (woven_nlp.sparse_order).
+semi-axes s — are grouped in clusters placed on the plane of the fabric (x
+along the warps, y along the wefts, in crossings): one cluster per yarn node
+(its θ and u), one per piece (its closure multiplier, at the piece's middle)
+and three per crossing: the warp's (its height, the gap multiplier and its
+semi-axis), the weft's (height and semi-axis) and the compressions'. A cut of
+the dissection through a line of crossings then holds per yarn one node and the
+crossing's warp (or weft) cluster. Within a crossing's warp cluster the height
+comes first: its diagonal is zero (𝓛 is linear in it) until a closure multiplier
+has been eliminated, and the gap multiplier's is zero until a height has
+(woven_nlp.sparse_order); the compressions' coupling to the gap is too weak
+(∂gap/∂η ~ C/L) to be its pivot.
 """
 
 from __future__ import annotations

@@ -46,7 +46,7 @@ from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, KKT, MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution, Solver
 from .patch import PatchModel, build_patch, turning_at
-from .patch_newton import MAX_NEWTON_BORDER, PatchNewton, border_unknowns
+from .patch_newton import PatchNewton
 from .predictor import predicted_start
 from .scene import Scene
 from .state import Settings, State, SweepError, folded
@@ -73,8 +73,7 @@ class PatchProblem:
         tol, patch_tol = settings.tol, settings.patch_tol
         self._solver = None  # IPOPT, built on first need (the fallback of the joint Newton)
         self._kkt = None
-        self.newton = (PatchNewton(self.model, tol, patch_tol)
-                       if newton and border_unknowns(self.model) <= MAX_NEWTON_BORDER else None)
+        self.newton = PatchNewton(self.model, tol, patch_tol) if newton else None
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
         self.cell = cell

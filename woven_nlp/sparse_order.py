@@ -1,25 +1,35 @@
 r"""A fill-reducing order of a sparse system whose unknowns sit at points of a plane.
 
-Nested dissection by coordinates: the unknowns are split at the median of their
-wider coordinate, the unknowns that couple the two halves (a vertex cover of the
-cut edges, hubs first) become the separator, and each half is ordered the same
-way before it; a half of at most ``leaf`` unknowns keeps the order of its sort
-keys. On a graph like a 2-D grid of n vertices the separators have O(√n)
-vertices and the LU of the reordered matrix O(n log n) non-zeros, where the
-elimination of one row of the grid after another would fill in O(n^1.5).
+Nested dissection by coordinates, on clusters of unknowns: the clusters are split
+at the median of their wider coordinate (rounded to a line of clusters, where
+the cut costs least on a patch, woven_nlp.patch_order), the clusters that couple
+the two halves (a vertex cover of the cut edges, hubs first) become the
+separator, and each half is ordered the same way before it; a part of at most
+``leaf`` clusters keeps the order of its sort keys. On a graph like a 2-D grid
+of n vertices the separators have O(√n) vertices and the LU of the reordered
+matrix O(n log n) non-zeros and O(n^1.5) operations, where the AMD order of the
+whole system or the elimination of one line of the grid after another fill in
+far more.
 
 An unknown with a structurally zero diagonal (a multiplier, a height the
 Lagrangian is linear in) is a pivot only once an unknown it couples to has been
-eliminated before it (the fill of that elimination is its diagonal): the sort
-keys put such unknowns last within a leaf, and :func:`late_pivots` moves the
-ones still first in their neighbourhood behind their first neighbour, so that
-a threshold-pivoting LU (CSparse's) keeps the diagonal and the order.
+eliminated before it (the fill of that elimination is its diagonal): a cluster
+orders its unknowns by rank, and a cluster whose first such unknown still
+precedes all its neighbours moves behind the first neighbour that is a pivot, so
+that a threshold-pivoting LU (CSparse's, tolerance 1e-8) keeps the diagonal and
+with it the order and the fill.
 """
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+
+#: clusters a part keeps in the order of its keys instead of being split further
+LEAF_CLUSTERS = 48
+#: passes of moving clusters behind their pivots (a moved cluster may hold the pivot
+#: another waits for)
+PIVOT_PASSES = 4
 
 
 def _distinct(values: np.ndarray) -> np.ndarray:
@@ -72,7 +82,7 @@ def _separator(indptr, indices, side, part_a):
 
 
 def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
-                      keys: np.ndarray, rank: np.ndarray, leaf: int = 48) -> np.ndarray:
+                      keys: np.ndarray, rank: np.ndarray, leaf: int = LEAF_CLUSTERS) -> np.ndarray:
     """The order (a permutation of the unknowns) described in the module docstring.
 
     The dissection splits clusters of unknowns (``cluster``: each unknown's cluster,
@@ -96,7 +106,7 @@ def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
         lo, hi = xy[v].min(axis=0), xy[v].max(axis=0)
         axis = int(np.argmax(hi - lo))
         coord = xy[v, axis]
-        cut = np.round(np.median(coord))  # through a line of crossings, if inside
+        cut = np.round(np.median(coord))  # through a line of clusters, if inside
         if not (coord.min() < cut < coord.max()):
             cut = np.median(coord)
         below = coord < cut
@@ -120,10 +130,9 @@ def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
     zero_diagonal = np.ones(n, dtype=bool)
     zero_diagonal[rows[rows == cols]] = False
     graph = _graph(rows, cols, n)
-    for _ in range(4):  # a moved cluster may hold the pivot another one waits for
+    for _ in range(PIVOT_PASSES):
         order = np.lexsort((rank, place[cluster]))
-        moved = _late_clusters(graph, order, cluster, zero_diagonal, place)
-        if not moved:
+        if not _late_clusters(graph, order, cluster, zero_diagonal, place):
             break
     return order
 
@@ -146,11 +155,10 @@ def _late_clusters(graph, order, cluster, zero_diagonal, place) -> bool:
     if early.size == 0:
         return False
     # a pivot: a non-zero diagonal, or a neighbour before it
-    u, w = _neighbours(*graph, early)
-    v_all = np.arange(n)
     before = np.full(n, n)
-    uu, ww = _neighbours(*graph, v_all)
-    np.minimum.at(before, uu, position[ww])
+    u, w = _neighbours(*graph, np.arange(n))
+    np.minimum.at(before, u, position[w])
+    u, w = _neighbours(*graph, early)
     good = ~zero_diagonal[w] | (before[w] < position[w])
     target = np.full(n, n)
     np.minimum.at(target, u[good], position[w[good]])
