@@ -217,16 +217,9 @@ class PatchNewton:
         jac = [[bd["H"], ca.mtimes(bd["Hc"], tm)],
                [ca.mtimes(dr_de, bd["Eb"]), ca.mtimes(ca.mtimes(dr_de, bd["Ec"]), tm) + dr_dz]]
         system = BlockSystem(jac)
-        perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
         rhs = -ca.vertcat(stacked(full, "grad"), r_border)
-        # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
-        # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
-        # which sends the increment to the fallback
-        dz_perm = ca.solve(system.permuted(perm), rhs[[int(i) for i in perm]], "csparse")
-        back = np.empty(nz, dtype=np.int64)
-        back[np.asarray(order)[perm]] = np.arange(nz)
-        dz = dz_perm[[int(i) for i in back]]
-        self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
+        self._step = ca.Function("patch_newton_step", [z, p, held_mx], [
+            self._solve(system, rhs, newton_clusters(model, comp), order)])
         r_border, _, _, mu = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
         res = ca.vertcat(stacked(residual, "grad"), r_border)
         n_kkt = nx + ng
@@ -246,6 +239,33 @@ class PatchNewton:
             x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
         self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
+
+    def _solve(self, system: BlockSystem, rhs: ca.MX, clusters, order) -> ca.MX:
+        """The Newton step: system⁻¹ rhs in z's order (system and rhs in the order
+        ``order`` of z), by one sparse LU in nested-dissection order; the semi-axes
+        last, by a second LU of their 2 × 2 blocks, when no other row depends on them
+        (punctual contact: the Hertz rows follow from the equilibrium)."""
+        nz, n_s = self.nz, 2 * self.nc
+        late = system.labels[:nz - n_s, nz - n_s:].nnz() == 0
+        n_o = nz - n_s if late else nz
+        # the order of the whole system, the semi-axes left out: their couplings keep the
+        # crossings in the separators, where the heights' pivots are large enough for
+        # CSparse's threshold (in the order of the rest alone they are not)
+        perm = nested_dissection(system.pattern, *clusters)
+        perm = perm[perm < n_o]
+        # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
+        # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
+        # which sends the increment to the fallback
+        step = [ca.solve(system.sub(perm, perm), rhs[[int(i) for i in perm]], "csparse")]
+        rest = np.arange(n_o, nz)
+        if late:
+            front = ca.MX.zeros(n_o)
+            front[[int(i) for i in perm]] = step[0]
+            step.append(ca.solve(system.sub(rest, rest), rhs[n_o:]
+                                 - ca.mtimes(system.sub(rest, range(n_o)), front), "csparse"))
+        back = np.empty(nz, dtype=np.int64)
+        back[np.asarray(order)[np.concatenate([perm, rest])]] = np.arange(nz)
+        return ca.vertcat(*step)[[int(i) for i in back]]
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:

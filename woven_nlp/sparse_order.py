@@ -154,12 +154,16 @@ def _late_clusters(graph, order, cluster, zero_diagonal, place) -> bool:
     early = early[cluster[early] < place.size - 1]
     if early.size == 0:
         return False
-    # a pivot: a non-zero diagonal, or a neighbour before it
+    # a pivot outside the cluster: a non-zero diagonal, or a neighbour before it (and
+    # not itself waiting)
     before = np.full(n, n)
     u, w = _neighbours(*graph, np.arange(n))
     np.minimum.at(before, u, position[w])
+    waiting = np.zeros(place.size, dtype=bool)
+    waiting[cluster[early]] = True
     u, w = _neighbours(*graph, early)
-    good = ~zero_diagonal[w] | (before[w] < position[w])
+    good = (cluster[w] != cluster[u]) & (~zero_diagonal[w] | ((before[w] < position[w])
+                                                               & ~waiting[cluster[w]]))
     target = np.full(n, n)
     np.minimum.at(target, u[good], position[w[good]])
     movable = early[target[early] < n]
@@ -187,9 +191,8 @@ class BlockSystem:
         self.values = ca.vertcat(*values)
         self.pattern = self.labels.sparsity()
 
-    def permuted(self, perm) -> ca.MX:
-        """The matrix with rows and columns in the order ``perm``."""
-        perm = [int(i) for i in perm]
-        labels = self.labels[perm, perm]
+    def sub(self, rows, cols) -> ca.MX:
+        """The rows ``rows`` and columns ``cols`` of the matrix, in these orders."""
+        labels = self.labels[[int(i) for i in rows], [int(i) for i in cols]]
         index = np.asarray(labels.nonzeros(), dtype=np.int64) - 1
         return ca.sparsity_cast(self.values[index.tolist()], labels.sparsity())
