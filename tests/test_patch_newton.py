@@ -62,28 +62,41 @@ def test_ledger_of_an_uneven_patch_closes_at_second_order():
     assert errors[-1] < errors[0] / 10
 
 
-def test_residual_jacobian_of_the_step_is_exact():
-    """One Newton step from a perturbed root contracts quadratically: the error after a
-    step is of the order of the square of the error before (an inexact Jacobian would
-    leave a linear rate)."""
-    sc = uneven(2)
+def contraction_ratios(sc, seed):
+    """error after one step / error before² from a root perturbed by 1e-3 and 1e-4."""
     problem = build_problem(sc)
     r = sweep(sc, problem=problem)
+    assert r.complete and {s.solution.status for s in r.states} == {STATUS}
     nt = problem.newton
     root = nt.point(r.states[-1])
     p = problem.parameters(r.states[-1].load_warp, r.states[-1].load_weft,
                            np.zeros(2 * problem.crossings))
     held = np.zeros(nt.n_comp)
-    rng = np.random.default_rng(3)
+    rng = np.random.default_rng(seed)
     direction = rng.standard_normal(root.size) * np.maximum(np.abs(root), 1e-3)
     ratios = []
     for eps in (1e-3, 1e-4):
         z = root + eps * direction
         z1 = z + np.asarray(nt._step(z, p, held)).ravel()
         ratios.append(np.max(np.abs(z1 - root)) / np.max(np.abs(z - root)) ** 2)
+    return ratios
+
+
+def test_residual_jacobian_of_the_step_is_exact():
+    """One Newton step from a perturbed root contracts quadratically: the error after a
+    step is of the order of the square of the error before (an inexact Jacobian would
+    leave a linear rate)."""
+    ratios = contraction_ratios(uneven(2), seed=3)
     # quadratic: the ratio error_after / error_before² stays bounded as eps shrinks
     # (linear convergence would make it grow tenfold here)
     assert ratios[1] <= 3.0 * ratios[0], ratios
+
+
+def test_step_of_punctual_contact_contracts_quadratically():
+    """Punctual contact: the semi-axes are solved after the equilibrium (a second LU, no
+    other row depends on them); the step is still the exact Newton step."""
+    ratios = contraction_ratios(uneven(2).with_values({"contact.points": 1}), seed=5)
+    assert ratios[1] <= 3.0 * ratios[0], ratios  # as above
 
 
 def test_patch_derivative_of_the_lagrangian_matches_central_differences():
@@ -107,3 +120,4 @@ def test_patch_derivative_of_the_lagrangian_matches_central_differences():
     scale = np.max(np.abs(fd))
     assert np.max(np.abs(st.dlda - fd)) <= 1e-6 * scale
     assert np.max(np.abs(model - fd)) <= 1e-6 * scale
+
