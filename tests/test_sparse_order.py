@@ -73,8 +73,8 @@ def test_nested_dissection_fills_far_less_than_the_natural_order():
     order = order_of(a, xy, rank)
     assert sorted(order.tolist()) == list(range(a.shape[0]))
     natural = cholesky_fill(a, np.arange(a.shape[0]))
-    # the natural order fills the band of width n² (the multipliers last: their rows
-    # fill in completely), ~n⁴/2; nested dissection ~n² log n: 4.7e5 against 4e4 here
+    # the natural order fills a band as wide as a grid line and, the multipliers last,
+    # their rows; nested dissection ~n² log n: 4.7e5 against 4.1e4 non-zeros here
     assert cholesky_fill(a, order) < natural / 5
 
 
