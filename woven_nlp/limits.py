@@ -19,9 +19,8 @@ exhausts a workstation; the error names the key, the limit and why it is there:
 * on a patch (non-uniform load factors or ``domain.kind`` set to a patch),
   the estimated number of NLP unknowns, about 4 · warps · wefts ·
   (segments + contact points), ≤ :data:`MAX_PATCH_UNKNOWNS`: the joint
-  Newton's build holds about 4 kB per unknown, IPOPT's (the fallback, and the
-  path of patches whose border system is too large for the joint Newton)
-  about 10 kB (CasADi's expression graph and the KKT factor), so the limit
+  Newton's build holds about 4 kB per unknown, IPOPT's (the fallback) about
+  10 kB (CasADi's expression graph and the KKT factor), so the limit
   is about 4 GB. Under compression (a negative load) the patch's stability
   check is a dense eigenvalue problem of the reduced Hessian at every
   increment and bisection step (:mod:`woven_nlp.stability`), so a compressed

@@ -29,9 +29,9 @@ these blocks in one nested-dissection order (:mod:`woven_nlp.patch_order`,
 :mod:`woven_nlp.sparse_order`), and each step is one sparse LU of it (CSparse).
 Eliminating every yarn's θ and u first would couple all crossings of a yarn, and
 the remaining border system, dense because every warp meets every weft, would
-cost the cube of the crossings; in this order the LU costs near their first
-power at the sizes of a patch. Nothing is expanded for the whole patch, so the
-build grows with the number of yarns.
+cost the cube of the crossings; in this order the separators are lines of
+crossings and the LU costs their 1.5th power (a 2-D grid's). Nothing is expanded
+for the whole patch, so the build grows with the number of yarns.
 
 Punctual contact: a is only reported; κ is (θ(+a) − θ(−a))/(2a), θ linear
 between segment midpoints and the mean of its two segments on the crossing node
