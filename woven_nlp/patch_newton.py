@@ -19,12 +19,19 @@ Built per yarn, not per patch: 𝓛 splits into one term per yarn,
 
 (w_c = ±λ_gap,c, the sign of the yarn's side at crossing c), plus the
 compressions' Σ_c [U_c(ξ)/(1 N·L) + λ_gap,c (d_wa + d_we)/L] and the mean-height
-row. The gradient of 𝓛_y, its patch heights z̄, closures and crimp curvatures κ
-are one SX ``Function`` per family (:func:`yarn_newton_function`) mapped over
-the yarns; the Jacobian of the whole residual is CasADi's sparse Jacobian of
-that mapped graph (exact sparsity: block diagonal per yarn, bordered by the
-contact rows), and each step is one sparse LU of it in AMD order. Nothing is
-expanded for the whole patch, so the build grows with the number of yarns.
+row. The gradient of 𝓛_y, its patch heights z̄, closures and crimp curvatures κ,
+and their derivatives, are one SX ``Function`` per family
+(:func:`yarn_newton_function`) mapped over the yarns; the border rows
+(:mod:`woven_nlp.patch_rows`) follow from those outputs. The Jacobian of the
+whole residual in z (exact sparsity: every yarn's banded block, bordered by the
+contact rows, couplings only between neighbours on the fabric) is gathered from
+these blocks in one nested-dissection order (:mod:`woven_nlp.patch_order`,
+:mod:`woven_nlp.sparse_order`), and each step is one sparse LU of it (CSparse).
+Eliminating every yarn's θ and u first would couple all crossings of a yarn, and
+the remaining border system, dense because every warp meets every weft, would
+cost the cube of the crossings; in this order the separators are lines of
+crossings and the LU costs their 1.5th power (a 2-D grid's). Nothing is expanded
+for the whole patch, so the build grows with the number of yarns.
 
 Punctual contact: a is only reported; κ is (θ(+a) − θ(−a))/(2a), θ linear
 between segment midpoints and the mean of its two segments on the crossing node
@@ -43,13 +50,15 @@ import time
 import casadi as ca
 import numpy as np
 
-from .contact import hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, XI_MARGIN
 from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
 from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function
+from .patch_order import newton_clusters
+from .patch_rows import border_function, yarn_border_map
 from .predictor import extrapolation_weights
+from .sparse_order import BlockSystem, nested_dissection
 
 #: Newton steps before the increment goes to the fallback.
 MAX_STEPS = 12
@@ -57,22 +66,8 @@ MAX_STEPS = 12
 PREDICTOR_POINTS = 4
 #: Solution.status of a state solved here.
 STATUS = "joint Newton"
-#: Border unknowns from which the border system is solved as a dense matrix (glass-case1,
-#: NR = 15: the two LUs take the same time at 8 × 8 yarns, 577 unknowns).
-DENSE_BORDER = 600
-#: Border unknowns beyond which a patch is solved by the nested IPOPT path instead: the
-#: border system is dense (every warp meets every weft through the yarns' eliminated
-#: interiors), so its LU grows as the cube of the crossings (16 × 16 yarns: 2305
-#: unknowns, 32 × 32: 9217, where one step takes longer than IPOPT's whole increment).
-MAX_NEWTON_BORDER = 4000
-
-
-def border_unknowns(model: PatchModel) -> int:
-    """The size of a patch's border system: per crossing a warp and a weft height, two
-    semi-axes and (compression on) two compressions, plus every constraint's multiplier."""
-    J, K = model.shape
-    comp = 2 * J * K if model.scene.contact.compression else 0
-    return 4 * J * K + comp + int(model.lbg.size)
+#: The outputs of :func:`yarn_newton_function`.
+YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
 
 
 def _punctual_turning(layout: YarnLayout, th, l0, a):
@@ -95,7 +90,8 @@ def _punctual_turning(layout: YarnLayout, th, l0, a):
     return ca.vertcat(*out)
 
 
-def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: int):
+def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: int,
+                         outputs=YARN_NEWTON_OUTPUTS):
     """One yarn's share of the joint Newton system, to be mapped over a family.
 
     Inputs: b = [θ; u/L], the yarn's interior unknowns; c = [a; w; μ; λ_mean; z/L],
@@ -104,7 +100,8 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     the heights at its crossings (𝓛 is linear in them); and S, EA, B, the yarn's load
     P·f. Outputs: ∇_b 𝓛_y and the border outputs e = [z̄ (m); closure (m); κ (1/m);
     z_first/L; ∇_z 𝓛_y], the blocks H = ∂²𝓛_y/∂b² (banded),
-    ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch).
+    ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch); those named
+    in ``outputs``, or one Function for each tuple of names if it is a list of them.
     """
     base = yarn_function(layout, length_unit_m)
     m, n = layout.size, layout.crossings
@@ -131,40 +128,14 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     # by blocks: the banded Hessian by symmetric colouring, the few border columns
     # forward and the few border rows in reverse (one Jacobian of [∇𝓛; e] would need
     # a colour per entry of a closure row, which spans a whole piece)
-    return ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
-                       [grad, e, hess, ca.jacobian(grad, c), ca.jacobian(e, b),
-                        ca.jacobian(e, c), ca.gradient(lag, a) * scale],
-                       ["b", "c", "S", "EA", "B", "P"],
-                       ["grad", "e", "H", "Hc", "Eb", "Ec", "dlda"])
-
-
-def _schur_function(fn: ca.Function) -> ca.Function:
-    """Per yarn: b eliminated by one sparse LU of its banded Hessian,
-
-        X = H⁻¹ [∇_b𝓛, ∂∇_b𝓛/∂c],   M = ∂e/∂c − ∂e/∂b X_c,   q = −∂e/∂b X_r,
-
-    so that δe = M δc + q for the Newton step δb = −X_r − X_c δc."""
-    b = ca.MX.sym("b", fn.size1_in(0))
-    c = ca.MX.sym("c", fn.size1_in(1))
-    rest = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(2, fn.n_in())]
-    grad, e, hess, hc, eb, ec, _ = fn(b, c, *rest)
-    # sparse LU in AMD order (θ and u interleaved: the band; in the natural order the
-    # fill makes it ~100× slower); a singular H raises, which sends the increment to
-    # the fallback
-    perm = [int(i) for i in np.asarray(fn.sparsity_out(2).amd())]
-    # only the border columns that reach ∇_b𝓛 (the heights and λ_mean do not: 𝓛 is
-    # linear in them)
-    used = sorted(set(fn.sparsity_out(3).get_col()))
-    rhs = ca.horzcat(grad, ca.densify(hc[:, used]))
-    x = ca.MX.zeros(*rhs.shape)
-    x[perm, :] = ca.solve(hess[perm, perm], rhs[perm, :], "csparse")
-    x_r = x[:, 0]
-    x_c = ca.MX.zeros(b.numel(), c.numel())
-    x_c[:, used] = x[:, 1:]
-    return ca.Function("yarn_schur", [b, c, *rest],
-                       [e, ec - ca.mtimes(eb, x_c), -ca.mtimes(eb, x_r), x_r, x_c],
-                       ["b", "c", *(fn.name_in(i) for i in range(2, fn.n_in()))],
-                       ["e", "M", "q", "Xr", "Xc"])
+    found = dict(zip(YARN_NEWTON_OUTPUTS, (
+        grad, e, hess, ca.jacobian(grad, c), ca.jacobian(e, b), ca.jacobian(e, c),
+        ca.gradient(lag, a) * scale)))
+    functions = [ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
+                             [found[name] for name in names], ["b", "c", "S", "EA", "B", "P"],
+                             list(names)) for names in ([outputs] if isinstance(outputs, tuple)
+                                                       else outputs)]
+    return functions[0] if isinstance(outputs, tuple) else functions
 
 
 class PatchNewton:
@@ -188,9 +159,8 @@ class PatchNewton:
         comp = nx - nb    # the compressions, last in x (patch.build_patch)
         self.n_comp, self.comp_start = comp, nb
         mean_rows = 1 if "mean_height" in gs else 0
-        pieces_wa, pieces_we = len(lw.piece_ends), len(lf.piece_ends)
-        sign = model.sign
-        # z in the order of the elimination: every yarn's interior [θ; u/L], then the
+        pieces_wa = len(lw.piece_ends)
+        # z in the order of the blocks: every yarn's interior b = [θ; u/L], then the
         # border z_B = [every yarn's heights z/L; η; λ; s]
         interior, heights = [], []
         for start, rows_y, m_y, count in ((0, rows_wa, lw.size, K), (n_wa, rows_we, lf.size, J)):
@@ -204,46 +174,7 @@ class PatchNewton:
         n_border = nz - n_int
         n_int_wa = 2 * lw.size * K
 
-        def border_index(g):  # a global z index ≥ nb in z_B
-            return g - nb + n_h
-
-        # every yarn's border c as a constant sparse map of z_B
-        rows, cols, vals = [], [], []
-        offset = 0
-        h_start = 0
-        for tag, count, n_cross, pieces in (("warp", K, J, pieces_wa), ("weft", J, K, pieces_we)):
-            clo = border_index(nx + gs[f"closure_{tag}"].start)
-            for q in range(count):
-                for c in range(n_cross):  # a = L s
-                    j, k = (c, q) if tag == "warp" else (q, c)
-                    rows.append(offset + c)
-                    cols.append(border_index(nx + ng + (0 if tag == "warp" else nc) + k * J + j))
-                    vals.append(unit)
-                offset += n_cross
-                for c in range(n_cross):  # w = ±σ λ_gap
-                    j, k = (c, q) if tag == "warp" else (q, c)
-                    rows.append(offset + c)
-                    cols.append(border_index(nx + gs["gap"].start + k * J + j))
-                    vals.append(sign[j, k] if tag == "warp" else -sign[j, k])
-                offset += n_cross
-                for i in range(pieces):  # μ
-                    rows.append(offset + i)
-                    cols.append(clo + q * pieces + i)
-                    vals.append(1.0)
-                offset += pieces
-                if mean_rows:  # λ_mean / (K + J)
-                    rows.append(offset)
-                    cols.append(border_index(nx + gs["mean_height"].start))
-                    vals.append(1.0 / (K + J))
-                    offset += 1
-                for c in range(n_cross):  # the yarn's heights
-                    rows.append(offset + c)
-                    cols.append(h_start + c)
-                    vals.append(1.0)
-                offset += n_cross
-                h_start += n_cross
-        to_yarns = ca.DM.triplet(rows, cols, ca.DM(vals), offset, n_border)
-
+        to_yarns = yarn_border_map(model, comp, n_h)
         z, p = ca.MX.sym("z", nz), ca.MX.sym("p", model.p_mx.numel())
         zp = z[order]
         held_mx = ca.MX.sym("held", comp)  # 1: the compression held at its Kawabata limit
@@ -254,58 +185,49 @@ class PatchNewton:
         factors = p[ps["load_factors"].start:ps["load_factors"].stop]
         c_all = ca.mtimes(to_yarns, zp[n_int:])
         nc_wa = K * (3 * J + pieces_wa + mean_rows)
-        fams, values = {}, {}
+        full, residual, dlda = {}, {}, {}
+        blocks = {name: [] for name in ("H", "Hc", "Eb", "Ec")}
         for tag, layout, count, loads, b_fam, c_fam in (
                 ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
                 ("weft", lf, J, load[1] * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
-            plain = yarn_newton_function(layout, unit, mean_rows)
+            # the residual and its Jacobian for a step, the residual alone for the checks,
+            # ∂𝓛/∂a alone for the outputs
+            kinds = (full, ("grad", "e", *blocks)), (residual, ("grad", "e")), (dlda, ("dlda",))
+            fns = yarn_newton_function(layout, unit, mean_rows, [names for _, names in kinds])
+            plain = fns[0]
             d = mat[f"{tag}.diameter_m"]
             ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
             args = dict(b=ca.reshape(b_fam, plain.size1_in(0), count),
                         c=ca.reshape(c_fam, plain.size1_in(1), count),
                         S=arcs[0 if tag == "warp" else 1], EA=ea,
                         B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
-            # the step's elimination (one LU per yarn), and the residual alone for the
-            # checks and outputs (no factorisation)
-            fams[tag] = _schur_function(plain).map(count, "serial")(**args)
-            values[tag] = plain.map(count, "serial")(**args)
-        e_all = ca.vertcat(ca.vec(fams["warp"]["e"]), ca.vec(fams["weft"]["e"]))
-        e_val = ca.vertcat(ca.vec(values["warp"]["e"]), ca.vec(values["weft"]["e"]))
-        grad_b = ca.vertcat(ca.vec(values["warp"]["grad"]), ca.vec(values["weft"]["grad"]))
+            for (values, _), fn in zip(kinds, fns):
+                values[tag] = fn.map(count, "serial")(**args)
+            for name in blocks:  # every yarn's block on the diagonal
+                blocks[name].append(ca.sparsity_cast(full[tag][name], ca.diagcat(
+                    *[plain.sparsity_out(name)] * count)))
+        bd = {name: ca.diagcat(*parts) for name, parts in blocks.items()}
 
-        border = self._border_function(model, sign, comp, mean_rows, pieces_wa, pieces_we,
-                                       e_all.numel(), n_border, n_h)
-        r_border, dr_de, dr_dz, mu = border(e_all, zp[n_int:], p, held_mx)
-        # δe = blockdiag(M) δc + q, δc = T δz_B: the reduced system in the border alone
-        reduced = self._reduced(fams, dr_de, dr_dz, to_yarns, K, J)
-        q_all = ca.vertcat(ca.vec(fams["warp"]["q"]), ca.vec(fams["weft"]["q"]))
-        rhs = -(r_border + ca.mtimes(dr_de, q_all))
-        pattern = reduced.sparsity()
-        perm = list(np.asarray(pattern.unite(pattern.T).amd()))
-        dz_b = ca.MX.zeros(n_border)
-        # the border system fills in (every yarn's block of M is dense, and every warp
-        # meets every weft): CSparse's sparse LU while it is small, LAPACK's dense LU
-        # (BLAS-3 kernels) from DENSE_BORDER unknowns on
-        solver = "lapacklu" if n_border >= DENSE_BORDER else "csparse"
-        dz_b[perm] = ca.solve(reduced[perm, perm], rhs[perm], solver)
-        dc = ca.mtimes(to_yarns, dz_b)
-        steps = []
-        for tag, count, start, stop in (("warp", K, 0, nc_wa), ("weft", J, nc_wa, offset)):
-            res = fams[tag]
-            n_b, n_c = res["Xr"].shape[0], (stop - start) // count
-            xr, xc, dcs = ca.MX.sym("Xr", n_b), ca.MX.sym("Xc", n_b, n_c), ca.MX.sym("dc", n_c)
-            back = ca.Function("yarn_back", [xr, xc, dcs], [-xr - ca.mtimes(xc, dcs)])
-            steps.append(ca.vec(back.map(count, "serial")(
-                res["Xr"], res["Xc"], ca.reshape(dc[start:stop], n_c, count))))
-        dz = ca.MX.zeros(nz)
-        dz[order] = ca.vertcat(*steps, dz_b)
-        self._step = ca.Function("patch_newton_step", [z, p, held_mx], [dz])
-        r_border, mu = border(e_val, zp[n_int:], p, held_mx)[::3]
-        residual = ca.vertcat(grad_b, r_border)
+        def stacked(values, name):
+            return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
+
+        border = border_function(model, comp, stacked(full, "e").numel(), n_h)
+        r_border, dr_de, dr_dz, _ = border(stacked(full, "e"), zp[n_int:], p, held_mx)
+        # the residual (∇_b𝓛; r_B) and its Jacobian in (b; z_B), c = T z_B
+        tm = ca.DM(to_yarns)
+        jac = [[bd["H"], ca.mtimes(bd["Hc"], tm)],
+               [ca.mtimes(dr_de, bd["Eb"]), ca.mtimes(ca.mtimes(dr_de, bd["Ec"]), tm) + dr_dz]]
+        system = BlockSystem(jac)
+        rhs = -ca.vertcat(stacked(full, "grad"), r_border)
+        self._step = ca.Function("patch_newton_step", [z, p, held_mx], [
+            self._solve(system, rhs, newton_clusters(model, comp), order)])
+        r_border, _, _, mu = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
+        res = ca.vertcat(stacked(residual, "grad"), r_border)
         n_kkt = nx + ng
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
-            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]), ca.norm_1(residual))])
-        dlda = ca.vertcat(ca.vec(values["warp"]["dlda"]), ca.vec(values["weft"]["dlda"].T))
+            ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
+        dlda = (ca.vertcat(ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))
+                if self.distributed else ca.MX.zeros(2 * nc))  # punctual: no W_patch
         y, lam, a = z[:nx], z[nx:nx + ng], unit * z[nx + ng:]
         xi = -ca.expm1(-y[nb:]) if comp else ca.MX(0, 1)
         limits = [ca.mmax(lam[gs["gap"]]), ca.mmax(-a)]
@@ -316,89 +238,35 @@ class PatchNewton:
         lam_x = ca.vertcat(ca.MX.zeros(nb), mu)
         self._out = ca.Function("patch_newton_outputs", [z, p, held_mx], [
             x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
-        self.border_nonzeros = int(pattern.nnz())
+        self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
-        assert n_border == border_unknowns(model)
 
-    @staticmethod
-    def _reduced(fams, dr_de, dr_dz, to_yarns, K, J):
-        """∂r_B/∂e · blockdiag(M) · T + ∂r_B/∂z_B: the Jacobian of the border rows with
-        every yarn's unknowns eliminated."""
-        blocks = []
-        for tag, count in (("warp", K), ("weft", J)):
-            m = fams[tag]["M"]
-            rows, cols = m.shape[0], m.shape[1] // count
-            sp = ca.diagcat(*[ca.Sparsity.dense(rows, cols)] * count)
-            blocks.append(ca.MX(sp, ca.vec(m)))
-        return ca.mtimes(ca.mtimes(dr_de, ca.diagcat(*blocks)), ca.DM(to_yarns)) + dr_dz
-
-    def _border_function(self, model, sign, comp, mean_rows, pieces_wa, pieces_we, n_e,
-                         n_border, n_h) -> ca.Function:
-        """(e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ): the compressions' stationarity,
-        the constraints and the Hertz rows from the yarns' border outputs e, in SX
-        (elementwise and linear in e: exactly sparse, cheap Jacobians); μ = −∂𝓛/∂ξ of
-        the held compressions (their bound multipliers)."""
-        J, K = model.shape
-        nc = J * K
-        unit = model.length_unit_m
-        scale = FORCE_UNIT_N * unit
-        gs, ps = model.g_slices, model.p_slices
-        ng = self.ng
-        e = ca.SX.sym("e", n_e)
-        zb = ca.SX.sym("z_border", n_border)
-        p = ca.SX.sym("p", model.p_mx.numel())
-        held = ca.SX.sym("held", comp)
-        mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
-        ne_wa = K * (3 * J + pieces_wa + mean_rows)
-        e_wa = ca.reshape(e[:ne_wa], 3 * J + pieces_wa + mean_rows, K)
-        e_we = ca.reshape(e[ne_wa:], 3 * K + pieces_we + mean_rows, J)
-        eta = zb[n_h:n_h + comp]
-        lam = zb[n_h + comp:n_h + comp + ng]
-        s = zb[n_h + comp + ng:]
-        a = unit * s
-        a_wa, a_we = ca.reshape(a[:nc], J, K), ca.reshape(a[nc:], J, K)
-        gap_lam = ca.reshape(lam[gs["gap"]], J, K)
-        sg = ca.DM(sign)
-        zbar_wa, zbar_we = e_wa[:J, :], e_we[:K, :]
-        clo_wa, clo_we = e_wa[J:J + pieces_wa, :], e_we[K:K + pieces_we, :]
-        kap_wa = e_wa[J + pieces_wa:2 * J + pieces_wa, :]
-        kap_we = e_we[K + pieces_we:2 * K + pieces_we, :]
-        c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
-        # ∇_z 𝓛 of every yarn's heights, in the order of z_B
-        rows = [ca.vec(e_wa[2 * J + pieces_wa + mean_rows:, :]),
-                ca.vec(e_we[2 * K + pieces_we + mean_rows:, :])]
-        d_wa = d_we = 0.0
-        mu = ca.SX(0, 1)
-        if comp:
-            xs = ca.reshape(-ca.expm1(-eta), 2 * J, K)  # per column of the group: [ξ_wa; ξ_we]
-            es = ca.reshape(eta, 2 * J, K)
-            # ∂/∂ξ of U_c(ξ)/(1 N·L) + λ_gap C ξ/L with U_c' = −(L_c/K) C ln(1 − ξ) = (L_c/K) C η
-            # (Eq. C.5; η exactly, where 1 − ξ would round to 0)
-            dw = ((mat["weft.diameter_m"] / mat["warp.kawabata_K_m_per_N"]) * c_wa
-                  * es[:J, :] / scale + gap_lam * c_wa / unit)
-            df = ((mat["warp.diameter_m"] / mat["weft.kawabata_K_m_per_N"]) * c_we
-                  * es[J:, :] / scale + gap_lam * c_we / unit)
-            dl_dxi = ca.vec(ca.vertcat(dw, df))
-            # ∂𝓛/∂η = ∂𝓛/∂ξ · e^(−η); a held compression's row pins η at −ln ε (ξ = 1 − ε)
-            rows.append((1 - held) * dl_dxi * ca.exp(-eta) + held * (eta + np.log(XI_MARGIN)))
-            mu = held * -dl_dxi
-            d_wa, d_we = c_wa * xs[:J, :], c_we * xs[J:, :]
-        r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
-        gap = (sg * (zbar_wa - zbar_we.T) - (r_sum - d_wa - d_we)) / unit
-        rows += [ca.vec(gap), ca.vec(clo_wa) / unit, ca.vec(clo_we) / unit]
-        if mean_rows:
-            rows.append((ca.sum2(e_wa[2 * J + pieces_wa, :])
-                         + ca.sum2(e_we[2 * K + pieces_we, :])) / (K + J))
-        force = -gap_lam * FORCE_UNIT_N
-        k_sum = sum((1.0 - mat[f"{t}.poisson_ratio"]**2) / (np.pi * mat[f"{t}.transverse_modulus_Pa"])
-                    for t in ("warp", "weft"))
-        u_wa = 2.0 / mat["weft.diameter_m"] - ca.fmax(sg * kap_wa, 0.0)
-        u_we = 2.0 / mat["warp.diameter_m"] - ca.fmax(-sg * kap_we.T, 0.0)
-        h_wa, h_we = hertz_relative_curvatures(force, k_sum, a_wa, a_we)
-        rows += [ca.vec(ca.log(u_wa) - ca.log(h_wa)), ca.vec(ca.log(u_we) - ca.log(h_we))]
-        r = ca.vertcat(*rows)
-        return ca.Function("patch_border", [e, zb, p, held],
-                           [r, ca.jacobian(r, e), ca.jacobian(r, zb), mu])
+    def _solve(self, system: BlockSystem, rhs: ca.MX, clusters, order) -> ca.MX:
+        """The Newton step: system⁻¹ rhs in z's order (system and rhs in the order
+        ``order`` of z), by one sparse LU in nested-dissection order; the semi-axes
+        last, by a second LU of their 2 × 2 blocks, when no other row depends on them
+        (punctual contact: the Hertz rows follow from the equilibrium)."""
+        nz, n_s = self.nz, 2 * self.nc
+        late = system.labels[:nz - n_s, nz - n_s:].nnz() == 0
+        n_o = nz - n_s if late else nz
+        # the order of the whole system, the semi-axes left out: their couplings keep the
+        # crossings in the separators, where the heights' pivots are large enough for
+        # CSparse's threshold (in the order of the rest alone they are not)
+        perm = nested_dissection(system.pattern, *clusters)
+        perm = perm[perm < n_o]
+        # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
+        # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
+        # which sends the increment to the fallback
+        step = [ca.solve(system.sub(perm, perm), rhs[[int(i) for i in perm]], "csparse")]
+        rest = np.arange(n_o, nz)
+        if late:
+            front = ca.MX.zeros(n_o)
+            front[[int(i) for i in perm]] = step[0]
+            step.append(ca.solve(system.sub(rest, rest), rhs[n_o:]
+                                 - ca.mtimes(system.sub(rest, range(n_o)), front), "csparse"))
+        back = np.empty(nz, dtype=np.int64)
+        back[np.asarray(order)[np.concatenate([perm, rest])]] = np.arange(nz)
+        return ca.vertcat(*step)[[int(i) for i in back]]
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:
@@ -469,6 +337,4 @@ class PatchNewton:
         sol = Solution(x=x, lam_x=lam_x, lam_g=lam_g, objective=float("nan"),
                        success=True, status=STATUS, iterations=steps,
                        seconds=time.perf_counter() - t0)
-        if not self.distributed:
-            dlda = np.zeros(2 * self.nc)
         return sol, a, dlda, z

@@ -37,7 +37,7 @@ from .kkt import KKT
 from .nlp import Solution, Solver
 from .patch import PatchModel, build_patch
 from .patch_nested import PatchNestedPath
-from .patch_newton import MAX_NEWTON_BORDER, PatchNewton, border_unknowns
+from .patch_newton import PatchNewton
 from .predictor import predicted_start
 from .scene import Scene
 from .state import Settings, State, SweepError, folded
@@ -60,8 +60,7 @@ class PatchProblem(PatchNestedPath):
         tol, patch_tol = settings.tol, settings.patch_tol
         self._solver = None  # IPOPT, built on first need (the fallback of the joint Newton)
         self._kkt = None
-        self.newton = (PatchNewton(self.model, tol, patch_tol)
-                       if newton and border_unknowns(self.model) <= MAX_NEWTON_BORDER else None)
+        self.newton = PatchNewton(self.model, tol, patch_tol) if newton else None
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
         self.cell = cell
