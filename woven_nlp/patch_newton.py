@@ -219,10 +219,14 @@ class PatchNewton:
                [ca.mtimes(dr_de, bd["Eb"]), ca.mtimes(ca.mtimes(dr_de, bd["Ec"]), tm) + dr_dz]]
         system = BlockSystem(jac)
         rhs = -ca.vertcat(stacked(full, "grad"), r_border)
+        self._perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [
-            self._solve(system, rhs, newton_clusters(model, comp), order)])
+            self._solve(system, rhs, order)])
         r_border, _, _, mu = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
         res = ca.vertcat(stacked(residual, "grad"), r_border)
+        # what a tangent along p needs (tangent_function), in the rows of the system
+        self._linear = (system, order, res, z, p, held_mx)
+        self._tangents = {}
         n_kkt = nx + ng
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
@@ -241,9 +245,20 @@ class PatchNewton:
         self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
 
-    def _solve(self, system: BlockSystem, rhs: ca.MX, clusters, order) -> ca.MX:
-        """The Newton step: system⁻¹ rhs in z's order (system and rhs in the order
-        ``order`` of z), by one sparse LU in nested-dissection order; the semi-axes
+    def tangent_function(self, n: int) -> ca.Function:
+        """(z, p, held, V) ↦ −J_z⁻¹ (∂R/∂p) V, V of n columns: at a root z of R(z, p) = 0,
+        dz along n directions of p (the implicit function theorem; woven_nlp.patch_sensitivity),
+        by the step's own LU; built on first use for each n."""
+        if n not in self._tangents:
+            system, order, res, z, p, held = self._linear
+            v = ca.MX.sym("V", p.numel(), n)
+            dz = self._solve(system, -ca.jtimes(res, p, v), order)
+            self._tangents[n] = ca.Function("patch_newton_tangent", [z, p, held, v], [dz])
+        return self._tangents[n]
+
+    def _solve(self, system: BlockSystem, rhs: ca.MX, order) -> ca.MX:
+        """The Newton step: system⁻¹ rhs in z's order (system and rhs, one column or more,
+        in the order ``order`` of z), by one sparse LU in nested-dissection order; the semi-axes
         last, by a second LU of their 2 × 2 blocks, when no other row depends on them
         (punctual contact: the Hertz rows follow from the equilibrium)."""
         nz, n_s = self.nz, 2 * self.nc
@@ -252,21 +267,21 @@ class PatchNewton:
         # the order of the whole system, the semi-axes left out: their couplings keep the
         # crossings in the separators, where the heights' pivots are large enough for
         # CSparse's threshold (in the order of the rest alone they are not)
-        perm = nested_dissection(system.pattern, *clusters)
-        perm = perm[perm < n_o]
+        perm = self._perm[self._perm < n_o]
         # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
         # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
         # which sends the increment to the fallback
-        step = [ca.solve(system.sub(perm, perm), rhs[[int(i) for i in perm]], "csparse")]
+        rows = [int(i) for i in perm]
+        step = [ca.solve(system.sub(perm, perm), rhs[rows, :], "csparse")]
         rest = np.arange(n_o, nz)
         if late:
-            front = ca.MX.zeros(n_o)
-            front[[int(i) for i in perm]] = step[0]
-            step.append(ca.solve(system.sub(rest, rest), rhs[n_o:]
+            front = ca.MX.zeros(n_o, rhs.shape[1])
+            front[rows, :] = step[0]
+            step.append(ca.solve(system.sub(rest, rest), rhs[n_o:, :]
                                  - ca.mtimes(system.sub(rest, range(n_o)), front), "csparse"))
         back = np.empty(nz, dtype=np.int64)
         back[np.asarray(order)[np.concatenate([perm, rest])]] = np.arange(nz)
-        return ca.vertcat(*step)[[int(i) for i in back]]
+        return ca.vertcat(*step)[[int(i) for i in back], :]
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:

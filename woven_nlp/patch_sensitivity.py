@@ -7,8 +7,9 @@ compressions the Kawabata limit holds are pinned there). For a scene constant θ
 
     J_z dz/dθ = −R_p dp/dθ,        J_z = ∂R/∂z,  R_p = ∂R/∂p,
 
-the forward derivative of the Newton step itself (its own factorisation), at every
-converged increment. The
+one sparse LU of J_z in the Newton step's own order
+(:meth:`woven_nlp.patch_newton.PatchNewton.tangent_function`) at every converged
+increment. The
 parameter vector moves as
 
     dp/dθ = (∂p/∂θ)_direct + E_S dS/dθ + E_X⁰ dX⁰/dθ,
@@ -72,7 +73,7 @@ class PatchSensitivity:
         z = ca.MX.sym("z", nt.nz)
         p = ca.MX.sym("p", m.p_mx.numel())
         self._rows = ca.Function("patch_rows", [z, p], [self._outputs(z, p)])
-        self._forward = {}  # (function, directions) ↦ its forward derivative
+        self._forward = {}  # directions ↦ the outputs' forward derivative
 
     # ----------------------------------------------------------------- symbolic
     def _outputs(self, z, p):
@@ -114,37 +115,36 @@ class PatchSensitivity:
             col[f"crimp_{fam}"] = mean(rest / proj - 1.0)
             col[f"takeup_{fam}"] = mean(1.0 - proj / rest)
             col[f"crimp_arc_{fam}"] = mean(o[f"arc_{fam}_m"] / proj - 1.0)
-        dlda = m.patch_derivative(x, pa, lam)
+        # ∂𝓛/∂a as the sweep took it for W_patch (the joint Newton's, per yarn; 0 punctual)
+        dlda = nt._out(z, p, ca.DM.zeros(nt.n_comp))[3]
         return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], dlda,
                           a, o["projected_warp_m"], o["projected_weft_m"])
 
     # ----------------------------------------------------------------- numeric
-    def _derivative(self, fn, n):
-        """``fn``'s forward derivative in n directions (built once per count: a sweep asks
-        for n_θ + 2 at rest and n_θ after, which are padded to one count)."""
-        key = (fn.name(), n)
-        if key not in self._forward:
-            self._forward[key] = fn.forward(n)
-        return self._forward[key]
+    def _along(self, n) -> ca.Function:
+        """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use."""
+        if n not in self._forward:
+            m = self.model
+            z, p = ca.MX.sym("z", self.newton.nz), ca.MX.sym("p", m.p_mx.numel())
+            dz, dp = ca.MX.sym("dz", z.numel(), n), ca.MX.sym("dp", p.numel(), n)
+            dy = ca.jtimes(self._outputs(z, p), ca.vertcat(z, p), ca.vertcat(dz, dp))
+            self._forward[n] = ca.Function("patch_rows_along", [z, p, dz, dp], [dy])
+        return self._forward[n]
 
-    def _padded(self, fn, args, seeds, width):
-        n = seeds[0].shape[1]
-        wide = [np.hstack([s, np.zeros((s.shape[0], width - n))]) for s in seeds]
-        return np.asarray(self._derivative(fn, width)(*args, *wide))[:, :n]
+    def _padded(self, directions) -> np.ndarray:
+        n = directions.shape[1]
+        return np.hstack([directions, np.zeros((directions.shape[0], self.width - n))])
 
     def _tangent(self, z, p, held, directions) -> np.ndarray:
-        """dz along the columns of ``directions`` (n_p × n): the forward derivative in p
-        of the Newton step δz = −J_z⁻¹R at the root, −J_z⁻¹R_p·directions (its term in
-        ∂J_z/∂p is a multiple of R, which the converged state holds below tolerance)."""
-        n = directions.shape[1]
-        return self._padded(self.newton._step, (z, p, held, np.zeros(z.size)),
-                            (np.zeros((z.size, n)), directions, np.zeros((held.size, n))),
-                            self.width)
+        """dz along the columns of ``directions`` (n_p × n): −J_z⁻¹ R_p·directions, by the
+        Newton step's own sparse LU (PatchNewton.tangent_function)."""
+        fn = self.newton.tangent_function(self.width)
+        return np.asarray(fn(z, p, held, self._padded(directions)))[:, :directions.shape[1]]
 
     def _rows_along(self, z, p, dz, dp) -> np.ndarray:
         """y_z dz + y_p dp: the forward derivative of the outputs y(z, p)."""
-        return self._padded(self._rows, (z, p, np.zeros(self._rows.size1_out(0))), (dz, dp),
-                            self.width)
+        fn = self._along(self.width)
+        return np.asarray(fn(z, p, self._padded(dz), self._padded(dp)))[:, :dz.shape[1]]
 
     def _seeds(self, keys):
         """∂p/∂θ direct (n_p × n), d(targets)/dθ (2 × n), and the loads' coefficients:
