@@ -12,10 +12,10 @@ displacements are scaled so that their diagonal Hessian entries are of
 order one like those of the angles (u = v·√(2 L ℓ⁰/EA)), and the same warm starts
 (each increment starts from the previous converged point). The reaction is
 SLSQP's multiplier of the contact condition. With distributed contact the
-patch semi-axes follow the fixed point a ← a_Hertz(N, κ(a)) (MODEL.md §3),
+patch semi-axes follow the fixed point a ← a_Hertz(N, κ(a)) (docs/model.md §3),
 each pass a warm-started SLSQP solve.
 
-The rest arc lengths S and rest projections X⁰ (scene constants, MODEL.md §2)
+The rest arc lengths S and rest projections X⁰ (scene constants, docs/model.md §2)
 are taken from woven_nlp's rest state and the baseline starts from its rest
 solution: the baseline's timing covers the load increments only.
 

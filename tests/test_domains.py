@@ -1,4 +1,4 @@
-"""Domains (MODEL.md §7): the patches against the unit cell, per-yarn loads, the automatic choice.
+"""Domains (docs/model.md §7): the patches against the unit cell, per-yarn loads, the automatic choice.
 
 Independent references: the unit cell (a different NLP, one reduced
 half-wave per family) for the patches under uniform load; the mirror

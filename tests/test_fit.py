@@ -18,7 +18,7 @@ from fit_curves import LOADS_N, compression_curve, pet_scene, tensile_csv
 
 PET = presets.get("pet")
 C_WARP, K_WARP = PET.warp.kawabata_C_m, PET.warp.kawabata_K_m_per_N
-L_C = PET.weft.diameter_m  # the warp is compressed over the weft's diameter (MODEL.md §4)
+L_C = PET.weft.diameter_m  # the warp is compressed over the weft's diameter (docs/model.md §4)
 KAWABATA = ["warp.kawabata_C_m", "warp.kawabata_K_m_per_N"]
 KAWABATA_START = PET.with_values({KAWABATA[0]: 2 * C_WARP, KAWABATA[1]: K_WARP / 2})
 

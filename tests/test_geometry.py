@@ -35,7 +35,7 @@ def finite():
 
 
 def test_unit_cell_repeat_is_the_periodic_patch():
-    """Uniform load: the 2 x 2 periodic patch is the unit cell repeated (MODEL.md §7), so its
+    """Uniform load: the 2 x 2 periodic patch is the unit cell repeated (docs/model.md §7), so its
     solved centrelines equal the unit cell's rebuilt ones node by node."""
     scene = _scene(**{"weave.warp_count": 2, "weave.weft_count": 2})
     cell = geometry.centrelines(woven_nlp.sweep(scene))

@@ -1,4 +1,4 @@
-"""The qualitative claims of the paper's Section 5 (MODEL.md §10), one test each, on the presets.
+"""The qualitative claims of the paper's Section 5 (docs/model.md §10), one test each, on the presets.
 
 Each test asserts a property (monotone, concave, ordered, converging, or a
 closed form such as P·S/EA or the Hertz scaling a ∝ (N k)^(1/3)), never a

@@ -24,7 +24,7 @@ def test_presets_are_the_papers():
     assert presets.names() == ["carbon-case1", "carbon-case2", "glass-case1", "glass-case2", "pet",
                                "satin-5", "twill-2-2"]
     g = presets.get("glass-case1")
-    # Table 1: B = 0.31 N mm^2 = 0.31e-6 N m^2; MODEL.md §9 checks it as N_f E_f pi r^4 / 4
+    # Table 1: B = 0.31 N mm^2 = 0.31e-6 N m^2; docs/model.md §9 checks it as N_f E_f pi r^4 / 4
     assert g.warp.bending_stiffness_Nm2 == pytest.approx(1200 * 80e9 * math.pi * (8e-6) ** 4 / 4, rel=0.01)
     # K ∝ 1/E_T between the two cases; the paper prints K to 3 figures (rel 0.5/261 = 2e-3)
     g2 = presets.get("glass-case2")

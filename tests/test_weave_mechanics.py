@@ -1,4 +1,4 @@
-"""Mechanics of weaves other than plain (MODEL.md §11): twill, satin, any 0/1 pattern.
+"""Mechanics of weaves other than plain (docs/model.md §11): twill, satin, any 0/1 pattern.
 
 Independent references: the reduced unit cell (another NLP, one half-wave per
 family) for the plain weave sent through the general repeat path; the same

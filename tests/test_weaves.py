@@ -1,4 +1,4 @@
-"""Weave patterns (MODEL.md §11): named matrices written out by hand, the smallest repeat,
+"""Weave patterns (docs/model.md §11): named matrices written out by hand, the smallest repeat,
 one fabric up to a shift, crossing signs against the engine's plain weave, bad patterns."""
 
 import subprocess
@@ -14,7 +14,7 @@ from woven_nlp.domains import choose_domain
 from woven_nlp.patch import build_patch
 from woven_nlp.scene import SceneError, loads_scene
 
-# Written out by hand from MODEL.md §11 (rows = warps, columns = wefts, 1 = warp on top).
+# Written out by hand from docs/model.md §11 (rows = warps, columns = wefts, 1 = warp on top).
 HAND = {
     "plain": [[1, 0],
               [0, 1]],

@@ -1,7 +1,8 @@
-"""woven_nlp: plain-weave fabric mechanics as one CasADi/IPOPT energy minimisation.
+"""woven_nlp: woven-fabric mechanics (any single-layer weave) as one CasADi energy minimisation.
 
 Chaouachi, Rahali & Ganghoffer, Composites Part B 66 (2014) 368-380; the
-physics as implemented is defined in MODEL.md (see the README).
+physics as implemented is defined in docs/model.md (its numbered sections are cited
+throughout the code as docs/model.md §n).
 
 >>> import woven_nlp
 >>> scene = woven_nlp.presets.get("glass-case1")

@@ -1,4 +1,4 @@
-"""The Hertz patch of a solved unit-cell state (MODEL.md §3): the crossed-yarn ellipse
+"""The Hertz patch of a solved unit-cell state (docs/model.md §3): the crossed-yarn ellipse
 a_Hertz(N, κ) with its exact ∂a/∂κ, the mean crimp curvature κ = θ(a)/a over the patch,
 the reported ellipse of punctual contact (a fixed point in a, solved on floats) and the
 Newton step of the nested patch iteration of distributed contact (derivatives by the KKT).

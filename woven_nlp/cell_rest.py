@@ -1,4 +1,4 @@
-"""The rest state of the unit cell (MODEL.md §2): the load-free equilibrium whose
+"""The rest state of the unit cell (docs/model.md §2): the load-free equilibrium whose
 projected lengths are the scene's spacings.
 
 The rest arc lengths S_wa, S_we are found so that X_wa(S) = weft_spacing and
@@ -91,7 +91,7 @@ class CellRest:
         return x
 
     def solve_rest(self) -> State:
-        """The load-free equilibrium with the scene's spacings (MODEL.md §2)."""
+        """The load-free equilibrium with the scene's spacings (docs/model.md §2)."""
         sc = self.scene
         targets = np.array([sc.weave.weft_spacing_m, sc.weave.warp_spacing_m])
         rises = np.array([sc.warp.diameter_m, sc.weft.diameter_m])

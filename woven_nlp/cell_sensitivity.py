@@ -15,12 +15,12 @@ compression sits in the barrier zone of the Kawabata limit (then flagged).
 Some p entries are not scene constants but results of the sweep; their
 derivatives come from the same implicit function theorem, one level up:
 
-* patch consistency (MODEL.md §3): a = a_Hertz(N, κ; D, E_T, ν). With G the
+* patch consistency (docs/model.md §3): a = a_Hertz(N, κ; D, E_T, ν). With G the
   total derivative of a_Hertz(N(p), κ(p)) in p, at every distributed
   increment  (I − G E_a) da/dθ = G (dp/dθ)|_(a fixed) + ∂a_Hertz/∂θ;
   for punctual contact a is only reported, a = a_Hertz(N, κ(x, p, a)), and
   (I − ∂a_Hertz/∂κ ∂κ/∂a) da/dθ = ∂a_Hertz/∂N dN/dθ + ∂a_Hertz/∂κ (∂κ/∂x dx/dθ + ∂κ/∂p dp/dθ) + ∂a_Hertz/∂θ;
-* the rest state (MODEL.md §2): S and the rest patch a₀ solve
+* the rest state (docs/model.md §2): S and the rest patch a₀ solve
   X(S, a₀; θ) = spacing(θ) together with a₀ = a_Hertz at P = 0, and
   X⁰ = spacing, so a parameter that moves the zero-load equilibrium moves
   S, hence every increment;

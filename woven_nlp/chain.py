@@ -1,4 +1,4 @@
-"""One yarn half-wave as a chain of straight segments (paper Appendix C, MODEL.md §2).
+"""One yarn half-wave as a chain of straight segments (paper Appendix C, docs/model.md §2).
 
 The half-wave runs from the crossing where the yarn lies on top (its crown)
 to the next crossing, where it lies underneath (its trough). In a periodic

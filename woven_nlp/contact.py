@@ -257,7 +257,7 @@ def crossed_yarn_ellipse(
 ) -> tuple[float, float]:
     """Semi-axes (a_along_warp, a_along_weft) [m] of the warp/weft contact ellipse.
 
-    MODEL.md §3, psi = 90 deg: warp C1 = 2/D_warp (cross-section, along the
+    docs/model.md §3, psi = 90 deg: warp C1 = 2/D_warp (cross-section, along the
     weft), C1' = -kappa_warp (crimp, along the warp); weft C2 = 2/D_weft (along
     the warp), C2' = -kappa_weft (along the weft). kappa >= 0 is the centre-line
     curvature of a yarn bent around the other (concave on the touching side).

@@ -1,4 +1,4 @@
-"""Which domain a scene is solved on, and why (MODEL.md §7): the smallest exact model.
+"""Which domain a scene is solved on, and why (docs/model.md §7): the smallest exact model.
 
 * ``unit-cell``: one reduced half-wave per yarn family and their crossing
   (:mod:`woven_nlp.energy`); exact for a uniform load on a periodic fabric,
@@ -10,7 +10,7 @@
   the mid-plane, load at the ends (:mod:`woven_nlp.patch`).
 
 ``kind = "auto"`` picks the unit cell when every load factor is 1 and the
-periodic patch otherwise. A weave other than plain (MODEL.md §11) has no
+periodic patch otherwise. A weave other than plain (docs/model.md §11) has no
 reduced cell: under uniform load ``auto`` picks one repeat of its pattern as a
 periodic patch (:mod:`woven_nlp.weave_patch`; the scene's yarn counts must be
 multiples of the repeat), under per-yarn loads the periodic patch of every

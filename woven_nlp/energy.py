@@ -1,7 +1,7 @@
-r"""The total potential energy of the periodic unit cell (MODEL.md §2–§5, paper Eqs. 10–15).
+r"""The total potential energy of the periodic unit cell (docs/model.md §2–§5, paper Eqs. 10–15).
 
 The unit cell is one half-wave of one warp, one half-wave of one weft and the
-crossing they share (all warps alike, all wefts alike: MODEL.md §7). With the
+crossing they share (all warps alike, all wefts alike: docs/model.md §7). With the
 half-wave chains of :mod:`woven_nlp.chain`::
 
     V = U_bend,wa + U_ext,wa + U_bend,we + U_ext,we            (Eqs. C.3, C.4)
@@ -28,7 +28,7 @@ warp half-waves as crossings), which is how energies are reported; a yarn of
 the scene has weft_count (warp) or warp_count (weft) half-waves.
 
 Compression unknown (``compression_variable``): ``"ratio"`` (the default,
-MODEL.md §4) is ξ itself with the bound 0 ≤ ξ ≤ 1 − ε; ``"exponential"`` is
+docs/model.md §4) is ξ itself with the bound 0 ≤ ξ ≤ 1 − ε; ``"exponential"`` is
 η ≥ 0 with ξ = 1 − e^(−η), which never reaches the log limit, has no upper
 bound to saturate, and turns the energy and the law into
 

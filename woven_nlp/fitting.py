@@ -11,7 +11,7 @@ with ``scipy.optimize.least_squares`` (trust region reflective, F =
   (:func:`woven_nlp.sweep`), at the curve's biaxial ratio; its Jacobian
   ∂y/∂ln p = p·∂y/∂p from :func:`woven_nlp.sensitivity` on that same sweep
   (exact: implicit function theorem on the KKT conditions, no extra sweep);
-* a compression curve by the Kawabata law (Eq. 19, MODEL.md §4)
+* a compression curve by the Kawabata law (Eq. 19, docs/model.md §4)
   d = C(1 − exp(−K·N/L_c)), L_c the diameter of the crossing yarn, with
   ∂d/∂C = 1 − e, ∂d/∂K = C·e·N/L_c, ∂d/∂L_c = −C·e·K·N/L_c², e = exp(−K·N/L_c).
 

@@ -1,8 +1,8 @@
-r"""Yarn centrelines of a solved state as 3-D polylines (MODEL.md §1, §2, §7).
+r"""Yarn centrelines of a solved state as 3-D polylines (docs/model.md §1, §2, §7).
 
 Every yarn of the domain is a chain of segments with reference lengths ℓ⁰ᵢ,
 angles θᵢ and nodal axial displacements uᵢ (u₀ = 0 at the first node). Its
-nodes, from the first one on (MODEL.md §2, the sign convention of
+nodes, from the first one on (docs/model.md §2, the sign convention of
 :mod:`woven_nlp.chain`)::
 
     ℓᵢ = ℓ⁰ᵢ + uᵢ₊₁ − uᵢ,    sᵢ₊₁ = sᵢ + ℓᵢ cos θᵢ,    zᵢ₊₁ = zᵢ − ℓᵢ sin θᵢ

@@ -1,4 +1,4 @@
-"""Kawabata transverse compression of a yarn (MODEL.md §4; paper Eqs. 19, C.5).
+"""Kawabata transverse compression of a yarn (docs/model.md §4; paper Eqs. 19, C.5).
 
 Under the contact force N [N] a yarn flattens by
 

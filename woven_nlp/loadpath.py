@@ -1,6 +1,6 @@
 """The load sweep: rest state, increments, patch-size consistency, step cutting.
 
-1. Rest state (P = 0, MODEL.md §2): the rest arc lengths S_wa, S_we are
+1. Rest state (P = 0, docs/model.md §2): the rest arc lengths S_wa, S_we are
    found so that the load-free equilibrium has the scene's spacings,
    X_wa(S) = weft_spacing and X_we(S) = warp_spacing (secant iteration on S,
    the equilibrium solved at each iterate). The sinusoid of amplitude D/2 is
@@ -22,7 +22,7 @@
    IPOPT, started from the quadratic extrapolation of the last three states
    (:mod:`woven_nlp.predictor`); for distributed contact (NR > 1) a is made
    consistent with the Hertz ellipse of the computed reaction and crimp
-   curvature (MODEL.md §3) by Newton's method on a ← a_Hertz(N(a), κ(a))
+   curvature (docs/model.md §3) by Newton's method on a ← a_Hertz(N(a), κ(a))
    (exact KKT and Hertz derivatives), each re-solve from x + (dx/da)Δa,
    until |Δa| ≤ ``Settings.patch_tol``·a. Punctual contact reports the same fixed
    point at fixed x, solved by Newton's method on floats.
@@ -41,7 +41,7 @@ unit cell's :class:`Problem` here, a patch's
 
 Works are integrated by the trapezoid rule over every converged state
 (increments and sub-steps): W_ext = ∫ P dΔu over both yarn families and
-W_patch = ∫ (∂𝓛/∂a) da (MODEL.md §6).
+W_patch = ∫ (∂𝓛/∂a) da (docs/model.md §6).
 """
 
 from __future__ import annotations

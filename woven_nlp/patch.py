@@ -1,14 +1,14 @@
-r"""The energy of a patch of whole yarns: periodic patch and finite patch (MODEL.md §7).
+r"""The energy of a patch of whole yarns: periodic patch and finite patch (docs/model.md §7).
 
 Warps k = 0..K−1 run along x, wefts j = 0..J−1 along y (K = warp_count,
 J = weft_count); warp k lies on top at crossing (j, k) where the scene's pattern says
 so (``weave.pattern`` tiled over the patch, :func:`woven_nlp.weaves.crossing_signs`;
 the plain weave: where j + k is even).
-Every yarn is a chain of its own (paper Appendix C, MODEL.md §2) with its
+Every yarn is a chain of its own (paper Appendix C, docs/model.md §2) with its
 own angles θ, nodal axial displacements u (u = 0 at the first node: no axial
 rigid motion) and its own heights z at its crossing nodes; every crossing has its own contact condition, its own compressions
 ξ_wa, ξ_we (when compression is on) and its own patch semi-axes a_wa, a_we
-(NLP parameters, MODEL.md §3)::
+(NLP parameters, docs/model.md §3)::
 
     V = Σ_yarns [ Σ_nodes ½ (B/ℓ̄)(Δθ)² + Σ_i ½ (EA/ℓ⁰ᵢ)(uᵢ₊₁ − uᵢ)² ]      (Eqs. C.3, C.4)
       + Σ_crossings [ U_c(d_wa; L_c = D_we) + U_c(d_we; L_c = D_wa) ]        (Eq. C.5)
@@ -41,7 +41,7 @@ S/2; regular length (S − 2(NR−1)a/NR)/segments), pinned at the end (no
 bending term there); segments_per_half_wave must then be even, so that the
 end is a node of the unit cell's mesh.
 
-Rest arcs (MODEL.md §11): every piece r between two heights has its own
+Rest arcs (docs/model.md §11): every piece r between two heights has its own
 S_r = S_family + δ_r, the family's S in p's "arc" (two values) and the offset
 δ_r in p's "arc_offsets" (0 for the plain weave, whose intervals are all
 half-waves of the same arc; calibrated per interval for any other weave,

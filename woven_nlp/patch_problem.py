@@ -1,6 +1,6 @@
-"""A patch problem: its solves, rest state and per-scene results (MODEL.md §2, §3, §7).
+"""A patch problem: its solves, rest state and per-scene results (docs/model.md §2, §3, §7).
 
-Rest arc length S: S is a material constant of the woven fabric (MODEL.md
+Rest arc length S: S is a material constant of the woven fabric (docs/model.md
 §2), the arc per half-wave whose load-free equilibrium has the scene's
 spacings. In a uniform periodic fabric that is exactly the unit cell's
 condition, so both patches take the unit cell's S (solved first, cheaply).

@@ -1,4 +1,4 @@
-"""SweepResult: one row per converged increment, in scene units (MODEL.md §6, §7).
+"""SweepResult: one row per converged increment, in scene units (docs/model.md §6, §7).
 
 Displacements are for a whole yarn of the scene (a warp has weft_count
 half-waves), energies and works for the whole scene (warp_count × weft_count
@@ -52,7 +52,7 @@ TIMING_COLUMNS = ("solve_time_s",)
 
 #: The mean extensional strain of a yarn beyond which the model's assumptions do not hold.
 #: The yarn is linear-elastic (constant E_L) with a section of fixed diameter for Hertz
-#: and Kawabata (MODEL.md §1, §3): glass and carbon fibres break at about 2-5 % strain and
+#: and Kawabata (docs/model.md §1, §3): glass and carbon fibres break at about 2-5 % strain and
 #: PET yarns leave their linear range at a few percent, so 5 % is the most any of the
 #: presets' materials can take while the linear law and the fixed section still stand.
 YARN_STRAIN_LIMIT = 0.05

@@ -2,7 +2,7 @@
 
 A scene is a tree of frozen dataclasses, validated when it is made, read
 from and written to a flat TOML schema (units in the key names, SI
-throughout; MODEL.md §1, §3, §5, §7)::
+throughout; docs/model.md §1, §3, §5, §7)::
 
     name = "glass-case1"
     [warp]                       # [weft] has the same keys

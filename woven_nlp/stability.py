@@ -1,4 +1,4 @@
-r"""Stability of a converged equilibrium and the end of the compressed load path (MODEL.md §5).
+r"""Stability of a converged equilibrium and the end of the compressed load path (docs/model.md §5).
 
 Second-order condition. A KKT point (x*, λ*) of min f s.t. g ≥ 0, lbx ≤ x ≤ ubx
 is a strict local minimum when the Hessian of the Lagrangian is positive

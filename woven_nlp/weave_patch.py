@@ -1,4 +1,4 @@
-r"""A patch of any single-layer weave (MODEL.md §7, §11).
+r"""A patch of any single-layer weave (docs/model.md §7, §11).
 
 * Rest state: the load-free equilibrium with the rest arc calibrated per
   interval between crossings (:mod:`woven_nlp.weave_rest`); there is no unit
@@ -6,7 +6,7 @@ r"""A patch of any single-layer weave (MODEL.md §7, §11).
 * One repeat for the scene: under uniform load the smallest exact domain is
   one repeat of the pattern (R warps × C wefts), periodic in x and y
   (:func:`woven_nlp.weaves.one_repeat`). Its results are reported for the scene's whole
-  yarns and the whole scene, as every domain's (MODEL.md §7): per yarn,
+  yarns and the whole scene, as every domain's (docs/model.md §7): per yarn,
   displacements, projected and arc lengths × n_wa = weft_count / C along a
   warp and × n_we = warp_count / R along a weft; energies × n_wa·n_we (the
   repeat's copies); W_ext = Σ_families P̄ ΔΔu × (yarns of the scene per yarn of

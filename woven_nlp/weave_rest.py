@@ -1,4 +1,4 @@
-r"""The rest state of a patch of any weave, its rest arcs calibrated per interval (MODEL.md §2, §11).
+r"""The rest state of a patch of any weave, its rest arcs calibrated per interval (docs/model.md §2, §11).
 
 Every piece r of a yarn between two successive crossings (or between an end on
 the mid-plane and a crossing, the finite patch) has its own rest arc S_r
@@ -11,7 +11,7 @@ spacing,
 
 to ``Settings.rest_tol`` relative: uniform spacings, every crossing at its
 nominal place. For the plain weave every interval is a half-wave of the same
-arc, and this is the unit cell's condition on S (MODEL.md §2).
+arc, and this is the unit cell's condition on S (docs/model.md §2).
 
 Start (no unit cell to tile for a general weave): at each crossing the yarns'
 heights are ±(R_wa + R_we)/2 by the side the pattern gives; between two

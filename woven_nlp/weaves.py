@@ -1,4 +1,4 @@
-r"""A single-layer weave as its interlacing pattern (MODEL.md §11).
+r"""A single-layer weave as its interlacing pattern (docs/model.md §11).
 
 A pattern is a 0/1 matrix P over one repeat, one row per warp k and one
 column per weft j, P[k][j] = 1 where warp k lies on top of weft j. Every warp

@@ -1,10 +1,10 @@
 r"""One whole yarn of a patch: its segments (:class:`YarnLayout`) and its energy and
 kinematics as a ``ca.Function`` (:func:`yarn_function`), mapped over the yarns of a
-family by :mod:`woven_nlp.patch` (MODEL.md §2, §11).
+family by :mod:`woven_nlp.patch` (docs/model.md §2, §11).
 
 Rest arc per piece: every piece of a yarn between two successive crossings (or
 between an end on the mid-plane and a crossing, the finite patch) has its own
-rest arc S_r, a component of the vector S (MODEL.md §11: calibrated per interval
+rest arc S_r, a component of the vector S (docs/model.md §11: calibrated per interval
 so that the load-free state has uniform spacings). The piece's regular segments
 share S_r − (NR−1)(a_start + a_end)/NR, so that S_r is conserved when a changes;
 an end piece of a finite yarn carries S_r/2 (S_r the arc of the half-wave it is

@@ -151,7 +151,7 @@ def test_four_segments_converge_within_their_discretisation_error(points, check)
 
 
 def test_contact_that_would_pull_opens(check):
-    """Unilateral contact (MODEL.md §3): where a bilateral contact would pull (N < 0), it opens.
+    """Unilateral contact (docs/model.md §3): where a bilateral contact would pull (N < 0), it opens.
 
     The contact offset R_wa + R_we is made negative through the NLP's diameter
     parameters (EA depends on D²: unchanged): straight yarns then clear each
