@@ -87,14 +87,14 @@ class Problem(CellHertz, CellRest):
         self._topology = topology_key(self.scene)
 
     # ----------------------------------------------------------------- reuse
-    def rebind(self, scene: Scene) -> None:
+    def rebind(self, scene: Scene, key: tuple | None = None) -> None:
         """Point this built problem at ``scene``, a variant of the same topology
         (:func:`woven_nlp.topology.topology_key` equal: only values read at solve time
         differ), so that one build serves every variant of a study. Resets the scene
         (also the model's, which fills p), the constant part of p and the rest state;
         the next ``sweep(scene, problem=self)`` solves the rest state afresh (the
         rest-length midpoints are cached by the values of p, so need no reset)."""
-        key = topology_key(scene)
+        key = topology_key(scene) if key is None else key  # ``key``: the caller's, if known
         if key != self._topology:
             raise ValueError(f"scene {scene.name!r} has another topology than the built "
                              f"problem of {self.scene.name!r}: build a problem for it")

@@ -31,6 +31,7 @@ of the plain weave by one yarn (its mirror image) is the plain weave.
 from __future__ import annotations
 
 import difflib
+import functools
 import re
 from typing import Any
 
@@ -146,8 +147,14 @@ def _period(p: np.ndarray, axis: int) -> int:
 def smallest_repeat(pattern: Any) -> np.ndarray:
     """The smallest R × C matrix whose tiling is the pattern: R the smallest divisor of
     the row count with P invariant under a shift of R rows, C likewise for columns."""
+    return _smallest_repeat(scene_value(pattern)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _smallest_repeat(pattern) -> np.ndarray:
+    # cached by the scene's own (hashable) value: every scene of a study validates it
     p = pattern_matrix(pattern)
-    return p[:_period(p, 0), :_period(p, 1)].copy()
+    return p[:_period(p, 0), :_period(p, 1)]
 
 
 def same_fabric(a: Any, b: Any) -> bool:
@@ -199,6 +206,11 @@ def crossing_signs(pattern: Any, warp_count: int, weft_count: int) -> np.ndarray
 
 def is_plain(pattern) -> bool:
     """Whether the pattern is the plain weave (up to a shift by whole yarns)."""
+    return _is_plain(scene_value(pattern))
+
+
+@functools.lru_cache(maxsize=64)
+def _is_plain(pattern) -> bool:
     return same_fabric(pattern, "plain")
 
 

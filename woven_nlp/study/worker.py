@@ -84,7 +84,7 @@ def cached_problem(scene: Scene, tol: float):
         return problem, True
     problems.move_to_end(key)
     if isinstance(problem, Problem):
-        problem.rebind(scene)
+        problem.rebind(scene, key[0])
     return problem, False
 
 
