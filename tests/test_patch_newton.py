@@ -71,7 +71,7 @@ def contraction_ratios(sc, seed):
     root = nt.point(r.states[-1])
     p = problem.parameters(r.states[-1].load_warp, r.states[-1].load_weft,
                            np.zeros(2 * problem.crossings))
-    held = np.zeros(nt.n_comp)
+    held = np.zeros(nt.n_held)
     rng = np.random.default_rng(seed)
     direction = rng.standard_normal(root.size) * np.maximum(np.abs(root), 1e-3)
     ratios = []

@@ -155,6 +155,27 @@ def test_a_float_that_lifts_off_reports_zero_force(points):
         assert result["contact_a_m"][-1] == pytest.approx(np.sum(a[~open_]) / n.size, rel=1e-12)
 
 
+def test_open_floats_stay_on_the_joint_newton_path_and_agree_with_the_nested_path():
+    # the Newton system holds an open crossing with λ = 0 (patch_rows); the nested path
+    # (IPOPT's inequalities, no Newton) is the independent answer; punctual contact, where
+    # an open crossing's held patch size places no mesh node
+    sc = weave("satin-5", 5, 5, points=1, steps=4)
+    newton = sweep(sc, problem=build_problem(sc))
+    nested = sweep(sc, problem=build_problem(sc, tol=1e-12, newton=False))
+    assert newton.complete and nested.complete
+    assert {s.solution.status for s in newton.states} == {"joint Newton"}
+    assert "joint Newton" not in {s.solution.status for s in nested.states}
+    assert all(np.sum(s.values["reaction_N"] == 0.0) == 10 for s in newton.states[1:])
+    a, b = numeric(newton), numeric(nested)
+    for col in a:
+        scale = max(np.max(np.abs(b[col])), 1e-300)
+        # the glass compressions sit at the Kawabata limit, where IPOPT's answer keeps a
+        # barrier share (ξ off by ~1e-4, docs/model.md §12) and the Newton holds it
+        # exactly; everything else to the KKT tolerances of the same equations
+        tol = 1e-3 if "compression" in col else 1e-9
+        assert np.max(np.abs(a[col] - b[col])) <= tol * scale, col
+
+
 def test_unit_cell_refused_for_a_twill_and_auto_picks_one_repeat():
     sc = weave("twill-2/2", 16, 16)
     kind, reason = choose_domain(sc)

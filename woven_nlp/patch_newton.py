@@ -177,7 +177,9 @@ class PatchNewton:
         to_yarns = yarn_border_map(model, comp, n_h)
         z, p = ca.MX.sym("z", nz), ca.MX.sym("p", model.p_mx.numel())
         zp = z[order]
-        held_mx = ca.MX.sym("held", comp)  # 1: the compression held at its Kawabata limit
+        # 1: the compression held at its Kawabata limit; then 1: the crossing open (N = 0)
+        held_mx = ca.MX.sym("held", comp + nc)
+        self.n_held = comp + nc
         mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
         load = p[ps["load"].start:ps["load"].stop]
         arc = p[ps["arc"].start:ps["arc"].stop]
@@ -212,7 +214,7 @@ class PatchNewton:
             return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
 
         border = border_function(model, comp, stacked(full, "e").numel(), n_h)
-        r_border, dr_de, dr_dz, _ = border(stacked(full, "e"), zp[n_int:], p, held_mx)
+        r_border, dr_de, dr_dz, _, _ = border(stacked(full, "e"), zp[n_int:], p, held_mx)
         # the residual (∇_b𝓛; r_B) and its Jacobian in (b; z_B), c = T z_B
         tm = ca.DM(to_yarns)
         jac = [[bd["H"], ca.mtimes(bd["Hc"], tm)],
@@ -222,7 +224,7 @@ class PatchNewton:
         self._perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [
             self._solve(system, rhs, order)])
-        r_border, _, _, mu = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
+        r_border, _, _, mu, gap = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
         res = ca.vertcat(stacked(residual, "grad"), r_border)
         # what a tangent along p needs (tangent_function), in the rows of the system
         self._linear = (system, order, res, z, p, held_mx)
@@ -234,10 +236,12 @@ class PatchNewton:
                 if self.distributed else ca.MX.zeros(2 * nc))  # punctual: no W_patch
         y, lam, a = z[:nx], z[nx:nx + ng], unit * z[nx + ng:]
         xi = -ca.expm1(-y[nb:]) if comp else ca.MX(0, 1)
-        limits = [ca.mmax(lam[gs["gap"]]), ca.mmax(-a)]
+        hold, opened = held_mx[:comp], held_mx[comp:]
+        # a closed contact pushes (λ < 0: N > 0), an open one has a gap
+        limits = [ca.mmax((1 - opened) * lam[gs["gap"]] - opened * gap), ca.mmax(-a)]
         if comp:  # a free ξ < 1 − ε ⇔ η < −ln ε; a held one's multiplier pushes
-            limits.append(ca.mmax((1 - held_mx) * (y[nb:] + np.log(XI_MARGIN))
-                                  + held_mx * (MULTIPLIER_ACTIVE_TOL - mu)))
+            limits.append(ca.mmax((1 - hold) * (y[nb:] + np.log(XI_MARGIN))
+                                  + hold * (MULTIPLIER_ACTIVE_TOL - mu)))
         x = ca.vertcat(y[:nb], xi)
         lam_x = ca.vertcat(ca.MX.zeros(nb), mu)
         self._out = ca.Function("patch_newton_outputs", [z, p, held_mx], [
@@ -309,27 +313,37 @@ class PatchNewton:
                 return None
             z = w * self.point(state) if z is None else z + w * self.point(state)
         na = self.nx + self.ng
+        last = self.point(history[-1])
         if not np.all(z[na:] > 0.0):  # a patch extrapolated to ≤ 0 keeps the last size
-            z[na:] = self.point(chosen[0])[na:]
+            z[na:] = last[na:]
+        # an open crossing's patch stays as the last state held it (patch_rows: it is held
+        # at the start's), as on the nested path
+        opened = np.tile(self.held_guess(history[-1].solution)[self.n_comp:] > 0, 2)
+        z[na:][opened] = last[na:][opened]
         return z
 
     # ----------------------------------------------------------------- solve
     def held_guess(self, solution) -> np.ndarray:
-        """1 for the compressions that ``solution``'s bound multiplier pushes (the guess of
-        the next increment's held set), as in increment.IncrementNewton.held_guess."""
-        return (np.asarray(solution.lam_x)[self.comp_start:] > MULTIPLIER_ACTIVE_TOL).astype(float)
+        """The guess of the next increment's held set: 1 for the compressions that
+        ``solution``'s bound multiplier pushes (as increment.IncrementNewton.held_guess),
+        then 1 for the crossings whose contact force is zero (open)."""
+        gap = np.asarray(solution.lam_g)[self.model.g_slices["gap"]]
+        return np.concatenate([
+            np.asarray(solution.lam_x)[self.comp_start:] > MULTIPLIER_ACTIVE_TOL,
+            gap > -MULTIPLIER_ACTIVE_TOL]).astype(float)
 
     def near_limit(self, z: np.ndarray) -> np.ndarray:
-        """1 for the compressions of z within increment.NEAR_LIMIT of the Kawabata limit."""
-        return ((1.0 - XI_MARGIN) + np.expm1(-z[self.comp_start:self.nx]) < NEAR_LIMIT
-                ).astype(float)
+        """1 for the compressions of z within increment.NEAR_LIMIT of the Kawabata limit
+        (every contact closed)."""
+        near = (1.0 - XI_MARGIN) + np.expm1(-z[self.comp_start:self.nx]) < NEAR_LIMIT
+        return np.concatenate([near, np.zeros(self.nc)]).astype(float)
 
     def solve(self, p: np.ndarray, z0: np.ndarray, held: np.ndarray | None = None):
         """Newton from z0 at p, ``held`` compressions at their limit: (Solution, a, ∂𝓛/∂a,
         z) or None (module docstring)."""
         t0 = time.perf_counter()
         z = np.array(z0, float)
-        held = np.zeros(self.n_comp) if held is None else np.asarray(held, float)
+        held = np.zeros(self.n_held) if held is None else np.asarray(held, float)
         for steps in range(1, MAX_STEPS + 1):
             try:
                 dz = np.asarray(self._step(z, p, held)).ravel()

@@ -137,15 +137,24 @@ class PatchProblem(PatchNestedPath):
 
     def _newton_tries(self, load_warp, load_weft, starts, last, arc_lengths=None,
                       targets=None):
-        """The joint Newton from each start in turn, the compressions held that ``last``
-        marks (the last state's bound pushed them); failing that, none held or those
-        the start has at the limit (a compression saturating). A State, or None."""
+        """The joint Newton from each start in turn, with the held set ``last`` marks
+        (PatchNewton.held_guess: the compressions the last state's bound pushed, the
+        contacts it had open); failing that, with its compressions released or those the
+        start has at the limit (a compression saturating), then with every contact
+        closed. A State, or None."""
         nt = self.newton
+        opened = last[nt.n_comp:]
         for z0 in starts:
             if z0 is None:
                 continue
-            second = np.zeros_like(last) if last.any() else nt.near_limit(z0)
-            for held in (last, second) if second.any() != last.any() else (last,):
+            near = nt.near_limit(z0)[:nt.n_comp]
+            sets = [last, np.concatenate([np.zeros(nt.n_comp), opened]),
+                    np.concatenate([near, opened]), np.concatenate([near, 0 * opened])]
+            tried = []
+            for held in sets:
+                if any(np.array_equal(held, t) for t in tried):
+                    continue
+                tried.append(held)
                 state = self._joint_newton(load_warp, load_weft, z0, arc_lengths, targets,
                                            held=held)
                 if state is not None:
@@ -173,7 +182,10 @@ class PatchProblem(PatchNestedPath):
             return None
         p = self.parameters(load_warp, load_weft, np.zeros(2 * self.crossings), arc_lengths,
                             targets)
-        found = self.newton.solve(p, z0, held)
+        # the start's semi-axes: an open crossing's are held there (patch_rows)
+        nt = self.newton
+        p[self.model.p_slices["semi_axes"]] = self.model.length_unit_m * z0[nt.nx + nt.ng:]
+        found = nt.solve(p, z0, held)
         if found is None:
             return None
         sol, a, dlda, z = found

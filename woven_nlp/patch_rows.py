@@ -67,10 +67,14 @@ def yarn_border_map(model: PatchModel, comp: int, n_h: int) -> ca.DM:
 
 
 def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Function:
-    """(e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ): the compressions' stationarity,
-    the constraints and the Hertz rows from the yarns' border outputs e, in SX
-    (elementwise and linear in e: exactly sparse, cheap Jacobians); μ = −∂𝓛/∂ξ of
-    the held compressions (their bound multipliers)."""
+    """(e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ, g): the compressions'
+    stationarity, the constraints and the Hertz rows from the yarns' border outputs e, in
+    SX (elementwise and linear in e: exactly sparse, cheap Jacobians); μ = −∂𝓛/∂ξ of
+    the held compressions (their bound multipliers), g every crossing's gap / L.
+
+    ``held`` = [1 for a compression held at its Kawabata limit; 1 for an open crossing]:
+    an open crossing's gap row is its multiplier's, λ = 0 (no contact force), and its
+    Hertz rows hold its semi-axes at p's (they only place its mesh nodes)."""
     J, K = model.shape
     nc = J * K
     unit = model.length_unit_m
@@ -84,7 +88,9 @@ def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Func
     e = ca.SX.sym("e", n_e)
     zb = ca.SX.sym("z_border", n_border)
     p = ca.SX.sym("p", model.p_mx.numel())
-    held = ca.SX.sym("held", comp)
+    held_all = ca.SX.sym("held", comp + nc)
+    held, opened = held_all[:comp], held_all[comp:]
+    open_jk = ca.reshape(opened, J, K)
     mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
     ne_wa = K * (3 * J + pieces_wa + mean_rows)
     e_wa = ca.reshape(e[:ne_wa], 3 * J + pieces_wa + mean_rows, K)
@@ -122,18 +128,25 @@ def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Func
         d_wa, d_we = c_wa * xs[:J, :], c_we * xs[J:, :]
     r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
     gap = (sg * (zbar_wa - zbar_we.T) - (r_sum - d_wa - d_we)) / unit
-    rows += [ca.vec(gap), ca.vec(clo_wa) / unit, ca.vec(clo_we) / unit]
+    rows += [(1 - opened) * ca.vec(gap) + opened * ca.vec(gap_lam), ca.vec(clo_wa) / unit,
+             ca.vec(clo_we) / unit]
     if mean_rows:
         rows.append((ca.sum2(e_wa[2 * J + pieces_wa, :])
                      + ca.sum2(e_we[2 * K + pieces_we, :])) / (K + J))
-    force = -gap_lam * FORCE_UNIT_N
+    # an open crossing's Hertz rows are not used: 1 N and a flat yarn stand in (no NaN)
+    force = -gap_lam * FORCE_UNIT_N + open_jk * (1.0 + gap_lam * FORCE_UNIT_N)
     k_sum = sum((1.0 - mat[f"{t}.poisson_ratio"]**2) / (np.pi * mat[f"{t}.transverse_modulus_Pa"])
                 for t in ("warp", "weft"))
     u_wa = 2.0 / mat["weft.diameter_m"] - ca.fmax(sg * kap_wa, 0.0)
     u_we = 2.0 / mat["warp.diameter_m"] - ca.fmax(-sg * kap_we.T, 0.0)
+    u_wa = u_wa + open_jk * (2.0 / mat["weft.diameter_m"] - u_wa)
+    u_we = u_we + open_jk * (2.0 / mat["warp.diameter_m"] - u_we)
     h_wa, h_we = hertz_relative_curvatures(force, k_sum, a_wa, a_we)
-    rows += [ca.vec(ca.log(u_wa) - ca.log(h_wa)), ca.vec(ca.log(u_we) - ca.log(h_we))]
+    both = ca.vertcat(opened, opened)
+    pinned = s - p[ps["semi_axes"].start:ps["semi_axes"].stop] / unit
+    rows.append((1 - both) * ca.vertcat(ca.vec(ca.log(u_wa) - ca.log(h_wa)),
+                                        ca.vec(ca.log(u_we) - ca.log(h_we))) + both * pinned)
     r = ca.vertcat(*rows)
-    return ca.Function("patch_border", [e, zb, p, held],
-                       [r, ca.jacobian(r, e), ca.jacobian(r, zb), mu])
+    return ca.Function("patch_border", [e, zb, p, held_all],
+                       [r, ca.jacobian(r, e), ca.jacobian(r, zb), mu, ca.vec(gap)])
 

@@ -116,7 +116,7 @@ class PatchSensitivity:
             col[f"takeup_{fam}"] = mean(1.0 - proj / rest)
             col[f"crimp_arc_{fam}"] = mean(o[f"arc_{fam}_m"] / proj - 1.0)
         # ∂𝓛/∂a as the sweep took it for W_patch (the joint Newton's, per yarn; 0 punctual)
-        dlda = nt._out(z, p, ca.DM.zeros(nt.n_comp))[3]
+        dlda = nt._out(z, p, ca.DM.zeros(nt.n_held))[3]
         return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], dlda,
                           a, o["projected_warp_m"], o["projected_weft_m"])
 
@@ -194,8 +194,8 @@ class PatchSensitivity:
             held = nt.held_guess(st.solution)
             z = nt.point(st)
             flags, reasons = [], []
-            if held.any():
-                flags.append(f"kawabata_limit({int(held.sum())} compressions held)")
+            if held[:nt.n_comp].any():
+                flags.append(f"kawabata_limit({int(held[:nt.n_comp].sum())} compressions held)")
             norms = np.asarray(nt._check(z, p, held)).ravel()
             if not (norms[0] <= 10 * pr.settings.tol and norms[1] <= 10 * pr.settings.patch_tol):
                 reasons.append("the state is not a root of the joint Newton system (nested "

@@ -14,8 +14,12 @@ r"""A patch of any single-layer weave (docs/model.md §7, §11).
   strains and crimps are intensive and stay as solved.
 * Open crossings: a crossing whose gap has opened (a float lifted off a yarn)
   reports N = 0 and no contact patch (a = 0); the row's status counts them.
-  With distributed contact its semi-axes are held at the last state's (they
-  only place its mesh nodes: the patch points carry no force).
+  Its semi-axes are held at the last state's (they only place its mesh nodes:
+  the patch points carry no force), on the joint Newton path (which holds an
+  open crossing with λ = 0, woven_nlp.patch_rows) as on the nested path. Being
+  held, they depend on where along the path the crossing opened: between two
+  solution paths the closed crossings' patch sizes then differ by ~1e-5 of
+  their size under distributed contact (none under punctual contact).
   A closed contact's gap is zero to the solver's constraint tolerance
   (1e-10 L, the scaled NLP), an open one's multiplier is IPOPT's barrier
   remainder (≪ 1e-9 N): a crossing is open where gap > OPEN_GAP·L or
@@ -121,17 +125,22 @@ class WeavePatchProblem(PatchProblem):
         return rest_wa / self.rest_projection[:k] - 1.0, rest_we / self.rest_projection[k:] - 1.0
 
     def _reported_axes(self, values, x, p, guess):
-        """Punctual contact: the Hertz ellipse of every closed crossing, a = 0 at an open one.
+        """Punctual contact: the Hertz ellipse of every closed crossing; an open one's held
+        at ``guess`` (the last state's; reported as a = 0 by :meth:`row_values`).
 
         Each crossing's fixed point a = a_Hertz(N, κ(a)) involves its own a only, so the
-        open crossings run on a stand-in force (the largest N) and are then set to 0."""
+        open crossings run on a stand-in force (the largest N): their a stays positive,
+        which the joint Newton needs (it holds them there, woven_nlp.patch_rows)."""
         force = values["reaction_N"]
         open_ = force <= 0.0
         if not open_.any() or open_.all():
             return super()._reported_axes(values, x, p, guess)
         stand_in = dict(values, reaction_N=np.where(open_, np.max(force), force))
         a = np.array(super()._reported_axes(stand_in, x, p, guess), float)
-        a[np.tile(open_, 2)] = 0.0
+        guess = np.asarray(guess, float)
+        if guess.shape == a.shape:
+            held = np.tile(open_, 2) & np.isfinite(guess) & (guess > 0)
+            a[held] = guess[held]
         return a
 
     def require_closed(self, values) -> None:

@@ -147,12 +147,14 @@ def _period(p: np.ndarray, axis: int) -> int:
 def smallest_repeat(pattern: Any) -> np.ndarray:
     """The smallest R × C matrix whose tiling is the pattern: R the smallest divisor of
     the row count with P invariant under a shift of R rows, C likewise for columns."""
-    return _smallest_repeat(scene_value(pattern)).copy()
+    value = scene_value(pattern)
+    return _smallest_repeat(value, repr(value)).copy()
 
 
 @functools.lru_cache(maxsize=64)
-def _smallest_repeat(pattern) -> np.ndarray:
-    # cached by the scene's own (hashable) value: every scene of a study validates it
+def _smallest_repeat(pattern, text: str) -> np.ndarray:
+    # cached by the scene's own (hashable) value and its text (True == 1 as a key, but a
+    # matrix holding True is refused): every scene of a study validates its pattern
     p = pattern_matrix(pattern)
     return p[:_period(p, 0), :_period(p, 1)]
 
@@ -206,11 +208,12 @@ def crossing_signs(pattern: Any, warp_count: int, weft_count: int) -> np.ndarray
 
 def is_plain(pattern) -> bool:
     """Whether the pattern is the plain weave (up to a shift by whole yarns)."""
-    return _is_plain(scene_value(pattern))
+    value = scene_value(pattern)
+    return _is_plain(value, repr(value))
 
 
 @functools.lru_cache(maxsize=64)
-def _is_plain(pattern) -> bool:
+def _is_plain(pattern, text: str) -> bool:
     return same_fabric(pattern, "plain")
 
 
