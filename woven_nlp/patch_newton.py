@@ -1,9 +1,9 @@
 r"""One load increment of a patch as one Newton solve: equilibrium and every Hertz patch.
 
 The patch's counterpart of :mod:`woven_nlp.increment` (docs/model.md §7): on the
-active set of a load path (every contact closed, every compression bound
-inactive) the equilibrium and the semi-axes of all crossings are the roots of
-one square system in z = (η, λ, s):
+active set of a load path (each contact closed or open, each compression bound
+inactive or held at its limit; ``held``) the equilibrium and the semi-axes of all
+crossings are the roots of one square system in z = (η, λ, s):
 
     ∇ₓ𝓛(x, λ; p(a)) = 0,        g(x; p(a)) = 0,                 𝓛 = f + λᵀg,
     ln u_c,i − ln(N_c Σk R_D(0, a_c,j², a_c,i²)) = 0,   every crossing c, i = warp, weft,
@@ -38,9 +38,15 @@ between segment midpoints and the mean of its two segments on the crossing node
 (:func:`woven_nlp.patch.turning_at`), and the Hertz rows are solved with the
 equilibrium (block triangular).
 
+An open crossing (``held``: its contact force zero, a weave's float lifted off) has
+the row λ_gap,c = 0 for its gap and its semi-axes held at p's for its Hertz rows
+(:func:`woven_nlp.patch_rows.border_function`).
+
 A root is accepted as for the unit cell: ‖(∇ₓ𝓛, g)‖_∞ ≤ tol, |Hertz| ≤ patch_tol,
-every N_c > 0, every a > 0, every compression strictly inside its bounds, all
-finite; otherwise the caller's nested IPOPT path solves the increment.
+N_c > 0 at every closed crossing and a positive gap at every open one, every
+a > 0, every free compression strictly inside its bounds and every held one's
+multiplier pushing, all finite; otherwise the caller's nested IPOPT path solves
+the increment.
 """
 
 from __future__ import annotations
