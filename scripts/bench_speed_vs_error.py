@@ -381,9 +381,9 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
 
 
 def _targets(rows, default_segments) -> list[str]:
-    """The default discretisation's figures next to the targets (25 ms, 60 ms, 0.5 s)."""
+    """The default discretisation's figures next to the targets (25 ms for both contact models, 0.5 s)."""
     out = ["Default discretisation against the targets (sweep after build, 101 load points):", ""]
-    for nr, target_ms in ((1, 25.0), (15, 60.0)):
+    for nr, target_ms in ((1, 25.0), (15, 25.0)):
         r = next((r for r in rows if r["config"].points == nr and r.get("sweep_s")
                   and r["config"].label == f"segments={default_segments}"), None)
         if r is None:
