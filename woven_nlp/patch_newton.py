@@ -164,6 +164,10 @@ class PatchNewton:
         nb = n_wa + n_we  # the yarns' unknowns come first in x and z; the border after
         comp = nx - nb    # the compressions, last in x (patch.build_patch)
         self.n_comp, self.comp_start = comp, nb
+        #: named views of z = (η, λ, s): the primal unknowns (x with the compressions as
+        #: η), the compressions alone, the multipliers of g, the semi-axes a/L
+        self.z_slices = {"primal": slice(0, nx), "compression": slice(nb, nx),
+                         "multipliers": slice(nx, nx + ng), "semi_axes": slice(nx + ng, nz)}
         mean_rows = 1 if "mean_height" in gs else 0
         pieces_wa = len(lw.piece_ends)
         # z in the order of the blocks: every yarn's interior b = [θ; u/L], then the
@@ -298,7 +302,7 @@ class PatchNewton:
         """z = (η, λ, a/L) of a primal-dual point and patch (ξ beyond the limit: at it)."""
         y = np.array(x, float).ravel()
         if self.n_comp:
-            c = slice(self.comp_start, None)
+            c = slice(self.comp_start, None)  # of x
             y[c] = -np.log1p(-np.minimum(y[c], 1.0 - XI_MARGIN))
         return np.concatenate([y, np.ravel(lam_g),
                                np.asarray(semi_axes, float).ravel() / self.model.length_unit_m])
@@ -318,14 +322,14 @@ class PatchNewton:
             if not np.all(np.asarray(state.semi_axes) > 0.0):  # False for NaN too
                 return None
             z = w * self.point(state) if z is None else z + w * self.point(state)
-        na = self.nx + self.ng
+        s = self.z_slices["semi_axes"]
         last = self.point(history[-1])
-        if not np.all(z[na:] > 0.0):  # a patch extrapolated to ≤ 0 keeps the last size
-            z[na:] = last[na:]
+        if not np.all(z[s] > 0.0):  # a patch extrapolated to ≤ 0 keeps the last size
+            z[s] = last[s]
         # an open crossing's patch stays as the last state held it (patch_rows: it is held
         # at the start's), as on the nested path
         opened = np.tile(self.held_guess(history[-1].solution)[self.n_comp:] > 0, 2)
-        z[na:][opened] = last[na:][opened]
+        z[s][opened] = last[s][opened]
         return z
 
     # ----------------------------------------------------------------- solve
@@ -341,7 +345,7 @@ class PatchNewton:
     def near_limit(self, z: np.ndarray) -> np.ndarray:
         """1 for the compressions of z within increment.NEAR_LIMIT of the Kawabata limit
         (every contact closed)."""
-        near = (1.0 - XI_MARGIN) + np.expm1(-z[self.comp_start:self.nx]) < NEAR_LIMIT
+        near = (1.0 - XI_MARGIN) + np.expm1(-z[self.z_slices["compression"]]) < NEAR_LIMIT
         return np.concatenate([near, np.zeros(self.nc)]).astype(float)
 
     def solve(self, p: np.ndarray, z0: np.ndarray, held: np.ndarray | None = None):

@@ -184,7 +184,7 @@ class PatchProblem(PatchNestedPath):
                             targets)
         # the start's semi-axes: an open crossing's are held there (patch_rows)
         nt = self.newton
-        p[self.model.p_slices["semi_axes"]] = self.model.length_unit_m * z0[nt.nx + nt.ng:]
+        p[self.model.p_slices["semi_axes"]] = self.model.length_unit_m * z0[nt.z_slices["semi_axes"]]
         found = nt.solve(p, z0, held)
         if found is None:
             return None

@@ -81,11 +81,11 @@ class PatchSensitivity:
         m, nt = self.model, self.newton
         j, k = m.shape
         nc = j * k
-        y = z[:nt.nx]
-        x = (ca.vertcat(y[:nt.comp_start], -ca.expm1(-y[nt.comp_start:])) if nt.n_comp
-             else y)
-        lam = z[nt.nx:nt.nx + nt.ng]
-        a = m.length_unit_m * z[nt.nx + nt.ng:]
+        v = nt.z_slices
+        y, eta = z[v["primal"]], z[v["compression"]]
+        x = ca.vertcat(y[:nt.comp_start], -ca.expm1(-eta)) if nt.n_comp else y
+        lam = z[v["multipliers"]]
+        a = m.length_unit_m * z[v["semi_axes"]]
         sl, ps = m.p_slices["semi_axes"], m.p_slices
         pa = ca.vertcat(p[:sl.start], a, p[sl.stop:])  # the semi-axes of the state
         o = m.outputs(x=x, p=pa, lam_g=lam)
