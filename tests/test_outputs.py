@@ -52,15 +52,32 @@ def test_patch_sweep_csv_is_plain_numbers(tmp_path):
     assert [r["load_warp_N"] for r in rows] == pytest.approx([0.0, 20 / 3, 40 / 3, 20.0])
 
 
-def test_sensitivity_csv_is_plain_numbers(tmp_path):
+def sensitivity_rows(tmp_path, *args):
+    """(exit status, strictly read rows) of ``woven-nlp sensitivity`` on a fast glass
+    scene; NaN allowed anywhere (the rest row's normalised derivative of a zero strain is
+    NaN, its reason column says so)."""
     out = tmp_path / "o"
-    rc = main(["sensitivity", "--preset", "glass-case1", *FAST, "--param", "warp.diameter_m",
-               "--param", "load.warp_max_N", "--output", "strain_warp", "--out", str(out)])
+    rc = main(["sensitivity", "--preset", "glass-case1", *FAST, *args, "--out", str(out)])
+    return rc, read_strict(out / "sensitivity.csv", allow_nan="*")
+
+
+def test_sensitivity_csv_is_plain_numbers(tmp_path):
+    rc, rows = sensitivity_rows(tmp_path, "--param", "warp.diameter_m", "--param",
+                                "load.warp_max_N", "--output", "strain_warp")
     assert rc == 0
-    # the rest row's normalised derivative of a zero strain is NaN (its reason column says so)
-    rows = read_strict(out / "sensitivity.csv", allow_nan="*")
     assert len(rows) == 4
     assert [r["load_warp_N"] for r in rows] == pytest.approx([0.0, 20 / 3, 40 / 3, 20.0])
+
+
+def test_patch_sensitivity_csv_is_plain_numbers(tmp_path):
+    # a yarn's load factor names its columns: load.warp_factors[1]
+    rc, rows = sensitivity_rows(tmp_path, "--set", "weave.warp_count=2", "--set",
+                                "weave.weft_count=2", "--set", "load.warp_factors=[1, 0.5]",
+                                "--param", "load.warp_factors[1]", "--output", "du_warp_m")
+    assert rc == 0
+    assert len(rows) == 4
+    column = [r["d_du_warp_m__d_load.warp_factors[1]"] for r in rows]
+    assert all(isinstance(v, float) for v in column) and column[0] == 0.0 and column[-1] > 0
 
 
 HOSTILE_NAMES = [
@@ -181,11 +198,9 @@ def test_sensitivity_figure_leaves_out_the_load_inputs():
 
 def test_sensitivity_csv_of_a_stopped_sweep_says_so_in_its_last_row(tmp_path):
     # glass buckles near -1.9 N (tests/physics/test_compression_stability.py)
-    out = tmp_path / "o"
-    rc = main(["sensitivity", "--preset", "glass-case1", *FAST, "--load-max", "-50",
-               "--param", "warp.diameter_m", "--output", "reaction_N", "--out", str(out)])
+    rc, rows = sensitivity_rows(tmp_path, "--load-max", "-50", "--param", "warp.diameter_m",
+                                "--output", "reaction_N")
     assert rc == 3
-    rows = read_strict(out / "sensitivity.csv", allow_nan="*")
     assert len(rows) == 1 and "sweep stopped after this row" in rows[-1]["reason"]
 
 

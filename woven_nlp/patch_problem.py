@@ -149,7 +149,7 @@ class PatchProblem(PatchNestedPath):
                 continue
             near = nt.near_limit(z0)[:nt.n_comp]
             sets = [last, np.concatenate([np.zeros(nt.n_comp), opened]),
-                    np.concatenate([near, opened]), np.concatenate([near, 0 * opened])]
+                    np.concatenate([near, opened]), np.concatenate([near, np.zeros_like(opened)])]
             tried = []
             for held in sets:
                 if any(np.array_equal(held, t) for t in tried):
@@ -175,17 +175,22 @@ class PatchProblem(PatchNestedPath):
         polished.patch_iterations = state.patch_iterations
         return polished.solution, polished
 
+    def newton_parameters(self, load_warp, load_weft, z, arc_lengths=None, targets=None):
+        """p of the joint Newton system at z: its semi-axes are z's, where the system holds
+        an open crossing's patch (woven_nlp.patch_rows; it reads them nowhere else)."""
+        p = self.parameters(load_warp, load_weft, np.zeros(2 * self.crossings), arc_lengths,
+                            targets)
+        axes = z[self.newton.z_slices["semi_axes"]]
+        p[self.model.p_slices["semi_axes"]] = self.model.length_unit_m * axes
+        return p
+
     def _joint_newton(self, load_warp, load_weft, z0, arc_lengths=None, targets=None,
                       held=None):
         """The joint Newton solve from z0 as a State, or None."""
         if z0 is None:
             return None
-        p = self.parameters(load_warp, load_weft, np.zeros(2 * self.crossings), arc_lengths,
-                            targets)
-        # the start's semi-axes: an open crossing's are held there (patch_rows)
-        nt = self.newton
-        p[self.model.p_slices["semi_axes"]] = self.model.length_unit_m * z0[nt.z_slices["semi_axes"]]
-        found = nt.solve(p, z0, held)
+        p = self.newton_parameters(load_warp, load_weft, z0, arc_lengths, targets)
+        found = self.newton.solve(p, z0, held)
         if found is None:
             return None
         sol, a, dlda, z = found

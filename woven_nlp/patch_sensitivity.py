@@ -74,6 +74,11 @@ class PatchSensitivity:
         p = ca.MX.sym("p", m.p_mx.numel())
         self._rows = ca.Function("patch_rows", [z, p], [self._outputs(z, p)])
         self._forward = {}  # directions ↦ the outputs' forward derivative
+        # ∂𝓛/∂p (J per unit of p), for the envelope theorem dV*/dθ = ∂𝓛/∂p · dp/dθ
+        x, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("lam", m.lbg.size)
+        f, g = m.core(x, p)
+        self._lag = ca.Function("patch_lagrangian_dp", [x, p, lam], [ca.gradient(
+            (f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p)])
 
     # ----------------------------------------------------------------- symbolic
     def _outputs(self, z, p):
@@ -190,9 +195,9 @@ class PatchSensitivity:
         out = {"y": [], "dy": [], "dp": [], "dlag": [], "flags": [], "reasons": []}
         ds = dx0 = None
         for i, st in enumerate(result.states):
-            p = pr.parameters(st.load_warp, st.load_weft, np.zeros(2 * nc))
-            held = nt.held_guess(st.solution)
             z = nt.point(st)
+            p = pr.newton_parameters(st.load_warp, st.load_weft, z)
+            held = nt.held_guess(st.solution)
             flags, reasons = [], []
             if held[:nt.n_comp].any():
                 flags.append(f"kawabata_limit({int(held[:nt.n_comp].sum())} compressions held)")
@@ -228,26 +233,16 @@ class PatchSensitivity:
             out["y"].append(y)
             out["dy"].append(dy)
             out["dp"].append(dp)
-            out["dlag"].append(self._lagrangian_dp(st, p, z))
+            out["dlag"].append(self._lagrangian_dp(st, p))
             out["flags"].append(flags)
             out["reasons"].append(reasons)
         return out
 
-    def _lagrangian_dp(self, st, p, z) -> np.ndarray:
-        """∂𝓛/∂p (J per unit of p) at the state, its semi-axes in p (the envelope theorem:
-        dV*/dθ = ∂𝓛/∂p · dp/dθ)."""
-        m = self.model
-        if not hasattr(self, "_lag"):
-            x, pp, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("p", m.p_mx.numel()), \
-                ca.MX.sym("lam", m.lbg.size)
-            f, g = m.core(x, pp)
-            scale = FORCE_UNIT_N * m.length_unit_m
-            self._lag = ca.Function("patch_lagrangian_dp", [x, pp, lam],
-                                    [ca.gradient((f + ca.dot(lam, g)) * scale, pp)])
-        sol = st.solution
+    def _lagrangian_dp(self, st, p) -> np.ndarray:
+        """∂𝓛/∂p (J per unit of p) at the state, its semi-axes in p."""
         pa = np.array(p)
-        pa[m.p_slices["semi_axes"]] = st.semi_axes
-        return np.asarray(self._lag(sol.x, pa, sol.lam_g)).ravel()
+        pa[self.model.p_slices["semi_axes"]] = st.semi_axes
+        return np.asarray(self._lag(st.solution.x, pa, st.solution.lam_g)).ravel()
 
 
 def patch_columns(problem, result, keys, outputs) -> dict:
