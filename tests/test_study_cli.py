@@ -42,11 +42,17 @@ def test_study_verb_writes_tables_figures_and_scenes(tmp_path, capsys):
     assert load_scene(out / "scene.toml").contact.points == 1
 
 
+#: Variants of the slow study (a third of them fail at once: a spacing below the diameter).
+SLOW_VARIANTS = 1500
+
+
 def _slow_study() -> str:
-    """450 variants of 100 increments (a few seconds): long enough to be stopped."""
+    """1500 variants of 100 increments (some 10 s with compiled code, far more without):
+    long enough to be stopped after its first chunks, however fast a variant runs."""
     return STUDY.replace('"load.steps" = 4', '"load.steps" = 100').replace(
         '"discretization.segments_per_half_wave" = 12', '"discretization.segments_per_half_wave" = 48'
-    ).replace("[2.5e-7, 3.1e-7, 3.7e-7]", str([2.5e-7 + 1e-9 * k for k in range(150)]))
+    ).replace("[2.5e-7, 3.1e-7, 3.7e-7]",
+              str([2.5e-7 + 1e-10 * k for k in range(SLOW_VARIANTS // 3)]))
 
 
 @pytest.mark.parametrize("how, workers, code", [("SIGTERM", "1", 143),
@@ -72,7 +78,7 @@ def test_a_stop_keeps_the_finished_variants(tmp_path, how, workers, code):
     assert f"interrupted by {'SIGTERM' if code == 143 else 'SIGINT'}" in err
     assert "interrupted" in err and "run the same command again" in err
     header, rows = read_rows(out / JOURNAL)
-    assert 2 <= len(rows) < 450 and all(len(r) == len(header) for r in rows)
+    assert 2 <= len(rows) < SLOW_VARIANTS and all(len(r) == len(header) for r in rows)
     assert not (out / "study.csv").exists()
 
 
