@@ -61,7 +61,7 @@ from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
 from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function
-from .patch_order import newton_clusters
+from .patch_order import newton_clusters, newton_layout
 from .patch_rows import border_function, yarn_border_map
 from .predictor import extrapolation_weights
 from .sparse_order import BlockSystem, nested_dissection
@@ -157,36 +157,22 @@ class PatchNewton:
         lw, lf = model.layout_warp, model.layout_weft
         nx, ng = model.x_mx.numel(), int(model.lbg.size)
         self.nx, self.ng, self.nc = nx, ng, nc
-        nz = self.nz = nx + ng + 2 * nc
         gs, ps = model.g_slices, model.p_slices
-        rows_wa, rows_we = 2 * lw.size + J, 2 * lf.size + K
-        n_wa, n_we = rows_wa * K, rows_we * J
-        nb = n_wa + n_we  # the yarns' unknowns come first in x and z; the border after
-        comp = nx - nb    # the compressions, last in x (patch.build_patch)
-        self.n_comp, self.comp_start = comp, nb
-        #: named views of z = (η, λ, s): the primal unknowns (x with the compressions as
-        #: η), the compressions alone, the multipliers of g, the semi-axes a/L
-        self.z_slices = {"primal": slice(0, nx), "compression": slice(nb, nx),
-                         "multipliers": slice(nx, nx + ng), "semi_axes": slice(nx + ng, nz)}
+        # z in the order of the blocks: every yarn's interior b = [θ; u/L], then the
+        # border z_B = [every yarn's heights z/L; η; λ; s] (patch_order.NewtonLayout)
+        zl = newton_layout(model)
+        nz = self.nz = zl.size
+        order, n_int, n_h, n_int_wa = zl.order, zl.interior, zl.heights, zl.interior_warp
+        self.z_slices = zl.z_slices
+        comp = self.n_comp = zl.compressions
+        self.comp_start = zl.z_slices["compression"].start
         mean_rows = 1 if "mean_height" in gs else 0
         pieces_wa = len(lw.piece_ends)
-        # z in the order of the blocks: every yarn's interior b = [θ; u/L], then the
-        # border z_B = [every yarn's heights z/L; η; λ; s]
-        interior, heights = [], []
-        for start, rows_y, m_y, count in ((0, rows_wa, lw.size, K), (n_wa, rows_we, lf.size, J)):
-            for q in range(count):
-                base = start + q * rows_y
-                interior.append(np.arange(base, base + 2 * m_y))
-                heights.append(np.arange(base + 2 * m_y, base + rows_y))
-        interior, heights = np.concatenate(interior), np.concatenate(heights)
-        order = [int(i) for i in np.concatenate([interior, heights, np.arange(nb, nz)])]
-        n_int, n_h = interior.size, heights.size
         n_border = nz - n_int
-        n_int_wa = 2 * lw.size * K
 
         to_yarns = yarn_border_map(model, comp, n_h)
         z, p = ca.MX.sym("z", nz), ca.MX.sym("p", model.p_mx.numel())
-        zp = z[order]
+        zp = z[[int(i) for i in order]]
         # 1: the compression held at its Kawabata limit; then 1: the crossing open (N = 0)
         held_mx = ca.MX.sym("held", comp + nc)
         self.n_held = comp + nc
@@ -239,21 +225,23 @@ class PatchNewton:
         # what a tangent along p needs (tangent_function), in the rows of the system
         self._linear = (system, order, res, z, p, held_mx)
         self._tangents = {}
-        n_kkt = nx + ng
+        n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
         dlda = (ca.vertcat(ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))
                 if self.distributed else ca.MX.zeros(2 * nc))  # punctual: no W_patch
-        y, lam, a = z[:nx], z[nx:nx + ng], unit * z[nx + ng:]
-        xi = -ca.expm1(-y[nb:]) if comp else ca.MX(0, 1)
+        zs = self.z_slices
+        y, lam, a = z[zs["primal"]], z[zs["multipliers"]], unit * z[zs["semi_axes"]]
+        eta, n_yarn = z[zs["compression"]], self.comp_start  # x's unknowns before ξ
+        xi = -ca.expm1(-eta) if comp else ca.MX(0, 1)
         hold, opened = held_mx[:comp], held_mx[comp:]
         # a closed contact pushes (λ < 0: N > 0), an open one has a gap
         limits = [ca.mmax((1 - opened) * lam[gs["gap"]] - opened * gap), ca.mmax(-a)]
         if comp:  # a free ξ < 1 − ε ⇔ η < −ln ε; a held one's multiplier pushes
-            limits.append(ca.mmax((1 - hold) * (y[nb:] + np.log(XI_MARGIN))
+            limits.append(ca.mmax((1 - hold) * (eta + np.log(XI_MARGIN))
                                   + hold * (MULTIPLIER_ACTIVE_TOL - mu)))
-        x = ca.vertcat(y[:nb], xi)
-        lam_x = ca.vertcat(ca.MX.zeros(nb), mu)
+        x = ca.vertcat(y[:n_yarn], xi)
+        lam_x = ca.vertcat(ca.MX.zeros(n_yarn), mu)
         self._out = ca.Function("patch_newton_outputs", [z, p, held_mx], [
             x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
         self.border_nonzeros = int(system.pattern.nnz())

@@ -17,6 +17,8 @@ has been eliminated, and the gap multiplier's is zero until a height has
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .patch import PatchModel, YarnLayout
@@ -25,6 +27,64 @@ from .patch import PatchModel, YarnLayout
 RANK_NODE, RANK_CLOSURE, RANK_HEIGHT, RANK_CROSSING = 0, 1, 2, 3
 #: the leaf keys of closure and crossing clusters: after every yarn's nodes
 CLOSURE_KEY, CROSSING_KEY = 10**9, 2 * 10**9
+
+
+@dataclass(frozen=True)
+class NewtonLayout:
+    """Where the joint Newton's unknowns z = (η, λ, s) sit, read from the model's named
+    views of x (PatchModel.slices) and g (g_slices), not from offsets.
+
+    z is x (the compressions as η), then λ (every row of g), then s = a/L; the blocks of
+    the Newton system take z in ``order``: every yarn's interior b = [θ; u/L] (the warps',
+    then the wefts'), every yarn's heights, then the border's rest: η, λ, s."""
+
+    #: z's indices in the order of the blocks
+    order: np.ndarray
+    #: the yarns' interiors, all warps' first: their count in ``order``
+    interior: int
+    interior_warp: int
+    #: the yarns' heights, after the interiors in ``order``
+    heights: int
+    #: named views of z: the primal unknowns (x, ξ as η), the compressions alone, the
+    #: multipliers of g, the semi-axes a/L
+    z_slices: dict
+
+    @property
+    def size(self) -> int:
+        return self.order.size
+
+    @property
+    def compressions(self) -> int:
+        s = self.z_slices["compression"]
+        return s.stop - s.start
+
+
+def newton_layout(model: PatchModel) -> NewtonLayout:
+    """The :class:`NewtonLayout` of ``model``'s joint Newton system."""
+    J, K = model.shape
+    sl = model.slices
+    nx, ng, nc = model.x_mx.numel(), int(model.lbg.size), J * K
+    comp = [sl[name] for name in ("compression_warp", "compression_weft") if name in sl]
+    comp = np.concatenate(comp) if comp else np.zeros(0, dtype=np.int64)
+    # the compressions are x's last unknowns (patch.build_patch): η is one slice of z
+    first_comp = nx - comp.size
+    assert np.array_equal(np.sort(comp), np.arange(first_comp, nx)), "compressions not last in x"
+    interior, heights = [], []
+    for tag, m, count, n_cross in (("warp", model.layout_warp.size, K, J),
+                                   ("weft", model.layout_weft.size, J, K)):
+        for q in range(count):  # column q of each named matrix (column-major slices)
+            interior += [sl[f"angle_{tag}"][q * m:(q + 1) * m],
+                         sl[f"displacement_{tag}"][q * m:(q + 1) * m]]
+            heights.append(sl[f"height_{tag}"][q * n_cross:(q + 1) * n_cross])
+    interior, heights = np.concatenate(interior), np.concatenate(heights)
+    nz = nx + ng + 2 * nc
+    order = np.concatenate([interior, heights, np.arange(first_comp, nz)]).astype(np.int64)
+    assert np.array_equal(np.sort(order), np.arange(nz)), "z's blocks are not a permutation"
+    return NewtonLayout(
+        order=order, interior=interior.size, interior_warp=2 * model.layout_warp.size * K,
+        heights=heights.size,
+        z_slices={"primal": slice(0, nx), "compression": slice(first_comp, nx),
+                  "multipliers": slice(nx, nx + ng), "semi_axes": slice(nx + ng, nz)})
 
 
 def _along(layout: YarnLayout, pieces: bool = False) -> np.ndarray:
