@@ -33,6 +33,9 @@ half-wave (multiplicities mᵢ):
   the two adjacent reference lengths: the crossing kink between −θ₁ and θ₁
   counts once per half-wave (half at the crown, half at the trough), the
   interior nodes twice, and the midpoint node is straight by symmetry.
+
+These sums are :func:`woven_nlp.segments.chain_terms`, the same statement as a
+patch's whole yarn (woven_nlp.yarn_layout) with these counts.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from .contact_points import strip_weights
+from .segments import chain_terms
 
 
 @dataclass(frozen=True)
@@ -124,35 +128,29 @@ class HalfWave:
 def half_wave(layout: HalfWaveLayout, angles, displacements, arc_length, semi_axis,
               axial_stiffness, bending_stiffness) -> HalfWave:
     """Build the half-wave expressions (see the module docstring for the formulas)."""
-    m = ca.DM(layout.multiplicity)
     l0 = layout.reference_lengths(arc_length, semi_axis)
-    u_prev = ca.vertcat(0, displacements[:-1])
-    du = displacements - u_prev
-    l = l0 + du
-    c, s = ca.cos(angles), ca.sin(angles)
-    ext = ca.sum1(m * 0.5 * axial_stiffness / l0 * du**2)
-    kink0 = 2.0 * bending_stiffness * angles[0] ** 2 / l0[0]
-    n = layout.size
-    if n > 1:
-        lbar = 0.5 * (l0[:-1] + l0[1:])
-        dth = angles[1:] - angles[:-1]
-        bend = kink0 + ca.sum1(bending_stiffness / lbar * dth**2)  # 2 × ½ B/ℓ̄ Δθ²
-    else:
-        bend = kink0
+    du = displacements - ca.vertcat(0, displacements[:-1])
+    # the node before reduced segment 0 is the crown kink, from the mirror −θ₀ (same ℓ⁰),
+    # counted once; every later node twice, like every reduced segment but the middle one
+    nodes = np.full(layout.size, 2.0)
+    nodes[0] = 1.0
+    chain = chain_terms(angles, du, l0, ca.vertcat(-angles[0], angles[:-1]),
+                        ca.vertcat(l0[0], l0[:-1]), axial_stiffness, bending_stiffness,
+                        segment_counts=layout.multiplicity, node_counts=nodes)
     return HalfWave(
         layout=layout,
         angles=angles,
         displacements=displacements,
         rest_lengths=l0,
-        lengths=l,
-        projected_length=ca.sum1(m * l * c),
-        rise=ca.sum1(m * l * s),
-        arc_length=ca.sum1(m * l),
-        inextensible_projection=ca.sum1(m * l0 * c),
-        extensional_projection=ca.sum1(m * du * c),
-        bending_energy=bend,
-        extension_energy=ext,
-        drops=ca.cumsum(l * s),
+        lengths=chain.lengths,
+        projected_length=chain.projected,
+        rise=ca.sum1(ca.DM(layout.multiplicity) * chain.rises),
+        arc_length=chain.arc,
+        inextensible_projection=chain.inextensible,
+        extensional_projection=chain.extensional,
+        bending_energy=chain.bending,
+        extension_energy=chain.extension,
+        drops=ca.cumsum(chain.rises),
     )
 
 

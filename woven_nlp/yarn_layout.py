@@ -22,6 +22,7 @@ import numpy as np
 
 from .contact_points import strip_weights
 from .scene import SceneError
+from .segments import chain_terms
 
 
 # --------------------------------------------------------------------------- layout
@@ -183,15 +184,14 @@ def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
     l0 = layout.reference_lengths(arc, a)
     disp = length_unit_m * u
     du = disp - ca.vertcat(0, disp[:-1])
-    l = l0 + du
-    c, s = ca.cos(th), ca.sin(th)
-    ext = ca.sum1(0.5 * ea / l0 * du**2)
-    if layout.periodic:
+    if layout.periodic:  # the node before segment 0 joins it to the last one
         th_prev, l0_prev = ca.vertcat(th[-1], th[:-1]), ca.vertcat(l0[-1], l0[:-1])
-        bend = ca.sum1(bend_k / (l0 + l0_prev) * (th - th_prev) ** 2)  # ½ B/ℓ̄ Δθ², ℓ̄ = mean
-    else:
-        bend = ca.sum1(bend_k / (l0[1:] + l0[:-1]) * (th[1:] - th[:-1]) ** 2)
-    rise = l * s
+        counts = None
+    else:  # a free end before segment 0: no node
+        th_prev, l0_prev = ca.vertcat(th[0], th[:-1]), ca.vertcat(l0[0], l0[:-1])
+        counts = np.r_[0.0, np.ones(m - 1)]
+    chain = chain_terms(th, du, l0, th_prev, l0_prev, ea, bend_k, node_counts=counts)
+    l, rise = chain.lengths, chain.rises
     zc_m = length_unit_m * zc
     zbar = zc_m - ca.mtimes(ca.DM(layout.drops), rise)
     start = ca.vertcat(*(zc_m[i] if i >= 0 else 0 for i, _ in layout.piece_ends))
@@ -208,8 +208,8 @@ def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
                 t = (a[j] - mids[ps - 1]) / (mids[ps] - mids[ps - 1])
                 sides.append(th[int(idx[ps - 1])] + t * (th[int(idx[ps])] - th[int(idx[ps - 1])]))
             turning[j] = (sides[0] - sides[1]) / (2.0 * a[j])
-    values = [bend, ext, ca.sum1(l * c), ca.sum1(l0 * c), ca.sum1(du * c), ca.sum1(l),
-              closure, zbar, turning, ca.mmin(l / l0), ca.mmax(ca.fabs(th)), l0]
+    values = [chain.bending, chain.extension, chain.projected, chain.inextensible,
+              chain.extensional, chain.arc, closure, zbar, turning, ca.mmin(l / l0), ca.mmax(ca.fabs(th)), l0]
     return ca.Function("yarn", [th, u, zc, a, arc, ea, bend_k], values,
                        ["theta", "u", "z", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
 
