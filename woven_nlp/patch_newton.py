@@ -51,6 +51,7 @@ the increment.
 
 from __future__ import annotations
 
+import functools
 import time
 
 import casadi as ca
@@ -60,7 +61,7 @@ from .energy import FORCE_UNIT_N, XI_MARGIN
 from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
-from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function
+from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function, yarn_layout
 from .patch_order import newton_clusters, newton_layout
 from .patch_rows import border_function, yarn_border_map
 from .predictor import extrapolation_weights
@@ -107,8 +108,19 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     P·f. Outputs: ∇_b 𝓛_y and the border outputs e = [z̄ (m); closure (m); κ (1/m);
     z_first/L; ∇_z 𝓛_y], the blocks H = ∂²𝓛_y/∂b² (banded),
     ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch); those named
-    in ``outputs``, or one Function for each tuple of names if it is a list of them.
+    in ``outputs``, or one Function for each tuple of names if it is a list of them. Built
+    once per layout, length unit, mean row and outputs (the warps and wefts of a square
+    patch, and every build of one topology, share them).
     """
+    many = not isinstance(outputs, tuple)
+    functions = _yarn_newton_functions(layout.key, float(length_unit_m), int(mean_rows),
+                                       tuple(outputs) if many else (outputs,))
+    return list(functions) if many else functions[0]
+
+
+@functools.lru_cache(maxsize=16)
+def _yarn_newton_functions(key, length_unit_m, mean_rows, outputs):
+    layout = yarn_layout(*key)
     base = yarn_function(layout, length_unit_m)
     m, n = layout.size, layout.crossings
     pieces = len(layout.piece_ends)
@@ -137,11 +149,9 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
     found = dict(zip(YARN_NEWTON_OUTPUTS, (
         grad, e, hess, ca.jacobian(grad, c), ca.jacobian(e, b), ca.jacobian(e, c),
         ca.gradient(lag, a) * scale)))
-    functions = [ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
+    return tuple(ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
                              [found[name] for name in names], ["b", "c", "S", "EA", "B", "P"],
-                             list(names)) for names in ([outputs] if isinstance(outputs, tuple)
-                                                       else outputs)]
-    return functions[0] if isinstance(outputs, tuple) else functions
+                             list(names)) for names in outputs)
 
 
 class PatchNewton:

@@ -15,6 +15,7 @@ half of). For the plain weave every S_r is the unit cell's S.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -44,6 +45,12 @@ class YarnLayout:
     drops: np.ndarray           # (crossings, M): z̄_j = z_j − drops @ (ℓ sin θ)
     pieces: np.ndarray          # (pieces, M): 1 on the segments of each piece between heights
     piece_ends: tuple           # ((start crossing | -1 for an end on the mid-plane, end ...), ...)
+
+    @property
+    def key(self) -> tuple:
+        """(crossings, segments_per_half_wave, points, periodic): what determines the layout
+        (the arguments of :func:`yarn_layout`)."""
+        return self.crossings, self.segments_per_half_wave, self.points, self.periodic
 
     @property
     def size(self) -> int:
@@ -167,7 +174,9 @@ YARN_OUTPUTS = ("bending", "extension", "projected", "inextensible", "extensiona
 
 
 def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
-    """Energies and kinematics of one yarn as a ``ca.Function`` (SX), to be mapped over yarns.
+    """Energies and kinematics of one yarn as a ``ca.Function`` (SX), to be mapped over yarns;
+    built once per layout and length unit (a Function is immutable: the warps and the wefts
+    of a square patch, and every build of one topology, share it).
 
     Inputs θ (M), u/L (M; u₀ = 0 before them), z/L at the crossing nodes, a (crossings),
     S (one rest arc per piece), EA, B. ``closure`` holds one condition per piece between two heights (a
@@ -177,6 +186,12 @@ def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
     between the midpoints of the last patch segment and the first regular
     one on each side (chain.crimp_curvature); zero for punctual contact.
     """
+    return _yarn_function(layout.key, float(length_unit_m))
+
+
+@functools.lru_cache(maxsize=32)
+def _yarn_function(key: tuple, length_unit_m: float) -> ca.Function:
+    layout = yarn_layout(*key)
     m, n = layout.size, layout.crossings
     th, u = ca.SX.sym("theta", m), ca.SX.sym("u", m)
     zc, a = ca.SX.sym("z", n), ca.SX.sym("a", n)
