@@ -146,7 +146,10 @@ def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Func
     pinned = s - p[ps["semi_axes"].start:ps["semi_axes"].stop] / unit
     rows.append((1 - both) * ca.vertcat(ca.vec(ca.log(u_wa) - ca.log(h_wa)),
                                         ca.vec(ca.log(u_we) - ca.log(h_we))) + both * pinned)
+    # the Jacobians block by block: the mean row depends on every yarn, and in one
+    # Jacobian of all rows it would take a colour per yarn through the Hertz rows' graph
     r = ca.vertcat(*rows)
-    return ca.Function("patch_border", [e, zb, p, held_all],
-                       [r, ca.jacobian(r, e), ca.jacobian(r, zb), mu, ca.vec(gap)])
+    return ca.Function("patch_border", [e, zb, p, held_all], [
+        r, ca.vertcat(*(ca.jacobian(q, e) for q in rows)),
+        ca.vertcat(*(ca.jacobian(q, zb) for q in rows)), mu, ca.vec(gap)])
 
