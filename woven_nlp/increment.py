@@ -19,8 +19,9 @@ punctual contact θ interpolated linearly between segment midpoints
 triangular). The compression unknowns are η = −ln(1 − ξ) as in newton.py, so no
 Newton step crosses the Kawabata log limit.
 
-Newton's method runs from the load-path predictor (Lagrange extrapolation of
-the last four converged z, :mod:`woven_nlp.predictor`). Each step is one
+Newton's method (:func:`woven_nlp.newton_steps.newton_iterations`, shared with the
+patches) runs from the load-path predictor (Lagrange extrapolation of the last four
+converged z, :func:`woven_nlp.predictor.predicted_point`). Each step is one
 compiled call: the Hessian H = ∇²ₓ𝓛 and the border blocks of the Jacobian,
 one sparse LDLᵀ of H with four right-hand sides, and a 3 × 3 Schur complement
 for (λ, a) (:func:`_schur_step`); where H is singular, the sparse LU of the
@@ -56,11 +57,10 @@ from .compiled_code import compiled
 from .contact import hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, PARAMETERS
 from .kkt import MULTIPLIER_ACTIVE_TOL
+from .newton_steps import newton_iterations
 from .nlp import Solution
-from .predictor import extrapolation_weights
+from .predictor import predicted_point
 
-#: Newton steps before the increment goes to the fallback.
-MAX_STEPS = 12
 #: States the load-path predictor extrapolates through (cubic: O(ΔP⁴) start error;
 #: glass-case1, 100 increments: 1.39 / 1.22 steps per increment punctual / NR = 15,
 #: against 1.56 / 1.52 with the quadratic of woven_nlp.predictor).
@@ -316,20 +316,8 @@ class IncrementNewton:
 
     def predicted(self, history, load) -> np.ndarray | None:
         """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""
-        chosen, weights = extrapolation_weights(history, load, PREDICTOR_POINTS)
-        z = None
-        for w, state in zip(weights, chosen):
-            a_warp, a_weft = state.semi_axes
-            if not (a_warp > 0.0 and a_weft > 0.0):  # False for NaN too
-                return None
-            if z is None:
-                z = w * self.point(state)
-            else:
-                z += w * self.point(state)
-        na = self.nx + 1
-        if not (z[na] > 0.0 and z[na + 1] > 0.0):  # a patch extrapolated to ≤ 0 keeps the last size
-            z[na:] = self.point(chosen[0])[na:]
-        return z
+        return predicted_point(history, load, self.point, slice(self.nx + 1, self.nz),
+                               PREDICTOR_POINTS)
 
     # ----------------------------------------------------------------- solve
     def solve(self, p: np.ndarray, z0: np.ndarray):
@@ -341,25 +329,20 @@ class IncrementNewton:
         _, check, (norms,) = self._check
         _, schur_step, (dz_schur,) = self._schur
         _, lu_step, (dz_lu,) = self._step
-        # at least one step: the predicted start rarely passes the check already (it
-        # never did on the glass-case1 sweeps), and a step from a root stays a root, so
-        # the check of the start (~12 µs) is saved at the price of the rare extra step
-        for steps in range(1, MAX_STEPS + 1):
-            try:
-                schur_step()
-                dz = dz_schur
-                if not np.isfinite(dz.sum()):  # Ĥ singular, or a NaN: the LU of the whole J
-                    lu_step()
-                    dz = dz_lu
-            except RuntimeError:  # a NaN in a factorised matrix (e.g. no Hertz ellipse at z)
-                return None
-            z += dz
+
+        def step():
+            schur_step()
+            if np.isfinite(dz_schur.sum()):
+                return dz_schur
+            lu_step()  # Ĥ singular, or a NaN: the LU of the whole J
+            return dz_lu
+
+        def residual_norms():
             check()
-            if not np.isfinite(norms[2]):  # a NaN or an infinity in the residual
-                return None
-            if norms[0] <= tol and norms[1] <= patch_tol:
-                break
-        else:
+            return norms
+
+        steps = newton_iterations(step, residual_norms, z, tol, patch_tol)
+        if steps is None:
             return None
         _, evaluate, (out,) = self._out
         evaluate()

@@ -44,7 +44,7 @@ from .state import State
 log = logging.getLogger(__name__)
 
 #: Newton steps of one increment in the chain (the per-increment loop allows
-#: increment.MAX_STEPS and a LU step; an increment needing them is handed to it).
+#: newton_steps.MAX_STEPS and a LU step; an increment needing them is handed to it).
 MAX_CHAIN_STEPS = 6
 #: Increments per compiled call (a path of n increments takes ⌈n/CHUNK⌉ calls).
 CHUNK = 25

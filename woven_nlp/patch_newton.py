@@ -42,7 +42,9 @@ An open crossing (``held``: its contact force zero, a weave's float lifted off) 
 the row λ_gap,c = 0 for its gap and its semi-axes held at p's for its Hertz rows
 (:func:`woven_nlp.patch_rows.border_function`).
 
-A root is accepted as for the unit cell: ‖(∇ₓ𝓛, g)‖_∞ ≤ tol, |Hertz| ≤ patch_tol,
+The iteration and its predictor are the unit cell's
+(:func:`woven_nlp.newton_steps.newton_iterations`,
+:func:`woven_nlp.predictor.predicted_point`). A root is accepted as for the unit cell: ‖(∇ₓ𝓛, g)‖_∞ ≤ tol, |Hertz| ≤ patch_tol,
 N_c > 0 at every closed crossing and a positive gap at every open one, every
 a > 0, every free compression strictly inside its bounds and every held one's
 multiplier pushing, all finite; otherwise the caller's nested IPOPT path solves
@@ -60,15 +62,14 @@ import numpy as np
 from .energy import FORCE_UNIT_N, XI_MARGIN
 from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
+from .newton_steps import newton_iterations
 from .nlp import Solution
 from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function, yarn_layout
 from .patch_order import newton_clusters, newton_layout
 from .patch_rows import border_function, yarn_border_map
-from .predictor import extrapolation_weights
+from .predictor import predicted_point
 from .sparse_order import BlockSystem, nested_dissection
 
-#: Newton steps before the increment goes to the fallback.
-MAX_STEPS = 12
 #: States the load-path predictor extrapolates through (cubic, as the unit cell).
 PREDICTOR_POINTS = 4
 #: Solution.status of a state solved here.
@@ -314,16 +315,11 @@ class PatchNewton:
 
     def predicted(self, history, load) -> np.ndarray | None:
         """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""
-        chosen, weights = extrapolation_weights(history, load, PREDICTOR_POINTS)
-        z = None
-        for w, state in zip(weights, chosen):
-            if not np.all(np.asarray(state.semi_axes) > 0.0):  # False for NaN too
-                return None
-            z = w * self.point(state) if z is None else z + w * self.point(state)
         s = self.z_slices["semi_axes"]
+        z = predicted_point(history, load, self.point, s, PREDICTOR_POINTS)
+        if z is None:
+            return None
         last = self.point(history[-1])
-        if not np.all(z[s] > 0.0):  # a patch extrapolated to ≤ 0 keeps the last size
-            z[s] = last[s]
         # an open crossing's patch stays as the last state held it (patch_rows: it is held
         # at the start's), as on the nested path
         opened = np.tile(self.held_guess(history[-1].solution)[self.n_comp:] > 0, 2)
@@ -352,20 +348,15 @@ class PatchNewton:
         t0 = time.perf_counter()
         z = np.array(z0, float)
         held = np.zeros(self.n_held) if held is None else np.asarray(held, float)
-        for steps in range(1, MAX_STEPS + 1):
-            try:
-                dz = np.asarray(self._step(z, p, held)).ravel()
-            except RuntimeError:  # a NaN in the factorised matrix
-                return None
-            if not np.isfinite(dz.sum()):
-                return None
-            z += dz
-            norms = np.asarray(self._check(z, p, held)).ravel()
-            if not np.isfinite(norms[2]):
-                return None
-            if norms[0] <= self.tol and norms[1] <= self.patch_tol:
-                break
-        else:
+
+        def step():
+            return np.asarray(self._step(z, p, held)).ravel()
+
+        def residual_norms():
+            return np.asarray(self._check(z, p, held)).ravel()
+
+        steps = newton_iterations(step, residual_norms, z, self.tol, self.patch_tol)
+        if steps is None:
             return None
         x, lam_g, a, dlda, limit, lam_x = (np.asarray(v).ravel()
                                            for v in self._out(z, p, held))

@@ -58,3 +58,17 @@ def predicted_start(history, load):
         lam_x=np.array(s1.lam_x, copy=True))
     axes = sum(wi * c.semi_axes for wi, c in zip(w, chosen))
     return dataclasses.replace(last, solution=guess), np.where(axes > 0, axes, last.semi_axes)
+
+
+def predicted_point(history, load, point, semi_axes: slice, points: int) -> np.ndarray | None:
+    """The joint Newton's start at ``load``: Σᵢ wᵢ zᵢ over the last ≤ ``points`` states
+    (z = ``point(state)``, the domain's unknowns; ``semi_axes`` its semi-axes' slice), or
+    None if one of those states has no patch (a semi-axis ≤ 0 or NaN). Semi-axes that
+    extrapolate to ≤ 0 keep the last state's."""
+    chosen, weights = extrapolation_weights(history, load, points)
+    if not all(np.all(np.asarray(state.semi_axes) > 0.0) for state in chosen):
+        return None  # (False for NaN too)
+    z = sum(w * point(state) for w, state in zip(weights, chosen))
+    if not np.all(z[semi_axes] > 0.0):
+        z[semi_axes] = point(history[-1])[semi_axes]
+    return z

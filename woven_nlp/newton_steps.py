@@ -1,0 +1,43 @@
+"""The joint Newton iteration of one load increment, written once for every domain.
+
+A domain supplies its step and its check (woven_nlp.increment for the unit cell,
+woven_nlp.patch_newton for a patch); from z₀, until the residual passes
+
+    z ← z + dz,   dz = −J(z)⁻¹ R(z),     ‖R_KKT(z)‖_∞ ≤ tol  and  ‖R_Hertz(z)‖_∞ ≤ patch_tol,
+
+with R_KKT = (∇ₓ𝓛, g) in the NLP's scaling and R_Hertz the relative Hertz rows, at
+most ``max_steps`` steps. Any step or residual that is not finite (a NaN in the
+factorised matrix, no Hertz ellipse at z) ends the iteration without a root: the
+caller's fallback (the nested IPOPT path) solves the increment.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Newton steps before the increment goes to the fallback.
+MAX_STEPS = 12
+
+
+def newton_iterations(step, check, z: np.ndarray, tol: float, patch_tol: float,
+                      max_steps: int = MAX_STEPS) -> int | None:
+    """Iterate on ``z`` in place (module docstring): the number of steps taken, or None.
+
+    ``step()`` returns dz at the current z (or raises RuntimeError where its matrix
+    cannot be factorised); ``check()`` returns (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at the
+    current z, the 1-norm being NaN if any entry is. At least one step is taken: a
+    predicted start rarely passes already, and a step from a root stays a root."""
+    for steps in range(1, max_steps + 1):
+        try:
+            dz = step()
+        except RuntimeError:
+            return None
+        if not np.isfinite(dz.sum()):
+            return None
+        z += dz
+        norms = check()
+        if not np.isfinite(norms[2]):
+            return None
+        if norms[0] <= tol and norms[1] <= patch_tol:
+            return steps
+    return None
