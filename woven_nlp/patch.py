@@ -50,7 +50,10 @@ half-waves of the same arc; calibrated per interval for any other weave,
 Build cost: one yarn's energy and kinematics is a ``ca.Function`` built once
 per family and applied to all yarns by ``Function.map``; the mapped MX graph
 is expanded to SX in C++ (no Python loop over yarns or crossings), so the
-build is about linear in the number of crossings.
+build is about linear in the number of crossings. The derivatives only the
+nested path needs (``curvature``: ∂κ/∂x and ∂κ/∂a; ``patch_derivative``: ∂𝓛/∂a,
+a gradient over all of p) are built on first use: the joint Newton
+(:mod:`woven_nlp.patch_newton`) never calls them.
 
 Scaling as the unit cell: x holds θ, u/L, z/L, ξ (L = weft spacing), the
 objective is V/(1 N·L) and the constraints g/L, so the gap multipliers are
@@ -59,7 +62,8 @@ the reaction forces in newtons.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -82,7 +86,11 @@ MATERIALS = tuple(f"{t}.{k}" for t in ("warp", "weft")
 
 @dataclass
 class PatchModel:
-    """Symbolic NLP of a periodic or finite patch: x, p, f, g, bounds and named Functions."""
+    """Symbolic NLP of a periodic or finite patch: x, p, f, g, bounds and named Functions.
+
+    ``outputs`` and ``yarn_values`` are built with the model; ``curvature`` and
+    ``patch_derivative`` on first use, from the MX expressions in ``terms`` (module
+    docstring: their derivatives are the costly part of the build)."""
 
     scene: Scene
     kind: str
@@ -102,10 +110,30 @@ class PatchModel:
     p_slices: dict[str, slice]
     g_slices: dict[str, slice]
     outputs: ca.Function
-    patch_derivative: ca.Function
-    curvature: ca.Function
     yarn_values: ca.Function
     sign: np.ndarray          # (J, K): +1 where the warp is on top
+    #: of the mapped graph: "lam_g" (the multipliers' symbol), "lagrangian" (f + λᵀg, f =
+    #: V/(1 N·L)), "kappa" (the signed crimp curvature of every crossing, the warps' then
+    #: the wefts'), "uniform_seed" (p × 2: the uniform changes of all a_wa, of all a_we)
+    terms: dict = field(repr=False)
+
+    @cached_property
+    def patch_derivative(self) -> ca.Function:
+        """(x, p, λ_g) ↦ ∂𝓛/∂a (J per m) in the order of p (vec a_wa, vec a_we): taken over
+        all of p (over the matrix symbols a_wa, a_we it came out permuted when K ≠ J)."""
+        t, scale = self.terms, FORCE_UNIT_N * self.length_unit_m
+        dlda = ca.gradient(t["lagrangian"], self.p_mx)[self.p_slices["semi_axes"]] * scale
+        return ca.Function("patch_derivative", [self.x_mx, self.p_mx, t["lam_g"]], [dlda],
+                           ["x", "p", "lam_g"], ["dL_da"])
+
+    @cached_property
+    def curvature(self) -> ca.Function:
+        """(x, p) ↦ (κ, ∂κ/∂x, ∂κ/∂a along the uniform changes of all a_wa and of all a_we)."""
+        kappa, x, p = self.terms["kappa"], self.x_mx, self.p_mx
+        return ca.Function("curvature", [x, p],
+                           [kappa, ca.jacobian(kappa, x),
+                            ca.jtimes(kappa, p, self.terms["uniform_seed"])],
+                           ["x", "p"], ["kappa", "dkappa_dx", "dkappa_da_uniform"])
 
     @property
     def periodic(self) -> bool:
@@ -276,7 +304,7 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
             offset += r
         start += rows * cols
     x_mx = ca.MX.sym("x", start)
-    sym = {nm: ca.reshape(x_mx[[int(i) for i in idx]], sym[nm].shape)
+    sym = {nm: ca.reshape(x_mx[idx.tolist()], sym[nm].shape)
            for nm, idx in slices.items()}
 
     def family(tag, fn, th, u, z, a, arc):
@@ -334,10 +362,6 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     ubg[g_slices["gap"]] = np.inf
 
     lam_mx = ca.MX.sym("lam_g", g_mx.numel())
-    lag = potential / scale + ca.dot(lam_mx, g_mx)
-    # ∂𝓛/∂a in the order of p (vec a_wa, vec a_we); the gradient with respect to the matrix
-    # symbols a_wa, a_we themselves came out permuted on a patch with warp_count ≠ weft_count
-    dlda = ca.gradient(lag, p_mx)[p_slices["semi_axes"]] * scale
     reaction = -lam_mx[g_slices["gap"]] * FORCE_UNIT_N
     named = {
         "reaction_N": reaction,
@@ -356,23 +380,19 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     }
     out_fn = ca.Function("outputs", [x_mx, p_mx, lam_mx], list(named.values()),
                          ["x", "p", "lam_g"], list(named))
-    patch_derivative = ca.Function("patch_derivative", [x_mx, p_mx, lam_mx], [dlda],
-                                   ["x", "p", "lam_g"], ["dL_da"])
-    kappa = ca.vertcat(ca.vec(sg * wa["turning"]), ca.vec(-sg * we["turning"].T))
     # derivatives along the uniform change of all a_wa and of all a_we (patch Newton)
     seed = np.zeros((p_mx.numel(), 2))
     seed[p_slices["semi_axes"].start:p_slices["semi_axes"].start + n_c, 0] = 1.0
     seed[p_slices["semi_axes"].start + n_c:p_slices["semi_axes"].stop, 1] = 1.0
-    curvature = ca.Function("curvature", [x_mx, p_mx],
-                            [kappa, ca.jacobian(kappa, x_mx), ca.jtimes(kappa, p_mx, ca.DM(seed))],
-                            ["x", "p"], ["kappa", "dkappa_dx", "dkappa_da_uniform"])
+    terms = {"lam_g": lam_mx, "lagrangian": potential / scale + ca.dot(lam_mx, g_mx),
+             "kappa": ca.vertcat(ca.vec(sg * wa["turning"]), ca.vec(-sg * we["turning"].T)),
+             "uniform_seed": ca.DM(seed)}
     yarn_values = ca.Function("yarn_values", [x_mx, p_mx],
                               [wa["rest_lengths"], we["rest_lengths"]],
                               ["x", "p"], ["warp", "weft"])
     return PatchModel(
         scene=scene, kind=kind, layout_warp=lay_wa, layout_weft=lay_we, length_unit_m=unit,
         x_mx=x_mx, p_mx=p_mx, core=core, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,
-        p_slices=p_slices, g_slices=g_slices, outputs=out_fn,
-        patch_derivative=patch_derivative, curvature=curvature, yarn_values=yarn_values,
-        sign=sign,
+        p_slices=p_slices, g_slices=g_slices, outputs=out_fn, yarn_values=yarn_values,
+        sign=sign, terms=terms,
     )
