@@ -1,8 +1,12 @@
-"""The nested-dissection order (woven_nlp.sparse_order) on a saddle-point system of a grid.
+"""The nested-dissection order and the block system (woven_nlp.sparse_order).
 
-References: the fill of the natural (row-by-row) order of the same matrix, and an
-elimination without pivoting in the computed order (every pivot non-zero), against
-the order that puts the multipliers first (whose first pivot is zero).
+References: on a saddle-point system of a grid, the fill of the natural (row-by-row)
+order of the same matrix, and an elimination without pivoting in the computed order
+(every pivot non-zero), against the order that puts the multipliers first (whose
+first pivot is zero); on random systems, the order's defining properties (a
+permutation, the unknowns outside every cluster last, a cluster's unknowns by rank, a
+single leaf in the order of its keys); the block system's labels and submatrices
+against a dense numpy assembly of the same blocks.
 """
 
 import casadi as ca
@@ -99,3 +103,141 @@ def test_block_system_gathers_the_blocks_in_any_order():
     gathered = ca.evalf(system.sub(order, order))
     assert gathered.sparsity() == a[p, p].sparsity()
     assert float(ca.mmax(ca.fabs(gathered - a[p, p]))) == 0.0
+
+
+def random_blocks(rng, heights, widths, density=0.3):
+    """A grid of sparse MX blocks of random patterns (one block structurally empty), and
+    each block's values as a dense numpy array (0 off the pattern)."""
+    blocks, dense = [], []
+    for i, h in enumerate(heights):
+        row, row_dense = [], []
+        for j, w in enumerate(widths):
+            mask = rng.random((h, w)) < (0.0 if (i, j) == (1, 0) else density)
+            r, c = np.nonzero(mask)
+            values = rng.uniform(1.0, 2.0, r.size) * rng.choice([-1.0, 1.0], r.size)
+            block = np.zeros((h, w))
+            block[r, c] = values
+            sp = ca.Sparsity.triplet(h, w, r.tolist(), c.tolist())
+            # the block's non-zeros in its column-major order
+            order = np.lexsort((r, c))
+            row.append(ca.MX(ca.DM(sp, values[order].tolist())))
+            row_dense.append(block)
+        blocks.append(row)
+        dense.append(row_dense)
+    return blocks, dense
+
+
+def dense_labels(dense):
+    """The labels 1, 2, ... of the blocks' non-zeros, block after block (block rows in
+    turn, each block column-major), placed in the assembled matrix; 0 off the pattern."""
+    out, start = [], 1
+    for row in dense:
+        parts = []
+        for block in row:
+            labels = np.zeros(block.shape)
+            r, c = np.nonzero(block.T)[::-1]  # column-major: by column, then row
+            labels[r, c] = np.arange(start, start + r.size)
+            start += r.size
+            parts.append(labels)
+        out.append(np.hstack(parts))
+    return np.vstack(out)
+
+
+def csc_nonzeros(matrix, mask):
+    """The entries of ``matrix`` at ``mask`` in column-major order."""
+    return matrix.T[mask.T]
+
+
+def test_block_system_labels_and_submatrices_match_a_dense_assembly():
+    rng = np.random.default_rng(5)
+    blocks, dense = random_blocks(rng, heights=(7, 4, 5), widths=(6, 3, 8))
+    system = BlockSystem(blocks)
+    whole = np.block(dense)
+    labels = dense_labels(dense)
+    assert np.array_equal(np.array(ca.DM(system.pattern, 1.0)), (labels != 0).astype(float))
+    assert np.array_equal(np.array(system.labels), labels)
+    n_r, n_c = whole.shape
+    choices = [(np.arange(n_r), np.arange(n_c)), (rng.permutation(n_r), rng.permutation(n_c)),
+               (rng.permutation(n_r)[:9], range(4, 12)),
+               (rng.integers(0, n_r, 20), rng.integers(0, n_c, 15))]  # repeated rows, columns
+    for rows, cols in choices:
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        ref, ref_mask = whole[np.ix_(rows, cols)], labels[np.ix_(rows, cols)] != 0
+        got = ca.evalf(system.sub(rows, cols))
+        assert got.shape == ref.shape
+        assert np.array_equal(np.array(ca.DM(got.sparsity(), 1.0)), ref_mask.astype(float))
+        # the same entries, in the column-major order of the submatrix's pattern
+        assert np.array_equal(np.array(got.nonzeros()), csc_nonzeros(ref, ref_mask))
+
+
+def random_system(rng, n, m, diagonal):
+    """A random symmetric pattern of n unknowns in m clusters (some unknowns in none: −1),
+    the clusters on a plane; ``diagonal`` of the unknowns with a structural diagonal."""
+    r, c = rng.integers(0, n, 4 * n), rng.integers(0, n, 4 * n)
+    d = np.flatnonzero(diagonal)
+    r, c = np.r_[r, c, d], np.r_[c, r, d]
+    pattern = ca.Sparsity.triplet(n, n, r.tolist(), c.tolist())
+    cluster = rng.integers(0, m, n)
+    cluster[rng.random(n) < 0.05] = -1
+    xy = rng.integers(0, 12, (m, 2)).astype(float)
+    keys = rng.random((2, m))
+    return pattern, cluster, xy, keys, rng.integers(0, 3, n)
+
+
+def test_nested_dissection_orders_every_unknown_once_outsiders_last_ranks_in_order():
+    rng = np.random.default_rng(11)
+    for trial in range(20):
+        n, m = 300, 60
+        diagonal = rng.random(n) < (1.0 if trial % 2 else 0.7)
+        pattern, cluster, xy, keys, rank = random_system(rng, n, m, diagonal)
+        order = nested_dissection(pattern, cluster, xy, keys, rank, leaf=8)
+        assert np.array_equal(np.sort(order), np.arange(n))
+        outside = np.flatnonzero(cluster < 0)
+        assert set(order[n - outside.size:]) == set(outside)
+        for c in range(m):  # a cluster's unknowns by rank
+            assert np.all(np.diff(rank[order[cluster[order] == c]]) >= 0)
+        if diagonal.all():  # no zero diagonal: no cluster moves, each one contiguous
+            place = cluster[order]
+            starts = np.flatnonzero(np.r_[True, place[1:] != place[:-1]])
+            assert len(starts) == len(np.unique(place))
+
+
+def test_a_single_leaf_keeps_the_order_of_its_keys():
+    """leaf ≥ m: no dissection, the clusters in np.lexsort order of their keys, each
+    cluster's unknowns by rank (every diagonal non-zero: no pivot to wait for)."""
+    rng = np.random.default_rng(3)
+    n, m = 200, 40
+    pattern, cluster, xy, keys, rank = random_system(rng, n, m, np.ones(n, dtype=bool))
+    order = nested_dissection(pattern, cluster, xy, keys, rank, leaf=m)
+    position = np.empty(m + 1)
+    position[np.lexsort(keys)] = np.arange(m)
+    position[m] = m
+    key = position[np.where(cluster >= 0, cluster, m)]
+    expected = sorted(range(n), key=lambda i: (key[i], rank[i], i))
+    assert order.tolist() == expected
+
+
+def first_without_pivot(pattern, order):
+    """The unknowns with a zero diagonal none of whose neighbours precedes them."""
+    a = np.array(ca.DM(pattern, 1.0)) != 0
+    a = a | a.T
+    position = np.empty(order.size, dtype=int)
+    position[order] = np.arange(order.size)
+    late = []
+    for i in np.flatnonzero(~np.diag(a)):
+        neighbours = np.flatnonzero(a[i])
+        neighbours = neighbours[neighbours != i]
+        if neighbours.size and position[neighbours].min() > position[i]:
+            late.append(i)
+    return late
+
+
+def test_a_zero_diagonal_waits_for_a_neighbour_pivot(monkeypatch):
+    """Keys that put each leaf's multipliers first: their clusters move behind a pivot;
+    one pass alone (whose moves the returned order does not hold yet) leaves them first."""
+    a, xy, rank = grid_kkt(12)
+    args = (a.sparsity(), np.arange(a.shape[0]), xy, np.vstack([xy.T[::-1], -rank]), rank)
+    order = nested_dissection(*args)
+    assert first_without_pivot(a.sparsity(), order) == []
+    monkeypatch.setattr("woven_nlp.sparse_order.PIVOT_PASSES", 1)
+    assert first_without_pivot(a.sparsity(), nested_dissection(*args)) != []
