@@ -89,8 +89,8 @@ class PatchModel:
     """Symbolic NLP of a periodic or finite patch: x, p, f, g, bounds and named Functions.
 
     ``outputs`` and ``yarn_values`` are built with the model; ``curvature`` and
-    ``patch_derivative`` on first use, from the MX expressions in ``terms`` (module
-    docstring: their derivatives are the costly part of the build)."""
+    ``patch_derivative`` on first use, from the MX expressions in ``terms`` (their
+    derivatives would be most of the model's build; only the nested path calls them)."""
 
     scene: Scene
     kind: str
