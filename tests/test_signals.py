@@ -1,7 +1,7 @@
 """SIGTERM and SIGINT during a long sweep: the earlier set or a partial set marked as such.
 
 A folder first holds a complete earlier set (3 increments). A long sweep
-(20000 increments) into the same folder is then signalled at three moments:
+(40000 increments) into the same folder is then signalled at three moments:
 while it starts (build, rest state), in the middle of the increments, and
 as soon as its first temporary file appears (the final write). Each time the
 folder must hold either the earlier set, byte for byte, or a whole new set
@@ -32,10 +32,11 @@ from strict_csv import read_strict
 #: the sweep's output set (geometry.vtu only where meshio can write it)
 SET = ("scene.toml", "sweep.csv", "sweep.png", "geometry.png") + (
     ("geometry.vtu",) if importlib.util.find_spec("meshio") else ())
-#: increments enough that the sweep runs well past its 1 s progress delay
-STEPS = 20000
-LONG = ["--preset", "glass-case1", "--contact-points", "1", "--segments", "12",
-        "--steps", str(STEPS)]
+#: increments enough that the sweep runs well past its 1 s progress delay (on the
+#: default 96 segments: once the unit cell's load path ran as compiled calls, 20000
+#: increments on 12 segments could end within the delay, and the "middle" signal with them)
+STEPS = 40000
+LONG = ["--preset", "glass-case1", "--contact-points", "1", "--steps", str(STEPS)]
 EXIT = {signal.SIGTERM: 143, signal.SIGINT: 130}
 
 
