@@ -57,7 +57,7 @@ from .compiled_code import compiled
 from .contact import hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, PARAMETERS
 from .kkt import MULTIPLIER_ACTIVE_TOL
-from .newton_steps import newton_iterations
+from .newton_steps import bound, newton_iterations
 from .nlp import Solution
 from .predictor import predicted_point
 
@@ -69,20 +69,6 @@ PREDICTOR_POINTS = 4
 STATUS = "joint Newton"
 #: Distance 1 − ε − ξ below which a predicted compression is tried as held at its limit.
 NEAR_LIMIT = 1e-6
-
-
-def _bound(function: ca.Function, inputs: list[np.ndarray]):
-    """``function`` evaluated on fixed arrays: (evaluate(), [output arrays]).
-
-    The arrays are read and written in place (CasADi ``Function.buffer``); the
-    caller keeps ``inputs`` alive and fills them before each call."""
-    buffer, evaluate = function.buffer()
-    for i, arr in enumerate(inputs):
-        buffer.set_arg(i, memoryview(arr))
-    outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
-    for i, arr in enumerate(outputs):
-        buffer.set_res(i, memoryview(arr))
-    return buffer, evaluate, outputs
 
 
 def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz, pin, pinned) -> ca.Function:
@@ -240,14 +226,14 @@ class IncrementNewton:
         pattern = hessian.sparsity_out(0)
         inertia = ca.Linsol("increment_hessian_inertia", "ldl", pattern)
         inertia.sfact(ca.DM(pattern, 1.0))
-        self._hessian = (_bound(hessian, [zh, ph]), zh, ph, pattern, inertia)
+        self._hessian = (bound(hessian, [zh, ph]), zh, ph, pattern, inertia)
         if problem.settings.compiled_code:  # C code where a compiler is found
             check, schur, outputs = (compiled(f) or f for f in (check, schur, outputs))
         self._z, self._p = np.zeros(self.nz), np.zeros(p.numel())
-        self._check = _bound(check, [self._z, self._p])
-        self._step = _bound(step, [self._z, self._p])
-        self._out = _bound(outputs, [self._z, self._p])
-        self._schur = _bound(schur, [self._z, self._p])
+        self._check = bound(check, [self._z, self._p])
+        self._step = bound(step, [self._z, self._p])
+        self._out = bound(outputs, [self._z, self._p])
+        self._schur = bound(schur, [self._z, self._p])
         self.functions = {"check": check, "jacobian": jac, "step": step, "schur_step": schur,
                           "outputs": outputs, "hessian": hessian}
 

@@ -36,7 +36,8 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from .increment import PREDICTOR_POINTS, STATUS, IncrementNewton, _bound
+from .increment import PREDICTOR_POINTS, STATUS, IncrementNewton
+from .newton_steps import bound
 from .nlp import Solution
 from .predictor import extrapolation_weights
 from .state import State
@@ -134,7 +135,7 @@ class LoadChain:
         # CHUNK increments per call (mapaccum over many more takes long to build)
         chunk = self._body.mapaccum("load_chain", CHUNK, 2)
         self._inputs = [np.zeros(chunk.nnz_in(i)) for i in range(chunk.n_in())]
-        self._buffer, self._evaluate, self._outputs = _bound(chunk, self._inputs)
+        self._buffer, self._evaluate, self._outputs = bound(chunk, self._inputs)
 
     def _chunks(self, history: np.ndarray, parameters, weights):
         """Evaluate the chunks over the n columns of ``parameters`` and ``weights`` from

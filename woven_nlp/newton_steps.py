@@ -13,10 +13,26 @@ caller's fallback (the nested IPOPT path) solves the increment.
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 #: Newton steps before the increment goes to the fallback.
 MAX_STEPS = 12
+
+
+def bound(function: ca.Function, inputs: list[np.ndarray]):
+    """``function`` evaluated on fixed arrays: (buffer, evaluate(), [output arrays]).
+
+    The arrays are read and written in place (CasADi ``Function.buffer``: no conversion
+    of the arguments and results at each call); the caller keeps ``inputs`` alive and
+    fills them before each call."""
+    buffer, evaluate = function.buffer()
+    for i, arr in enumerate(inputs):
+        buffer.set_arg(i, memoryview(arr))
+    outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+    for i, arr in enumerate(outputs):
+        buffer.set_res(i, memoryview(arr))
+    return buffer, evaluate, outputs
 
 
 def newton_iterations(step, check, z: np.ndarray, tol: float, patch_tol: float,

@@ -62,7 +62,7 @@ import numpy as np
 from .energy import FORCE_UNIT_N, XI_MARGIN
 from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
-from .newton_steps import newton_iterations
+from .newton_steps import bound, newton_iterations
 from .nlp import Solution
 from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function, yarn_layout
 from .patch_order import newton_clusters, newton_layout
@@ -257,6 +257,11 @@ class PatchNewton:
             x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
         self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
+        # the step, the check and the outputs called on fixed arrays (newton_steps.bound):
+        # no conversion of z and of the results at every call
+        self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
+        self._calls = {name: bound(f, self._args) for name, f in (
+            ("step", self._step), ("check", self._check), ("outputs", self._out))}
 
     def tangent_function(self, n: int) -> ca.Function:
         """(z, p, held, V) ↦ −J_z⁻¹ (∂R/∂p) V, V of n columns: at a root z of R(z, p) = 0,
@@ -346,23 +351,29 @@ class PatchNewton:
         """Newton from z0 at p, ``held`` compressions at their limit: (Solution, a, ∂𝓛/∂a,
         z) or None (module docstring)."""
         t0 = time.perf_counter()
-        z = np.array(z0, float)
-        held = np.zeros(self.n_held) if held is None else np.asarray(held, float)
+        z, p_in, held_in = self._args
+        z[:], p_in[:] = z0, p
+        held_in[:] = 0.0 if held is None else held
+        _, step_call, (dz,) = self._calls["step"]
+        _, check_call, (norms,) = self._calls["check"]
 
         def step():
-            return np.asarray(self._step(z, p, held)).ravel()
+            step_call()
+            return dz
 
         def residual_norms():
-            return np.asarray(self._check(z, p, held)).ravel()
+            check_call()
+            return norms
 
         steps = newton_iterations(step, residual_norms, z, self.tol, self.patch_tol)
         if steps is None:
             return None
-        x, lam_g, a, dlda, limit, lam_x = (np.asarray(v).ravel()
-                                           for v in self._out(z, p, held))
+        _, outputs_call, outputs = self._calls["outputs"]
+        outputs_call()
+        x, lam_g, a, dlda, limit, lam_x = (v.copy() for v in outputs)
         if not (limit[0] < 0.0 and np.isfinite(x.sum() + lam_g.sum() + a.sum())):
             return None
         sol = Solution(x=x, lam_x=lam_x, lam_g=lam_g, objective=float("nan"),
                        success=True, status=STATUS, iterations=steps,
                        seconds=time.perf_counter() - t0)
-        return sol, a, dlda, z
+        return sol, a, dlda, z.copy()
