@@ -6,11 +6,13 @@ another model, woven_nlp.cell_sensitivity) on a patch under uniform load, and th
 envelope theorem (dV*/dθ = ∂𝓛/∂p · dp/dθ, without dz/dθ).
 """
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from woven_nlp import presets
 from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.patch_partials import PatchPartials
 from woven_nlp.scene import SceneError
 from woven_nlp.sensitivities import sensitivity
 from woven_nlp.sensitivity_result import scene_value
@@ -111,3 +113,33 @@ def test_load_factor_of_the_unit_cell_is_refused():
     sc = presets.get("pet").with_values({"load.steps": 2})
     with pytest.raises(SceneError, match=r"load.warp_factors\[0\].*on a patch only"):
         sensitivity(sc, ["load.warp_factors[0]"])
+
+
+@pytest.mark.parametrize("kind", ["periodic-patch", "finite-patch"])
+def test_yarn_partials_agree_with_forward_mode_through_the_whole_patch(kind):
+    # R_p V and d(∂𝓛/∂a) from the yarns' Jacobians in (S, EA, B, P) (patch_partials)
+    # against CasADi's forward mode through the joint Newton's whole residual and outputs
+    sc = presets.get("pet").with_values({
+        "weave.warp_count": 2, "weave.weft_count": 4, "contact.points": 5, "load.steps": 2,
+        "load.biaxial_ratio": 0.4, "load.warp_factors": [1.0, 1.3],
+        "discretization.segments_per_half_wave": 16, "domain.kind": kind})
+    problem = build_problem(sc)
+    st = sweep(sc, problem=problem).states[-1]
+    nt = problem.newton
+    _, _, res, z, p, held = nt._linear
+    zv = nt.point(st)
+    pv = problem.newton_parameters(st.load_warp, st.load_weft, zv)
+    hv = nt.held_guess(st.solution)
+    rng = np.random.default_rng(3)
+    # directions on p's own scale, and on z's
+    v = (np.abs(pv)[:, None] + 1e-3) * rng.standard_normal((pv.size, 3))
+    dz = rng.standard_normal((zv.size, 3))
+    partials = PatchPartials(nt)
+    pairs = [(partials.residual_along_p(ca.DM(v)), ca.jtimes(res, p, ca.DM(v))),
+             (partials.dlda_along(ca.DM(dz), ca.DM(v)),
+              ca.jtimes(nt._out(z, p, held)[3], ca.vertcat(z, p), ca.DM(np.vstack([dz, v]))))]
+    for ours, reference in pairs:
+        fn = ca.Function("f", [z, p, held], [ours, reference])
+        a, b = (np.asarray(x) for x in fn(zv, pv, hv))
+        assert a.shape == b.shape and np.max(np.abs(b)) > 0
+        assert np.all(np.abs(a - b) <= 1e-10 * np.max(np.abs(b), axis=0)), np.max(np.abs(a - b))

@@ -7,10 +7,9 @@ compressions the Kawabata limit holds are pinned there). For a scene constant θ
 
     J_z dz/dθ = −R_p dp/dθ,        J_z = ∂R/∂z,  R_p = ∂R/∂p,
 
-one sparse LU of J_z in the Newton step's own order
-(:meth:`woven_nlp.patch_newton.PatchNewton.tangent_function`) at every converged
-increment. The
-parameter vector moves as
+one sparse LU of J_z in the Newton step's own order at every converged increment,
+R_p V yarn by yarn from Jacobians in the few scalars by which p enters a yarn
+(:mod:`woven_nlp.patch_partials`). The parameter vector moves as
 
     dp/dθ = (∂p/∂θ)_direct + E_S dS/dθ + E_X⁰ dX⁰/dθ,
 
@@ -28,7 +27,8 @@ parameter vector moves as
 Every CSV column is one symbolic function y(z, p) of a state (means over
 yarns and crossings as :meth:`woven_nlp.patch_problem.PatchProblem.row_values`
 and :func:`woven_nlp.results.crimp_columns`), so dy/dθ = y_z dz/dθ + y_p dp/dθ
-exactly; the works are the trapezoid sums of the sweep, differentiated term by term.
+exactly (forward mode through the patch's outputs in n directions, ∂𝓛/∂a yarn by yarn);
+the works are the trapezoid sums of the sweep, differentiated term by term.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ import numpy as np
 
 from .energy import FORCE_UNIT_N
 from .patch import MATERIALS
+from .patch_partials import Evaluator, PatchPartials
 from .scene import Scene, SceneError
 from .sensitivity_result import check_works, trapezoid
 
@@ -72,8 +73,10 @@ class PatchSensitivity:
         m, nt = self.model, self.newton
         z = ca.MX.sym("z", nt.nz)
         p = ca.MX.sym("p", m.p_mx.numel())
-        self._rows = ca.Function("patch_rows", [z, p], [self._outputs(z, p)])
-        self._forward = {}  # directions ↦ the outputs' forward derivative
+        self._rows = Evaluator(ca.Function("patch_rows", [z, p], [ca.densify(
+            self._outputs(z, p))]))
+        self.partials = PatchPartials(nt)
+        self._forward, self._tangents = {}, {}  # directions ↦ Function, built on first use
         # ∂𝓛/∂p (J per unit of p), for the envelope theorem dV*/dθ = ∂𝓛/∂p · dp/dθ
         x, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("lam", m.lbg.size)
         f, g = m.core(x, p)
@@ -81,8 +84,9 @@ class PatchSensitivity:
             (f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p)])
 
     # ----------------------------------------------------------------- symbolic
-    def _outputs(self, z, p):
-        """[the scalars of _SCALARS; du of every yarn; ∂𝓛/∂a; a; X of every yarn] at (z, p)."""
+    def _outputs(self, z, p, dlda=True):
+        """[the scalars of _SCALARS; du of every yarn; ∂𝓛/∂a; a; X of every yarn] at (z, p)
+        (∂𝓛/∂a left out unless ``dlda``)."""
         m, nt = self.model, self.newton
         j, k = m.shape
         nc = j * k
@@ -121,19 +125,26 @@ class PatchSensitivity:
             col[f"takeup_{fam}"] = mean(1.0 - proj / rest)
             col[f"crimp_arc_{fam}"] = mean(o[f"arc_{fam}_m"] / proj - 1.0)
         # ∂𝓛/∂a as the sweep took it for W_patch (the joint Newton's, per yarn; 0 punctual)
-        dlda = nt._out(z, p, ca.DM.zeros(nt.n_held))[3]
-        return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], dlda,
+        dlda = [nt._out(z, p, ca.DM.zeros(nt.n_held))[3]] if dlda else []
+        return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], *dlda,
                           a, o["projected_warp_m"], o["projected_weft_m"])
 
     # ----------------------------------------------------------------- numeric
     def _along(self, n) -> ca.Function:
-        """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use."""
+        """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use: the
+        columns by forward mode through the patch's outputs, ∂𝓛/∂a yarn by yarn
+        (woven_nlp.patch_partials)."""
         if n not in self._forward:
-            m = self.model
-            z, p = ca.MX.sym("z", self.newton.nz), ca.MX.sym("p", m.p_mx.numel())
+            pt, nt = self.partials, self.newton
+            z, p = pt.z, pt.p
             dz, dp = ca.MX.sym("dz", z.numel(), n), ca.MX.sym("dp", p.numel(), n)
-            dy = ca.jtimes(self._outputs(z, p), ca.vertcat(z, p), ca.vertcat(dz, dp))
-            self._forward[n] = ca.Function("patch_rows_along", [z, p, dz, dp], [dy])
+            rest = ca.jtimes(self._outputs(z, p, dlda=False), ca.vertcat(z, p),
+                             ca.vertcat(dz, dp))
+            j, k = self.model.shape
+            lo = len(_SCALARS) + k + j  # the first row of ∂𝓛/∂a
+            dlda = pt.dlda_along(dz, dp) if nt.distributed else ca.MX.zeros(2 * j * k, n)
+            self._forward[n] = Evaluator(ca.Function("patch_rows_along", [z, p, dz, dp], [
+                ca.densify(ca.vertcat(rest[:lo, :], dlda, rest[lo:, :]))]))
         return self._forward[n]
 
     def _padded(self, directions) -> np.ndarray:
@@ -142,14 +153,16 @@ class PatchSensitivity:
 
     def _tangent(self, z, p, held, directions) -> np.ndarray:
         """dz along the columns of ``directions`` (n_p × n): −J_z⁻¹ R_p·directions, by the
-        Newton step's own sparse LU (PatchNewton.tangent_function)."""
-        fn = self.newton.tangent_function(self.width)
-        return np.asarray(fn(z, p, held, self._padded(directions)))[:, :directions.shape[1]]
+        Newton step's own sparse LU (woven_nlp.patch_partials)."""
+        if self.width not in self._tangents:
+            self._tangents[self.width] = Evaluator(self.partials.tangent(self.width))
+        fn = self._tangents[self.width]
+        return fn(z, p, held, self._padded(directions))[0][:, :directions.shape[1]]
 
     def _rows_along(self, z, p, dz, dp) -> np.ndarray:
         """y_z dz + y_p dp: the forward derivative of the outputs y(z, p)."""
         fn = self._along(self.width)
-        return np.asarray(fn(z, p, self._padded(dz), self._padded(dp)))[:, :dz.shape[1]]
+        return fn(z, p, self._padded(dz), self._padded(dp))[0][:, :dz.shape[1]]
 
     def _seeds(self, keys):
         """∂p/∂θ direct (n_p × n), d(targets)/dθ (2 × n), and the loads' coefficients:
@@ -207,7 +220,7 @@ class PatchSensitivity:
                                "path): no derivative")
             elif i > 0 and ds is None:
                 reasons.append("the rest state has no derivative")
-            y = np.asarray(self._rows(z, p)).ravel()
+            y = self._rows(z, p)[0].ravel()
             dp = np.full((m.p_mx.numel(), n_t), np.nan)
             dy = np.full((y.size, n_t), np.nan)
             if not reasons:

@@ -1,0 +1,208 @@
+r"""The partial derivatives a patch's sensitivities need, yarn by yarn.
+
+The joint Newton residual R(z, p) of :mod:`woven_nlp.patch_newton` is, row for row,
+
+    R = [∇_b 𝓛_y(b_y, c_y, q_y) of every yarn y;  r_B(e(b, c, q), z_B, p, held)],
+
+with e = [e_y] the yarns' border outputs and q_y = (S_y, EA, B, P f_y) the few
+scalars by which p enters a yarn (its pieces' rest arcs, its family's tensile and
+bending stiffness, its load). Along directions V of p (n_p × n),
+
+    R_p V = [G_q,y (q_y,p V);  (∂r_B/∂e) (E_q,y (q_y,p V)) + (∂r_B/∂p) V],
+
+with G_q = ∂∇_b𝓛_y/∂q and E_q = ∂e_y/∂q, Jacobians of n_q = pieces + 3 columns,
+built in SX per yarn layout and mapped over the family (:meth:`PatchPartials.tangent`);
+nothing of the patch is differentiated as a whole, and the cost of the Jacobians
+does not grow with n. The tangent dz = −J_z⁻¹ R_p V is then the Newton step's own
+sparse LU of J_z (:meth:`woven_nlp.patch_newton.PatchNewton._solve`).
+
+Likewise ∂𝓛/∂a of every crossing (the yarns' ``dlda``, W_patch of the sweep) moves
+along (dz, dp) as D_b,y db_y + D_c,y dc_y + D_q,y dq_y
+(:meth:`PatchPartials.dlda_along`), Jacobians of one row per crossing of the yarn.
+
+The yarns' arguments (b, c, S, EA, B, P) are gathered from (z, p) as
+:class:`woven_nlp.patch_newton.PatchNewton` gathers them (z in the order of its
+blocks, c = T z_B, :func:`woven_nlp.patch_rows.yarn_border_map`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+
+from .patch import MATERIALS, piece_arcs
+from .patch_newton import yarn_newton_function
+from .patch_rows import border_function, yarn_border_map
+
+
+def _same_layout(a, b) -> bool:
+    """True if two yarn layouts are field for field the same (one set of yarn functions)."""
+    return all(np.array_equal(getattr(a, f.name), getattr(b, f.name))
+               for f in dataclasses.fields(a))
+
+
+def _blocks(v: ca.MX, rows: int) -> ca.MX:
+    """(rows·count × n) ↦ (rows × n·count): yarn after yarn, as a mapped Function takes it."""
+    return ca.horzcat(*ca.vertsplit(v, rows)) if v.size1() else v
+
+
+def _unblocks(v: ca.MX, n: int) -> ca.MX:
+    """(rows × n·count) ↦ (rows·count × n): the inverse of _blocks."""
+    return ca.vertcat(*ca.horzsplit(v, n))
+
+
+class PatchPartials:
+    """The yarn-level derivative Functions of one PatchNewton (module docstring)."""
+
+    def __init__(self, newton):
+        nt = self.newton = newton
+        m = nt.model
+        j_count, k_count = m.shape
+        nc = j_count * k_count
+        lw, lf = m.layout_warp, m.layout_weft
+        self.mean_rows = 1 if "mean_height" in m.g_slices else 0
+        _, self.order, _, z, p, held = nt._linear  # the step's symbols and order of z
+        self.z, self.p, self.held = z, p, held
+        n_int_wa = 2 * lw.size * k_count
+        self.n_int = n_int_wa + 2 * lf.size * j_count
+        n_h = 2 * nc  # every yarn's heights at its crossings
+        self.to_yarns = ca.DM(yarn_border_map(m, nt.n_comp, n_h))
+        zp = z[self.order]
+        c_all = ca.mtimes(self.to_yarns, zp[self.n_int:])
+        ps = m.p_slices
+        mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
+        load = p[ps["load"].start:ps["load"].stop]
+        factors = p[ps["load_factors"].start:ps["load_factors"].stop]
+        arcs = piece_arcs(p[ps["arc"].start:ps["arc"].stop],
+                          p[ps["arc_offsets"].start:ps["arc_offsets"].stop],
+                          lw, k_count, lf, j_count)
+        nc_wa = k_count * (3 * j_count + len(lw.piece_ends) + self.mean_rows)
+        self.families = []
+        for tag, layout, count, loads, b_rows, c_rows, arc in (
+                ("warp", lw, k_count, load[0] * factors[:k_count].T, slice(0, n_int_wa),
+                 slice(0, nc_wa), arcs[0]),
+                ("weft", lf, j_count, load[1] * factors[k_count:].T,
+                 slice(n_int_wa, self.n_int), slice(nc_wa, c_all.numel()), arcs[1])):
+            d = mat[f"{tag}.diameter_m"]
+            ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
+            bend = mat[f"{tag}.bending_stiffness_Nm2"]
+            nb, ncy = 2 * layout.size, c_all[c_rows].numel() // count
+            args = [ca.reshape(zp[b_rows], nb, count), ca.reshape(c_all[c_rows], ncy, count),
+                    arc, ea, bend, loads]
+            q = ca.vertcat(arc, ca.repmat(ea, 1, count), ca.repmat(bend, 1, count), loads)
+            self.families.append({"layout": layout, "count": count, "args": args, "q": q,
+                                  "b_rows": b_rows, "c_rows": c_rows, "nb": nb, "nc": ncy})
+        self._yarn = {}  # layout index ↦ its SX yarn functions
+        n_e = sum(fam["count"] * self._functions(i)["n_e"] for i, fam in
+                  enumerate(self.families))
+        border = border_function(m, nt.n_comp, n_e, n_h)
+        e, zb = ca.SX.sym("e", n_e), ca.SX.sym("z_border", border.size1_in(1))
+        ps_, hs = ca.SX.sym("p", p.numel()), ca.SX.sym("held", held.numel())
+        r, dr_de = border(e, zb, ps_, hs)[:2]
+        #: (e, z_B, p, held) ↦ (∂r_B/∂e, ∂r_B/∂p)
+        self._border = ca.Function("patch_border_p", [e, zb, ps_, hs],
+                                   [dr_de, ca.jacobian(r, ps_)])
+
+    def _functions(self, i: int) -> dict:
+        """The SX Jacobians of family i's yarn (by layout; built once per distinct layout)."""
+        fam = self.families[i]
+        for k, other in enumerate(self.families[:i]):
+            if _same_layout(other["layout"], fam["layout"]):
+                return self._functions(k)
+        if i not in self._yarn:
+            res, dlda = yarn_newton_function(fam["layout"], self.newton.model.length_unit_m,
+                                             self.mean_rows, [("grad", "e"), ("dlda",)])
+            ins = [ca.SX.sym(name, res.sparsity_in(k)) for k, name in enumerate(res.name_in())]
+            q = ca.vertcat(*ins[2:])  # S, EA, B, P
+            grad, e = res(*ins)
+            bcq = ca.vertcat(ins[0], ins[1], q)
+            self._yarn[i] = {"ins": ins, "e": e, "n_q": q.numel(), "n_e": e.numel(),
+                             "n_g": grad.numel(), "gq": ca.jacobian(ca.vertcat(grad, e), q),
+                             "dlda": ca.jacobian(dlda(*ins), bcq), "fns": {}}
+        return self._yarn[i]
+
+    def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
+        """Family i's yarn Function ``kind`` ('tangent' or 'dlda') in n directions, mapped."""
+        f = self._functions(i)
+        key = (kind, n)
+        if key not in f["fns"]:
+            ins, n_q = f["ins"], f["n_q"]
+            if kind == "tangent":  # (ins, dq) ↦ (e, G_q dq, E_q dq)
+                dq = ca.SX.sym("dq", n_q, n)
+                prod = ca.mtimes(f["gq"], dq)
+                fn = ca.Function("yarn_residual_along_p", ins + [dq],
+                                 [f["e"], prod[:f["n_g"], :], prod[f["n_g"]:, :]])
+            else:  # (ins, db, dc, dq) ↦ D_b db + D_c dc + D_q dq
+                dbcq = ca.SX.sym("dbcq", f["dlda"].size2(), n)
+                fn = ca.Function("yarn_dlda_along", ins + [dbcq], [ca.mtimes(f["dlda"], dbcq)])
+            f["fns"][key] = fn
+        return f["fns"][key].map(self.families[i]["count"], "serial")
+
+    def _dq(self, fam: dict, v: ca.MX) -> ca.MX:
+        """q_p v of every yarn of the family, (n_q × n·count)."""
+        q = fam["q"]
+        return _blocks(ca.jtimes(ca.vec(q), self.p, v), q.size1())
+
+    def residual_along_p(self, v: ca.MX) -> ca.MX:
+        """R_p v at the step's (z, p, held), v of n columns, in the rows of the system."""
+        n = v.size2()
+        e, dg, de = [], [], []
+        for i, fam in enumerate(self.families):
+            ei, dgi, dei = self._mapped(i, "tangent", n)(*fam["args"], self._dq(fam, v))
+            e.append(ca.vec(ei))
+            dg.append(_unblocks(dgi, n))
+            de.append(_unblocks(dei, n))
+        dr_de, dr_dp = self._border(ca.vertcat(*e), self.z[self.order][self.n_int:], self.p,
+                                    self.held)
+        return ca.vertcat(*dg, ca.mtimes(dr_de, ca.vertcat(*de)) + ca.mtimes(dr_dp, v))
+
+    def tangent(self, n: int) -> ca.Function:
+        """(z, p, held, V) ↦ −J_z⁻¹ R_p V, V of n columns (module docstring)."""
+        v = ca.MX.sym("V", self.p.numel(), n)
+        dz = self.newton._solve(self.newton._linear[0], -self.residual_along_p(v), self.order)
+        return ca.Function("patch_tangent", [self.z, self.p, self.held, v], [ca.densify(dz)])
+
+    def dlda_along(self, dz: ca.MX, dp: ca.MX) -> ca.MX:
+        """d(∂𝓛/∂a)(z, p) along (dz, dp), in the rows of the sweep's ∂𝓛/∂a (every crossing
+        of the warps, then of the wefts, k·J + j)."""
+        j_count, k_count = self.newton.model.shape
+        n = dz.size2()
+        dzp = dz[self.order, :]
+        dc = ca.mtimes(self.to_yarns, dzp[self.n_int:, :])
+        out = []
+        for i, fam in enumerate(self.families):
+            dbcq = ca.vertcat(_blocks(dzp[fam["b_rows"], :], fam["nb"]),
+                              _blocks(dc[fam["c_rows"], :], fam["nc"]), self._dq(fam, dp))
+            out.append(_unblocks(self._mapped(i, "dlda", n)(*fam["args"], dbcq), n))
+        # the wefts' rows (weft j, crossing k) in the order k·J + j
+        weft = [j * k_count + k for k in range(k_count) for j in range(j_count)]
+        return ca.vertcat(out[0], out[1][weft, :])
+
+
+
+class Evaluator:
+    """A Function of dense inputs and outputs evaluated in place on NumPy arrays (its
+    buffer): no conversion to and from DM, which for the tangents' nz × n matrices
+    costs as much as their evaluation. Returns copies of the outputs."""
+
+    def __init__(self, fn: ca.Function):
+        for i in range(fn.n_out()):
+            if not fn.sparsity_out(i).is_dense():
+                raise ValueError(f"{fn.name()}: output {i} is not dense")
+        self.fn = fn
+        # column-major as CasADi stores a matrix: (columns, rows) in C order
+        self._in = [np.zeros(fn.size_in(i)[::-1]) for i in range(fn.n_in())]
+        self._out = [np.zeros(fn.size_out(i)[::-1]) for i in range(fn.n_out())]
+        self._buffer, self._eval = fn.buffer()
+        for i, a in enumerate(self._in):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(self._out):
+            self._buffer.set_res(i, memoryview(a))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for a, v in zip(self._in, args, strict=True):
+            a[...] = np.reshape(v, a.shape[::-1]).T
+        self._eval()
+        return [a.T.copy() for a in self._out]
