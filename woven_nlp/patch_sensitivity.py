@@ -147,22 +147,27 @@ class PatchSensitivity:
                 ca.densify(ca.vertcat(rest[:lo, :], dlda, rest[lo:, :]))]))
         return self._forward[n]
 
-    def _padded(self, directions) -> np.ndarray:
+    @staticmethod
+    def _padded(directions, width) -> np.ndarray:
         n = directions.shape[1]
-        return np.hstack([directions, np.zeros((directions.shape[0], self.width - n))])
+        return np.hstack([directions, np.zeros((directions.shape[0], width - n))])
 
     def _tangent(self, z, p, held, directions) -> np.ndarray:
         """dz along the columns of ``directions`` (n_p × n): −J_z⁻¹ R_p·directions, by the
-        Newton step's own sparse LU (woven_nlp.patch_partials)."""
+        Newton step's own sparse LU (woven_nlp.patch_partials), n_θ + 2 at a time."""
         if self.width not in self._tangents:
             self._tangents[self.width] = Evaluator(self.partials.tangent(self.width))
         fn = self._tangents[self.width]
-        return fn(z, p, held, self._padded(directions))[0][:, :directions.shape[1]]
+        return fn(z, p, held, self._padded(directions, self.width))[0][:, :directions.shape[1]]
 
     def _rows_along(self, z, p, dz, dp) -> np.ndarray:
-        """y_z dz + y_p dp: the forward derivative of the outputs y(z, p)."""
-        fn = self._along(self.width)
-        return fn(z, p, self._padded(dz), self._padded(dp))[0][:, :dz.shape[1]]
+        """y_z dz + y_p dp: the forward derivative of the outputs y(z, p), n_θ directions at
+        a time (the rest state's n_θ + 2 in two calls)."""
+        n = self.width - 2
+        fn = self._along(n)
+        return np.hstack([fn(z, p, self._padded(dz[:, c:c + n], n),
+                             self._padded(dp[:, c:c + n], n))[0][:, :dz.shape[1] - c]
+                          for c in range(0, dz.shape[1], n)])
 
     def _seeds(self, keys):
         """∂p/∂θ direct (n_p × n), d(targets)/dθ (2 × n), and the loads' coefficients:
