@@ -39,8 +39,11 @@ from .patch_rows import border_function, yarn_border_map
 
 def _same_layout(a, b) -> bool:
     """True if two yarn layouts are field for field the same (one set of yarn functions)."""
-    return all(np.array_equal(getattr(a, f.name), getattr(b, f.name))
-               for f in dataclasses.fields(a))
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if not (np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y):
+            return False
+    return True
 
 
 def _blocks(v: ca.MX, rows: int) -> ca.MX:
@@ -117,10 +120,8 @@ class PatchPartials:
             ins = [ca.SX.sym(name, res.sparsity_in(k)) for k, name in enumerate(res.name_in())]
             q = ca.vertcat(*ins[2:])  # S, EA, B, P
             grad, e = res(*ins)
-            bcq = ca.vertcat(ins[0], ins[1], q)
-            self._yarn[i] = {"ins": ins, "e": e, "n_q": q.numel(), "n_e": e.numel(),
-                             "n_g": grad.numel(), "gq": ca.jacobian(ca.vertcat(grad, e), q),
-                             "dlda": ca.jacobian(dlda(*ins), bcq), "fns": {}}
+            self._yarn[i] = {"ins": ins, "e": e, "q": q, "n_e": e.numel(), "n_g": grad.numel(),
+                             "gq": ca.jacobian(ca.vertcat(grad, e), q), "dlda": dlda, "fns": {}}
         return self._yarn[i]
 
     def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
@@ -128,15 +129,16 @@ class PatchPartials:
         f = self._functions(i)
         key = (kind, n)
         if key not in f["fns"]:
-            ins, n_q = f["ins"], f["n_q"]
+            ins = f["ins"]
             if kind == "tangent":  # (ins, dq) ↦ (e, G_q dq, E_q dq)
-                dq = ca.SX.sym("dq", n_q, n)
+                dq = ca.SX.sym("dq", f["q"].numel(), n)
                 prod = ca.mtimes(f["gq"], dq)
                 fn = ca.Function("yarn_residual_along_p", ins + [dq],
                                  [f["e"], prod[:f["n_g"], :], prod[f["n_g"]:, :]])
             else:  # (ins, db, dc, dq) ↦ D_b db + D_c dc + D_q dq
-                dbcq = ca.SX.sym("dbcq", f["dlda"].size2(), n)
-                fn = ca.Function("yarn_dlda_along", ins + [dbcq], [ca.mtimes(f["dlda"], dbcq)])
+                d = ca.jacobian(f["dlda"](*ins), ca.vertcat(ins[0], ins[1], f["q"]))
+                dbcq = ca.SX.sym("dbcq", d.size2(), n)
+                fn = ca.Function("yarn_dlda_along", ins + [dbcq], [ca.mtimes(d, dbcq)])
             f["fns"][key] = fn
         return f["fns"][key].map(self.families[i]["count"], "serial")
 
