@@ -138,8 +138,13 @@ def test_yarn_partials_agree_with_forward_mode_through_the_whole_patch(kind):
     pairs = [(partials.residual_along_p(ca.DM(v)), ca.jtimes(res, p, ca.DM(v))),
              (partials.dlda_along(ca.DM(dz), ca.DM(v)),
               ca.jtimes(nt._out(z, p, held)[3], ca.vertcat(z, p), ca.DM(np.vstack([dz, v]))))]
+    # the state's active set, and every other compression held and crossing open (rows of
+    # the system that the sweep's state does not use, the same functions of (z, p) all the same)
+    every_other = np.arange(hv.size) % 2.0
     for ours, reference in pairs:
         fn = ca.Function("f", [z, p, held], [ours, reference])
-        a, b = (np.asarray(x) for x in fn(zv, pv, hv))
-        assert a.shape == b.shape and np.max(np.abs(b)) > 0
-        assert np.all(np.abs(a - b) <= 1e-10 * np.max(np.abs(b), axis=0)), np.max(np.abs(a - b))
+        for h in (hv, every_other):
+            a, b = (np.asarray(x) for x in fn(zv, pv, h))
+            assert a.shape == b.shape and np.max(np.abs(b)) > 0
+            assert np.all(np.abs(a - b) <= 1e-10 * np.max(np.abs(b), axis=0)), \
+                np.max(np.abs(a - b))
