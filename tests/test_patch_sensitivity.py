@@ -13,6 +13,7 @@ import pytest
 from woven_nlp import presets
 from woven_nlp.loadpath import build_problem, sweep
 from woven_nlp.patch_partials import PatchPartials
+from woven_nlp.patch_sensitivity import PatchSensitivity
 from woven_nlp.scene import SceneError
 from woven_nlp.sensitivities import sensitivity
 from woven_nlp.sensitivity_result import scene_value
@@ -148,3 +149,28 @@ def test_yarn_partials_agree_with_forward_mode_through_the_whole_patch(kind):
             assert a.shape == b.shape and np.max(np.abs(b)) > 0
             assert np.all(np.abs(a - b) <= 1e-10 * np.max(np.abs(b), axis=0)), \
                 np.max(np.abs(a - b))
+
+
+@pytest.mark.parametrize("preset, values", [
+    ("pet", {"domain.kind": "periodic-patch", "contact.points": 5, "weave.weft_count": 4,
+             "load.warp_factors": [1.0, 1.3], "load.biaxial_ratio": 0.4}),
+    ("pet", {"domain.kind": "finite-patch", "contact.points": 1, "weave.weft_count": 4}),
+    ("glass-case1", {"domain.kind": "periodic-patch", "contact.points": 3})])
+def test_columns_from_the_yarns_values_are_those_of_the_patch_outputs(preset, values):
+    # the rows' derivative differentiates patch_partials.outputs_from_yarns: it must be
+    # patch.build_patch's outputs Function, state by state
+    sc = presets.get(preset).with_values({"weave.warp_count": 2, "load.steps": 2,
+                                          "discretization.segments_per_half_wave": 16, **values})
+    problem = build_problem(sc)
+    nt = problem.newton
+    sens = PatchSensitivity(problem)
+    z, p = sens.partials.z, sens.partials.p
+    (w_wa, _), (w_we, _) = sens.partials.values_along(ca.DM.zeros(z.numel(), 1),
+                                                      ca.DM.zeros(p.numel(), 1))
+    fn = ca.Function("f", [z, p], [sens._outputs(z, p, dlda=False),
+                                   sens._outputs(z, p, dlda=False, yarns=(w_wa, w_we))])
+    for st in sweep(sc, problem=problem).states:
+        zv = nt.point(st)
+        a, b = (np.asarray(v).ravel() for v in fn(
+            zv, problem.newton_parameters(st.load_warp, st.load_weft, zv)))
+        assert np.all(np.abs(a - b) <= 1e-12 * np.abs(a) + 1e-13 * np.max(np.abs(a))), (a, b)

@@ -18,7 +18,12 @@ sparse LU of J_z (:meth:`woven_nlp.patch_newton.PatchNewton._solve`).
 
 Likewise ∂𝓛/∂a of every crossing (the yarns' ``dlda``, W_patch of the sweep) moves
 along (dz, dp) as D_b,y db_y + D_c,y dc_y + D_q,y dq_y
-(:meth:`PatchPartials.dlda_along`), Jacobians of one row per crossing of the yarn.
+(:meth:`PatchPartials.dlda_along`), Jacobians of one row per crossing of the yarn, and
+so do the yarn values w_y the result columns are made of (ROW_VALUES: energies,
+projected lengths, arc; :meth:`PatchPartials.values_along`), Jacobians of six rows,
+which :func:`outputs_from_yarns` assembles into the columns as patch.build_patch's
+outputs do. Reverse mode in six rows costs about one evaluation of the yarn; forward
+mode through every output of the yarn in ten directions, some seven.
 
 The yarns' arguments (b, c, S, EA, B, P) are gathered from (z, p) as
 :class:`woven_nlp.patch_newton.PatchNewton` gathers them (z in the order of its
@@ -32,9 +37,15 @@ import dataclasses
 import casadi as ca
 import numpy as np
 
+from . import kawabata
+from .energy import FORCE_UNIT_N
 from .patch import MATERIALS, piece_arcs
 from .patch_newton import yarn_newton_function
 from .patch_rows import border_function, yarn_border_map
+from .yarn_layout import yarn_function
+
+#: The yarn function's outputs the result columns read (outputs_from_yarns).
+ROW_VALUES = ("bending", "extension", "projected", "inextensible", "extensional", "arc")
 
 
 def _same_layout(a, b) -> bool:
@@ -125,7 +136,8 @@ class PatchPartials:
         return self._yarn[i]
 
     def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
-        """Family i's yarn Function ``kind`` ('tangent' or 'dlda') in n directions, mapped."""
+        """Family i's yarn Function ``kind`` ('tangent', 'dlda' or 'values') in n directions,
+        mapped."""
         f = self._functions(i)
         key = (kind, n)
         if key not in f["fns"]:
@@ -135,12 +147,42 @@ class PatchPartials:
                 prod = ca.mtimes(f["gq"], dq)
                 fn = ca.Function("yarn_residual_along_p", ins + [dq],
                                  [f["e"], prod[:f["n_g"], :], prod[f["n_g"]:, :]])
-            else:  # (ins, db, dc, dq) ↦ D_b db + D_c dc + D_q dq
-                d = ca.jacobian(f["dlda"](*ins), ca.vertcat(ins[0], ins[1], f["q"]))
+            else:  # (ins, db, dc, dq) ↦ [w,] D_b db + D_c dc + D_q dq
+                w = self._yarn_values(i) if kind == "values" else f["dlda"](*ins)
+                d = ca.jacobian(w, ca.vertcat(ins[0], ins[1], f["q"]))
                 dbcq = ca.SX.sym("dbcq", d.size2(), n)
-                fn = ca.Function("yarn_dlda_along", ins + [dbcq], [ca.mtimes(d, dbcq)])
+                fn = ca.Function(f"yarn_{kind}_along", ins + [dbcq],
+                                 ([w] if kind == "values" else []) + [ca.mtimes(d, dbcq)])
             f["fns"][key] = fn
         return f["fns"][key].map(self.families[i]["count"], "serial")
+
+    def _yarn_values(self, i: int) -> ca.SX:
+        """ROW_VALUES of family i's yarn from its joint-Newton arguments: the yarn function of
+        patch.build_patch at θ, u = b and heights, a = the ends of c (c = [a; w; μ; λ; z])."""
+        f = self._functions(i)
+        layout = self.families[i]["layout"]
+        b, c, arc, ea, bend, _ = f["ins"]
+        m, n = layout.size, layout.crossings
+        fn = yarn_function(layout, self.newton.model.length_unit_m)
+        out = fn(theta=b[:m], u=b[m:], z=c[c.numel() - n:], a=c[:n], S=arc, EA=ea, B=bend)
+        return ca.vertcat(*(out[name] for name in ROW_VALUES))
+
+    def _along_yarns(self, kind: str, dz: ca.MX, dp: ca.MX) -> list:
+        """Family by family, the outputs of the mapped yarn Function ``kind`` along (dz, dp)."""
+        n = dz.size2()
+        dzp = dz[self.order, :]
+        dc = ca.mtimes(self.to_yarns, dzp[self.n_int:, :])
+        out = []
+        for i, fam in enumerate(self.families):
+            dbcq = ca.vertcat(_blocks(dzp[fam["b_rows"], :], fam["nb"]),
+                              _blocks(dc[fam["c_rows"], :], fam["nc"]), self._dq(fam, dp))
+            out.append(self._mapped(i, kind, n)(*fam["args"], dbcq))
+        return out
+
+    def values_along(self, dz: ca.MX, dp: ca.MX) -> list:
+        """[(w, dw) of the warps, of the wefts]: ROW_VALUES of every yarn (len × count) at
+        (z, p) and along (dz, dp) (len·count × n, yarn after yarn, as vec(w))."""
+        return [(w, _unblocks(dw, dz.size2())) for w, dw in self._along_yarns("values", dz, dp)]
 
     def _dq(self, fam: dict, v: ca.MX) -> ca.MX:
         """q_p v of every yarn of the family, (n_q × n·count)."""
@@ -170,14 +212,7 @@ class PatchPartials:
         """d(∂𝓛/∂a)(z, p) along (dz, dp), in the rows of the sweep's ∂𝓛/∂a (every crossing
         of the warps, then of the wefts, k·J + j)."""
         j_count, k_count = self.newton.model.shape
-        n = dz.size2()
-        dzp = dz[self.order, :]
-        dc = ca.mtimes(self.to_yarns, dzp[self.n_int:, :])
-        out = []
-        for i, fam in enumerate(self.families):
-            dbcq = ca.vertcat(_blocks(dzp[fam["b_rows"], :], fam["nb"]),
-                              _blocks(dc[fam["c_rows"], :], fam["nc"]), self._dq(fam, dp))
-            out.append(_unblocks(self._mapped(i, "dlda", n)(*fam["args"], dbcq), n))
+        out = [_unblocks(d, dz.size2()) for d in self._along_yarns("dlda", dz, dp)]
         # the wefts' rows (weft j, crossing k) in the order k·J + j
         weft = [j * k_count + k for k in range(k_count) for j in range(j_count)]
         return ca.vertcat(out[0], out[1][weft, :])
@@ -208,3 +243,44 @@ class Evaluator:
             a[...] = np.reshape(v, a.shape[::-1]).T
         self._eval()
         return [a.T.copy() for a in self._out]
+
+
+def outputs_from_yarns(model, w_warp, w_weft, x, p, lam) -> dict:
+    """The outputs of :func:`woven_nlp.patch.build_patch` that the result columns read, at
+    (x, p, λ), from every yarn's ROW_VALUES (rows of w_warp, len × K, and w_weft): as
+    patch.build_patch assembles them (tests/test_patch_sensitivity.py holds the two equal),
+
+        Δu = X − X⁰,  Δu_flex = X_inext − X⁰,  V = ΣU_bend + ΣU_ext + U_c(ξ) − P Σ f Δu."""
+    j, k = model.shape
+    ps, sl = model.p_slices, model.slices
+    mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
+    wa = {name: w_warp[i, :].T for i, name in enumerate(ROW_VALUES)}
+    we = {name: w_weft[i, :].T for i, name in enumerate(ROW_VALUES)}
+    x0 = p[ps["rest_projection"].start:ps["rest_projection"].stop]
+    load = p[ps["load"].start:ps["load"].stop]
+    f = p[ps["load_factors"].start:ps["load_factors"].stop]
+    d_wa = d_we = ca.MX.zeros(j, k)
+    u_comp = ca.MX(0)
+    if "compression_warp" in sl:
+        xi_wa = ca.reshape(x[[int(i) for i in sl["compression_warp"]]], j, k)
+        xi_we = ca.reshape(x[[int(i) for i in sl["compression_weft"]]], j, k)
+        c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
+        d_wa, d_we = c_wa * xi_wa, c_we * xi_we
+        u_comp = ca.sum1(ca.vec(kawabata.compression_energy_scaled(
+            xi_wa, c_wa, mat["warp.kawabata_K_m_per_N"], mat["weft.diameter_m"])
+            + kawabata.compression_energy_scaled(
+            xi_we, c_we, mat["weft.kawabata_K_m_per_N"], mat["warp.diameter_m"])))
+    du_wa, du_we = wa["projected"] - x0[:k], we["projected"] - x0[k:]
+    work = load[0] * ca.dot(f[:k], du_wa) + load[1] * ca.dot(f[k:], du_we)
+    u_bend = ca.sum1(wa["bending"]) + ca.sum1(we["bending"])
+    u_ext = ca.sum1(wa["extension"]) + ca.sum1(we["extension"])
+    return {"reaction_N": -lam[model.g_slices["gap"]] * FORCE_UNIT_N,
+            "projected_warp_m": wa["projected"], "projected_weft_m": we["projected"],
+            "du_warp_m": du_wa, "du_weft_m": du_we,
+            "du_warp_flex_m": wa["inextensible"] - x0[:k],
+            "du_weft_flex_m": we["inextensible"] - x0[k:],
+            "du_warp_ext_m": wa["extensional"], "du_weft_ext_m": we["extensional"],
+            "arc_warp_m": wa["arc"], "arc_weft_m": we["arc"],
+            "compression_warp_m": ca.vec(d_wa), "compression_weft_m": ca.vec(d_we),
+            "energy_bending_J": u_bend, "energy_extension_J": u_ext,
+            "energy_compression_J": u_comp, "potential_J": u_bend + u_ext + u_comp - work}

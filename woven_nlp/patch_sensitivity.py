@@ -38,7 +38,7 @@ import numpy as np
 
 from .energy import FORCE_UNIT_N
 from .patch import MATERIALS
-from .patch_partials import Evaluator, PatchPartials
+from .patch_partials import Evaluator, PatchPartials, outputs_from_yarns
 from .scene import Scene, SceneError
 from .sensitivity_result import check_works, trapezoid
 
@@ -84,9 +84,10 @@ class PatchSensitivity:
             (f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p)])
 
     # ----------------------------------------------------------------- symbolic
-    def _outputs(self, z, p, dlda=True):
+    def _outputs(self, z, p, dlda=True, yarns=None):
         """[the scalars of _SCALARS; du of every yarn; ∂𝓛/∂a; a; X of every yarn] at (z, p)
-        (∂𝓛/∂a left out unless ``dlda``)."""
+        (∂𝓛/∂a left out unless ``dlda``), from the patch's outputs or, given ``yarns`` =
+        (w_warp, w_weft), from every yarn's values (patch_partials.outputs_from_yarns)."""
         m, nt = self.model, self.newton
         j, k = m.shape
         nc = j * k
@@ -97,7 +98,8 @@ class PatchSensitivity:
         a = m.length_unit_m * z[v["semi_axes"]]
         sl, ps = m.p_slices["semi_axes"], m.p_slices
         pa = ca.vertcat(p[:sl.start], a, p[sl.stop:])  # the semi-axes of the state
-        o = m.outputs(x=x, p=pa, lam_g=lam)
+        o = (m.outputs(x=x, p=pa, lam_g=lam) if yarns is None
+             else outputs_from_yarns(m, *yarns, x, pa, lam))
         x0 = p[ps["rest_projection"].start:ps["rest_projection"].stop]
         arc = p[ps["arc"].start:ps["arc"].stop]
 
@@ -130,16 +132,21 @@ class PatchSensitivity:
                           a, o["projected_warp_m"], o["projected_weft_m"])
 
     # ----------------------------------------------------------------- numeric
-    def _along(self, n) -> ca.Function:
-        """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use: the
-        columns by forward mode through the patch's outputs, ∂𝓛/∂a yarn by yarn
-        (woven_nlp.patch_partials)."""
+    def _along(self, n) -> Evaluator:
+        """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use, yarn by yarn
+        (woven_nlp.patch_partials): the yarns' values w and ∂𝓛/∂a by their Jacobians,
+        the columns' assembly from w by forward mode."""
         if n not in self._forward:
             pt, nt = self.partials, self.newton
             z, p = pt.z, pt.p
             dz, dp = ca.MX.sym("dz", z.numel(), n), ca.MX.sym("dp", p.numel(), n)
-            rest = ca.jtimes(self._outputs(z, p, dlda=False), ca.vertcat(z, p),
-                             ca.vertcat(dz, dp))
+            (w_wa, dw_wa), (w_we, dw_we) = pt.values_along(dz, dp)
+            sym = [ca.MX.sym(f"w{i}", w.shape) for i, w in enumerate((w_wa, w_we))]
+            ds = [ca.MX.sym(f"dw{i}", d.shape) for i, d in enumerate((dw_wa, dw_we))]
+            rows = ca.jtimes(self._outputs(z, p, dlda=False, yarns=sym),
+                             ca.vertcat(z, p, *(ca.vec(w) for w in sym)), ca.vertcat(dz, dp, *ds))
+            assembly = ca.Function("patch_rows_assembly", [z, p, dz, dp, *sym, *ds], [rows])
+            rest = assembly(z, p, dz, dp, w_wa, w_we, dw_wa, dw_we)
             j, k = self.model.shape
             lo = len(_SCALARS) + k + j  # the first row of ∂𝓛/∂a
             dlda = pt.dlda_along(dz, dp) if nt.distributed else ca.MX.zeros(2 * j * k, n)
