@@ -1,0 +1,286 @@
+r"""The partial derivatives a patch's sensitivities need, yarn by yarn.
+
+The joint Newton residual R(z, p) of :mod:`woven_nlp.patch_newton` is, row for row,
+
+    R = [∇_b 𝓛_y(b_y, c_y, q_y) of every yarn y;  r_B(e(b, c, q), z_B, p, held)],
+
+with e = [e_y] the yarns' border outputs and q_y = (S_y, EA, B, P f_y) the few
+scalars by which p enters a yarn (its pieces' rest arcs, its family's tensile and
+bending stiffness, its load). Along directions V of p (n_p × n),
+
+    R_p V = [G_q,y (q_y,p V);  (∂r_B/∂e) (E_q,y (q_y,p V)) + (∂r_B/∂p) V],
+
+with G_q = ∂∇_b𝓛_y/∂q and E_q = ∂e_y/∂q, Jacobians of n_q = pieces + 3 columns,
+built in SX per yarn layout and mapped over the family (:meth:`PatchPartials.tangent`);
+nothing of the patch is differentiated as a whole, and the cost of the Jacobians
+does not grow with n. The tangent dz = −J_z⁻¹ R_p V is then the Newton step's own
+sparse LU of J_z (:meth:`woven_nlp.patch_newton.PatchNewton._solve`).
+
+Likewise ∂𝓛/∂a of every crossing (the yarns' ``dlda``, W_patch of the sweep) moves
+along (dz, dp) as D_b,y db_y + D_c,y dc_y + D_q,y dq_y
+(:meth:`PatchPartials.dlda_along`), Jacobians of one row per crossing of the yarn, and
+so do the yarn values w_y the result columns are made of (ROW_VALUES: energies,
+projected lengths, arc; :meth:`PatchPartials.values_along`), Jacobians of six rows,
+which :func:`outputs_from_yarns` assembles into the columns as patch.build_patch's
+outputs do. Reverse mode in six rows costs about one evaluation of the yarn; forward
+mode through every output of the yarn in ten directions, some seven.
+
+The yarns' arguments (b, c, S, EA, B, P) are gathered from (z, p) as
+:class:`woven_nlp.patch_newton.PatchNewton` gathers them (z in the order of its
+blocks, c = T z_B, :func:`woven_nlp.patch_rows.yarn_border_map`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+
+from . import kawabata
+from .energy import FORCE_UNIT_N
+from .patch import MATERIALS, piece_arcs
+from .patch_newton import yarn_newton_function
+from .patch_rows import border_function, yarn_border_map
+from .yarn_layout import yarn_function
+
+#: The yarn function's outputs the result columns read (outputs_from_yarns).
+ROW_VALUES = ("bending", "extension", "projected", "inextensible", "extensional", "arc")
+
+
+def _same_layout(a, b) -> bool:
+    """True if two yarn layouts are field for field the same (one set of yarn functions)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if not (np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y):
+            return False
+    return True
+
+
+def _blocks(v: ca.MX, rows: int) -> ca.MX:
+    """(rows·count × n) ↦ (rows × n·count): yarn after yarn, as a mapped Function takes it."""
+    return ca.horzcat(*ca.vertsplit(v, rows)) if v.size1() else v
+
+
+def _unblocks(v: ca.MX, n: int) -> ca.MX:
+    """(rows × n·count) ↦ (rows·count × n): the inverse of _blocks."""
+    return ca.vertcat(*ca.horzsplit(v, n))
+
+
+class PatchPartials:
+    """The yarn-level derivative Functions of one PatchNewton (module docstring)."""
+
+    def __init__(self, newton):
+        nt = self.newton = newton
+        m = nt.model
+        j_count, k_count = m.shape
+        nc = j_count * k_count
+        lw, lf = m.layout_warp, m.layout_weft
+        self.mean_rows = 1 if "mean_height" in m.g_slices else 0
+        _, self.order, _, z, p, held = nt._linear  # the step's symbols and order of z
+        self.z, self.p, self.held = z, p, held
+        n_int_wa = 2 * lw.size * k_count
+        self.n_int = n_int_wa + 2 * lf.size * j_count
+        n_h = 2 * nc  # every yarn's heights at its crossings
+        self.to_yarns = ca.DM(yarn_border_map(m, nt.n_comp, n_h))
+        zp = z[self.order]
+        c_all = ca.mtimes(self.to_yarns, zp[self.n_int:])
+        ps = m.p_slices
+        mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
+        load = p[ps["load"].start:ps["load"].stop]
+        factors = p[ps["load_factors"].start:ps["load_factors"].stop]
+        arcs = piece_arcs(p[ps["arc"].start:ps["arc"].stop],
+                          p[ps["arc_offsets"].start:ps["arc_offsets"].stop],
+                          lw, k_count, lf, j_count)
+        nc_wa = k_count * (3 * j_count + len(lw.piece_ends) + self.mean_rows)
+        self.families = []
+        for tag, layout, count, loads, b_rows, c_rows, arc in (
+                ("warp", lw, k_count, load[0] * factors[:k_count].T, slice(0, n_int_wa),
+                 slice(0, nc_wa), arcs[0]),
+                ("weft", lf, j_count, load[1] * factors[k_count:].T,
+                 slice(n_int_wa, self.n_int), slice(nc_wa, c_all.numel()), arcs[1])):
+            d = mat[f"{tag}.diameter_m"]
+            ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
+            bend = mat[f"{tag}.bending_stiffness_Nm2"]
+            nb, ncy = 2 * layout.size, c_all[c_rows].numel() // count
+            args = [ca.reshape(zp[b_rows], nb, count), ca.reshape(c_all[c_rows], ncy, count),
+                    arc, ea, bend, loads]
+            q = ca.vertcat(arc, ca.repmat(ea, 1, count), ca.repmat(bend, 1, count), loads)
+            self.families.append({"layout": layout, "count": count, "args": args, "q": q,
+                                  "b_rows": b_rows, "c_rows": c_rows, "nb": nb, "nc": ncy})
+        self._yarn = {}  # layout index ↦ its SX yarn functions
+        n_e = sum(fam["count"] * self._functions(i)["n_e"] for i, fam in
+                  enumerate(self.families))
+        border = border_function(m, nt.n_comp, n_e, n_h)
+        e, zb = ca.SX.sym("e", n_e), ca.SX.sym("z_border", border.size1_in(1))
+        ps_, hs = ca.SX.sym("p", p.numel()), ca.SX.sym("held", held.numel())
+        r, dr_de = border(e, zb, ps_, hs)[:2]
+        #: (e, z_B, p, held) ↦ (∂r_B/∂e, ∂r_B/∂p)
+        self._border = ca.Function("patch_border_p", [e, zb, ps_, hs],
+                                   [dr_de, ca.jacobian(r, ps_)])
+
+    def _functions(self, i: int) -> dict:
+        """The SX Jacobians of family i's yarn (by layout; built once per distinct layout)."""
+        fam = self.families[i]
+        for k, other in enumerate(self.families[:i]):
+            if _same_layout(other["layout"], fam["layout"]):
+                return self._functions(k)
+        if i not in self._yarn:
+            res, dlda = yarn_newton_function(fam["layout"], self.newton.model.length_unit_m,
+                                             self.mean_rows, [("grad", "e"), ("dlda",)])
+            ins = [ca.SX.sym(name, res.sparsity_in(k)) for k, name in enumerate(res.name_in())]
+            q = ca.vertcat(*ins[2:])  # S, EA, B, P
+            grad, e = res(*ins)
+            self._yarn[i] = {"ins": ins, "e": e, "q": q, "n_e": e.numel(), "n_g": grad.numel(),
+                             "gq": ca.jacobian(ca.vertcat(grad, e), q), "dlda": dlda, "fns": {}}
+        return self._yarn[i]
+
+    def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
+        """Family i's yarn Function ``kind`` ('tangent', 'dlda' or 'values') in n directions,
+        mapped."""
+        f = self._functions(i)
+        key = (kind, n)
+        if key not in f["fns"]:
+            ins = f["ins"]
+            if kind == "tangent":  # (ins, dq) ↦ (e, G_q dq, E_q dq)
+                dq = ca.SX.sym("dq", f["q"].numel(), n)
+                prod = ca.mtimes(f["gq"], dq)
+                fn = ca.Function("yarn_residual_along_p", ins + [dq],
+                                 [f["e"], prod[:f["n_g"], :], prod[f["n_g"]:, :]])
+            else:  # (ins, db, dc, dq) ↦ [w,] D_b db + D_c dc + D_q dq
+                w = self._yarn_values(i) if kind == "values" else f["dlda"](*ins)
+                d = ca.jacobian(w, ca.vertcat(ins[0], ins[1], f["q"]))
+                dbcq = ca.SX.sym("dbcq", d.size2(), n)
+                fn = ca.Function(f"yarn_{kind}_along", ins + [dbcq],
+                                 ([w] if kind == "values" else []) + [ca.mtimes(d, dbcq)])
+            f["fns"][key] = fn
+        return f["fns"][key].map(self.families[i]["count"], "serial")
+
+    def _yarn_values(self, i: int) -> ca.SX:
+        """ROW_VALUES of family i's yarn from its joint-Newton arguments: the yarn function of
+        patch.build_patch at θ, u = b and heights, a = the ends of c (c = [a; w; μ; λ; z])."""
+        f = self._functions(i)
+        layout = self.families[i]["layout"]
+        b, c, arc, ea, bend, _ = f["ins"]
+        m, n = layout.size, layout.crossings
+        fn = yarn_function(layout, self.newton.model.length_unit_m)
+        out = fn(theta=b[:m], u=b[m:], z=c[c.numel() - n:], a=c[:n], S=arc, EA=ea, B=bend)
+        return ca.vertcat(*(out[name] for name in ROW_VALUES))
+
+    def _along_yarns(self, kind: str, dz: ca.MX, dp: ca.MX) -> list:
+        """Family by family, the outputs of the mapped yarn Function ``kind`` along (dz, dp)."""
+        n = dz.size2()
+        dzp = dz[self.order, :]
+        dc = ca.mtimes(self.to_yarns, dzp[self.n_int:, :])
+        out = []
+        for i, fam in enumerate(self.families):
+            dbcq = ca.vertcat(_blocks(dzp[fam["b_rows"], :], fam["nb"]),
+                              _blocks(dc[fam["c_rows"], :], fam["nc"]), self._dq(fam, dp))
+            out.append(self._mapped(i, kind, n)(*fam["args"], dbcq))
+        return out
+
+    def values_along(self, dz: ca.MX, dp: ca.MX) -> list:
+        """[(w, dw) of the warps, of the wefts]: ROW_VALUES of every yarn (len × count) at
+        (z, p) and along (dz, dp) (len·count × n, yarn after yarn, as vec(w))."""
+        return [(w, _unblocks(dw, dz.size2())) for w, dw in self._along_yarns("values", dz, dp)]
+
+    def _dq(self, fam: dict, v: ca.MX) -> ca.MX:
+        """q_p v of every yarn of the family, (n_q × n·count)."""
+        q = fam["q"]
+        return _blocks(ca.jtimes(ca.vec(q), self.p, v), q.size1())
+
+    def residual_along_p(self, v: ca.MX) -> ca.MX:
+        """R_p v at the step's (z, p, held), v of n columns, in the rows of the system."""
+        n = v.size2()
+        e, dg, de = [], [], []
+        for i, fam in enumerate(self.families):
+            ei, dgi, dei = self._mapped(i, "tangent", n)(*fam["args"], self._dq(fam, v))
+            e.append(ca.vec(ei))
+            dg.append(_unblocks(dgi, n))
+            de.append(_unblocks(dei, n))
+        dr_de, dr_dp = self._border(ca.vertcat(*e), self.z[self.order][self.n_int:], self.p,
+                                    self.held)
+        return ca.vertcat(*dg, ca.mtimes(dr_de, ca.vertcat(*de)) + ca.mtimes(dr_dp, v))
+
+    def tangent(self, n: int) -> ca.Function:
+        """(z, p, held, V) ↦ −J_z⁻¹ R_p V, V of n columns (module docstring)."""
+        v = ca.MX.sym("V", self.p.numel(), n)
+        dz = self.newton._solve(self.newton._linear[0], -self.residual_along_p(v), self.order)
+        return ca.Function("patch_tangent", [self.z, self.p, self.held, v], [ca.densify(dz)])
+
+    def dlda_along(self, dz: ca.MX, dp: ca.MX) -> ca.MX:
+        """d(∂𝓛/∂a)(z, p) along (dz, dp), in the rows of the sweep's ∂𝓛/∂a (every crossing
+        of the warps, then of the wefts, k·J + j)."""
+        j_count, k_count = self.newton.model.shape
+        out = [_unblocks(d, dz.size2()) for d in self._along_yarns("dlda", dz, dp)]
+        # the wefts' rows (weft j, crossing k) in the order k·J + j
+        weft = [j * k_count + k for k in range(k_count) for j in range(j_count)]
+        return ca.vertcat(out[0], out[1][weft, :])
+
+
+
+class Evaluator:
+    """A Function of dense inputs and outputs evaluated in place on NumPy arrays (its
+    buffer): no conversion to and from DM, which for the tangents' nz × n matrices
+    costs as much as their evaluation. Returns copies of the outputs."""
+
+    def __init__(self, fn: ca.Function):
+        for i in range(fn.n_out()):
+            if not fn.sparsity_out(i).is_dense():
+                raise ValueError(f"{fn.name()}: output {i} is not dense")
+        self.fn = fn
+        # column-major as CasADi stores a matrix: (columns, rows) in C order
+        self._in = [np.zeros(fn.size_in(i)[::-1]) for i in range(fn.n_in())]
+        self._out = [np.zeros(fn.size_out(i)[::-1]) for i in range(fn.n_out())]
+        self._buffer, self._eval = fn.buffer()
+        for i, a in enumerate(self._in):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(self._out):
+            self._buffer.set_res(i, memoryview(a))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for a, v in zip(self._in, args, strict=True):
+            a[...] = np.reshape(v, a.shape[::-1]).T
+        self._eval()
+        return [a.T.copy() for a in self._out]
+
+
+def outputs_from_yarns(model, w_warp, w_weft, x, p, lam) -> dict:
+    """The outputs of :func:`woven_nlp.patch.build_patch` that the result columns read, at
+    (x, p, λ), from every yarn's ROW_VALUES (rows of w_warp, len × K, and w_weft): as
+    patch.build_patch assembles them (tests/test_patch_sensitivity.py holds the two equal),
+
+        Δu = X − X⁰,  Δu_flex = X_inext − X⁰,  V = ΣU_bend + ΣU_ext + U_c(ξ) − P Σ f Δu."""
+    j, k = model.shape
+    ps, sl = model.p_slices, model.slices
+    mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
+    wa = {name: w_warp[i, :].T for i, name in enumerate(ROW_VALUES)}
+    we = {name: w_weft[i, :].T for i, name in enumerate(ROW_VALUES)}
+    x0 = p[ps["rest_projection"].start:ps["rest_projection"].stop]
+    load = p[ps["load"].start:ps["load"].stop]
+    f = p[ps["load_factors"].start:ps["load_factors"].stop]
+    d_wa = d_we = ca.MX.zeros(j, k)
+    u_comp = ca.MX(0)
+    if "compression_warp" in sl:
+        xi_wa = ca.reshape(x[[int(i) for i in sl["compression_warp"]]], j, k)
+        xi_we = ca.reshape(x[[int(i) for i in sl["compression_weft"]]], j, k)
+        c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
+        d_wa, d_we = c_wa * xi_wa, c_we * xi_we
+        u_comp = ca.sum1(ca.vec(kawabata.compression_energy_scaled(
+            xi_wa, c_wa, mat["warp.kawabata_K_m_per_N"], mat["weft.diameter_m"])
+            + kawabata.compression_energy_scaled(
+            xi_we, c_we, mat["weft.kawabata_K_m_per_N"], mat["warp.diameter_m"])))
+    du_wa, du_we = wa["projected"] - x0[:k], we["projected"] - x0[k:]
+    work = load[0] * ca.dot(f[:k], du_wa) + load[1] * ca.dot(f[k:], du_we)
+    u_bend = ca.sum1(wa["bending"]) + ca.sum1(we["bending"])
+    u_ext = ca.sum1(wa["extension"]) + ca.sum1(we["extension"])
+    return {"reaction_N": -lam[model.g_slices["gap"]] * FORCE_UNIT_N,
+            "projected_warp_m": wa["projected"], "projected_weft_m": we["projected"],
+            "du_warp_m": du_wa, "du_weft_m": du_we,
+            "du_warp_flex_m": wa["inextensible"] - x0[:k],
+            "du_weft_flex_m": we["inextensible"] - x0[k:],
+            "du_warp_ext_m": wa["extensional"], "du_weft_ext_m": we["extensional"],
+            "arc_warp_m": wa["arc"], "arc_weft_m": we["arc"],
+            "compression_warp_m": ca.vec(d_wa), "compression_weft_m": ca.vec(d_we),
+            "energy_bending_J": u_bend, "energy_extension_J": u_ext,
+            "energy_compression_J": u_comp, "potential_J": u_bend + u_ext + u_comp - work}
