@@ -127,7 +127,7 @@ def test_yarn_partials_agree_with_forward_mode_through_the_whole_patch(kind):
     problem = build_problem(sc)
     st = sweep(sc, problem=problem).states[-1]
     nt = problem.newton
-    _, _, res, z, p, held = nt._linear
+    res, (z, p, held) = nt.residual, nt.symbols
     zv = nt.point(st)
     pv = problem.newton_parameters(st.load_warp, st.load_weft, zv)
     hv = nt.held_guess(st.solution)

@@ -21,7 +21,7 @@ Built per yarn, not per patch: 𝓛 splits into one term per yarn,
 compressions' Σ_c [U_c(ξ)/(1 N·L) + λ_gap,c (d_wa + d_we)/L] and the mean-height
 row. The gradient of 𝓛_y, its patch heights z̄, closures and crimp curvatures κ,
 and their derivatives, are one SX ``Function`` per family
-(:func:`yarn_newton_function`) mapped over the yarns; the border rows
+(:func:`woven_nlp.yarn_newton.yarn_newton_function`) mapped over the yarns; the border rows
 (:mod:`woven_nlp.patch_rows`) follow from those outputs. The Jacobian of the
 whole residual in z (exact sparsity: every yarn's banded block, bordered by the
 contact rows, couplings only between neighbours on the fabric) is gathered from
@@ -53,106 +53,39 @@ the increment.
 
 from __future__ import annotations
 
-import functools
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from .energy import FORCE_UNIT_N, XI_MARGIN
+from .energy import XI_MARGIN
 from .increment import NEAR_LIMIT
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
 from .nlp import Solution
-from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs, yarn_function, yarn_layout
+from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs
 from .patch_order import newton_clusters, newton_layout
 from .patch_rows import border_function, yarn_border_map
 from .predictor import predicted_point
 from .sparse_order import BlockSystem, nested_dissection
+from .yarn_newton import yarn_newton_function
 
 #: States the load-path predictor extrapolates through (cubic, as the unit cell).
 PREDICTOR_POINTS = 4
 #: Solution.status of a state solved here.
 STATUS = "joint Newton"
-#: The outputs of :func:`yarn_newton_function`.
-YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
 
 
-def _punctual_turning(layout: YarnLayout, th, l0, a):
-    """(θ(+a) − θ(−a))/(2a) at every crossing, symbolic (patch.turning_at on floats)."""
-    m = layout.size
-    reach = layout.segments_per_half_wave + 2 * layout.patch_segments
-    out = []
-    for j, c in enumerate(layout.crossing_nodes):
-        inner = layout.periodic or 0 < c < m
-        node = 0.5 * (th[c % m] + th[(c - 1) % m]) if inner else th[int(c)]
-        sides = []
-        for idx in (np.arange(c, c + reach), np.arange(c - 1, c - 1 - reach, -1)):
-            if not layout.periodic:
-                idx = idx[(idx >= 0) & (idx < m)]
-            idx = [int(i) for i in idx % m]
-            seg = l0[idx]
-            mids = ca.vertcat(0.0, ca.cumsum(seg) - 0.5 * seg)
-            sides.append(ca.pw_lin(a[j], mids, ca.vertcat(node, th[idx])))
-        out.append((sides[0] - sides[1]) / (2.0 * a[j]))
-    return ca.vertcat(*out)
+@dataclass(frozen=True)
+class YarnFamily:
+    """One family's yarns in the joint Newton system: ``args`` (b, c, S, EA, B, P) are the
+    mapped yarn Function's arguments as MX in PatchNewton.symbols, one column per yarn."""
 
-
-def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: int,
-                         outputs=YARN_NEWTON_OUTPUTS):
-    """One yarn's share of the joint Newton system, to be mapped over a family.
-
-    Inputs: b = [θ; u/L], the yarn's interior unknowns; c = [a; w; μ; λ_mean; z/L],
-    its border: semi-axes a (m, one per crossing), signed gap multipliers w, closure
-    multipliers μ, (periodic patch, ``mean_rows`` = 1) the mean-height multiplier, and
-    the heights at its crossings (𝓛 is linear in them); and S, EA, B, the yarn's load
-    P·f. Outputs: ∇_b 𝓛_y and the border outputs e = [z̄ (m); closure (m); κ (1/m);
-    z_first/L; ∇_z 𝓛_y], the blocks H = ∂²𝓛_y/∂b² (banded),
-    ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch); those named
-    in ``outputs``, or one Function for each tuple of names if it is a list of them. Built
-    once per layout, length unit, mean row and outputs (the warps and wefts of a square
-    patch, and every build of one topology, share them).
-    """
-    many = not isinstance(outputs, tuple)
-    functions = _yarn_newton_functions(layout.key, float(length_unit_m), int(mean_rows),
-                                       tuple(outputs) if many else (outputs,))
-    return list(functions) if many else functions[0]
-
-
-@functools.lru_cache(maxsize=16)
-def _yarn_newton_functions(key, length_unit_m, mean_rows, outputs):
-    layout = yarn_layout(*key)
-    base = yarn_function(layout, length_unit_m)
-    m, n = layout.size, layout.crossings
-    pieces = len(layout.piece_ends)
-    b = ca.SX.sym("b", 2 * m)
-    a, w, mu = ca.SX.sym("a", n), ca.SX.sym("w", n), ca.SX.sym("mu", pieces)
-    lam_mean, z = ca.SX.sym("lam_mean", mean_rows), ca.SX.sym("z", n)
-    arc = ca.SX.sym("S", layout.piece_count)  # the rest arc of each piece
-    ea, bend_k, load = ca.SX.sym("EA"), ca.SX.sym("B"), ca.SX.sym("P")
-    th, u = b[:m], b[m:]
-    out = base(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=bend_k)
-    scale = FORCE_UNIT_N * length_unit_m
-    first = z[:mean_rows]  # the height of the first crossing node (periodic: mean row)
-    lag = ((out["bending"] + out["extension"] - load * out["projected"]) / scale
-           + ca.dot(w, out["patch_height"]) / length_unit_m
-           + ca.dot(mu, out["closure"]) / length_unit_m + ca.dot(lam_mean, first))
-    if layout.patch_segments > 0:
-        kappa = out["turning"]
-    else:
-        kappa = _punctual_turning(layout, th, out["rest_lengths"], a)
-    c = ca.vertcat(a, w, mu, lam_mean, z)
-    hess, grad = ca.hessian(lag, b)
-    e = ca.vertcat(out["patch_height"], out["closure"], kappa, first, ca.gradient(lag, z))
-    # by blocks: the banded Hessian by symmetric colouring, the few border columns
-    # forward and the few border rows in reverse (one Jacobian of [∇𝓛; e] would need
-    # a colour per entry of a closure row, which spans a whole piece)
-    found = dict(zip(YARN_NEWTON_OUTPUTS, (
-        grad, e, hess, ca.jacobian(grad, c), ca.jacobian(e, b), ca.jacobian(e, c),
-        ca.gradient(lag, a) * scale)))
-    return tuple(ca.Function("yarn_newton", [b, c, arc, ea, bend_k, load],
-                             [found[name] for name in names], ["b", "c", "S", "EA", "B", "P"],
-                             list(names)) for names in outputs)
+    tag: str
+    layout: YarnLayout
+    count: int
+    args: dict
 
 
 class PatchNewton:
@@ -195,6 +128,7 @@ class PatchNewton:
         c_all = ca.mtimes(to_yarns, zp[n_int:])
         nc_wa = K * (3 * J + pieces_wa + mean_rows)
         full, residual, dlda = {}, {}, {}
+        self.families: list[YarnFamily] = []
         blocks = {name: [] for name in ("H", "Hc", "Eb", "Ec")}
         for tag, layout, count, loads, b_fam, c_fam in (
                 ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
@@ -210,6 +144,7 @@ class PatchNewton:
                         c=ca.reshape(c_fam, plain.size1_in(1), count),
                         S=arcs[0 if tag == "warp" else 1], EA=ea,
                         B=mat[f"{tag}.bending_stiffness_Nm2"], P=loads)
+            self.families.append(YarnFamily(tag, layout, count, args))
             for (values, _), fn in zip(kinds, fns):
                 values[tag] = fn.map(count, "serial")(**args)
             for name in blocks:  # every yarn's block on the diagonal
@@ -220,7 +155,8 @@ class PatchNewton:
         def stacked(values, name):
             return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
 
-        border = border_function(model, comp, stacked(full, "e").numel(), n_h)
+        #: (e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ, gap): the border rows
+        self.border = border = border_function(model, comp, stacked(full, "e").numel(), n_h)
         r_border, dr_de, dr_dz, _, _ = border(stacked(full, "e"), zp[n_int:], p, held_mx)
         # the residual (∇_b𝓛; r_B) and its Jacobian in (b; z_B), c = T z_B
         tm = ca.DM(to_yarns)
@@ -229,13 +165,15 @@ class PatchNewton:
         system = BlockSystem(jac)
         rhs = -ca.vertcat(stacked(full, "grad"), r_border)
         self._perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
+        #: the Jacobian's blocks, z's order of them, and the symbols of every Function here
+        self.system, self.order, self.symbols = system, order, (z, p, held_mx)
+        #: every yarn's c = T z_B, z_B the border after the n_interior yarn unknowns
+        self.to_yarns, self.n_interior = tm, n_int
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [
-            self._solve(system, rhs, order)])
+            self.solve_linear(rhs)])
         r_border, _, _, mu, gap = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
-        res = ca.vertcat(stacked(residual, "grad"), r_border)
-        # what a tangent along p needs (tangent_function), in the rows of the system
-        self._linear = (system, order, res, z, p, held_mx)
-        self._tangents = {}
+        #: R(z, p, held) in the rows of the system (MX in ``symbols``)
+        self.residual = res = ca.vertcat(stacked(residual, "grad"), r_border)
         n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
@@ -263,22 +201,13 @@ class PatchNewton:
         self._calls = {name: bound(f, self._args) for name, f in (
             ("step", self._step), ("check", self._check), ("outputs", self._out))}
 
-    def tangent_function(self, n: int) -> ca.Function:
-        """(z, p, held, V) ↦ −J_z⁻¹ (∂R/∂p) V, V of n columns: at a root z of R(z, p) = 0,
-        dz along n directions of p (the implicit function theorem; woven_nlp.patch_sensitivity),
-        by the step's own LU; built on first use for each n."""
-        if n not in self._tangents:
-            system, order, res, z, p, held = self._linear
-            v = ca.MX.sym("V", p.numel(), n)
-            dz = self._solve(system, -ca.jtimes(res, p, v), order)
-            self._tangents[n] = ca.Function("patch_newton_tangent", [z, p, held, v], [dz])
-        return self._tangents[n]
-
-    def _solve(self, system: BlockSystem, rhs: ca.MX, order) -> ca.MX:
-        """The Newton step: system⁻¹ rhs in z's order (system and rhs, one column or more,
-        in the order ``order`` of z), by one sparse LU in nested-dissection order; the semi-axes
-        last, by a second LU of their 2 × 2 blocks, when no other row depends on them
-        (punctual contact: the Hertz rows follow from the equilibrium)."""
+    def solve_linear(self, rhs: ca.MX) -> ca.MX:
+        """J_z⁻¹ rhs in z's order (rhs, one column or more, in the rows of the system; the
+        Newton step, and the tangents of woven_nlp.patch_partials), by one sparse LU in
+        nested-dissection order; the semi-axes last, by a second LU of their 2 × 2 blocks,
+        when no other row depends on them (punctual contact: the Hertz rows follow from the
+        equilibrium)."""
+        system, order = self.system, self.order
         nz, n_s = self.nz, 2 * self.nc
         late = system.labels[:nz - n_s, nz - n_s:].nnz() == 0
         n_o = nz - n_s if late else nz

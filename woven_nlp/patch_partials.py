@@ -14,7 +14,7 @@ with G_q = ∂∇_b𝓛_y/∂q and E_q = ∂e_y/∂q, Jacobians of n_q = pieces 
 built in SX per yarn layout and mapped over the family (:meth:`PatchPartials.tangent`);
 nothing of the patch is differentiated as a whole, and the cost of the Jacobians
 does not grow with n. The tangent dz = −J_z⁻¹ R_p V is then the Newton step's own
-sparse LU of J_z (:meth:`woven_nlp.patch_newton.PatchNewton._solve`).
+sparse LU of J_z (:meth:`woven_nlp.patch_newton.PatchNewton.solve_linear`).
 
 Likewise ∂𝓛/∂a of every crossing (the yarns' ``dlda``, W_patch of the sweep) moves
 along (dz, dp) as D_b,y db_y + D_c,y dc_y + D_q,y dq_y
@@ -25,36 +25,25 @@ which :func:`outputs_from_yarns` assembles into the columns as patch.build_patch
 outputs do. Reverse mode in six rows costs about one evaluation of the yarn; forward
 mode through every output of the yarn in ten directions, some seven.
 
-The yarns' arguments (b, c, S, EA, B, P) are gathered from (z, p) as
-:class:`woven_nlp.patch_newton.PatchNewton` gathers them (z in the order of its
-blocks, c = T z_B, :func:`woven_nlp.patch_rows.yarn_border_map`).
+The yarns' arguments (b, c, S, EA, B, P) are the joint Newton's own
+(:attr:`woven_nlp.patch_newton.PatchNewton.families`: z in the order of its blocks,
+c = T z_B, :func:`woven_nlp.patch_rows.yarn_border_map`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 
 import casadi as ca
 import numpy as np
 
 from . import kawabata
 from .energy import FORCE_UNIT_N
-from .patch import MATERIALS, piece_arcs
-from .patch_newton import yarn_newton_function
-from .patch_rows import border_function, yarn_border_map
+from .patch import MATERIALS
+from .yarn_newton import yarn_newton_function
 from .yarn_layout import yarn_function
 
 #: The yarn function's outputs the result columns read (outputs_from_yarns).
 ROW_VALUES = ("bending", "extension", "projected", "inextensible", "extensional", "arc")
-
-
-def _same_layout(a, b) -> bool:
-    """True if two yarn layouts are field for field the same (one set of yarn functions)."""
-    for f in dataclasses.fields(a):
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        if not (np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y):
-            return False
-    return True
 
 
 def _blocks(v: ca.MX, rows: int) -> ca.MX:
@@ -73,46 +62,25 @@ class PatchPartials:
     def __init__(self, newton):
         nt = self.newton = newton
         m = nt.model
-        j_count, k_count = m.shape
-        nc = j_count * k_count
-        lw, lf = m.layout_warp, m.layout_weft
         self.mean_rows = 1 if "mean_height" in m.g_slices else 0
-        _, self.order, _, z, p, held = nt._linear  # the step's symbols and order of z
-        self.z, self.p, self.held = z, p, held
-        n_int_wa = 2 * lw.size * k_count
-        self.n_int = n_int_wa + 2 * lf.size * j_count
-        n_h = 2 * nc  # every yarn's heights at its crossings
-        self.to_yarns = ca.DM(yarn_border_map(m, nt.n_comp, n_h))
-        zp = z[self.order]
-        c_all = ca.mtimes(self.to_yarns, zp[self.n_int:])
-        ps = m.p_slices
-        mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
-        load = p[ps["load"].start:ps["load"].stop]
-        factors = p[ps["load_factors"].start:ps["load_factors"].stop]
-        arcs = piece_arcs(p[ps["arc"].start:ps["arc"].stop],
-                          p[ps["arc_offsets"].start:ps["arc_offsets"].stop],
-                          lw, k_count, lf, j_count)
-        nc_wa = k_count * (3 * j_count + len(lw.piece_ends) + self.mean_rows)
+        self.z, self.p, self.held = z, p, held = nt.symbols
+        self.order, self.n_int, self.to_yarns = nt.order, nt.n_interior, nt.to_yarns
         self.families = []
-        for tag, layout, count, loads, b_rows, c_rows, arc in (
-                ("warp", lw, k_count, load[0] * factors[:k_count].T, slice(0, n_int_wa),
-                 slice(0, nc_wa), arcs[0]),
-                ("weft", lf, j_count, load[1] * factors[k_count:].T,
-                 slice(n_int_wa, self.n_int), slice(nc_wa, c_all.numel()), arcs[1])):
-            d = mat[f"{tag}.diameter_m"]
-            ea = mat[f"{tag}.tensile_modulus_Pa"] * np.pi * d**2 / 4
-            bend = mat[f"{tag}.bending_stiffness_Nm2"]
-            nb, ncy = 2 * layout.size, c_all[c_rows].numel() // count
-            args = [ca.reshape(zp[b_rows], nb, count), ca.reshape(c_all[c_rows], ncy, count),
-                    arc, ea, bend, loads]
-            q = ca.vertcat(arc, ca.repmat(ea, 1, count), ca.repmat(bend, 1, count), loads)
-            self.families.append({"layout": layout, "count": count, "args": args, "q": q,
-                                  "b_rows": b_rows, "c_rows": c_rows, "nb": nb, "nc": ncy})
-        self._yarn = {}  # layout index ↦ its SX yarn functions
-        n_e = sum(fam["count"] * self._functions(i)["n_e"] for i, fam in
-                  enumerate(self.families))
-        border = border_function(m, nt.n_comp, n_e, n_h)
-        e, zb = ca.SX.sym("e", n_e), ca.SX.sym("z_border", border.size1_in(1))
+        b_start = c_start = 0
+        for fam in nt.families:  # the step's own arguments of every family's yarns
+            a = fam.args
+            args = [a["b"], a["c"], a["S"], a["EA"], a["B"], a["P"]]
+            nb, ncy = a["b"].size1(), a["c"].size1()
+            q = ca.vertcat(a["S"], ca.repmat(a["EA"], 1, fam.count),
+                           ca.repmat(a["B"], 1, fam.count), a["P"])
+            self.families.append({
+                "layout": fam.layout, "count": fam.count, "args": args, "q": q, "nb": nb,
+                "nc": ncy, "b_rows": slice(b_start, b_start + nb * fam.count),
+                "c_rows": slice(c_start, c_start + ncy * fam.count)})
+            b_start, c_start = b_start + nb * fam.count, c_start + ncy * fam.count
+        self._yarn = {}  # layout ↦ its SX yarn functions
+        border = nt.border  # the step's own border rows
+        e, zb = ca.SX.sym("e", border.size1_in(0)), ca.SX.sym("z_border", border.size1_in(1))
         ps_, hs = ca.SX.sym("p", p.numel()), ca.SX.sym("held", held.numel())
         r, dr_de = border(e, zb, ps_, hs)[:2]
         #: (e, z_B, p, held) ↦ (∂r_B/∂e, ∂r_B/∂p)
@@ -120,20 +88,19 @@ class PatchPartials:
                                    [dr_de, ca.jacobian(r, ps_)])
 
     def _functions(self, i: int) -> dict:
-        """The SX Jacobians of family i's yarn (by layout; built once per distinct layout)."""
+        """The SX Jacobians of family i's yarn (built once per distinct layout)."""
         fam = self.families[i]
-        for k, other in enumerate(self.families[:i]):
-            if _same_layout(other["layout"], fam["layout"]):
-                return self._functions(k)
-        if i not in self._yarn:
+        key = fam["layout"].key
+        if key not in self._yarn:
             res, dlda = yarn_newton_function(fam["layout"], self.newton.model.length_unit_m,
                                              self.mean_rows, [("grad", "e"), ("dlda",)])
             ins = [ca.SX.sym(name, res.sparsity_in(k)) for k, name in enumerate(res.name_in())]
             q = ca.vertcat(*ins[2:])  # S, EA, B, P
             grad, e = res(*ins)
-            self._yarn[i] = {"ins": ins, "e": e, "q": q, "n_e": e.numel(), "n_g": grad.numel(),
-                             "gq": ca.jacobian(ca.vertcat(grad, e), q), "dlda": dlda, "fns": {}}
-        return self._yarn[i]
+            self._yarn[key] = {"ins": ins, "e": e, "q": q, "n_g": grad.numel(),
+                               "gq": ca.jacobian(ca.vertcat(grad, e), q), "dlda": dlda,
+                               "fns": {}}
+        return self._yarn[key]
 
     def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
         """Family i's yarn Function ``kind`` ('tangent', 'dlda' or 'values') in n directions,
@@ -205,7 +172,7 @@ class PatchPartials:
     def tangent(self, n: int) -> ca.Function:
         """(z, p, held, V) ↦ −J_z⁻¹ R_p V, V of n columns (module docstring)."""
         v = ca.MX.sym("V", self.p.numel(), n)
-        dz = self.newton._solve(self.newton._linear[0], -self.residual_along_p(v), self.order)
+        dz = self.newton.solve_linear(-self.residual_along_p(v))
         return ca.Function("patch_tangent", [self.z, self.p, self.held, v], [ca.densify(dz)])
 
     def dlda_along(self, dz: ca.MX, dp: ca.MX) -> ca.MX:

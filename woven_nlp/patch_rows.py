@@ -4,7 +4,7 @@ border inputs c follow from the border unknowns z_B, and the border rows r_B
 (woven_nlp.patch_newton; docs/model.md §7).
 
 z_B = [every yarn's heights z/L; η; λ; s] (the heights per yarn, warps first; η, λ, s
-as in z); a yarn's c = [a; w; μ; λ_mean; z/L] (woven_nlp.patch_newton.yarn_newton_function).
+as in z); a yarn's c = [a; w; μ; λ_mean; z/L] (woven_nlp.yarn_newton.yarn_newton_function).
 """
 
 from __future__ import annotations

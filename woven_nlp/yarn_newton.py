@@ -1,0 +1,134 @@
+r"""One yarn's share of a patch's joint Newton system (woven_nlp.patch_newton), as SX
+Functions to be mapped over a family.
+
+The Lagrangian splits into one term per yarn (docs/model.md §12),
+
+    𝓛_y = (U_bend + U_ext − P f_y X_y)/(1 N·L) + Σ_c w_c z̄_c/L + Σ_pieces μ closure/L,
+
+and :func:`yarn_newton_function` gives its gradient in the yarn's interior unknowns, its
+border outputs and their derivatives, built once per layout (and only those asked for).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+
+from .energy import FORCE_UNIT_N
+from .yarn_layout import YarnLayout, yarn_function, yarn_layout
+
+#: The outputs of :func:`yarn_newton_function`.
+YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
+
+
+def _punctual_turning(layout: YarnLayout, th, l0, a):
+    """(θ(+a) − θ(−a))/(2a) at every crossing, symbolic (patch.turning_at on floats)."""
+    m = layout.size
+    reach = layout.segments_per_half_wave + 2 * layout.patch_segments
+    out = []
+    for j, c in enumerate(layout.crossing_nodes):
+        inner = layout.periodic or 0 < c < m
+        node = 0.5 * (th[c % m] + th[(c - 1) % m]) if inner else th[int(c)]
+        sides = []
+        for idx in (np.arange(c, c + reach), np.arange(c - 1, c - 1 - reach, -1)):
+            if not layout.periodic:
+                idx = idx[(idx >= 0) & (idx < m)]
+            idx = [int(i) for i in idx % m]
+            seg = l0[idx]
+            mids = ca.vertcat(0.0, ca.cumsum(seg) - 0.5 * seg)
+            sides.append(ca.pw_lin(a[j], mids, ca.vertcat(node, th[idx])))
+        out.append((sides[0] - sides[1]) / (2.0 * a[j]))
+    return ca.vertcat(*out)
+
+
+def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: int,
+                         outputs=YARN_NEWTON_OUTPUTS):
+    """One yarn's share of the joint Newton system, to be mapped over a family.
+
+    Inputs: b = [θ; u/L], the yarn's interior unknowns; c = [a; w; μ; λ_mean; z/L],
+    its border: semi-axes a (m, one per crossing), signed gap multipliers w, closure
+    multipliers μ, (periodic patch, ``mean_rows`` = 1) the mean-height multiplier, and
+    the heights at its crossings (𝓛 is linear in them); and S, EA, B, the yarn's load
+    P·f. Outputs: ∇_b 𝓛_y and the border outputs e = [z̄ (m); closure (m); κ (1/m);
+    z_first/L; ∇_z 𝓛_y], the blocks H = ∂²𝓛_y/∂b² (banded),
+    ∂∇_b𝓛_y/∂c, ∂e/∂b, ∂e/∂c, and ∂𝓛_y/∂a·(1 N·L) (J/m, for W_patch); those named
+    in ``outputs``, or one Function for each tuple of names if it is a list of them. Built
+    once per layout, length unit, mean row and outputs (the warps and wefts of a square
+    patch, and every build of one topology, share them).
+    """
+    many = not isinstance(outputs, tuple)
+    functions = [_yarn_newton(layout.key, float(length_unit_m), int(mean_rows), names)
+                 for names in (outputs if many else [outputs])]
+    return functions if many else functions[0]
+
+
+@functools.lru_cache(maxsize=32)
+def _yarn_newton(key, length_unit_m: float, mean_rows: int, names: tuple) -> ca.Function:
+    """yarn_newton_function's Function of ``names`` (cached: the expressions below are built
+    once per layout, and only those some Function asks for)."""
+    sym = _yarn_symbols(key, length_unit_m, mean_rows)
+    return ca.Function("yarn_newton", sym.inputs, [sym.expression(name) for name in names],
+                       ["b", "c", "S", "EA", "B", "P"], list(names))
+
+
+class _YarnSymbols:
+    """One yarn's 𝓛_y and its derivatives (yarn_newton_function), each built when first
+    asked for."""
+
+    def __init__(self, key, length_unit_m: float, mean_rows: int):
+        layout = yarn_layout(*key)
+        base = yarn_function(layout, length_unit_m)
+        m, n = layout.size, layout.crossings
+        pieces = len(layout.piece_ends)
+        b = ca.SX.sym("b", 2 * m)
+        a, w, mu = ca.SX.sym("a", n), ca.SX.sym("w", n), ca.SX.sym("mu", pieces)
+        lam_mean, z = ca.SX.sym("lam_mean", mean_rows), ca.SX.sym("z", n)
+        arc = ca.SX.sym("S", layout.piece_count)  # the rest arc of each piece
+        ea, bend_k, load = ca.SX.sym("EA"), ca.SX.sym("B"), ca.SX.sym("P")
+        th, u = b[:m], b[m:]
+        out = base(theta=th, u=u, z=z, a=a, S=arc, EA=ea, B=bend_k)
+        self.scale = FORCE_UNIT_N * length_unit_m
+        first = z[:mean_rows]  # the height of the first crossing node (periodic: mean row)
+        self.lag = ((out["bending"] + out["extension"] - load * out["projected"]) / self.scale
+                    + ca.dot(w, out["patch_height"]) / length_unit_m
+                    + ca.dot(mu, out["closure"]) / length_unit_m + ca.dot(lam_mean, first))
+        if layout.patch_segments > 0:
+            kappa = out["turning"]
+        else:
+            kappa = _punctual_turning(layout, th, out["rest_lengths"], a)
+        self.b, self.a, self.z = b, a, z
+        self.c = ca.vertcat(a, w, mu, lam_mean, z)
+        self.inputs = [b, self.c, arc, ea, bend_k, load]
+        self.kappa, self.out, self.first = kappa, out, first
+        self._found = {}
+
+    def expression(self, name: str) -> ca.SX:
+        if name not in self._found:
+            found, b, c, lag = self._found, self.b, self.c, self.lag
+            if name in ("grad", "H"):
+                found["H"], found["grad"] = ca.hessian(lag, b)
+            elif name == "e":
+                out = self.out
+                found["e"] = ca.vertcat(out["patch_height"], out["closure"], self.kappa,
+                                        self.first, ca.gradient(lag, self.z))
+            # by blocks: the banded Hessian by symmetric colouring, the few border columns
+            # forward and the few border rows in reverse (one Jacobian of [∇𝓛; e] would need
+            # a colour per entry of a closure row, which spans a whole piece)
+            elif name == "Hc":
+                found["Hc"] = ca.jacobian(self.expression("grad"), c)
+            elif name == "Eb":
+                found["Eb"] = ca.jacobian(self.expression("e"), b)
+            elif name == "Ec":
+                found["Ec"] = ca.jacobian(self.expression("e"), c)
+            elif name == "dlda":
+                found["dlda"] = ca.gradient(lag, self.a) * self.scale
+            else:
+                raise KeyError(f"no yarn output {name!r}: one of {YARN_NEWTON_OUTPUTS}")
+        return self._found[name]
+
+
+@functools.lru_cache(maxsize=16)
+def _yarn_symbols(key, length_unit_m: float, mean_rows: int) -> _YarnSymbols:
+    return _YarnSymbols(key, length_unit_m, mean_rows)
