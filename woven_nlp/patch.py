@@ -68,11 +68,11 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from . import kawabata
 from .energy import FORCE_UNIT_N, XI_MARGIN, YARN_KEYS
 from .scene import Scene
 from .weaves import crossing_signs
 from .yarn_layout import YARN_OUTPUTS, YarnLayout, turning_at, yarn_function, yarn_layout
+from .yarn_sums import SUMMED, compressions, yarn_sum_outputs
 
 __all__ = ["YARN_OUTPUTS", "YarnLayout", "turning_at", "yarn_function", "yarn_layout",
            "MATERIALS", "PatchModel", "build_patch", "load_factors", "piece_arcs"]
@@ -318,25 +318,15 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
                 pm["a_we"].T, arcs_we)
 
     sg = ca.DM(sign)
-    d_wa = d_we = ca.MX.zeros(J, K)
-    u_comp = ca.MX(0)
-    if scene.contact.compression:
-        c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
-        d_wa, d_we = c_wa * sym["compression_warp"], c_we * sym["compression_weft"]
-        u_comp = ca.sum1(ca.vec(kawabata.compression_energy_scaled(
-            sym["compression_warp"], c_wa, mat["warp.kawabata_K_m_per_N"], mat["weft.diameter_m"])
-            + kawabata.compression_energy_scaled(
-            sym["compression_weft"], c_we, mat["weft.kawabata_K_m_per_N"], mat["warp.diameter_m"])))
+    xi = ((sym["compression_warp"], sym["compression_weft"]) if scene.contact.compression
+          else None)
+    d_wa, d_we, u_comp = compressions(xi, mat, (J, K))
     r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
     gap = sg * (wa["patch_height"] - we["patch_height"].T) - (r_sum - d_wa - d_we)
-
-    du_wa = wa["projected"].T - pm["x0_wa"]
-    du_we = we["projected"].T - pm["x0_we"]
-    # the weft term stays at α = 0 (P_we = 0 there): ∂/∂P_we, hence d/dα, is exact
-    work = pm["load"][0] * ca.dot(pm["f_wa"], du_wa) + pm["load"][1] * ca.dot(pm["f_we"], du_we)
-    u_bend = ca.sum2(wa["bending"]) + ca.sum2(we["bending"])
-    u_ext = ca.sum2(wa["extension"]) + ca.sum2(we["extension"])
-    potential = u_bend + u_ext + u_comp - work
+    sums = yarn_sum_outputs(
+        *({name: values[name].T for name in SUMMED} for values in (wa, we)), d_wa, d_we,
+        u_comp, pm["x0_wa"], pm["x0_we"], pm["load"], pm["f_wa"], pm["f_we"])
+    potential = sums["potential_J"]
 
     scale = FORCE_UNIT_N * unit
     g_parts = [("gap", ca.vec(gap) / unit), ("closure_warp", ca.vec(wa["closure"]) / unit),
@@ -364,16 +354,7 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     lam_mx = ca.MX.sym("lam_g", g_mx.numel())
     reaction = -lam_mx[g_slices["gap"]] * FORCE_UNIT_N
     named = {
-        "reaction_N": reaction,
-        "projected_warp_m": wa["projected"].T, "projected_weft_m": we["projected"].T,
-        "du_warp_m": du_wa, "du_weft_m": du_we,
-        "du_warp_flex_m": wa["inextensible"].T - pm["x0_wa"],
-        "du_weft_flex_m": we["inextensible"].T - pm["x0_we"],
-        "du_warp_ext_m": wa["extensional"].T, "du_weft_ext_m": we["extensional"].T,
-        "arc_warp_m": wa["arc"].T, "arc_weft_m": we["arc"].T,
-        "compression_warp_m": ca.vec(d_wa), "compression_weft_m": ca.vec(d_we),
-        "energy_bending_J": u_bend, "energy_extension_J": u_ext,
-        "energy_compression_J": u_comp, "potential_J": potential,
+        "reaction_N": reaction, **sums,
         "gap_m": ca.vec(gap),
         "min_stretch": ca.mmin(ca.horzcat(wa["min_stretch"], we["min_stretch"])),
         "max_angle_rad": ca.mmax(ca.horzcat(wa["max_angle"], we["max_angle"])),

@@ -36,14 +36,14 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from . import kawabata
 from .energy import FORCE_UNIT_N
 from .patch import MATERIALS
 from .yarn_newton import yarn_newton_function
+from .yarn_sums import SUMMED, compressions, yarn_sum_outputs
 from .yarn_layout import yarn_function
 
 #: The yarn function's outputs the result columns read (outputs_from_yarns).
-ROW_VALUES = ("bending", "extension", "projected", "inextensible", "extensional", "arc")
+ROW_VALUES = SUMMED
 
 
 def _blocks(v: ca.MX, rows: int) -> ca.MX:
@@ -214,40 +214,19 @@ class Evaluator:
 
 def outputs_from_yarns(model, w_warp, w_weft, x, p, lam) -> dict:
     """The outputs of :func:`woven_nlp.patch.build_patch` that the result columns read, at
-    (x, p, λ), from every yarn's ROW_VALUES (rows of w_warp, len × K, and w_weft): as
-    patch.build_patch assembles them (tests/test_patch_sensitivity.py holds the two equal),
-
-        Δu = X − X⁰,  Δu_flex = X_inext − X⁰,  V = ΣU_bend + ΣU_ext + U_c(ξ) − P Σ f Δu."""
+    (x, p, λ), from every yarn's ROW_VALUES (rows of w_warp, len × K, and w_weft), by
+    build_patch's own assembly (:func:`woven_nlp.yarn_sums.yarn_sum_outputs`)."""
     j, k = model.shape
     ps, sl = model.p_slices, model.slices
     mat = {name: p[ps["materials"].start + i] for i, name in enumerate(MATERIALS)}
-    wa = {name: w_warp[i, :].T for i, name in enumerate(ROW_VALUES)}
-    we = {name: w_weft[i, :].T for i, name in enumerate(ROW_VALUES)}
     x0 = p[ps["rest_projection"].start:ps["rest_projection"].stop]
-    load = p[ps["load"].start:ps["load"].stop]
     f = p[ps["load_factors"].start:ps["load_factors"].stop]
-    d_wa = d_we = ca.MX.zeros(j, k)
-    u_comp = ca.MX(0)
+    xi = None
     if "compression_warp" in sl:
-        xi_wa = ca.reshape(x[[int(i) for i in sl["compression_warp"]]], j, k)
-        xi_we = ca.reshape(x[[int(i) for i in sl["compression_weft"]]], j, k)
-        c_wa, c_we = mat["warp.kawabata_C_m"], mat["weft.kawabata_C_m"]
-        d_wa, d_we = c_wa * xi_wa, c_we * xi_we
-        u_comp = ca.sum1(ca.vec(kawabata.compression_energy_scaled(
-            xi_wa, c_wa, mat["warp.kawabata_K_m_per_N"], mat["weft.diameter_m"])
-            + kawabata.compression_energy_scaled(
-            xi_we, c_we, mat["weft.kawabata_K_m_per_N"], mat["warp.diameter_m"])))
-    du_wa, du_we = wa["projected"] - x0[:k], we["projected"] - x0[k:]
-    work = load[0] * ca.dot(f[:k], du_wa) + load[1] * ca.dot(f[k:], du_we)
-    u_bend = ca.sum1(wa["bending"]) + ca.sum1(we["bending"])
-    u_ext = ca.sum1(wa["extension"]) + ca.sum1(we["extension"])
-    return {"reaction_N": -lam[model.g_slices["gap"]] * FORCE_UNIT_N,
-            "projected_warp_m": wa["projected"], "projected_weft_m": we["projected"],
-            "du_warp_m": du_wa, "du_weft_m": du_we,
-            "du_warp_flex_m": wa["inextensible"] - x0[:k],
-            "du_weft_flex_m": we["inextensible"] - x0[k:],
-            "du_warp_ext_m": wa["extensional"], "du_weft_ext_m": we["extensional"],
-            "arc_warp_m": wa["arc"], "arc_weft_m": we["arc"],
-            "compression_warp_m": ca.vec(d_wa), "compression_weft_m": ca.vec(d_we),
-            "energy_bending_J": u_bend, "energy_extension_J": u_ext,
-            "energy_compression_J": u_comp, "potential_J": u_bend + u_ext + u_comp - work}
+        xi = tuple(ca.reshape(x[[int(i) for i in sl[f"compression_{tag}"]]], j, k)
+                   for tag in ("warp", "weft"))
+    d_wa, d_we, u_comp = compressions(xi, mat, (j, k))
+    sums = yarn_sum_outputs(
+        *({name: w[i, :].T for i, name in enumerate(ROW_VALUES)} for w in (w_warp, w_weft)),
+        d_wa, d_we, u_comp, x0[:k], x0[k:], p[ps["load"].start:ps["load"].stop], f[:k], f[k:])
+    return {"reaction_N": -lam[model.g_slices["gap"]] * FORCE_UNIT_N, **sums}
