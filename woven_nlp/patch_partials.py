@@ -38,6 +38,7 @@ import numpy as np
 
 from .energy import FORCE_UNIT_N
 from .patch import MATERIALS
+from .newton_steps import bound
 from .yarn_newton import yarn_newton_function
 from .yarn_sums import SUMMED, compressions, yarn_sum_outputs
 from .yarn_layout import yarn_function
@@ -198,12 +199,8 @@ class Evaluator:
         self.fn = fn
         # column-major as CasADi stores a matrix: (columns, rows) in C order
         self._in = [np.zeros(fn.size_in(i)[::-1]) for i in range(fn.n_in())]
-        self._out = [np.zeros(fn.size_out(i)[::-1]) for i in range(fn.n_out())]
-        self._buffer, self._eval = fn.buffer()
-        for i, a in enumerate(self._in):
-            self._buffer.set_arg(i, memoryview(a))
-        for i, a in enumerate(self._out):
-            self._buffer.set_res(i, memoryview(a))
+        self._buffer, self._eval, outputs = bound(fn, self._in)
+        self._out = [a.reshape(fn.size_out(i)[::-1]) for i, a in enumerate(outputs)]
 
     def __call__(self, *args) -> list[np.ndarray]:
         for a, v in zip(self._in, args, strict=True):
