@@ -22,14 +22,14 @@ import casadi as ca
 import numpy as np
 
 from woven_nlp import presets
-from woven_nlp.increment import _bound
+from woven_nlp.newton_steps import bound
 from woven_nlp.loadpath import build_problem, sweep
 
 
 def per_call_us(function: ca.Function, inputs: list[np.ndarray], calls: int) -> float:
     """Median time of one call through a function buffer on ``inputs`` (kept alive here)."""
-    bound = _bound(function, inputs)
-    evaluate = bound[1]
+    kept = bound(function, inputs)
+    evaluate = kept[1]
     evaluate()
     loops = []
     for _ in range(5):
