@@ -176,7 +176,8 @@ YARN_OUTPUTS = ("bending", "extension", "projected", "inextensible", "extensiona
 def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
     """Energies and kinematics of one yarn as a ``ca.Function`` (SX), to be mapped over yarns;
     built once per layout and length unit (a Function is immutable: the warps and the wefts
-    of a square patch, and every build of one topology, share it).
+    of a square patch, and every build of one topology, share it; the cache is keyed on
+    YarnLayout.key, so ``layout`` is one :func:`yarn_layout` made).
 
     Inputs θ (M), u/L (M; u₀ = 0 before them), z/L at the crossing nodes, a (crossings),
     S (one rest arc per piece), EA, B. ``closure`` holds one condition per piece between two heights (a
