@@ -39,7 +39,7 @@ import numpy as np
 from .energy import FORCE_UNIT_N
 from .patch import MATERIALS
 from .newton_steps import bound
-from .yarn_newton import yarn_newton_function
+from .yarn_newton import yarn_symbols
 from .yarn_sums import SUMMED, compressions, yarn_sum_outputs
 from .yarn_layout import yarn_function
 
@@ -92,15 +92,14 @@ class PatchPartials:
         """The SX Jacobians of family i's yarn (built once per distinct layout)."""
         fam = self.families[i]
         key = fam["layout"].key
-        if key not in self._yarn:
-            res, dlda = yarn_newton_function(fam["layout"], self.newton.model.length_unit_m,
-                                             self.mean_rows, [("grad", "e"), ("dlda",)])
-            ins = [ca.SX.sym(name, res.sparsity_in(k)) for k, name in enumerate(res.name_in())]
+        if key not in self._yarn:  # the step's own expressions (built with it)
+            sym = yarn_symbols(fam["layout"], self.newton.model.length_unit_m, self.mean_rows)
+            ins = sym.inputs
             q = ca.vertcat(*ins[2:])  # S, EA, B, P
-            grad, e = res(*ins)
+            grad, e = sym.expression("grad"), sym.expression("e")
             self._yarn[key] = {"ins": ins, "e": e, "q": q, "n_g": grad.numel(),
-                               "gq": ca.jacobian(ca.vertcat(grad, e), q), "dlda": dlda,
-                               "fns": {}}
+                               "gq": ca.jacobian(ca.vertcat(grad, e), q),
+                               "dlda": sym.expression("dlda"), "fns": {}}
         return self._yarn[key]
 
     def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
@@ -116,7 +115,7 @@ class PatchPartials:
                 fn = ca.Function("yarn_residual_along_p", ins + [dq],
                                  [f["e"], prod[:f["n_g"], :], prod[f["n_g"]:, :]])
             else:  # (ins, db, dc, dq) ↦ [w,] D_b db + D_c dc + D_q dq
-                w = self._yarn_values(i) if kind == "values" else f["dlda"](*ins)
+                w = self._yarn_values(i) if kind == "values" else f["dlda"]
                 d = ca.jacobian(w, ca.vertcat(ins[0], ins[1], f["q"]))
                 dbcq = ca.SX.sym("dbcq", d.size2(), n)
                 fn = ca.Function(f"yarn_{kind}_along", ins + [dbcq],

@@ -73,7 +73,7 @@ def _yarn_newton(key, length_unit_m: float, mean_rows: int, names: tuple) -> ca.
                        ["b", "c", "S", "EA", "B", "P"], list(names))
 
 
-class _YarnSymbols:
+class YarnSymbols:
     """One yarn's 𝓛_y and its derivatives (yarn_newton_function), each built when first
     asked for."""
 
@@ -129,6 +129,13 @@ class _YarnSymbols:
         return self._found[name]
 
 
+def yarn_symbols(layout: YarnLayout, length_unit_m: float, mean_rows: int) -> YarnSymbols:
+    """The SX expressions behind yarn_newton_function (its inputs ``inputs`` = [b, c, S, EA,
+    B, P], each output by ``expression(name)``), built once per layout, length unit and
+    mean row: for derivatives of its outputs (woven_nlp.patch_partials)."""
+    return _yarn_symbols(layout.key, float(length_unit_m), int(mean_rows))
+
+
 @functools.lru_cache(maxsize=16)
-def _yarn_symbols(key, length_unit_m: float, mean_rows: int) -> _YarnSymbols:
-    return _YarnSymbols(key, length_unit_m, mean_rows)
+def _yarn_symbols(key, length_unit_m: float, mean_rows: int) -> YarnSymbols:
+    return YarnSymbols(key, length_unit_m, mean_rows)
