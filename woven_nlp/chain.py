@@ -144,7 +144,7 @@ def half_wave(layout: HalfWaveLayout, angles, displacements, arc_length, semi_ax
         rest_lengths=l0,
         lengths=chain.lengths,
         projected_length=chain.projected,
-        rise=ca.sum1(ca.DM(layout.multiplicity) * chain.rises),
+        rise=chain.rise,
         arc_length=chain.arc,
         inextensible_projection=chain.inextensible,
         extensional_projection=chain.extensional,

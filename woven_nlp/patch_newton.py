@@ -21,8 +21,8 @@ Built per yarn, not per patch: 𝓛 splits into one term per yarn,
 compressions' Σ_c [U_c(ξ)/(1 N·L) + λ_gap,c (d_wa + d_we)/L] and the mean-height
 row. The gradient of 𝓛_y, its patch heights z̄, closures and crimp curvatures κ,
 and their derivatives, are one SX ``Function`` per family
-(:func:`woven_nlp.yarn_newton.yarn_newton_function`) mapped over the yarns; the border rows
-(:mod:`woven_nlp.patch_rows`) follow from those outputs. The Jacobian of the
+(:func:`woven_nlp.yarn_newton.yarn_newton_function`) mapped over the yarns; the
+border rows (:mod:`woven_nlp.patch_rows`) follow from those outputs. The Jacobian of the
 whole residual in z (exact sparsity: every yarn's banded block, bordered by the
 contact rows, couplings only between neighbours on the fabric) is gathered from
 these blocks in one nested-dissection order (:mod:`woven_nlp.patch_order`,
@@ -44,11 +44,11 @@ the row λ_gap,c = 0 for its gap and its semi-axes held at p's for its Hertz row
 
 The iteration and its predictor are the unit cell's
 (:func:`woven_nlp.newton_steps.newton_iterations`,
-:func:`woven_nlp.predictor.predicted_point`). A root is accepted as for the unit cell: ‖(∇ₓ𝓛, g)‖_∞ ≤ tol, |Hertz| ≤ patch_tol,
-N_c > 0 at every closed crossing and a positive gap at every open one, every
-a > 0, every free compression strictly inside its bounds and every held one's
-multiplier pushing, all finite; otherwise the caller's nested IPOPT path solves
-the increment.
+:func:`woven_nlp.predictor.predicted_point`). A root is accepted as for the unit cell:
+‖(∇ₓ𝓛, g)‖_∞ ≤ tol, |Hertz| ≤ patch_tol, N_c > 0 at every closed crossing and a
+positive gap at every open one, every a > 0, every free compression strictly inside
+its bounds and every held one's multiplier pushing, all finite; otherwise the
+caller's nested IPOPT path solves the increment.
 """
 
 from __future__ import annotations
@@ -116,7 +116,7 @@ class PatchNewton:
 
         to_yarns = yarn_border_map(model, comp, n_h)
         z, p = ca.MX.sym("z", nz), ca.MX.sym("p", model.p_mx.numel())
-        zp = z[[int(i) for i in order]]
+        zp = z[order.tolist()]
         # 1: the compression held at its Kawabata limit; then 1: the crossing open (N = 0)
         held_mx = ca.MX.sym("held", comp + nc)
         self.n_held = comp + nc

@@ -7,7 +7,7 @@ segment, θ₋ and ℓ⁰₋, and segment i) nᵢ times:
 
     U_ext  = Σ mᵢ ½ (EA/ℓ⁰ᵢ) Δuᵢ²                                        (Eq. C.3)
     U_bend = Σ nᵢ ½ (B/ℓ̄ᵢ) (θᵢ − θ₋,ᵢ)²,   ℓ̄ᵢ = ½ (ℓ⁰ᵢ + ℓ⁰₋,ᵢ)             (Eq. C.4)
-    X = Σ mᵢ ℓᵢ cos θᵢ,   X_f = Σ mᵢ ℓ⁰ᵢ cos θᵢ,   Δu_ex = Σ mᵢ Δuᵢ cos θᵢ,   S = Σ mᵢ ℓᵢ
+    X = Σ mᵢ ℓᵢ cos θᵢ,   h = Σ mᵢ ℓᵢ sin θᵢ,   X_f = Σ mᵢ ℓ⁰ᵢ cos θᵢ,   Δu_ex = Σ mᵢ Δuᵢ cos θᵢ,   S = Σ mᵢ ℓᵢ
 
 (X − X_f = Δu_ex exactly, Eq. 12). A patch's whole yarn has every m and n equal to 1
 (woven_nlp.yarn_layout); the unit cell's reduced half-wave counts each reduced segment
@@ -28,6 +28,7 @@ class ChainTerms:
 
     lengths: ca.SX
     rises: ca.SX            # ℓᵢ sin θᵢ
+    rise: ca.SX             # h = Σ mᵢ ℓᵢ sin θᵢ
     bending: ca.SX
     extension: ca.SX
     projected: ca.SX        # X
@@ -47,11 +48,13 @@ def chain_terms(theta, stretch, rest_lengths, theta_before, rest_before, axial_s
 
     lengths = rest_lengths + stretch
     c, s = ca.cos(theta), ca.sin(theta)
+    rises = lengths * s
     # ½ B/ℓ̄ Δθ² = B/(ℓ⁰ + ℓ⁰₋) Δθ²
     bending = ca.sum1(counted(node_counts, bending_stiffness / (rest_lengths + rest_before)
                               * (theta - theta_before) ** 2))
     return ChainTerms(
-        lengths=lengths, rises=lengths * s, bending=bending,
+        lengths=lengths, rises=rises, rise=ca.sum1(counted(segment_counts, rises)),
+        bending=bending,
         extension=ca.sum1(counted(segment_counts, 0.5 * axial_stiffness / rest_lengths
                                   * stretch**2)),
         projected=ca.sum1(counted(segment_counts, lengths * c)),

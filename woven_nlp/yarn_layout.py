@@ -225,7 +225,8 @@ def _yarn_function(key: tuple, length_unit_m: float) -> ca.Function:
                 sides.append(th[int(idx[ps - 1])] + t * (th[int(idx[ps])] - th[int(idx[ps - 1])]))
             turning[j] = (sides[0] - sides[1]) / (2.0 * a[j])
     values = [chain.bending, chain.extension, chain.projected, chain.inextensible,
-              chain.extensional, chain.arc, closure, zbar, turning, ca.mmin(l / l0), ca.mmax(ca.fabs(th)), l0]
+              chain.extensional, chain.arc, closure, zbar, turning, ca.mmin(l / l0),
+              ca.mmax(ca.fabs(th)), l0]
     return ca.Function("yarn", [th, u, zc, a, arc, ea, bend_k], values,
                        ["theta", "u", "z", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
 
