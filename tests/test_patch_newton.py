@@ -121,3 +121,34 @@ def test_patch_derivative_of_the_lagrangian_matches_central_differences():
     assert np.max(np.abs(st.dlda - fd)) <= 1e-6 * scale
     assert np.max(np.abs(model - fd)) <= 1e-6 * scale
 
+
+
+def test_hertz_step_of_punctual_contact_is_newtons_step_in_the_semi_axes():
+    """Punctual contact: at the equilibrium of a root with its semi-axes perturbed (no
+    other row reads them), the step of the Hertz rows in s alone contracts quadratically
+    (∂r_H/∂s with the crimp curvature's own dependence on a: without it, linearly), and
+    leaves every other unknown."""
+    sc = uneven(2).with_values({"contact.points": 1})
+    problem = build_problem(sc)
+    r = sweep(sc, problem=problem)
+    assert r.complete and {s.solution.status for s in r.states} == {STATUS}
+    nt = problem.newton
+    assert nt.late
+    root = nt.point(r.states[-1])
+    p = problem.newton_parameters(r.states[-1].load_warp, r.states[-1].load_weft, root)
+    held = np.zeros(nt.n_held)
+    s = nt.z_slices["semi_axes"]
+    rng = np.random.default_rng(11)
+    direction = rng.standard_normal(root[s].size) * root[s]
+    ratios = []
+    for eps in (1e-2, 1e-3):
+        z = root.copy()
+        z[s] += eps * direction
+        ds = np.asarray(nt._hertz_step(z, p, held)).ravel()
+        assert ds.size == root[s].size
+        z1 = z.copy()
+        z1[nt._s_at] += ds
+        np.testing.assert_array_equal(np.delete(z1, nt._s_at), np.delete(root, nt._s_at))
+        ratios.append(np.max(np.abs(z1 - root)) / np.max(np.abs(z - root)) ** 2)
+    # quadratic: the ratio stays bounded as eps shrinks tenfold (linear: it grows tenfold)
+    assert ratios[1] <= 3.0 * ratios[0], ratios

@@ -6,9 +6,16 @@ woven_nlp.patch_newton for a patch); from z₀, until the residual passes
     z ← z + dz,   dz = −J(z)⁻¹ R(z),     ‖R_KKT(z)‖_∞ ≤ tol  and  ‖R_Hertz(z)‖_∞ ≤ patch_tol,
 
 with R_KKT = (∇ₓ𝓛, g) in the NLP's scaling and R_Hertz the relative Hertz rows, at
-most ``max_steps`` steps. Any step or residual that is not finite (a NaN in the
-factorised matrix, no Hertz ellipse at z) ends the iteration without a root: the
-caller's fallback (the nested IPOPT path) solves the increment.
+most ``max_steps`` steps. Where no KKT row depends on the semi-axes s (punctual contact:
+the Hertz rows follow from the equilibrium), a point whose KKT rows pass and whose
+Hertz rows do not takes the Newton step of the Hertz rows in s alone,
+
+    s ← s − (∂R_Hertz/∂s)⁻¹ R_Hertz,
+
+2 × 2 blocks, one per crossing: the same root, without a factorisation of the whole
+Jacobian (a domain supplies it as ``hertz_step``). Any step or residual that is not
+finite (a NaN in the factorised matrix, no Hertz ellipse at z) ends the iteration
+without a root: the caller's fallback (the nested IPOPT path) solves the increment.
 """
 
 from __future__ import annotations
@@ -36,16 +43,19 @@ def bound(function: ca.Function, inputs: list[np.ndarray]):
 
 
 def newton_iterations(step, check, z: np.ndarray, tol: float, patch_tol: float,
-                      max_steps: int = MAX_STEPS) -> int | None:
+                      max_steps: int = MAX_STEPS, hertz_step=None) -> int | None:
     """Iterate on ``z`` in place (module docstring): the number of steps taken, or None.
 
     ``step()`` returns dz at the current z (or raises RuntimeError where its matrix
     cannot be factorised); ``check()`` returns (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at the
-    current z, the 1-norm being NaN if any entry is. At least one step is taken: a
-    predicted start rarely passes already, and a step from a root stays a root."""
+    current z, the 1-norm being NaN if any entry is; ``hertz_step()``, if given, the
+    step of the Hertz rows in the semi-axes alone (dz, zero but there), taken while the
+    KKT rows pass. At least one step is taken: a predicted start rarely passes already,
+    and a step from a root stays a root."""
+    kkt_passed = False
     for steps in range(1, max_steps + 1):
         try:
-            dz = step()
+            dz = hertz_step() if kkt_passed else step()
         except RuntimeError:
             return None
         if not np.isfinite(dz.sum()):
@@ -56,4 +66,5 @@ def newton_iterations(step, check, z: np.ndarray, tol: float, patch_tol: float,
             return None
         if norms[0] <= tol and norms[1] <= patch_tol:
             return steps
+        kkt_passed = hertz_step is not None and norms[0] <= tol
     return None

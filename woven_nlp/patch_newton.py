@@ -36,7 +36,9 @@ for the whole patch, so the build grows with the number of yarns.
 Punctual contact: a is only reported; κ is (θ(+a) − θ(−a))/(2a), θ linear
 between segment midpoints and the mean of its two segments on the crossing node
 (:func:`woven_nlp.patch.turning_at`), and the Hertz rows are solved with the
-equilibrium (block triangular).
+equilibrium (block triangular); once the equilibrium passes, the Hertz rows alone take
+Newton steps in s (``hertz_step`` of :func:`woven_nlp.newton_steps.newton_iterations`:
+2 × 2 blocks, no LU of the whole Jacobian).
 
 An open crossing (``held``: its contact force zero, a weave's float lifted off) has
 the row λ_gap,c = 0 for its gap and its semi-axes held at p's for its Hertz rows
@@ -163,6 +165,8 @@ class PatchNewton:
         jac = [[bd["H"], ca.mtimes(bd["Hc"], tm)],
                [ca.mtimes(dr_de, bd["Eb"]), ca.mtimes(ca.mtimes(dr_de, bd["Ec"]), tm) + dr_dz]]
         system = BlockSystem(jac)
+        #: no row but the Hertz rows depends on the semi-axes (punctual contact)
+        self.late = system.labels[:nz - 2 * nc, nz - 2 * nc:].nnz() == 0
         rhs = -ca.vertcat(stacked(full, "grad"), r_border)
         self._perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
         #: the Jacobian's blocks, z's order of them, and the symbols of every Function here
@@ -171,9 +175,25 @@ class PatchNewton:
         self.to_yarns, self.n_interior = tm, n_int
         self._step = ca.Function("patch_newton_step", [z, p, held_mx], [
             self.solve_linear(rhs)])
-        r_border, _, _, mu, gap = border(stacked(residual, "e"), zp[n_int:], p, held_mx)
+        r_border, dr_de, dr_dz, mu, gap = border(stacked(residual, "e"), zp[n_int:], p,
+                                                 held_mx)
         #: R(z, p, held) in the rows of the system (MX in ``symbols``)
         self.residual = res = ca.vertcat(stacked(residual, "grad"), r_border)
+        #: the semi-axes' places in z
+        self._s_at = np.asarray(order)[nz - 2 * nc:]
+        self._hertz_step = None
+        if self.late:  # the Hertz rows' Newton step in s alone (newton_steps):
+            # ∂r_H/∂s = ∂r_H/∂s|_e + ∂r_H/∂e ∂e/∂c ∂c/∂s (κ at a = L s)
+            hertz = np.arange(n_border - 2 * nc, n_border).tolist()
+            e_c = []
+            for fam in self.families:
+                fn = yarn_newton_function(fam.layout, unit, mean_rows, ("Ec",))
+                e_c.append(ca.sparsity_cast(fn.map(fam.count, "serial")(**fam.args)["Ec"],
+                                            ca.diagcat(*[fn.sparsity_out(0)] * fam.count)))
+            d_s = dr_dz[hertz, hertz] + ca.mtimes(ca.mtimes(dr_de[hertz, :], ca.diagcat(*e_c)),
+                                                  tm[:, hertz])
+            self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx], [-ca.solve(
+                d_s, r_border[hertz], "csparse")])
         n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
@@ -199,7 +219,8 @@ class PatchNewton:
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
         self._calls = {name: bound(f, self._args) for name, f in (
-            ("step", self._step), ("check", self._check), ("outputs", self._out))}
+            ("step", self._step), ("check", self._check), ("outputs", self._out))
+            + ((("hertz_step", self._hertz_step),) if self.late else ())}
 
     def solve_linear(self, rhs: ca.MX) -> ca.MX:
         """J_z⁻¹ rhs in z's order (rhs, one column or more, in the rows of the system; the
@@ -209,7 +230,7 @@ class PatchNewton:
         equilibrium)."""
         system, order = self.system, self.order
         nz, n_s = self.nz, 2 * self.nc
-        late = system.labels[:nz - n_s, nz - n_s:].nnz() == 0
+        late = self.late
         n_o = nz - n_s if late else nz
         # the order of the whole system, the semi-axes left out: their couplings keep the
         # crossings in the separators, where the heights' pivots are large enough for
@@ -294,7 +315,15 @@ class PatchNewton:
             check_call()
             return norms
 
-        steps = newton_iterations(step, residual_norms, z, self.tol, self.patch_tol)
+        def hertz_step():  # (punctual contact: the semi-axes after the equilibrium)
+            _, hertz_call, (ds,) = self._calls["hertz_step"]
+            hertz_call()
+            dz_s = np.zeros(self.nz)
+            dz_s[self._s_at] = ds
+            return dz_s
+
+        steps = newton_iterations(step, residual_norms, z, self.tol, self.patch_tol,
+                                  hertz_step=hertz_step if self.late else None)
         if steps is None:
             return None
         _, outputs_call, outputs = self._calls["outputs"]
