@@ -102,7 +102,7 @@ class Cell:
         return x
 
     def _yarns(self, x, a):
-        sc, n, unit = self.scene, self.n, self.unit
+        sc, n = self.scene, self.n
         out = []
         for k, (yarn, arc, ai) in enumerate(((sc.warp, self.arcs[0], a[0]),
                                              (sc.weft, self.arcs[1], a[1]))):

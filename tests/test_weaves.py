@@ -12,7 +12,7 @@ from woven_nlp import presets, weaves
 from woven_nlp.cli import main
 from woven_nlp.domains import choose_domain
 from woven_nlp.patch import build_patch
-from woven_nlp.scene import SceneError, loads_scene
+from woven_nlp.scene import loads_scene
 
 # Written out by hand from docs/model.md §11 (rows = warps, columns = wefts, 1 = warp on top).
 HAND = {
