@@ -32,24 +32,18 @@ LEAF_CLUSTERS = 48
 PIVOT_PASSES = 4
 
 
-def _distinct(values: np.ndarray, kind: str = "quicksort") -> np.ndarray:
+def _distinct(values: np.ndarray) -> np.ndarray:
     """The sorted distinct values (np.unique by sorting: its hashing is far slower on
-    large integer arrays); ``kind="stable"`` for values made of a few sorted runs (a
-    merge)."""
-    values = np.sort(values, kind=kind)
+    large integer arrays)."""
+    values = np.sort(values)
     return values[np.concatenate([[True], values[1:] != values[:-1]])] if values.size else values
 
 
-def _graph(src, dst, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(indptr, indices) of the symmetric graph of the edges src–dst, no self loops: the
-    distinct keys src·n + dst, those of the reversed edges (the same set, sorted again),
-    merged, and the diagonal dropped."""
-    forward = _distinct(src * n + dst)
-    head, tail = np.divmod(forward, n)
-    key = _distinct(np.concatenate([forward, np.sort(tail * n + head)]), kind="stable")
-    head, tail = np.divmod(key, n)
-    off = head != tail
-    return np.concatenate([[0], np.cumsum(np.bincount(head[off], minlength=n))]), tail[off]
+def _edges(src, dst) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct edges {src, dst} (no self loops among them, fewer than 2³¹ vertices)
+    as (a, b), a < b: the distinct keys a·2³² + b."""
+    key = _distinct(np.left_shift(np.minimum(src, dst), 32) | np.maximum(src, dst))
+    return np.right_shift(key, 32), key & 0xFFFFFFFF
 
 
 def _triplet(pattern: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
@@ -57,35 +51,115 @@ def _triplet(pattern: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
     return rows, np.repeat(np.arange(pattern.size2()), np.diff(pattern.colind()))
 
 
-def _neighbours(indptr, indices, vertices):
-    """(vertex, neighbour) of every edge leaving ``vertices``."""
-    starts, counts = indptr[vertices], indptr[vertices + 1] - indptr[vertices]
-    total = int(counts.sum())
-    if total == 0:
-        return vertices[:0], vertices[:0]
-    shift = np.repeat(starts - np.cumsum(counts) + counts, counts)
-    return np.repeat(vertices, counts), indices[np.arange(total) + shift]
+def _separators(a, b, label_a, label_b, label, n_parts, m):
+    """Per part being split, a vertex cover of the edges between its two sides: the
+    vertices with more than two cut edges (hubs such as a closure multiplier), then of
+    each remaining edge the end on the side with fewer such ends (the lower side on a
+    tie). (a, b): the edges, (label_a, label_b) their ends' ``label``: 2·part + side (1
+    upper) of the vertices of the parts, −1 of the others. Returns the masks (in the
+    separator, a hub)."""
+    cut = (label_a ^ label_b) == 1  # a part's, across its cut
+    a, b, a_lower = a[cut], b[cut], (label_a[cut] & 1) == 0
+    hub = np.bincount(np.concatenate([a, b]), minlength=m) > 2
+    open_ = ~(hub[a] | hub[b])
+    a, b, a_lower = a[open_], b[open_], a_lower[open_]
+    u, v = _distinct(np.where(a_lower, a, b)), _distinct(np.where(a_lower, b, a))
+    n_a = np.bincount(label[u] // 2, minlength=n_parts)
+    n_b = np.bincount(label[v] // 2, minlength=n_parts)
+    in_sep = hub.copy()
+    u, v = u[(n_a <= n_b)[label[u] // 2]], v[(n_a > n_b)[label[v] // 2]]
+    in_sep[u], in_sep[v] = True, True
+    return in_sep, hub
 
 
-def _separator(indptr, indices, side, part_a, mark):
-    """A vertex cover of the edges between side-0 and side-1 vertices: the vertices with
-    more than two cut edges (hubs such as a closure multiplier) first, then of each
-    remaining edge the end on the side with fewer such ends. ``mark``: all False, a
-    scratch array of the vertices (left all False)."""
-    u, v = _neighbours(indptr, indices, part_a)
-    cut = side[v] == 1
-    u, v = u[cut], v[cut]
-    if u.size == 0:
-        return u
-    ends = np.sort(np.concatenate([u, v]))
-    hubs = _distinct(ends[:-2][ends[:-2] == ends[2:]])  # the ends of three edges or more
-    if hubs.size:
-        mark[hubs] = True
-        open_ = ~(mark[u] | mark[v])
-        mark[hubs] = False
-        u, v = u[open_], v[open_]
-    ua, vb = _distinct(u), _distinct(v)
-    return np.concatenate([hubs, ua if ua.size <= vb.size else vb])
+def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
+    """The clusters in dissection order (module docstring), as its leaves and separators
+    in turn; the recursion run level by level, every part of a level split at once.
+
+    A part is a leaf when it has at most ``leaf`` clusters or its cut leaves one side
+    empty (in the order of its keys, ``keys`` (k, m), np.lexsort's: last row first, then
+    by index); else its lower side, its upper side and its separator (by keys, then
+    hubs first, then by index) follow one another. ``edges`` (a, b): the graph's, each
+    once; a level keeps those inside the parts to come. The clusters of the parts are
+    kept in two sequences, by part and along x, by part and along y: a part's extent and
+    median are read off them, and a stable sort by the children keeps both orders."""
+    m = xy.shape[0]
+    rank = np.empty(m, dtype=np.int64)  # a cluster's place in the order of the keys
+    rank[np.lexsort(keys)] = np.arange(m)
+    label = np.full(m, -1)  # of a part being split: 2·part + (1 above the cut)
+    part_of = np.zeros(m, dtype=np.int64)
+    pieces, children = {}, {}  # terminal node ↦ its clusters; split node ↦ its three
+    seq = [np.argsort(xy[:, 0]), np.argsort(xy[:, 1])]
+    nodes, fresh = np.array([0]), 1
+    while seq[0].size:
+        part = part_of[seq[0]]
+        size = np.bincount(part, minlength=nodes.size)
+        first = np.cumsum(size) - size
+        ends = [np.stack([xy[seq[0][at], 0], xy[seq[1][at], 1]], axis=1)
+                for at in (first, first + size - 1)]
+        axis = np.argmax(ends[1] - ends[0], axis=1)
+        each = np.arange(nodes.size)
+        low, high = ends[0][each, axis], ends[1][each, axis]
+
+        at = np.stack([first + (size - 1) // 2, first + size // 2])  # np.median's two
+        middle = np.where(axis == 1, xy[seq[1][at], 1], xy[seq[0][at], 0])
+        median = (middle[0] + middle[1]) / 2
+        cut = np.round(median)  # through a line of clusters, if inside
+        cut = np.where((low < cut) & (cut < high), cut, median)
+        v = seq[0]
+        below = xy[v, axis[part]] < cut[part]
+        n_below = np.bincount(part[below], minlength=nodes.size)
+        split = (size > leaf) & (n_below > 0) & (n_below < size)
+        done = ~split[part]
+        _pieces(pieces, nodes, v[done], part[done], rank[v[done]], m)
+        if done.all():
+            break
+        index = np.cumsum(split) - 1  # a split part's index among them
+        v, below = v[~done], below[~done]
+        part_of[v] = part = index[part[~done]]
+        label[v] = 2 * part + ~below
+        a, b = edges
+        side_a, side_b = label[a], label[b]
+        in_sep, hub = _separators(a, b, side_a, side_b, label, index[-1] + 1, m)
+        same = (side_a == side_b) & (side_a >= 0)
+        a, b = a[same], b[same]
+        kept = ~(in_sep[a] | in_sep[b])
+        edges = a[kept], b[kept]  # of the parts to come
+        sep = v[in_sep[v]]
+        sep = sep[np.lexsort((sep, ~hub[sep], *keys[:, sep], part_of[sep]))]
+        base = fresh + 3 * np.arange(index[-1] + 1)
+        _pieces(pieces, base + 2, sep, part_of[sep], None, m)
+        for node, lower in zip(nodes[split].tolist(), base.tolist()):
+            children[node] = (lower, lower + 1, lower + 2)
+        fresh = int(base[-1]) + 3
+        seq = [s[~in_sep[s] & (label[s] >= 0)] for s in seq]
+        seq = [s[np.argsort(label[s], kind="stable")] for s in seq]
+        used = np.bincount(label[seq[0]], minlength=2 * base.size) > 0
+        dense = np.cumsum(used) - 1
+        part_of[seq[0]] = dense[label[seq[0]]]
+        label[v] = -1
+        used = np.flatnonzero(used)
+        nodes = base[used // 2] + used % 2
+    out, stack = [np.zeros(0, dtype=np.int64)], [0]
+    while stack:  # the leaves and separators left to right
+        node = stack.pop()
+        if node in children:
+            stack.extend(children[node][::-1])
+        elif node in pieces:
+            out.append(pieces[node])
+    return out
+
+
+def _pieces(pieces, nodes, v, part, rank, m):
+    """pieces[nodes[p]]: the clusters ``v`` of part p (``part``, ascending), in the order
+    of ``rank`` within a part (None: in the given order)."""
+    if rank is not None:
+        order = np.argsort(part * m + rank)
+        v, part = v[order], part[order]
+    bounds = np.flatnonzero(part[1:] != part[:-1]) + 1
+    for p, piece in zip(part[np.r_[0, bounds]].tolist() if v.size else [],
+                        np.split(v, bounds)):
+        pieces[int(nodes[p])] = piece
 
 
 def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
@@ -99,95 +173,72 @@ def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
     n, m = pattern.size1(), xy.shape[0]
     rows, cols = _triplet(pattern)
     c_rows, c_cols = cluster[rows], cluster[cols]
-    inner = (c_rows >= 0) & (c_cols >= 0)
-    indptr, indices = _graph(c_rows[inner], c_cols[inner], m)
-    side = np.full(m, -1, dtype=np.int8)  # −1: outside the part being split
-    mark = np.zeros(m, dtype=bool)        # scratch: the separator's clusters
-    out = []
-
-    def leaf_order(v):
-        return v[np.lexsort(keys[:, v])]
-
-    def dissect(v):
-        if v.size <= leaf:
-            out.append(leaf_order(v))
-            return
-        points = xy[v]
-        axis = int(np.argmax(points.max(axis=0) - points.min(axis=0)))
-        coord = points[:, axis]
-        median = np.median(coord)
-        cut = np.round(median)  # through a line of clusters, if inside
-        if not (coord.min() < cut < coord.max()):
-            cut = median
-        below = coord < cut
-        if below.all() or not below.any():
-            out.append(leaf_order(v))
-            return
-        side[v] = ~below
-        sep = _separator(indptr, indices, side, v[below], mark)
-        side[v] = -1
-        mark[sep] = True
-        kept = ~mark[v]
-        mark[sep] = False
-        dissect(v[below & kept])
-        dissect(v[~below & kept])
-        out.append(leaf_order(sep))
-
-    dissect(np.arange(m))
+    inner = (c_rows >= 0) & (c_cols >= 0) & (c_rows != c_cols)
+    out = _dissection(_edges(c_rows[inner], c_cols[inner]), xy, keys, leaf)
     place = np.empty(m + 1)
     place[np.concatenate(out)] = np.arange(m)
     place[m] = m  # the unknowns outside every cluster: last
     cluster = np.where(cluster >= 0, cluster, m)
     zero_diagonal = np.ones(n, dtype=bool)
     zero_diagonal[rows[rows == cols]] = False
+    # a cluster's unknowns keep their order (by rank) whatever its place: its first
+    # zero-diagonal unknown, and the couplings of these, are the same in every pass
+    by_rank = np.lexsort((rank, cluster))
+    by_rank = by_rank[zero_diagonal[by_rank]]
+    lead = by_rank[np.diff(cluster[by_rank], prepend=-1) != 0]
+    lead = lead[cluster[lead] < m]
+    is_lead = np.zeros(n, dtype=bool)
+    is_lead[lead] = True
     off = rows != cols  # every coupling of two unknowns, both ways (repeats do not matter)
-    edges = np.concatenate([rows[off], cols[off]]), np.concatenate([cols[off], rows[off]])
+    couplings = rows[off], cols[off]
+    lead_edges = _edges_of(couplings, is_lead)
     for _ in range(PIVOT_PASSES):
         order = np.lexsort((rank, place[cluster]))
-        if not _late_clusters(edges, order, cluster, zero_diagonal, place):
+        if not _late_clusters(couplings, lead, lead_edges, order, cluster, zero_diagonal, place):
             break
     return order
 
 
-def _first_neighbour(edges, position, of=None) -> np.ndarray:
-    """Per unknown, the least ``position`` of its neighbours (n if none); of the unknowns
-    in the mask ``of`` only (n for the others), if given."""
+def _edges_of(couplings, of) -> tuple[np.ndarray, np.ndarray]:
+    """(u, w) of the couplings (r, c), both ways, with u in the mask ``of``."""
+    r, c = couplings
+    a, b = of[r], of[c]
+    return np.concatenate([r[a], c[b]]), np.concatenate([c[a], r[b]])
+
+
+def _first_neighbour(edges, position) -> np.ndarray:
+    """Per unknown, the least ``position`` of its neighbours (n if none): ``edges``
+    (u, w), neighbour w of u."""
     u, w = edges
-    if of is not None:
-        keep = of[u]
-        u, w = u[keep], w[keep]
     first = np.full(position.size, position.size)
     np.minimum.at(first, u, position[w])
     return first
 
 
-def _late_clusters(edges, order, cluster, zero_diagonal, place) -> bool:
+def _late_clusters(couplings, lead, lead_edges, order, cluster, zero_diagonal, place) -> bool:
     """Move behind its first neighbour that is a pivot every cluster whose first
-    zero-diagonal unknown precedes all its neighbours (module docstring); False if none.
-    ``edges``: (u, w) of every coupling, both ways."""
+    zero-diagonal unknown (``lead``, of the clusters but the last) precedes all its
+    neighbours (module docstring); False if none. ``couplings``: (r, c) of every
+    coupling, one way; ``lead_edges``: those, both ways, from the unknowns in ``lead``."""
     n = order.size
     position = np.empty(n, dtype=np.int64)
     position[order] = np.arange(n)
-    lead_pos = np.full(place.size, n)  # per cluster: its first zero-diagonal unknown
-    v = np.flatnonzero(zero_diagonal)
-    np.minimum.at(lead_pos, cluster[v], position[v])
-    lead = order[lead_pos[lead_pos < n]]
-    is_lead = np.zeros(n, dtype=bool)
-    is_lead[lead] = True
-    earliest = _first_neighbour(edges, position, is_lead)
+    earliest = _first_neighbour(lead_edges, position)
     early = lead[earliest[lead] > position[lead]]
-    early = early[cluster[early] < place.size - 1]
     if early.size == 0:
         return False
     # a pivot outside the cluster: a non-zero diagonal, or a neighbour before it (and
     # not itself waiting)
-    before = _first_neighbour(edges, position)
-    waiting = np.zeros(place.size, dtype=bool)
-    waiting[cluster[early]] = True
     is_early = np.zeros(n, dtype=bool)
     is_early[early] = True
-    u, w = edges
-    good = is_early[u] & (cluster[w] != cluster[u]) & (
+    keep = is_early[lead_edges[0]]
+    u, w = lead_edges[0][keep], lead_edges[1][keep]
+    needed = np.zeros(n, dtype=bool)
+    needed[w] = True
+    before = _first_neighbour(_edges_of(couplings, needed), position)
+    waiting = np.zeros(place.size, dtype=bool)
+    waiting[cluster[early]] = True
+    good = (cluster[w] != cluster[u]) & (
         ~zero_diagonal[w] | ((before[w] < position[w]) & ~waiting[cluster[w]]))
     target = _first_neighbour((u[good], w[good]), position)
     movable = early[target[early] < n]
@@ -204,8 +255,10 @@ class BlockSystem:
     ... block after block (block row after block row; in a block, in its column-major
     order). A block row's labels run in the column-major order of its horizontal
     concatenation, and in column c of the whole matrix the entries of each block row
-    follow those of the rows above: the labels are placed from the block rows' column
-    counts alone (no Python list of the non-zeros' rows)."""
+    follow those of the rows above: the whole matrix's non-zeros come in runs, one per
+    column and block row, along which the labels rise by one, so label = k + 1 + the
+    run's offset for non-zero k, placed from the block rows' column counts alone (no
+    Python list of the non-zeros' rows)."""
 
     def __init__(self, blocks):
         row_patterns = [ca.horzcat(*(block.sparsity() for block in row)) for row in blocks]
@@ -213,15 +266,15 @@ class BlockSystem:
         # counts[r, c]: the non-zeros of column c in block row r
         counts = np.array([np.diff(np.asarray(sp.colind(), dtype=np.int64))
                            for sp in row_patterns]).reshape(len(blocks), -1)
-        # where each block row's entries of each column start in the whole matrix
-        first = np.cumsum(counts, axis=0) - counts
-        first += np.cumsum(counts.sum(axis=0)) - counts.sum(axis=0)
-        labels, start = np.empty(self.pattern.nnz()), 1
-        for count, at in zip(counts, first):
-            column = np.repeat(np.arange(count.size), count)
-            within = np.arange(column.size) - (np.cumsum(count) - count)[column]
-            labels[at[column] + within] = np.arange(start, start + column.size)
-            start += column.size
+        # a run's first label − 1 (its place in the block row's column-major order after
+        # the rows above) less its first place in the whole matrix (the runs of the
+        # column's block rows above and of the columns before)
+        in_row = np.cumsum(counts, axis=1) - counts
+        in_row += (np.cumsum(counts.sum(axis=1)) - counts.sum(axis=1))[:, None]
+        in_whole = np.cumsum(counts, axis=0) - counts
+        in_whole += np.cumsum(counts.sum(axis=0)) - counts.sum(axis=0)
+        offset = np.repeat((in_row - in_whole).T.ravel(), counts.T.ravel())
+        labels = offset + np.arange(1.0, offset.size + 1)
         #: non-zero k of the whole matrix is non-zero label − 1 of the stacked blocks
         self.labels = ca.DM(self.pattern, labels.tolist())
         self.values = ca.vertcat(*(ca.sparsity_cast(block, ca.Sparsity.dense(block.nnz(), 1))
@@ -229,9 +282,17 @@ class BlockSystem:
 
     def sub(self, rows, cols) -> ca.MX:
         """The rows ``rows`` and columns ``cols`` of the matrix, in these orders: the
-        labels' submatrix (one index of the DM, in C++), its labels − 1 the gather's
-        indices into the stacked non-zeros."""
-        labels = self.labels[np.asarray(rows, dtype=np.int64).tolist(),
-                             np.asarray(cols, dtype=np.int64).tolist()]
+        labels' submatrix (one index of the DM, in C++; a run i, i + 1, ... as a slice),
+        its labels − 1 the gather's indices into the stacked non-zeros."""
+        labels = self.labels[_index(rows), _index(cols)]
         index = ca.sparsity_cast(labels, ca.Sparsity.dense(labels.nnz(), 1)) - 1
         return ca.sparsity_cast(self.values[index], labels.sparsity())
+
+
+def _index(indices):
+    """``indices`` as an index of a DM: a slice if they run i, i + 1, ..., j (i ≥ 0), else
+    a list."""
+    indices = np.asarray(indices, dtype=np.int64)
+    if indices.size and indices[0] >= 0 and np.all(np.diff(indices) == 1):
+        return slice(int(indices[0]), int(indices[-1]) + 1)
+    return indices.tolist()
