@@ -5,9 +5,13 @@ order of the same matrix, and an elimination without pivoting in the computed or
 (every pivot non-zero), against the order that puts the multipliers first (whose
 first pivot is zero); on random systems, the order's defining properties (a
 permutation, the unknowns outside every cluster last, a cluster's unknowns by rank, a
-single leaf in the order of its keys); the block system's labels and submatrices
-against a dense numpy assembly of the same blocks.
+single leaf in the order of its keys) and, every diagonal non-zero, the order of a
+plain recursive dissection written here from the module docstring, one part at a
+time with Python sets; the block system's labels and submatrices against a dense
+numpy assembly of the same blocks.
 """
+
+from collections import Counter
 
 import casadi as ca
 import numpy as np
@@ -159,7 +163,10 @@ def test_block_system_labels_and_submatrices_match_a_dense_assembly():
     n_r, n_c = whole.shape
     choices = [(np.arange(n_r), np.arange(n_c)), (rng.permutation(n_r), rng.permutation(n_c)),
                (rng.permutation(n_r)[:9], range(4, 12)),
-               (rng.integers(0, n_r, 20), rng.integers(0, n_c, 15))]  # repeated rows, columns
+               (rng.integers(0, n_r, 20), rng.integers(0, n_c, 15)),  # repeated rows, columns
+               (np.arange(3, 10), np.arange(n_c)), (range(n_r - 1), [5]),  # runs, one column
+               (np.arange(9, 2, -1), np.arange(2, 5)), ([2, 3, 5, 6], [0, 1, 1, 2]),
+               (np.arange(0), range(n_c))]  # a decreasing run, broken runs, no row
     for rows, cols in choices:
         rows, cols = np.asarray(rows), np.asarray(cols)
         ref, ref_mask = whole[np.ix_(rows, cols)], labels[np.ix_(rows, cols)] != 0
@@ -241,3 +248,108 @@ def test_a_zero_diagonal_waits_for_a_neighbour_pivot(monkeypatch):
     assert first_without_pivot(a.sparsity(), order) == []
     monkeypatch.setattr("woven_nlp.sparse_order.PIVOT_PASSES", 1)
     assert first_without_pivot(a.sparsity(), nested_dissection(*args)) != []
+
+
+def recursive_dissection(edges, xy, keys, leaf):
+    """The clusters in the order of the module docstring's recursion, one part at a time:
+    split at the median of the wider coordinate, rounded (half to even) if that stays
+    strictly inside; the separator the hubs (more than two cut edges), then of the other
+    cut edges the ends on the side with fewer of them (the lower on a tie), each sorted;
+    the lower half, the upper half, then the separator; a leaf or the separator by
+    np.lexsort of their keys (ties: in the order given)."""
+    neighbours = {c: set() for c in range(xy.shape[0])}
+    for a, b in edges:
+        if a != b:
+            neighbours[a].add(b)
+            neighbours[b].add(a)
+    out = []
+
+    def by_keys(v):
+        return [v[i] for i in np.lexsort(keys[:, v])] if v else []
+
+    def dissect(v):  # v ascending
+        if len(v) <= leaf:
+            out.extend(by_keys(v))
+            return
+        points = xy[v]
+        axis = int(np.argmax(points.max(axis=0) - points.min(axis=0)))
+        coord = points[:, axis]
+        median = float(np.median(coord))
+        cut = float(np.round(median))
+        if not coord.min() < cut < coord.max():
+            cut = median
+        lower = [c for c, x in zip(v, coord) if x < cut]
+        upper = [c for c, x in zip(v, coord) if x >= cut]
+        if not lower or not upper:
+            out.extend(by_keys(v))
+            return
+        crossing = [(a, b) for a in lower for b in neighbours[a] if b in set(upper)]
+        ends = Counter(x for edge in crossing for x in edge)
+        hubs = sorted(x for x, k in ends.items() if k > 2)
+        rest = [(a, b) for a, b in crossing if a not in hubs and b not in hubs]
+        ends_lower, ends_upper = sorted({a for a, _ in rest}), sorted({b for _, b in rest})
+        sep = hubs + (ends_lower if len(ends_lower) <= len(ends_upper) else ends_upper)
+        dissect([c for c in lower if c not in sep])
+        dissect([c for c in upper if c not in sep])
+        out.extend(by_keys(sep))
+
+    dissect(list(range(xy.shape[0])))
+    return out
+
+
+def grid_with_hub(rng, g):
+    """A g × g 5-point grid of unknowns, one cluster each, and a hub coupled to a random
+    third of them, at the grid's centre: separators of hubs and of cover ends."""
+    idx = np.arange(g * g).reshape(g, g)
+    hub = g * g
+    pairs = [(idx[i, j], idx[i + 1, j]) for i in range(g - 1) for j in range(g)]
+    pairs += [(idx[i, j], idx[i, j + 1]) for i in range(g) for j in range(g - 1)]
+    pairs += [(hub, int(k)) for k in np.flatnonzero(rng.random(g * g) < 1 / 3)]
+    r = [a for a, _ in pairs] + [b for _, b in pairs] + list(range(hub + 1))
+    c = [b for _, b in pairs] + [a for a, _ in pairs] + list(range(hub + 1))
+    pattern = ca.Sparsity.triplet(hub + 1, hub + 1, r, c)
+    xy = np.array([(i, j) for i in range(g) for j in range(g)] + [((g - 1) / 2,) * 2], float)
+    return pattern, np.arange(hub + 1), xy
+
+
+def test_nested_dissection_orders_like_the_plain_recursion():
+    """Every diagonal non-zero (no cluster waits for a pivot): the clusters in the order of
+    the recursion, each one's unknowns by rank, then by index; the unknowns outside
+    every cluster last. Coordinates on a grid (many ties at the median and the cut),
+    and scattered; keys with ties, or all equal; a grid graph with a hub."""
+    rng = np.random.default_rng(7)
+    for trial in range(24):
+        n = int(rng.integers(20, 400))
+        m = int(rng.integers(2, n // 2))
+        pattern, cluster, xy, keys, rank = random_system(rng, n, m, np.ones(n, dtype=bool))
+        if trial % 3 == 1:
+            xy = rng.random((m, 2)) * 7.0
+        if trial % 4 == 2:
+            keys = rng.integers(0, 3, (2, m)).astype(float)
+        if trial % 4 == 3:  # every key tied: a separator in the order hubs, then ends
+            keys = np.zeros((1, m))
+        leaf = int(rng.choice([1, 3, 8, 20]))
+        if trial % 6 == 5:
+            pattern, cluster, xy = grid_with_hub(rng, int(rng.integers(5, 14)))
+            n = m = xy.shape[0]
+            keys, rank = np.zeros((1, m)), rng.integers(0, 2, n)
+        r, c = pattern.get_triplet()
+        edges = [(cluster[i], cluster[j]) for i, j in zip(r, c)
+                 if cluster[i] >= 0 and cluster[j] >= 0]
+        clusters = recursive_dissection(edges, xy, keys, leaf)
+        assert sorted(clusters) == list(range(m))
+        place = {c: k for k, c in enumerate(clusters)}
+        place[-1] = m
+        expected = sorted(range(n), key=lambda i: (place[cluster[i]], rank[i], i))
+        order = nested_dissection(pattern, cluster, xy, keys, rank, leaf=leaf)
+        assert order.tolist() == expected, trial
+
+
+def test_without_clusters_the_order_is_by_rank():
+    """Every unknown outside the clusters (none at all): one block, by rank, then index,
+    whatever the diagonals."""
+    rng = np.random.default_rng(4)
+    n = 60
+    pattern, _, _, _, rank = random_system(rng, n, 5, rng.random(n) < 0.5)
+    order = nested_dissection(pattern, np.full(n, -1), np.zeros((0, 2)), np.zeros((2, 0)), rank)
+    assert order.tolist() == sorted(range(n), key=lambda i: (rank[i], i))
