@@ -42,7 +42,8 @@ def _distinct(values: np.ndarray) -> np.ndarray:
 def _edges(src, dst) -> tuple[np.ndarray, np.ndarray]:
     """The distinct edges {src, dst} (no self loops among them, fewer than 2³¹ vertices)
     as (a, b), a < b: the distinct keys a·2³² + b."""
-    key = _distinct(np.left_shift(np.minimum(src, dst), 32) | np.maximum(src, dst))
+    low, high = np.minimum(src, dst).astype(np.int64), np.maximum(src, dst)
+    key = _distinct(np.left_shift(low, 32) | high)
     return np.right_shift(key, 32), key & 0xFFFFFFFF
 
 
@@ -84,8 +85,8 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
     kept in two sequences, by part and along x, by part and along y: a part's extent and
     median are read off them, and a stable sort by the children keeps both orders."""
     m = xy.shape[0]
-    rank = np.empty(m, dtype=np.int64)  # a cluster's place in the order of the keys
-    rank[np.lexsort(keys)] = np.arange(m)
+    by_keys = np.empty(m, dtype=np.int64)  # a cluster's place in the order of the keys
+    by_keys[np.lexsort(keys)] = np.arange(m)
     label = np.full(m, -1)  # of a part being split: 2·part + (1 above the cut)
     part_of = np.zeros(m, dtype=np.int64)
     pieces, children = {}, {}  # terminal node ↦ its clusters; split node ↦ its three
@@ -111,7 +112,7 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
         n_below = np.bincount(part[below], minlength=nodes.size)
         split = (size > leaf) & (n_below > 0) & (n_below < size)
         done = ~split[part]
-        _pieces(pieces, nodes, v[done], part[done], rank[v[done]], m)
+        _pieces(pieces, nodes, v[done], part[done], by_keys[v[done]], m)
         if done.all():
             break
         index = np.cumsum(split) - 1  # a split part's index among them
@@ -150,11 +151,11 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
     return out
 
 
-def _pieces(pieces, nodes, v, part, rank, m):
+def _pieces(pieces, nodes, v, part, place, m):
     """pieces[nodes[p]]: the clusters ``v`` of part p (``part``, ascending), in the order
-    of ``rank`` within a part (None: in the given order)."""
-    if rank is not None:
-        order = np.argsort(part * m + rank)
+    of ``place`` (distinct, < m) within a part (None: in the given order)."""
+    if place is not None:
+        order = np.argsort(part * m + place)
         v, part = v[order], part[order]
     bounds = np.flatnonzero(part[1:] != part[:-1]) + 1
     for p, piece in zip(part[np.r_[0, bounds]].tolist() if v.size else [],
@@ -217,8 +218,8 @@ def _first_neighbour(edges, position) -> np.ndarray:
 
 def _late_clusters(couplings, lead, lead_edges, order, cluster, zero_diagonal, place) -> bool:
     """Move behind its first neighbour that is a pivot every cluster whose first
-    zero-diagonal unknown (``lead``, of the clusters but the last) precedes all its
-    neighbours (module docstring); False if none. ``couplings``: (r, c) of every
+    zero-diagonal unknown (``lead``: one per cluster, none of the unknowns outside the
+    clusters) precedes all its neighbours (module docstring); False if none. ``couplings``: (r, c) of every
     coupling, one way; ``lead_edges``: those, both ways, from the unknowns in ``lead``."""
     n = order.size
     position = np.empty(n, dtype=np.int64)
@@ -276,7 +277,7 @@ class BlockSystem:
         offset = np.repeat((in_row - in_whole).T.ravel(), counts.T.ravel())
         labels = offset + np.arange(1.0, offset.size + 1)
         #: non-zero k of the whole matrix is non-zero label − 1 of the stacked blocks
-        self.labels = ca.DM(self.pattern, labels.tolist())
+        self.labels = ca.DM(self.pattern, memoryview(labels))  # a sequence: no list
         self.values = ca.vertcat(*(ca.sparsity_cast(block, ca.Sparsity.dense(block.nnz(), 1))
                                    for row in blocks for block in row))
 
