@@ -48,8 +48,18 @@ def _edges(src, dst) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _triplet(pattern: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
-    rows = np.fromiter(pattern.row(), dtype=np.int64, count=pattern.nnz())
-    return rows, np.repeat(np.arange(pattern.size2()), np.diff(pattern.colind()))
+    """(row, column) of every non-zero, in column-major order; the rows the non-zeros of
+    diag(0, 1, ..., n − 1) · pattern, which CasADi writes into a numpy buffer (faster
+    than a Python list of them)."""
+    x = ca.MX.sym("x", pattern.size1())
+    rows = ca.Function("rows", [x], [ca.mtimes(ca.diag(x), ca.MX(ca.DM.ones(pattern)))])
+    buffer, evaluate = rows.buffer()
+    numbers, out = np.arange(float(pattern.size1())), np.empty(pattern.nnz())
+    buffer.set_arg(0, memoryview(numbers))
+    buffer.set_res(0, memoryview(out))
+    evaluate()
+    cols = np.repeat(np.arange(pattern.size2()), np.diff(pattern.colind()))
+    return out.astype(np.int64), cols
 
 
 def _separators(a, b, label_a, label_b, label, n_parts, m):
