@@ -91,7 +91,7 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
     empty (in the order of its keys, ``keys`` (k, m), np.lexsort's: last row first, then
     by index); else its lower side, its upper side and its separator (by keys, then
     hubs first, then by index) follow one another. ``edges`` (a, b): the graph's, each
-    once; a level keeps those inside the parts to come. The clusters of the parts are
+    once; a level keeps those inside the parts to be split. The clusters of the parts are
     kept in two sequences, by part and along x, by part and along y: a part's extent and
     median are read off them, and a stable sort by the children keeps both orders."""
     m = xy.shape[0]
@@ -101,6 +101,7 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
     part_of = np.zeros(m, dtype=np.int64)
     pieces, children = {}, {}  # terminal node ↦ its clusters; split node ↦ its three
     seq = [np.argsort(xy[:, 0]), np.argsort(xy[:, 1])]
+    flat = np.ascontiguousarray(xy, dtype=float).ravel()  # cluster c's x, y: 2c, 2c + 1
     nodes, fresh = np.array([0]), 1
     while seq[0].size:
         part = part_of[seq[0]]
@@ -118,7 +119,7 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
         cut = np.round(median)  # through a line of clusters, if inside
         cut = np.where((low < cut) & (cut < high), cut, median)
         v = seq[0]
-        below = xy[v, axis[part]] < cut[part]
+        below = flat[2 * v + axis[part]] < cut[part]
         n_below = np.bincount(part[below], minlength=nodes.size)
         split = (size > leaf) & (n_below > 0) & (n_below < size)
         done = ~split[part]
@@ -132,10 +133,6 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
         a, b = edges
         side_a, side_b = label[a], label[b]
         in_sep, hub = _separators(a, b, side_a, side_b, label, index[-1] + 1, m)
-        same = (side_a == side_b) & (side_a >= 0)
-        a, b = a[same], b[same]
-        kept = ~(in_sep[a] | in_sep[b])
-        edges = a[kept], b[kept]  # of the parts to come
         sep = v[in_sep[v]]
         sep = sep[np.lexsort((sep, ~hub[sep], *keys[:, sep], part_of[sep]))]
         base = fresh + 3 * np.arange(index[-1] + 1)
@@ -143,9 +140,16 @@ def _dissection(edges, xy, keys, leaf) -> list[np.ndarray]:
         for node, lower in zip(nodes[split].tolist(), base.tolist()):
             children[node] = (lower, lower + 1, lower + 2)
         fresh = int(base[-1]) + 3
-        seq = [s[~in_sep[s] & (label[s] >= 0)] for s in seq]
-        seq = [s[np.argsort(label[s], kind="stable")] for s in seq]
-        used = np.bincount(label[seq[0]], minlength=2 * base.size) > 0
+        label[sep] = -1  # no part: out of the sequences (and their edges at the next level)
+        for i, s in enumerate(seq):  # by child, each child's clusters in the same order
+            at = label[s]
+            seq[i] = s[at >= 0][np.argsort(at[at >= 0], kind="stable")]
+        count = np.bincount(label[seq[0]], minlength=2 * base.size)
+        # the edges inside a child to be split (those of a separator's cluster drop out
+        # at the next level, where it is in no part)
+        inside = (side_a == side_b) & np.append(count > leaf, False)[side_a]
+        edges = a[inside], b[inside]
+        used = count > 0
         dense = np.cumsum(used) - 1
         part_of[seq[0]] = dense[label[seq[0]]]
         label[v] = -1
