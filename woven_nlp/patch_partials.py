@@ -80,7 +80,9 @@ class PatchPartials:
                 "c_rows": slice(c_start, c_start + ncy * fam.count)})
             b_start, c_start = b_start + nb * fam.count, c_start + ncy * fam.count
         self._yarn = {}  # layout ↦ its SX yarn functions
-        border = nt.border.expand()  # the step's own border rows, in SX
+        # the step's own border rows, expanded to SX: their Jacobian in p evaluates faster
+        # than through the mapped crossing Function
+        border = nt.border.expand()
         e, zb = ca.SX.sym("e", border.size1_in(0)), ca.SX.sym("z_border", border.size1_in(1))
         ps_, hs = ca.SX.sym("p", p.numel()), ca.SX.sym("held", held.numel())
         r, dr_de = border(e, zb, ps_, hs)[:2]
