@@ -239,7 +239,7 @@ class PatchNewton:
         # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
         # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
         # which sends the increment to the fallback
-        rows = [int(i) for i in perm]
+        rows = perm.tolist()
         step = [ca.solve(system.sub(perm, perm), rhs[rows, :], "csparse")]
         rest = np.arange(n_o, nz)
         if late:
@@ -249,7 +249,7 @@ class PatchNewton:
                                  - ca.mtimes(system.sub(rest, range(n_o)), front), "csparse"))
         back = np.empty(nz, dtype=np.int64)
         back[np.asarray(order)[np.concatenate([perm, rest])]] = np.arange(nz)
-        return ca.vertcat(*step)[[int(i) for i in back], :]
+        return ca.vertcat(*step)[back.tolist(), :]
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:

@@ -138,7 +138,8 @@ def crossing_rows(comp: bool, length_unit_m: float) -> ca.Function:
 
 def _placed(rows, cols, shape, values: ca.MX) -> ca.MX:
     """The sparse MX matrix with values[k] at (rows[k], cols[k]) (no repeats)."""
-    labels = ca.DM.triplet([int(i) for i in rows], [int(j) for j in cols],
+    labels = ca.DM.triplet(np.asarray(rows, dtype=np.int64).tolist(),
+                           np.asarray(cols, dtype=np.int64).tolist(),
                            ca.DM(np.arange(1.0, len(rows) + 1.0)), *shape)
     index = (np.asarray(labels.nonzeros()) - 1).astype(np.int64)
     return ca.sparsity_cast(values[index.tolist()], labels.sparsity())
