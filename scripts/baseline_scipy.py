@@ -58,7 +58,10 @@ def _reference_lengths(layout: HalfWaveLayout, arc, a):
 
 def _half_wave(layout, th, u, l0, ea, b):
     """Projected length, rise, drops, bending and extension energy (chain.py, Eqs. C.3–C.4)."""
-    m = layout.multiplicity
+    # every reduced segment twice, the middle one of an odd count once
+    m = np.full(layout.size, 2.0)
+    if layout.segments_per_half_wave % 2:
+        m[-1] = 1.0
     du = u - np.concatenate([[0.0], u[:-1]])
     l = l0 + du
     c, s = np.cos(th), np.sin(th)

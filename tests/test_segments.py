@@ -1,11 +1,14 @@
 """The chain energy stated once (woven_nlp.segments): against closed forms, and the unit
-cell's reduced half-wave against the whole period it stands for."""
+cell's reduced half-wave (built by the patches' yarn Function on its own layout) against
+the whole period it stands for and against its reference lengths, patch weights, mean
+patch depth and crimp curvature written out here."""
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from woven_nlp.chain import HalfWaveLayout, half_wave
+from woven_nlp.chain import HalfWaveLayout, angle_at_arc, half_wave
+from woven_nlp.contact_points import strip_weights
 from woven_nlp.segments import chain_terms
 
 B, EA = 0.31e-6, 5.0e2
@@ -72,3 +75,43 @@ def test_the_reduced_half_wave_counts_as_its_whole_period(segments, points):
     lengths = l0_half + du_half
     assert float(ca.evalf(hw.rise)) == pytest.approx(
         float(np.sum(lengths * np.sin(th_half))), rel=1e-12)
+
+
+@pytest.mark.parametrize("segments", [6, 7])
+@pytest.mark.parametrize("points", [1, 4, 5])
+def test_the_half_wave_layout_has_the_cells_segments_and_patch(segments, points):
+    """ℓ⁰: NR odd, (NR − 1)/2 patch segments of 2a/NR; NR even, a/NR then NR/2 − 1 of 2a/NR;
+    the regular ones (S − 2(NR − 1)a/NR)/n (docs/model.md §2). Mirror pairs of the NR
+    points' strip weights on one reduced node; the mean depth Σ_p w_p (z₀ − z_p) and
+    κ = θ(a)/a (θ linear between segment midpoints, chain.angle_at_arc) from them."""
+    layout = HalfWaveLayout(segments, points)
+    r, nr = layout.size, points
+    rng = np.random.default_rng(segments + 100 * points)
+    theta = rng.uniform(0.05, 0.4, r)
+    disp = np.cumsum(rng.uniform(1e-7, 1e-6, r))
+    arc, a = 1.5e-3, 0.1e-3
+    hw = half_wave(layout, ca.DM(theta), ca.DM(disp), arc, a, EA, B)
+    l0 = np.asarray(ca.evalf(hw.rest_lengths)).ravel()
+    patch = ([2 * a / nr] * ((nr - 1) // 2) if nr % 2
+             else [a / nr] + [2 * a / nr] * (nr // 2 - 1)) if nr > 1 else []
+    regular = (arc - 2 * (nr - 1) * a / nr) / segments
+    np.testing.assert_allclose(l0, patch + [regular] * ((segments + 1) // 2), rtol=1e-14)
+    w = strip_weights(nr)
+    weights = dict(layout.patch_point_weights())
+    if nr % 2:  # the middle point on the crown, the others in mirror pairs
+        c = nr // 2
+        expect = {0: w[c], **{k: w[c + k] + w[c - k] for k in range(1, c + 1)}}
+    else:
+        c = nr // 2
+        expect = {k: w[c + k - 1] + w[c - k] for k in range(1, c + 1)}
+    assert weights.keys() == expect.keys()
+    np.testing.assert_allclose([weights[k] for k in expect], list(expect.values()), rtol=1e-14)
+    lengths = l0 + np.diff(np.r_[0.0, disp])
+    depth = np.r_[0.0, np.cumsum(lengths * np.sin(theta))]  # z₀ − z at nodes 0..r
+    mean_drop = sum(wt * depth[k] for k, wt in expect.items())
+    assert float(ca.evalf(hw.mean_drop)) == pytest.approx(mean_drop, rel=1e-12, abs=1e-18)
+    kappa = float(ca.evalf(hw.crimp_curvature))
+    if nr > 1:
+        assert kappa == pytest.approx(angle_at_arc(theta, l0, a) / a, rel=1e-12)
+    else:
+        assert kappa == 0.0

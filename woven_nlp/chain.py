@@ -34,8 +34,11 @@ half-wave (multiplicities mᵢ):
   counts once per half-wave (half at the crown, half at the trough), the
   interior nodes twice, and the midpoint node is straight by symmetry.
 
-These sums are :func:`woven_nlp.segments.chain_terms`, the same statement as a
-patch's whole yarn (woven_nlp.yarn_layout) with these counts.
+These sums are :func:`woven_nlp.segments.chain_terms`, and the half-wave is built by
+the patches' own yarn Function (woven_nlp.yarn_layout.yarn_function) on the layout of
+its reduced segments (woven_nlp.yarn_layout.half_wave_layout: these counts, the crown
+kink between θ₀ and its mirror −θ₀): the cell and every patch state and build their
+chain energy once.
 """
 
 from __future__ import annotations
@@ -45,8 +48,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .contact_points import strip_weights
-from .segments import chain_terms
+from .yarn_layout import half_wave_layout, yarn_function
 
 
 @dataclass(frozen=True)
@@ -72,11 +74,11 @@ class HalfWaveLayout:
         return self.patch_segments + self.reduced_regular
 
     @property
-    def multiplicity(self) -> np.ndarray:
-        m = np.full(self.size, 2.0)
-        if self.segments_per_half_wave % 2:
-            m[-1] = 1.0
-        return m
+    def yarn_layout(self):
+        """The reduced half-wave as a layout of the patches' yarn Function
+        (woven_nlp.yarn_layout.half_wave_layout): its reference lengths, counts and patch
+        points' weights."""
+        return half_wave_layout(self.segments_per_half_wave, self.points)
 
     def patch_point_weights(self) -> list[tuple[int, float]]:
         """(node, weight) of the crown patch points; weights sum to 1.
@@ -85,25 +87,8 @@ class HalfWaveLayout:
         add their Hertz shares (Eq. 9); an odd NR has its middle point on the
         crossing node 0.
         """
-        nr = self.points
-        w = strip_weights(nr)
-        if nr % 2:
-            c = (nr - 1) // 2
-            return [(0, float(w[c]))] + [(k, float(2.0 * w[c + k])) for k in range(1, c + 1)]
-        c = nr // 2
-        return [(k, float(2.0 * w[c + k - 1])) for k in range(1, c + 1)]
-
-    def reference_lengths(self, arc_length, semi_axis):
-        """ℓ⁰ of the reduced segments for rest arc length S and patch semi-axis a."""
-        nr, n_reg = self.points, self.segments_per_half_wave
-        patch = []
-        if nr > 1:
-            step = 2.0 * semi_axis / nr
-            patch = [step] * self.patch_segments
-            if nr % 2 == 0:
-                patch[0] = 0.5 * step
-        regular = (arc_length - 2.0 * (nr - 1) * semi_axis / nr) / n_reg
-        return ca.vertcat(*patch, *([regular] * self.reduced_regular))
+        weights = self.yarn_layout.weights[0]
+        return [(int(k), float(weights[k])) for k in np.flatnonzero(weights)]
 
 
 @dataclass
@@ -114,7 +99,6 @@ class HalfWave:
     angles: ca.SX
     displacements: ca.SX
     rest_lengths: ca.SX
-    lengths: ca.SX
     projected_length: ca.SX
     rise: ca.SX
     arc_length: ca.SX
@@ -122,60 +106,47 @@ class HalfWave:
     extensional_projection: ca.SX
     bending_energy: ca.SX
     extension_energy: ca.SX
-    drops: ca.SX  # z_0 - z_j at nodes j = 1..size
+    #: Σ_p w_p (z₀ − z_p): the Hertz-weighted mean depth of the patch points below the crown
+    mean_drop: ca.SX
+    #: the mean crimp curvature over the patch, κ = θ(a)/a (zero for punctual contact)
+    crimp_curvature: ca.SX
+    #: min ℓᵢ/ℓ⁰ᵢ
+    min_stretch: ca.SX
+    #: z₀ − z_j at the nodes j = 1..size: Σ_{i<j} ℓᵢ sin θᵢ (ℓᵢ = ℓ⁰ᵢ + uᵢ − uᵢ₋₁)
+    drops: ca.SX
 
 
 def half_wave(layout: HalfWaveLayout, angles, displacements, arc_length, semi_axis,
               axial_stiffness, bending_stiffness) -> HalfWave:
-    """Build the half-wave expressions (see the module docstring for the formulas)."""
-    l0 = layout.reference_lengths(arc_length, semi_axis)
-    du = displacements - ca.vertcat(0, displacements[:-1])
-    # the node before reduced segment 0 is the crown kink, from the mirror −θ₀ (same ℓ⁰),
-    # counted once; every later node twice, like every reduced segment but the middle one
-    nodes = np.full(layout.size, 2.0)
-    nodes[0] = 1.0
-    chain = chain_terms(angles, du, l0, ca.vertcat(-angles[0], angles[:-1]),
-                        ca.vertcat(l0[0], l0[:-1]), axial_stiffness, bending_stiffness,
-                        segment_counts=layout.multiplicity, node_counts=nodes)
+    """The half-wave's expressions (module docstring), by the patches' own yarn Function
+    (woven_nlp.yarn_layout.yarn_function) on the reduced half-wave's layout: its segment
+    and node counts, the crown kink mirrored.
+
+    κ = θ(a)/a: the turning angle across the patch [−a, a] is 2θ(a) (θ is odd about the
+    crossing), over its length 2a; θ(a) is interpolated linearly between the midpoints of
+    the last patch segment and the first regular segment, which bracket arc position a
+    whenever the regular segments are longer than 2a/NR."""
+    yarn = yarn_function(layout.yarn_layout, 1.0)
+    out = yarn(theta=angles, u=displacements, z=0.0, a=semi_axis, S=arc_length,
+               EA=axial_stiffness, B=bending_stiffness)
     return HalfWave(
         layout=layout,
         angles=angles,
         displacements=displacements,
-        rest_lengths=l0,
-        lengths=chain.lengths,
-        projected_length=chain.projected,
-        rise=chain.rise,
-        arc_length=chain.arc,
-        inextensible_projection=chain.inextensible,
-        extensional_projection=chain.extensional,
-        bending_energy=chain.bending,
-        extension_energy=chain.extension,
-        drops=ca.cumsum(chain.rises),
+        rest_lengths=out["rest_lengths"],
+        projected_length=out["projected"],
+        rise=out["rise"],
+        arc_length=out["arc"],
+        inextensible_projection=out["inextensible"],
+        extensional_projection=out["extensional"],
+        bending_energy=out["bending"],
+        extension_energy=out["extension"],
+        mean_drop=-out["patch_height"],  # z̄ at the crown height 0
+        crimp_curvature=out["turning"],
+        min_stretch=out["min_stretch"],
+        drops=ca.cumsum((out["rest_lengths"] + displacements
+                         - ca.vertcat(0, displacements[:-1])) * ca.sin(angles)),
     )
-
-
-def patch_mean_drop(hw: HalfWave):
-    """Σ_p w_p (z_0 − z_p): Hertz-weighted mean depth of the patch points below the crown."""
-    total = 0
-    for node, weight in hw.layout.patch_point_weights():
-        if node > 0:
-            total = total + weight * hw.drops[node - 1]
-    return total
-
-
-def crimp_curvature(hw: HalfWave, semi_axis):
-    """Mean crimp curvature over the patch, κ = θ(a)/a (distributed contact).
-
-    The turning angle across the patch [−a, a] is 2θ(a) (θ is odd about the
-    crossing), over its length 2a. θ(a) is interpolated linearly between the
-    midpoints of the last patch segment and the first regular segment, which
-    bracket arc position a whenever the regular segments are longer than 2a/NR.
-    """
-    j = hw.layout.patch_segments
-    l0, th = hw.rest_lengths, hw.angles
-    mids = ca.cumsum(l0) - 0.5 * l0
-    t = (semi_axis - mids[j - 1]) / (mids[j] - mids[j - 1])
-    return (th[j - 1] + t * (th[j] - th[j - 1])) / semi_axis
 
 
 def angle_at_arc(angles: np.ndarray, rest_lengths: np.ndarray, arc: float) -> float:

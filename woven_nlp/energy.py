@@ -49,7 +49,7 @@ import casadi as ca
 import numpy as np
 
 from . import kawabata
-from .chain import HalfWave, HalfWaveLayout, crimp_curvature, half_wave, patch_mean_drop
+from .chain import HalfWave, HalfWaveLayout, half_wave
 from .scene import Scene
 
 #: ξ ≤ 1 − ε: keeps ln(1 − ξ) ≥ ln ε finite; beyond the Kawabata force (L_c/K)·ln(1/ε)
@@ -194,7 +194,7 @@ def build_unit_cell(scene: Scene, compression_variable: str = "ratio") -> UnitCe
                                                             prm["warp.diameter_m"])
             u_comp = u_wa + u_we
 
-    gap = (0.5 * wa.rise - patch_mean_drop(wa) + 0.5 * we.rise - patch_mean_drop(we)
+    gap = (0.5 * wa.rise - wa.mean_drop + 0.5 * we.rise - we.mean_drop
            - (r_wa + r_we - compression_wa - compression_we))
     du_wa = wa.projected_length - prm["rest_projection_warp_m"]
     du_we = we.projected_length - prm["rest_projection_weft_m"]
@@ -225,8 +225,7 @@ def build_unit_cell(scene: Scene, compression_variable: str = "ratio") -> UnitCe
                                    ["x", "p", "lam_g"], ["dL_da"])
 
     if nr > 1:
-        kappa = ca.vertcat(crimp_curvature(wa, prm["semi_axis_warp_m"]),
-                           crimp_curvature(we, prm["semi_axis_weft_m"]))
+        kappa = ca.vertcat(wa.crimp_curvature, we.crimp_curvature)
     else:
         kappa = ca.SX.zeros(2)
     curvature = ca.Function("curvature", [x, p], [kappa, ca.jacobian(kappa, x),
@@ -257,8 +256,7 @@ def build_unit_cell(scene: Scene, compression_variable: str = "ratio") -> UnitCe
         "energy_compression_J": u_comp,
         "potential_J": potential,
         "gap_m": gap,
-        "min_stretch": ca.mmin(ca.vertcat(wa.lengths / wa.rest_lengths,
-                                          we.lengths / we.rest_lengths)),
+        "min_stretch": ca.fmin(wa.min_stretch, we.min_stretch),
         "max_angle_rad": ca.mmax(ca.fabs(ca.vertcat(th_wa, th_we))),
     }
     outputs = ca.Function("outputs", [x, p, lam_g], list(named.values()),

@@ -45,12 +45,17 @@ class YarnLayout:
     drops: np.ndarray           # (crossings, M): z̄_j = z_j − drops @ (ℓ sin θ)
     pieces: np.ndarray          # (pieces, M): 1 on the segments of each piece between heights
     piece_ends: tuple           # ((start crossing | -1 for an end on the mid-plane, end ...), ...)
+    #: "yarn" (a patch's whole yarn, every segment and node once) or "half-wave" (the unit
+    #: cell's reduced half-wave, woven_nlp.chain: its crown mirrored, counts m and n)
+    kind: str = "yarn"
+    segment_counts: np.ndarray | None = None  # (M,) mᵢ (segments.chain_terms); None: 1
+    node_counts: np.ndarray | None = None     # (M,) nᵢ; None: 1
 
     @property
     def key(self) -> tuple:
-        """(crossings, segments_per_half_wave, points, periodic): what determines the layout
-        (the arguments of :func:`yarn_layout`)."""
-        return self.crossings, self.segments_per_half_wave, self.points, self.periodic
+        """(crossings, segments_per_half_wave, points, periodic, kind): what determines the
+        layout (the arguments of :func:`yarn_layout`)."""
+        return self.crossings, self.segments_per_half_wave, self.points, self.periodic, self.kind
 
     @property
     def size(self) -> int:
@@ -85,8 +90,12 @@ def _patch_side(points: int) -> list[float]:
     return [1.0 / nr] + [2.0 / nr] * (nr // 2 - 1)
 
 
-def yarn_layout(crossings: int, segments: int, points: int, periodic: bool) -> YarnLayout:
-    """Layout of a periodic or finite yarn (module docstring)."""
+def yarn_layout(crossings: int, segments: int, points: int, periodic: bool,
+                kind: str = "yarn") -> YarnLayout:
+    """Layout of a periodic or finite yarn (module docstring), or with ``kind`` =
+    "half-wave" the unit cell's reduced half-wave (:func:`half_wave_layout`)."""
+    if kind == "half-wave":
+        return half_wave_layout(segments, points)
     n, nr = crossings, points
     q = (nr - 1) / nr
     side = _patch_side(nr)
@@ -168,9 +177,46 @@ def yarn_layout(crossings: int, segments: int, points: int, periodic: bool) -> Y
                       tuple((a, b) for a, b, _, _ in bounds))
 
 
+def half_wave_layout(segments: int, points: int) -> YarnLayout:
+    """The unit cell's reduced half-wave (woven_nlp.chain, docs/model.md §2) as a layout
+    of :func:`yarn_function`: from the crown (node 0, on the crossing) the patch segments
+    (``_patch_side``) and the first half of the regular ones, which share
+    S − 2(NR − 1)a/NR; each reduced segment counts twice (the middle one of an odd count
+    once), each node twice but the crown kink, between θ₀ and its mirror −θ₀, once. One
+    crossing (the crown) with the patch points' Hertz weights, mirror pairs added on one
+    reduced node; one piece."""
+    nr = points
+    side = _patch_side(nr)
+    ps, regular = len(side), (segments + 1) // 2
+    m = ps + regular
+    q = 2.0 * (nr - 1) / nr
+    s_coef = np.r_[np.zeros(ps), np.full(regular, 1.0 / segments)][:, None]
+    a_coef = np.r_[side, np.full(regular, -q / segments)][:, None]
+    counts = np.full(m, 2.0)
+    if segments % 2:
+        counts[-1] = 1.0
+    nodes = np.full(m, 2.0)
+    nodes[0] = 1.0
+    w = strip_weights(nr)
+    weights = np.zeros((1, m + 1))
+    if nr % 2:
+        c = (nr - 1) // 2
+        weights[0, 0] = w[c]
+        weights[0, 1:c + 1] = 2.0 * w[c + 1:]
+    else:
+        c = nr // 2
+        weights[0, 1:c + 1] = 2.0 * w[c:]
+    # z̄ − z_crown = −Σ_p w_p Σ_{i < node_p} ℓᵢ sin θᵢ
+    drops = np.cumsum(weights[0, ::-1])[::-1][1:][None, :]
+    after = np.arange(ps + 1)[None, :]
+    return YarnLayout(1, segments, nr, False, s_coef, a_coef, np.array([0]), weights, after,
+                      after, drops, np.ones((1, m)), ((0, -1),), "half-wave", counts, nodes)
+
+
 # --------------------------------------------------------------------------- one yarn
 YARN_OUTPUTS = ("bending", "extension", "projected", "inextensible", "extensional", "arc",
-                "closure", "patch_height", "turning", "min_stretch", "max_angle", "rest_lengths")
+                "closure", "patch_height", "turning", "min_stretch", "max_angle", "rest_lengths",
+                "rise")
 
 
 def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
@@ -185,7 +231,12 @@ def yarn_function(layout: YarnLayout, length_unit_m: float) -> ca.Function:
     so that every constraint involves only the segments of one piece.
     ``turning`` is (θ(+a) − θ(−a))/(2a) at each crossing, θ interpolated
     between the midpoints of the last patch segment and the first regular
-    one on each side (chain.crimp_curvature); zero for punctual contact.
+    one on each side; zero for punctual contact. ``rise`` is h = Σ mᵢ ℓᵢ sin θᵢ.
+
+    The unit cell's reduced half-wave (:func:`half_wave_layout`, woven_nlp.chain) is one
+    such layout: its counts mᵢ, nᵢ and the mirrored crown (θ₋ = −θ₀ before segment 0,
+    θ(−a) = −θ(a)), so that the cell and the patches build their energy by this one
+    Function.
     """
     return _yarn_function(layout.key, float(length_unit_m))
 
@@ -200,13 +251,19 @@ def _yarn_function(key: tuple, length_unit_m: float) -> ca.Function:
     l0 = layout.reference_lengths(arc, a)
     disp = length_unit_m * u
     du = disp - ca.vertcat(0, disp[:-1])
-    if layout.periodic:  # the node before segment 0 joins it to the last one
+    mirrored = layout.kind == "half-wave"
+    if mirrored:  # the crown kink between θ₀ and its mirror −θ₀ (same ℓ⁰)
+        th_prev, l0_prev = ca.vertcat(-th[0], th[:-1]), ca.vertcat(l0[0], l0[:-1])
+    elif layout.periodic:  # the node before segment 0 joins it to the last one
         th_prev, l0_prev = ca.vertcat(th[-1], th[:-1]), ca.vertcat(l0[-1], l0[:-1])
-        counts = None
     else:  # a free end before segment 0: no node
         th_prev, l0_prev = ca.vertcat(th[0], th[:-1]), ca.vertcat(l0[0], l0[:-1])
+    counts = layout.node_counts
+    if counts is None and not layout.periodic:
         counts = np.r_[0.0, np.ones(m - 1)]
-    chain = chain_terms(th, du, l0, th_prev, l0_prev, ea, bend_k, node_counts=counts)
+    chain = chain_terms(th, du, l0, th_prev, l0_prev, ea, bend_k,
+                        segment_counts=(1.0 if layout.segment_counts is None
+                                        else layout.segment_counts), node_counts=counts)
     l, rise = chain.lengths, chain.rises
     zc_m = length_unit_m * zc
     zbar = zc_m - ca.mtimes(ca.DM(layout.drops), rise)
@@ -223,10 +280,12 @@ def _yarn_function(key: tuple, length_unit_m: float) -> ca.Function:
                 mids = ca.cumsum(seg) - 0.5 * seg
                 t = (a[j] - mids[ps - 1]) / (mids[ps] - mids[ps - 1])
                 sides.append(th[int(idx[ps - 1])] + t * (th[int(idx[ps])] - th[int(idx[ps - 1])]))
+            if mirrored:  # θ is odd about the crown: θ(−a) = −θ(a)
+                sides[1] = -sides[0]
             turning[j] = (sides[0] - sides[1]) / (2.0 * a[j])
     values = [chain.bending, chain.extension, chain.projected, chain.inextensible,
               chain.extensional, chain.arc, closure, zbar, turning, ca.mmin(l / l0),
-              ca.mmax(ca.fabs(th)), l0]
+              ca.mmax(ca.fabs(th)), l0, chain.rise]
     return ca.Function("yarn", [th, u, zc, a, arc, ea, bend_k], values,
                        ["theta", "u", "z", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
 
