@@ -177,6 +177,11 @@ def hertz_coefficients(tau: float) -> tuple[float, float]:
     return _coefficients_from_axis_ratio(_axis_ratio(math.sin(0.5 * tau) ** 2))
 
 
+def elastic_constant(poisson, modulus):
+    """A body's Hertz elastic constant k = (1 − ν²)/(π E) (Eq. 4; floats or CasADi)."""
+    return (1.0 - poisson**2) / (np.pi * modulus)
+
+
 def _check_elastic(modulus: float, poisson: float) -> None:
     if not modulus > 0.0:
         raise ValueError(f"elastic modulus must be positive, got {modulus!r}")
@@ -237,7 +242,7 @@ def hertz_ellipse(
     m, n = _coefficients_from_axis_ratio(_axis_ratio(0.5 * s_minus_r / total))
     if force == 0.0:
         return HertzEllipse(0.0, 0.0, 0.0, tau)
-    k_sum = (1.0 - nu1 * nu1) / (math.pi * E1) + (1.0 - nu2 * nu2) / (math.pi * E2)
+    k_sum = elastic_constant(nu1, E1) + elastic_constant(nu2, E2)
     scale = (3.0 * math.pi * force * k_sum / (2.0 * total)) ** (1.0 / 3.0)
     a = m * scale
     b = n * scale
@@ -304,7 +309,7 @@ def hertz_jacobian(args: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n, d_wa, k_wa, d_we, k_we, e_wa, nu_wa, e_we, nu_we = args
     if n <= 0.0:
         return a, jac
-    c_wa, c_we = (1 - nu_wa**2) / (math.pi * e_wa), (1 - nu_we**2) / (math.pi * e_we)
+    c_wa, c_we = elastic_constant(nu_wa, e_wa), elastic_constant(nu_we, e_we)
     u, w = 2.0 / d_we - k_wa, 2.0 / d_wa - k_we
     total = u + w
     k_prime = min(along_warp, along_weft) / max(along_warp, along_weft)

@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled_code import compiled
-from .contact import hertz_relative_curvatures
+from .contact import elastic_constant, hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, PARAMETERS
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
@@ -157,7 +157,7 @@ class IncrementNewton:
         prm = dict(zip(PARAMETERS, ca.vertsplit(p)))
         u = ca.vertcat(2.0 / prm["weft.diameter_m"] - ca.fmax(kappa[0], 0.0),
                        2.0 / prm["warp.diameter_m"] - ca.fmax(kappa[1], 0.0))
-        k_sum = sum((1.0 - y_.poisson_ratio**2) / (np.pi * y_.transverse_modulus_Pa)
+        k_sum = sum(elastic_constant(y_.poisson_ratio, y_.transverse_modulus_Pa)
                     for y_ in (sc.warp, sc.weft))
         force = -lam * FORCE_UNIT_N
         u_hertz = ca.vertcat(*hertz_relative_curvatures(force, k_sum, a[0], a[1]))

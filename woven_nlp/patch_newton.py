@@ -62,7 +62,7 @@ import casadi as ca
 import numpy as np
 
 from .energy import XI_MARGIN
-from .increment import NEAR_LIMIT
+from .increment import NEAR_LIMIT, PREDICTOR_POINTS
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
 from .nlp import Solution
@@ -73,8 +73,6 @@ from .predictor import predicted_point
 from .sparse_order import BlockSystem, nested_dissection
 from .yarn_newton import yarn_newton_function
 
-#: States the load-path predictor extrapolates through (cubic, as the unit cell).
-PREDICTOR_POINTS = 4
 #: Solution.status of a state solved here.
 STATUS = "joint Newton"
 

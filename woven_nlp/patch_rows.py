@@ -14,7 +14,7 @@ import functools
 import casadi as ca
 import numpy as np
 
-from .contact import hertz_relative_curvatures
+from .contact import elastic_constant, hertz_relative_curvatures
 from .energy import FORCE_UNIT_N, XI_MARGIN
 from .patch import MATERIALS, PatchModel
 
@@ -121,7 +121,7 @@ def crossing_rows(comp: bool, length_unit_m: float) -> ca.Function:
     rows.append((1 - opened) * gap + opened * lam)
     # an open crossing's Hertz rows are not used: 1 N and a flat yarn stand in (no NaN)
     force = -lam * FORCE_UNIT_N + opened * (1.0 + lam * FORCE_UNIT_N)
-    k_sum = sum((1.0 - mat[f"{t}.poisson_ratio"]**2) / (np.pi * mat[f"{t}.transverse_modulus_Pa"])
+    k_sum = sum(elastic_constant(mat[f"{t}.poisson_ratio"], mat[f"{t}.transverse_modulus_Pa"])
                 for t in ("warp", "weft"))
     u_wa = 2.0 / mat["weft.diameter_m"] - ca.fmax(sg * v["kappa_warp"], 0.0)
     u_we = 2.0 / mat["warp.diameter_m"] - ca.fmax(-sg * v["kappa_weft"], 0.0)
