@@ -79,10 +79,11 @@ FROM_E = 4
 
 
 @functools.lru_cache(maxsize=16)
-def crossing_rows(comp: bool, length_unit_m: float) -> ca.Function:
+def crossing_rows(comp: bool, length_unit_m: float, jacobian: bool = True) -> ca.Function:
     """One crossing's nonlinear border rows, in SX, to be mapped over the crossings:
 
     (q, h, m) ↦ (r_c, ∂r_c/∂q, μ_c, gap_c),   q = CROSSING_INPUTS (η only if ``comp``),
+    (without ∂r_c/∂q unless ``jacobian``),
     h = [σ, open, a⁰_warp/L, a⁰_weft/L, held_warp, held_weft], m = p's MATERIALS,
 
     r_c = [∂𝓛/∂η_warp, ∂𝓛/∂η_weft (if ``comp``); gap; ln u_warp − ln h_warp,
@@ -131,9 +132,10 @@ def crossing_rows(comp: bool, length_unit_m: float) -> ca.Function:
     rows += [(1 - opened) * (ca.log(u_wa) - ca.log(h_wa)) + opened * (v["s_warp"] - a0_wa),
              (1 - opened) * (ca.log(u_we) - ca.log(h_we)) + opened * (v["s_weft"] - a0_we)]
     r = ca.vertcat(*rows)
-    return ca.Function("patch_crossing_rows", [q, h, m],
-                       [r, ca.jacobian(r, q), ca.vertcat(*mu), gap], ["q", "h", "m"],
-                       ["r", "dr_dq", "mu", "gap"])
+    names, outputs = ["r", "dr_dq", "mu", "gap"], [r, ca.jacobian(r, q), ca.vertcat(*mu), gap]
+    if not jacobian:
+        del names[1], outputs[1]
+    return ca.Function("patch_crossing_rows", [q, h, m], outputs, ["q", "h", "m"], names)
 
 
 def _placed(rows, cols, shape, values: ca.MX) -> ca.MX:
@@ -145,11 +147,13 @@ def _placed(rows, cols, shape, values: ca.MX) -> ca.MX:
     return ca.sparsity_cast(values[index.tolist()], labels.sparsity())
 
 
-def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Function:
+def border_function(model: PatchModel, comp: int, n_e: int, n_h: int,
+                    jacobians: bool = True) -> ca.Function:
     """(e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ, g): the compressions'
     stationarity, the constraints and the Hertz rows from the yarns' border outputs e;
     μ = −∂𝓛/∂ξ of the held compressions (their bound multipliers), g every crossing's
-    gap / L.
+    gap / L; without the Jacobians, (r_B, μ, g), unless ``jacobians`` (a residual's
+    check: a Function's call evaluates all its outputs).
 
     r_B = [∇_z 𝓛 of every yarn's heights (from e); ∂𝓛/∂η (η's order); gap (every
     crossing); the closures / L (every warp's pieces, then every weft's); the mean height
@@ -198,7 +202,7 @@ def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Func
                     held_all[eta_wa.tolist()].T if comp else zero,
                     held_all[(eta_wa + J).tolist()].T if comp else zero)
     mat = p[ps["materials"].start:ps["materials"].start + len(MATERIALS)]
-    rows_c = crossing_rows(bool(comp), unit)
+    rows_c = crossing_rows(bool(comp), unit, jacobians)
     cross = rows_c.map(nc, "serial")(q=q, h=hs, m=mat)
     # the rows of r_B: the crossings' rows at their places, the linear rows of e
     gap_row0 = n_h + comp
@@ -227,6 +231,11 @@ def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Func
                    e[closures.tolist()] / unit,
                    ca.sum1(e[firsts.tolist()]) / (K + J) if mean_rows else ca.MX(0, 1),
                    flat_r[where[hertz0:].tolist()])
+    mu = (_placed(np.concatenate([eta_wa, eta_wa + J]), np.zeros(2 * nc), (comp, 1),
+                  ca.vec(cross["mu"].T)) if comp else ca.MX(0, 1))
+    if not jacobians:
+        return ca.Function("patch_border_rows", [e, zb, p, held_all], [
+            r, ca.densify(mu), ca.vec(cross["gap"])])
     lin_rows = np.concatenate([np.arange(n_h), gap_row0 + nc + np.arange(closures.size),
                                np.full(firsts.size, mean_row)])
     lin_vals = np.concatenate([np.ones(n_h), np.full(closures.size, 1.0 / unit),
@@ -247,7 +256,5 @@ def border_function(model: PatchModel, comp: int, n_e: int, n_h: int) -> ca.Func
         label[of_e].tolist()])
     dr_dz = _placed(rows_all[~of_e], cols_all[~of_e], (n_r, n_border),
                     jac_values[label[~of_e].tolist()])
-    mu = (_placed(np.concatenate([eta_wa, eta_wa + J]), np.zeros(2 * nc), (comp, 1),
-                  ca.vec(cross["mu"].T)) if comp else ca.MX(0, 1))
     return ca.Function("patch_border", [e, zb, p, held_all], [
         r, dr_de, dr_dz, ca.densify(mu), ca.vec(cross["gap"])])
