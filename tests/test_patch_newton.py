@@ -77,7 +77,7 @@ def contraction_ratios(sc, seed):
     ratios = []
     for eps in (1e-3, 1e-4):
         z = root + eps * direction
-        z1 = z + np.asarray(nt._step(z, p, held)).ravel()
+        z1 = z + nt.newton_step(z, p, held)
         ratios.append(np.max(np.abs(z1 - root)) / np.max(np.abs(z - root)) ** 2)
     return ratios
 

@@ -16,6 +16,15 @@ Hertz rows do not takes the Newton step of the Hertz rows in s alone,
 Jacobian (a domain supplies it as ``hertz_step``). Any step or residual that is not
 finite (a NaN in the factorised matrix, no Hertz ellipse at z) ends the iteration
 without a root: the caller's fallback (the nested IPOPT path) solves the increment.
+
+A domain that keeps its last factorisation (woven_nlp.kept_lu) supplies a chord
+step, dz = −J(z_k)⁻¹ R(z) with the J of an earlier point z_k, possibly of the last
+increment: two triangular solves instead of a factorisation. The chord is tried
+first, from the start and after every step, and kept only if it contracts the
+residual, ‖R(z + dz)‖₁ ≤ CHORD_CONTRACTION ‖R(z)‖₁; otherwise z goes back and a
+fresh step (a new J, factorised and kept) follows. Its root is the same: the
+test is on R alone. The chord's convergence is linear, with the rate
+‖I − J(z_k)⁻¹J(z)‖, small while z stays near z_k.
 """
 
 from __future__ import annotations
@@ -23,8 +32,60 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-#: Newton steps before the increment goes to the fallback.
+#: Newton steps (not chord steps) before the increment goes to the fallback.
 MAX_STEPS = 12
+#: a chord step is kept if it shrinks ‖R‖₁ to this fraction at least (module docstring)
+CHORD_CONTRACTION = 0.3
+#: chord steps of one solve at most (then fresh steps only)
+MAX_CHORD_STEPS = 24
+#: chord steps the Anderson mixing of the chord steps remembers
+ANDERSON_DEPTH = 4
+
+
+class Anderson:
+    """Anderson mixing of the fixed-point iteration z ← z + f(z), f = −M⁻¹R(z) the chord
+    step (type II, Walker and Ni 2011): with ΔZ, ΔF the differences of the last m
+    iterates and steps,
+
+        γ = argmin ‖f − ΔF γ‖₂ = (ΔFᵀΔF)⁻¹ ΔFᵀ f,     step f − (ΔZ + ΔF) γ;
+
+    on a linear R it is GMRES on M⁻¹J. m = 0 is the plain chord step. The Gram matrix
+    ΔFᵀΔF is kept and bordered by one row per step (m dot products, not a
+    factorisation of the tall ΔF)."""
+
+    def __init__(self, depth: int):
+        self.depth = depth
+        self.clear()
+
+    def clear(self):
+        self.z = self.f = None
+        self.dz, self.df, self.gram = [], [], np.zeros((0, 0))
+
+    def step(self, z: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """The mixed step at z, f its chord step."""
+        if self.depth == 0:
+            return f
+        if self.z is not None:
+            df = f - self.f
+            if len(self.df) == self.depth:
+                del self.dz[0], self.df[0]
+                self.gram = self.gram[1:, 1:]
+            row = np.array([np.dot(d, df) for d in self.df] + [np.dot(df, df)])
+            m = row.size
+            gram = np.empty((m, m))
+            gram[:-1, :-1], gram[-1, :], gram[:, -1] = self.gram, row, row
+            self.gram = gram
+            self.dz.append(z - self.z)
+            self.df.append(df)
+        self.z, self.f = z.copy(), f.copy()
+        if not self.df:
+            return f
+        gamma = np.linalg.lstsq(self.gram, np.array([np.dot(d, f) for d in self.df]),
+                                rcond=1e-12)[0]
+        out = f.copy()
+        for g, dz, df in zip(gamma, self.dz, self.df):
+            out -= g * (dz + df)
+        return out
 
 
 def bound(function: ca.Function, inputs: list[np.ndarray]):
@@ -43,28 +104,70 @@ def bound(function: ca.Function, inputs: list[np.ndarray]):
 
 
 def newton_iterations(step, check, z: np.ndarray, tol: float, patch_tol: float,
-                      max_steps: int = MAX_STEPS, hertz_step=None) -> int | None:
-    """Iterate on ``z`` in place (module docstring): the number of steps taken, or None.
+                      max_steps: int = MAX_STEPS, hertz_step=None,
+                      chord_step=None) -> int | None:
+    """Iterate on ``z`` in place (module docstring): the number of steps kept, or None.
 
     ``step()`` returns dz at the current z (or raises RuntimeError where its matrix
     cannot be factorised); ``check()`` returns (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at the
     current z, the 1-norm being NaN if any entry is; ``hertz_step()``, if given, the
     step of the Hertz rows in the semi-axes alone (dz, zero but there), taken while the
-    KKT rows pass. At least one step is taken: a predicted start rarely passes already,
-    and a step from a root stays a root."""
+    KKT rows pass; ``chord_step()``, if given, the step with the kept factorisation, or
+    None if none is kept. With a chord step, z is checked before the first step, and
+    every step is taken at the point of the last check (a domain may read its residual
+    there). At least one step is taken: a predicted start rarely passes already, and a
+    step from a root stays a root."""
     kkt_passed = False
-    for steps in range(1, max_steps + 1):
+    before = None  # ‖R‖₁ at z, where the next step may be a chord
+    if chord_step is not None:
+        before = float(check()[2])
+        if not np.isfinite(before):
+            return None
+    fresh = chords = kept = 0
+    mixing = Anderson(ANDERSON_DEPTH)
+    while True:
+        chord = not kkt_passed and before is not None and chords < MAX_CHORD_STEPS
         try:
-            dz = hertz_step() if kkt_passed else step()
+            plain = chord_step() if chord else None
+            norms = None
+            if plain is not None:
+                chords += 1
+                norms = _chord(z, check, plain, mixing.step(z, plain), before)
+                if norms is None:
+                    mixing.clear()  # then a fresh step, a new J
+            if norms is None:
+                if fresh == max_steps:
+                    return None
+                fresh += 1
+                dz = hertz_step() if kkt_passed else step()
+                if not np.isfinite(dz.sum()):
+                    return None
+                z += dz
+                norms = check()
         except RuntimeError:
             return None
-        if not np.isfinite(dz.sum()):
-            return None
-        z += dz
-        norms = check()
+        kept += 1
         if not np.isfinite(norms[2]):
             return None
         if norms[0] <= tol and norms[1] <= patch_tol:
-            return steps
+            return kept
         kkt_passed = hertz_step is not None and norms[0] <= tol
+        before = float(norms[2]) if chord_step is not None else None
+
+
+def _chord(z, check, plain, mixed, before):
+    """z + mixed, else z + plain, whichever first shrinks ‖R‖₁ to CHORD_CONTRACTION ·
+    ``before`` (near R's rounding floor the mixing's differences are noise, the plain
+    chord step is not): its norms, z moved there; or None, z where it was, checked
+    again."""
+    at = z.copy()
+    for dz in (mixed, plain) if mixed is not plain else (plain,):
+        if not np.isfinite(dz.sum()):
+            continue
+        z += dz
+        norms = check()
+        if norms[2] <= CHORD_CONTRACTION * before:
+            return norms
+        z[:] = at
+    check()
     return None

@@ -26,7 +26,9 @@ border rows (:mod:`woven_nlp.patch_rows`) follow from those outputs. The Jacobia
 whole residual in z (exact sparsity: every yarn's banded block, bordered by the
 contact rows, couplings only between neighbours on the fabric) is gathered from
 these blocks in one nested-dissection order (:mod:`woven_nlp.patch_order`,
-:mod:`woven_nlp.sparse_order`), and each step is one sparse LU of it (CSparse).
+:mod:`woven_nlp.sparse_order`), and a fresh step is one sparse LU of it, whose
+factors are kept for the chord steps that follow, in this increment and the next
+(:mod:`woven_nlp.kept_lu`, :func:`woven_nlp.newton_steps.newton_iterations`).
 Eliminating every yarn's θ and u first would couple all crossings of a yarn, and
 the remaining border system, dense because every warp meets every weft, would
 cost the cube of the crossings; in this order the separators are lines of
@@ -63,6 +65,7 @@ import numpy as np
 
 from .energy import XI_MARGIN
 from .increment import NEAR_LIMIT, PREDICTOR_POINTS
+from .kept_lu import KeptLU
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
 from .nlp import Solution
@@ -135,7 +138,7 @@ class PatchNewton:
                 ("weft", lf, J, load[1] * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
             # the residual and its Jacobian for a step, the residual alone for the checks,
             # ∂𝓛/∂a alone for the outputs
-            kinds = (full, ("grad", "e", *blocks)), (residual, ("grad", "e")), (dlda, ("dlda",))
+            kinds = (full, ("e", *blocks)), (residual, ("grad", "e")), (dlda, ("dlda",))
             fns = yarn_newton_function(layout, unit, mean_rows, [names for _, names in kinds])
             plain = fns[0]
             d = mat[f"{tag}.diameter_m"]
@@ -165,16 +168,13 @@ class PatchNewton:
         system = BlockSystem(jac)
         #: no row but the Hertz rows depends on the semi-axes (punctual contact)
         self.late = system.labels[:nz - 2 * nc, nz - 2 * nc:].nnz() == 0
-        rhs = -ca.vertcat(stacked(full, "grad"), r_border)
         self._perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
         #: the Jacobian's blocks, z's order of them, and the symbols of every Function here
         self.system, self.order, self.symbols = system, order, (z, p, held_mx)
         #: every yarn's c = T z_B, z_B the border after the n_interior yarn unknowns
         self.to_yarns, self.n_interior = tm, n_int
-        self._step = ca.Function("patch_newton_step", [z, p, held_mx], [
-            self.solve_linear(rhs)])
-        r_border, dr_de, dr_dz, mu, gap = border(stacked(residual, "e"), zp[n_int:], p,
-                                                 held_mx)
+        rows_only = border_function(model, comp, stacked(full, "e").numel(), n_h, False)
+        r_border, mu, gap = rows_only(stacked(residual, "e"), zp[n_int:], p, held_mx)
         #: R(z, p, held) in the rows of the system (MX in ``symbols``)
         self.residual = res = ca.vertcat(stacked(residual, "grad"), r_border)
         #: the semi-axes' places in z
@@ -183,6 +183,8 @@ class PatchNewton:
         if self.late:  # the Hertz rows' Newton step in s alone (newton_steps):
             # ∂r_H/∂s = ∂r_H/∂s|_e + ∂r_H/∂e ∂e/∂c ∂c/∂s (κ at a = L s)
             hertz = np.arange(n_border - 2 * nc, n_border).tolist()
+            r_border, dr_de, dr_dz, _, _ = border(stacked(residual, "e"), zp[n_int:], p,
+                                                  held_mx)
             e_c = []
             for fam in self.families:
                 fn = yarn_newton_function(fam.layout, unit, mean_rows, ("Ec",))
@@ -194,7 +196,7 @@ class PatchNewton:
                 d_s, r_border[hertz], "csparse")])
         n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
-            ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res))])
+            ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res)), res])
         dlda = (ca.vertcat(ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))
                 if self.distributed else ca.MX.zeros(2 * nc))  # punctual: no W_patch
         zs = self.z_slices
@@ -217,12 +219,25 @@ class PatchNewton:
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
         self._calls = {name: bound(f, self._args) for name, f in (
-            ("step", self._step), ("check", self._check), ("outputs", self._out))
+            ("check", self._check), ("outputs", self._out))
             + ((("hertz_step", self._hertz_step),) if self.late else ())}
+        #: the step's LU (woven_nlp.kept_lu), kept for chord steps
+        self.lu = self._kept_lu()
+
+    def _kept_lu(self) -> KeptLU:
+        """The LU of J_z in nested-dissection order (solve_linear's blocks and orders)."""
+        system, order, nz = self.system, np.asarray(self.order), self.nz
+        n_o = nz - 2 * self.nc if self.late else nz
+        perm, rest = self._perm[self._perm < n_o], np.arange(n_o, nz)
+        blocks, rows = [system.sub(perm, perm)], [perm]
+        if self.late:
+            blocks += [system.sub(rest, rest), system.sub(rest, perm)]
+            rows.append(rest)
+        return KeptLU(blocks, self.symbols, self._args, rows, [order[r] for r in rows], nz)
 
     def solve_linear(self, rhs: ca.MX) -> ca.MX:
-        """J_z⁻¹ rhs in z's order (rhs, one column or more, in the rows of the system; the
-        Newton step, and the tangents of woven_nlp.patch_partials), by one sparse LU in
+        """J_z⁻¹ rhs in z's order, symbolic (rhs, one column or more, in the rows of the
+        system; the tangents of woven_nlp.patch_partials), by one sparse LU in
         nested-dissection order; the semi-axes last, by a second LU of their 2 × 2 blocks,
         when no other row depends on them (punctual contact: the Hertz rows follow from the
         equilibrium)."""
@@ -295,6 +310,19 @@ class PatchNewton:
         near = (1.0 - XI_MARGIN) + np.expm1(-z[self.z_slices["compression"]]) < NEAR_LIMIT
         return np.concatenate([near, np.zeros(self.nc)]).astype(float)
 
+    def _fresh_step(self, residual: np.ndarray) -> np.ndarray:
+        """−J⁻¹R at the arrays' (z, p, held), R = ``residual`` there: J factorised, kept."""
+        self.lu.factorize(self._args[2].copy())
+        return self.lu.solve(residual)
+
+    def newton_step(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
+        for arr, value in zip(self._args, (z, p, held)):
+            arr[:] = value
+        _, check_call, (_, residual) = self._calls["check"]
+        check_call()
+        return self._fresh_step(residual)
+
     def solve(self, p: np.ndarray, z0: np.ndarray, held: np.ndarray | None = None):
         """Newton from z0 at p, ``held`` compressions at their limit: (Solution, a, ∂𝓛/∂a,
         z) or None (module docstring)."""
@@ -302,12 +330,16 @@ class PatchNewton:
         z, p_in, held_in = self._args
         z[:], p_in[:] = z0, p
         held_in[:] = 0.0 if held is None else held
-        _, step_call, (dz,) = self._calls["step"]
-        _, check_call, (norms,) = self._calls["check"]
+        _, check_call, (norms, residual) = self._calls["check"]
+        lu = self.lu
+        if lu.tag is not None and not np.array_equal(lu.tag, held_in):
+            lu.clear()  # another held set: other rows
 
-        def step():
-            step_call()
-            return dz
+        def step():  # at the last check's z (newton_iterations)
+            return self._fresh_step(residual)
+
+        def chord_step():
+            return lu.solve(residual) if lu.ready else None
 
         def residual_norms():
             check_call()
@@ -321,7 +353,8 @@ class PatchNewton:
             return dz_s
 
         steps = newton_iterations(step, residual_norms, z, self.tol, self.patch_tol,
-                                  hertz_step=hertz_step if self.late else None)
+                                  hertz_step=hertz_step if self.late else None,
+                                  chord_step=chord_step)
         if steps is None:
             return None
         _, outputs_call, outputs = self._calls["outputs"]

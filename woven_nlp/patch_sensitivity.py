@@ -226,7 +226,7 @@ class PatchSensitivity:
             flags, reasons = [], []
             if held[:nt.n_comp].any():
                 flags.append(f"kawabata_limit({int(held[:nt.n_comp].sum())} compressions held)")
-            norms = np.asarray(nt._check(z, p, held)).ravel()
+            norms = np.asarray(nt._check(z, p, held)[0]).ravel()
             if not (norms[0] <= 10 * pr.settings.tol and norms[1] <= 10 * pr.settings.patch_tol):
                 reasons.append("the state is not a root of the joint Newton system (nested "
                                "path): no derivative")

@@ -16,8 +16,8 @@ Lagrangian is linear in) is a pivot only once an unknown it couples to has been
 eliminated before it (the fill of that elimination is its diagonal): a cluster
 orders its unknowns by rank, and a cluster whose first such unknown still
 precedes all its neighbours moves behind the first neighbour that is a pivot, so
-that a threshold-pivoting LU (CSparse's, tolerance 1e-8) keeps the diagonal and
-with it the order and the fill.
+that a threshold-pivoting LU (CSparse's, or SuperLU's in woven_nlp.kept_lu, tolerance
+1e-8) keeps the diagonal and with it the order and the fill.
 """
 
 from __future__ import annotations
