@@ -103,3 +103,32 @@ def test_anderson_mixing_is_gmres_on_a_linear_system():
 
     assert error_after(n) <= 1e-10
     assert error_after(0) >= 1e-5
+
+
+def test_a_weakly_contracting_chord_step_is_kept_and_a_fresh_step_follows():
+    """On a linear R = A z − b with the exact J kept, a chord step of s·(Newton's step)
+    leaves (1 − s)·R: contracting to 0.2 (s = 0.8) it goes on with chord steps (their
+    mixing ends it: M⁻¹J = s·I) and never factorises; to 0.5 (s = 0.5) it is kept and a fresh step, exact here, ends the
+    solve; to 0.9 (s = 0.1) it is taken back, and the fresh step from z₀ ends it."""
+    root = np.linalg.solve(A, B)
+
+    def run(s):
+        z = np.zeros(N)
+        kept, count = A.copy(), {"fresh": 0}
+
+        def step():
+            count["fresh"] += 1
+            return -np.linalg.solve(A, A @ z - B)
+
+        def check():
+            r = A @ z - B
+            return np.array([np.max(np.abs(r)), 0.0, np.sum(np.abs(r))])
+
+        steps = newton_iterations(step, check, z, 1e-12, 1.0,
+                                  chord_step=lambda: -s * np.linalg.solve(kept, A @ z - B))
+        np.testing.assert_allclose(z, root, rtol=0, atol=1e-11)
+        return steps, count["fresh"]
+
+    assert run(0.8)[1] == 0
+    assert run(0.5) == (2, 1)
+    assert run(0.1) == (1, 1)

@@ -20,9 +20,11 @@ without a root: the caller's fallback (the nested IPOPT path) solves the increme
 A domain that keeps its last factorisation (woven_nlp.kept_lu) supplies a chord
 step, dz = −J(z_k)⁻¹ R(z) with the J of an earlier point z_k, possibly of the last
 increment: two triangular solves instead of a factorisation. The chord is tried
-first, from the start and after every step, and kept only if it contracts the
-residual, ‖R(z + dz)‖₁ ≤ CHORD_CONTRACTION ‖R(z)‖₁; otherwise z goes back and a
-fresh step (a new J, factorised and kept) follows. Its root is the same: the
+first, from the start and after every step, and kept if it contracts the
+residual, ‖R(z + dz)‖₁ ≤ CHORD_CONTRACTION ‖R(z)‖₁; one that only reaches
+CHORD_KEPT ‖R(z)‖₁ is kept with a fresh step next (a J nearer the root than the
+one it came from); otherwise z goes back and a fresh step (a new J, factorised
+and kept) follows. Its root is the same: the
 test is on R alone. The chord's convergence is linear, with the rate
 ‖I − J(z_k)⁻¹J(z)‖, small while z stays near z_k.
 """
@@ -36,6 +38,8 @@ import numpy as np
 MAX_STEPS = 12
 #: a chord step is kept if it shrinks ‖R‖₁ to this fraction at least (module docstring)
 CHORD_CONTRACTION = 0.3
+#: ... and kept, with a fresh step next, if it shrinks ‖R‖₁ to this fraction at least
+CHORD_KEPT = 0.7
 #: chord steps of one solve at most (then fresh steps only)
 MAX_CHORD_STEPS = 24
 #: chord steps the Anderson mixing of the chord steps remembers
@@ -129,12 +133,14 @@ def newton_iterations(step, check, z: np.ndarray, tol: float, patch_tol: float,
         chord = not kkt_passed and before is not None and chords < MAX_CHORD_STEPS
         try:
             plain = chord_step() if chord else None
-            norms = None
+            norms, contracted, found = None, False, None
             if plain is not None:
                 chords += 1
-                norms = _chord(z, check, plain, mixing.step(z, plain), before)
-                if norms is None:
+                found = _chord(z, check, plain, mixing.step(z, plain), before)
+                if found is None:
                     mixing.clear()  # then a fresh step, a new J
+                else:
+                    norms, contracted = found
             if norms is None:
                 if fresh == max_steps:
                     return None
@@ -152,22 +158,33 @@ def newton_iterations(step, check, z: np.ndarray, tol: float, patch_tol: float,
         if norms[0] <= tol and norms[1] <= patch_tol:
             return kept
         kkt_passed = hertz_step is not None and norms[0] <= tol
-        before = float(norms[2]) if chord_step is not None else None
+        # a chord step next, unless the last one barely contracted
+        weak = plain is not None and found is not None and not contracted
+        before = float(norms[2]) if chord_step is not None and not weak else None
+        if weak:
+            mixing.clear()
 
 
 def _chord(z, check, plain, mixed, before):
-    """z + mixed, else z + plain, whichever first shrinks ‖R‖₁ to CHORD_CONTRACTION ·
-    ``before`` (near R's rounding floor the mixing's differences are noise, the plain
-    chord step is not): its norms, z moved there; or None, z where it was, checked
-    again."""
+    """Try z + mixed, then z + plain (near R's rounding floor the mixing's differences are
+    noise, the plain chord step is not): (norms, contracted) of the first that shrinks
+    ‖R‖₁ to CHORD_CONTRACTION · ``before``, else of the better one if it shrinks ‖R‖₁
+    to CHORD_KEPT · ``before`` (kept, a fresh step next), z moved there; or None, z where
+    it was, checked again."""
     at = z.copy()
+    best, best_norm = None, CHORD_KEPT * before
     for dz in (mixed, plain) if mixed is not plain else (plain,):
         if not np.isfinite(dz.sum()):
             continue
         z += dz
         norms = check()
         if norms[2] <= CHORD_CONTRACTION * before:
-            return norms
+            return norms, True
+        if norms[2] <= best_norm:
+            best, best_norm = dz, norms[2]
         z[:] = at
-    check()
-    return None
+    if best is None:
+        check()
+        return None
+    z += best
+    return check(), False
