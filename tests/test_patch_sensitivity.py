@@ -138,7 +138,7 @@ def test_yarn_partials_agree_with_forward_mode_through_the_whole_patch(kind):
     partials = PatchPartials(nt)
     pairs = [(partials.residual_along_p(ca.DM(v)), ca.jtimes(res, p, ca.DM(v))),
              (partials.dlda_along(ca.DM(dz), ca.DM(v)),
-              ca.jtimes(nt._out(z, p, held)[3], ca.vertcat(z, p), ca.DM(np.vstack([dz, v]))))]
+              ca.jtimes(nt.dlda(z, p, held), ca.vertcat(z, p), ca.DM(np.vstack([dz, v]))))]
     # the state's active set, and every other compression held and crossing open (rows of
     # the system that the sweep's state does not use, the same functions of (z, p) all the same)
     every_other = np.arange(hv.size) % 2.0

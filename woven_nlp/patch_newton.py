@@ -195,31 +195,21 @@ class PatchNewton:
             self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx], [-ca.solve(
                 d_s, r_border[hertz], "csparse")])
         n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
+        # the residual's norms, R, and the multipliers μ of the held compressions and the
+        # gaps (the acceptance's limits, solve), all from one evaluation of R
         self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
-            ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res)), res])
-        dlda = (ca.vertcat(ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))
-                if self.distributed else ca.MX.zeros(2 * nc))  # punctual: no W_patch
-        zs = self.z_slices
-        y, lam, a = z[zs["primal"]], z[zs["multipliers"]], unit * z[zs["semi_axes"]]
-        eta, n_yarn = z[zs["compression"]], self.comp_start  # x's unknowns before ξ
-        xi = -ca.expm1(-eta) if comp else ca.MX(0, 1)
-        hold, opened = held_mx[:comp], held_mx[comp:]
-        # a closed contact pushes (λ < 0: N > 0), an open one has a gap
-        limits = [ca.mmax((1 - opened) * lam[gs["gap"]] - opened * gap), ca.mmax(-a)]
-        if comp:  # a free ξ < 1 − ε ⇔ η < −ln ε; a held one's multiplier pushes
-            limits.append(ca.mmax((1 - hold) * (eta + np.log(XI_MARGIN))
-                                  + hold * (MULTIPLIER_ACTIVE_TOL - mu)))
-        x = ca.vertcat(y[:n_yarn], xi)
-        lam_x = ca.vertcat(ca.MX.zeros(n_yarn), mu)
-        self._out = ca.Function("patch_newton_outputs", [z, p, held_mx], [
-            x, lam, a, dlda, ca.mmax(ca.vertcat(*limits)), lam_x])
+            ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res)), res, mu, gap])
+        #: ∂𝓛/∂a·(1 N·L) of every crossing (W_patch; punctual: none)
+        self.dlda = (ca.Function("patch_newton_dlda", [z, p, held_mx], [ca.vertcat(
+            ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))])
+            if self.distributed else None)
         self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
         # the step, the check and the outputs called on fixed arrays (newton_steps.bound):
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
         self._calls = {name: bound(f, self._args) for name, f in (
-            ("check", self._check), ("outputs", self._out))
+            ("check", self._check),) + ((("dlda", self.dlda),) if self.distributed else ())
             + ((("hertz_step", self._hertz_step),) if self.late else ())}
         #: the step's LU (woven_nlp.kept_lu), kept for chord steps
         self.lu = self._kept_lu()
@@ -310,6 +300,25 @@ class PatchNewton:
         near = (1.0 - XI_MARGIN) + np.expm1(-z[self.z_slices["compression"]]) < NEAR_LIMIT
         return np.concatenate([near, np.zeros(self.nc)]).astype(float)
 
+    def _root(self, z, held, mu, gap):
+        """(x, λ, a, λ_x, limit) of a root z: the NLP's point, and the largest of the
+        acceptance's limits (module docstring; every one negative where it holds):
+        λ_gap of a closed crossing (it pushes: λ < 0), −gap of an open one, −a, and
+        η + ln ε of a free compression (ξ < 1 − ε), MULTIPLIER_ACTIVE_TOL − μ of a held one
+        (its multiplier pushes); μ and the gaps of the last check at z."""
+        zs, comp, n_yarn = self.z_slices, self.n_comp, self.comp_start
+        eta, lam = z[zs["compression"]], z[zs["multipliers"]].copy()
+        a = self.model.length_unit_m * z[zs["semi_axes"]]
+        hold, opened = held[:comp], held[comp:]
+        limits = [np.max((1 - opened) * lam[self.model.g_slices["gap"]] - opened * gap),
+                  np.max(-a)]
+        if comp:
+            limits.append(np.max((1 - hold) * (eta + np.log(XI_MARGIN))
+                                 + hold * (MULTIPLIER_ACTIVE_TOL - mu)))
+        x = np.concatenate([z[zs["primal"]][:n_yarn], -np.expm1(-eta)])
+        lam_x = np.concatenate([np.zeros(n_yarn), mu])
+        return x, lam, a, lam_x, max(limits)
+
     def _fresh_step(self, residual: np.ndarray) -> np.ndarray:
         """−J⁻¹R at the arrays' (z, p, held), R = ``residual`` there: J factorised, kept."""
         self.lu.factorize(self._args[2].copy())
@@ -319,7 +328,7 @@ class PatchNewton:
         """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
         for arr, value in zip(self._args, (z, p, held)):
             arr[:] = value
-        _, check_call, (_, residual) = self._calls["check"]
+        _, check_call, (_, residual, _, _) = self._calls["check"]
         check_call()
         return self._fresh_step(residual)
 
@@ -330,7 +339,7 @@ class PatchNewton:
         z, p_in, held_in = self._args
         z[:], p_in[:] = z0, p
         held_in[:] = 0.0 if held is None else held
-        _, check_call, (norms, residual) = self._calls["check"]
+        _, check_call, (norms, residual, mu, gap) = self._calls["check"]
         lu = self.lu
         if lu.tag is not None and not np.array_equal(lu.tag, held_in):
             lu.clear()  # another held set: other rows
@@ -357,11 +366,14 @@ class PatchNewton:
                                   chord_step=chord_step)
         if steps is None:
             return None
-        _, outputs_call, outputs = self._calls["outputs"]
-        outputs_call()
-        x, lam_g, a, dlda, limit, lam_x = (v.copy() for v in outputs)
-        if not (limit[0] < 0.0 and np.isfinite(x.sum() + lam_g.sum() + a.sum())):
+        x, lam_g, a, lam_x, limit = self._root(z, held_in, mu, gap)
+        if not (limit < 0.0 and np.isfinite(x.sum() + lam_g.sum() + a.sum())):
             return None
+        dlda = np.zeros(2 * self.nc)
+        if self.distributed:
+            _, dlda_call, (values,) = self._calls["dlda"]
+            dlda_call()
+            dlda = values.copy()
         sol = Solution(x=x, lam_x=lam_x, lam_g=lam_g, objective=float("nan"),
                        success=True, status=STATUS, iterations=steps,
                        seconds=time.perf_counter() - t0)

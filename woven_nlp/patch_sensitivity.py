@@ -127,7 +127,8 @@ class PatchSensitivity:
             col[f"takeup_{fam}"] = mean(1.0 - proj / rest)
             col[f"crimp_arc_{fam}"] = mean(o[f"arc_{fam}_m"] / proj - 1.0)
         # ∂𝓛/∂a as the sweep took it for W_patch (the joint Newton's, per yarn; 0 punctual)
-        dlda = [nt._out(z, p, ca.DM.zeros(nt.n_held))[3]] if dlda else []
+        dlda = [nt.dlda(z, p, ca.DM.zeros(nt.n_held)) if nt.distributed
+                else ca.DM.zeros(2 * nt.nc)] if dlda else []
         return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], *dlda,
                           a, o["projected_warp_m"], o["projected_weft_m"])
 
