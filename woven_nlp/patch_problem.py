@@ -34,6 +34,7 @@ import numpy as np
 
 from . import nested_path
 from .kkt import KKT
+from .newton_steps import bound
 from .nlp import Solution, Solver
 from .patch import PatchModel, build_patch
 from .patch_nested import PatchNestedPath
@@ -63,6 +64,7 @@ class PatchProblem(PatchNestedPath):
         self.newton = PatchNewton(self.model, tol, patch_tol) if newton else None
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
+        self._outputs = None  # the outputs Function on fixed arrays (evaluate)
         self.cell = cell
         j, k = self.model.shape
         self.factors_warp = np.asarray(scene.load.warp_factors or [1.0] * k, float)
@@ -102,8 +104,20 @@ class PatchProblem(PatchNestedPath):
         return self.model.parameter_vector(load_warp, load_weft, a, s, x0)
 
     def evaluate(self, sol: Solution, p) -> dict:
-        out = self.model.outputs(x=sol.x, p=p, lam_g=sol.lam_g)
-        return {k: (float(v) if v.numel() == 1 else np.asarray(v).ravel()) for k, v in out.items()}
+        """The patch's outputs at (x, p, λ), evaluated in place (newton_steps.bound: on a
+        large patch the conversion of its vectors to DM and back costs more than the
+        evaluation)."""
+        if self._outputs is None:
+            f = self.model.outputs
+            if not all(f.sparsity_out(i).is_dense() for i in range(f.n_out())):
+                raise ValueError("the patch's outputs must be dense")
+            args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+            self._outputs = (args, *bound(f, args), f.name_out())
+        args, _, call, outputs, names = self._outputs
+        for arr, value in zip(args, (sol.x, p, sol.lam_g)):
+            arr[:] = np.ravel(value)
+        call()
+        return {k: (float(v[0]) if v.size == 1 else v.copy()) for k, v in zip(names, outputs)}
 
     # ----------------------------------------------------------------- solves
     def solve_increment(self, load_warp, load_weft, history):
