@@ -74,10 +74,13 @@ class YarnLayout:
     def reference_lengths(self, arc_length, semi_axes):
         """ℓ⁰ = s_coef @ S + a_coef @ a (CasADi) for the rest arcs S (one per piece, or one
         for every piece) and the semi-axes."""
-        if arc_length.numel() == 1:
-            return (ca.DM(self.s_coef.sum(axis=1)) * arc_length
-                    + ca.mtimes(ca.DM(self.a_coef), semi_axes))
-        return ca.mtimes(ca.DM(self.s_coef), arc_length) + ca.mtimes(ca.DM(self.a_coef), semi_axes)
+        s_coef = self.s_coef.sum(axis=1, keepdims=True) if arc_length.numel() == 1 else self.s_coef
+        # each distinct row once, the segments indexing it: the segments of equal rest
+        # length share one expression (and so do the expressions built on them)
+        rows, inverse = np.unique(np.hstack([s_coef, self.a_coef]), axis=0, return_inverse=True)
+        s_u, a_u = rows[:, :s_coef.shape[1]], rows[:, s_coef.shape[1]:]
+        distinct = ca.mtimes(ca.DM(s_u), arc_length) + ca.mtimes(ca.DM(a_u), semi_axes)
+        return distinct[np.ravel(inverse).tolist(), 0]
 
 
 def _patch_side(points: int) -> list[float]:
