@@ -46,16 +46,19 @@ def chain_terms(theta, stretch, rest_lengths, theta_before, rest_before, axial_s
     def counted(counts, terms):
         return terms if counts is None else ca.DM(counts) * terms
 
+    def shared(coefficients):  # segments of equal ℓ⁰ share one expression (SX)
+        return ca.cse(coefficients) if isinstance(coefficients, ca.SX) else coefficients
+
     lengths = rest_lengths + stretch
     c, s = ca.cos(theta), ca.sin(theta)
     rises = lengths * s
     # ½ B/ℓ̄ Δθ² = B/(ℓ⁰ + ℓ⁰₋) Δθ²
-    bending = ca.sum1(counted(node_counts, bending_stiffness / (rest_lengths + rest_before)
+    bending = ca.sum1(counted(node_counts, shared(bending_stiffness / (rest_lengths + rest_before))
                               * (theta - theta_before) ** 2))
     return ChainTerms(
         lengths=lengths, rises=rises, rise=ca.sum1(counted(segment_counts, rises)),
         bending=bending,
-        extension=ca.sum1(counted(segment_counts, 0.5 * axial_stiffness / rest_lengths
+        extension=ca.sum1(counted(segment_counts, shared(0.5 * axial_stiffness / rest_lengths)
                                   * stretch**2)),
         projected=ca.sum1(counted(segment_counts, lengths * c)),
         inextensible=ca.sum1(counted(segment_counts, rest_lengths * c)),
