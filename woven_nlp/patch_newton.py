@@ -350,8 +350,17 @@ class PatchNewton:
         def chord_step():
             return lu.solve(residual) if lu.ready else None
 
-        def residual_norms():
+        checked = []  # the last two points checked and their buffers' values
+
+        def residual_norms():  # (a chord step taken back returns to a checked point)
+            buffers = (norms, residual, mu, gap)
+            for at, values in checked:
+                if np.array_equal(at, z):
+                    for buffer, value in zip(buffers, values):
+                        buffer[:] = value
+                    return norms
             check_call()
+            checked[:] = checked[-1:] + [(z.copy(), [b.copy() for b in buffers])]
             return norms
 
         def hertz_step():  # (punctual contact: the semi-axes after the equilibrium)
