@@ -91,9 +91,9 @@ class KeptLU:
 
     def solve(self, residual: np.ndarray) -> np.ndarray:
         """dz = −J⁻¹ residual with the kept factors, in z's order (residual[rows] are
-        the blocks' right-hand sides)."""
+        the blocks' right-hand sides; one column, or a matrix of them)."""
         lus, coupling = self._factors
-        dz = np.zeros(self.size)
+        dz = np.zeros((self.size,) + residual.shape[1:])
         front = -lus[0].solve(residual[self.rows[0]])
         dz[self.places[0]] = front
         if coupling is not None:

@@ -215,44 +215,21 @@ class PatchNewton:
         self.lu = self._kept_lu()
 
     def _kept_lu(self) -> KeptLU:
-        """The LU of J_z in nested-dissection order (solve_linear's blocks and orders)."""
+        """The LU of J_z in nested-dissection order, of the whole system, or with the
+        semi-axes last, by a second LU of their 2 × 2 blocks, when no other row depends
+        on them (punctual contact: the Hertz rows follow from the equilibrium)."""
         system, order, nz = self.system, np.asarray(self.order), self.nz
         n_o = nz - 2 * self.nc if self.late else nz
+        # the order of the whole system, the semi-axes left out: their couplings keep the
+        # crossings in the separators, where the heights' pivots are large enough for the
+        # LU's threshold (in the order of the rest alone they are not); the LU keeps the
+        # order (the order puts a pivot before every zero diagonal, woven_nlp.sparse_order)
         perm, rest = self._perm[self._perm < n_o], np.arange(n_o, nz)
         blocks, rows = [system.sub(perm, perm)], [perm]
         if self.late:
             blocks += [system.sub(rest, rest), system.sub(rest, perm)]
             rows.append(rest)
         return KeptLU(blocks, self.symbols, self._args, rows, [order[r] for r in rows], nz)
-
-    def solve_linear(self, rhs: ca.MX) -> ca.MX:
-        """J_z⁻¹ rhs in z's order, symbolic (rhs, one column or more, in the rows of the
-        system; the tangents of woven_nlp.patch_partials), by one sparse LU in
-        nested-dissection order; the semi-axes last, by a second LU of their 2 × 2 blocks,
-        when no other row depends on them (punctual contact: the Hertz rows follow from the
-        equilibrium)."""
-        system, order = self.system, self.order
-        nz, n_s = self.nz, 2 * self.nc
-        late = self.late
-        n_o = nz - n_s if late else nz
-        # the order of the whole system, the semi-axes left out: their couplings keep the
-        # crossings in the separators, where the heights' pivots are large enough for
-        # CSparse's threshold (in the order of the rest alone they are not)
-        perm = self._perm[self._perm < n_o]
-        # CSparse's LU keeps the order (no reordering of its own; the order puts a pivot
-        # before every zero diagonal, woven_nlp.sparse_order); a singular matrix raises,
-        # which sends the increment to the fallback
-        rows = perm.tolist()
-        step = [ca.solve(system.sub(perm, perm), rhs[rows, :], "csparse")]
-        rest = np.arange(n_o, nz)
-        if late:
-            front = ca.MX.zeros(n_o, rhs.shape[1])
-            front[rows, :] = step[0]
-            step.append(ca.solve(system.sub(rest, rest), rhs[n_o:, :]
-                                 - ca.mtimes(system.sub(rest, range(n_o)), front), "csparse"))
-        back = np.empty(nz, dtype=np.int64)
-        back[np.asarray(order)[np.concatenate([perm, rest])]] = np.arange(nz)
-        return ca.vertcat(*step)[back.tolist(), :]
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:
@@ -324,13 +301,29 @@ class PatchNewton:
         self.lu.factorize(self._args[2].copy())
         return self.lu.solve(residual)
 
-    def newton_step(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
-        """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
+    def factorized(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> KeptLU:
+        """The LU of J_z at (z, p, held), factorised afresh (and kept): its ``solve(r)``
+        is −J_z⁻¹ r (r of one column or more, in the rows of the system; the tangents of
+        woven_nlp.patch_sensitivity)."""
         for arr, value in zip(self._args, (z, p, held)):
             arr[:] = value
+        self.lu.factorize(self._args[2].copy())
+        return self.lu
+
+    def residual_norms(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """(‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at (z, p, held) (newton_steps.newton_iterations)."""
+        for arr, value in zip(self._args, (z, p, held)):
+            arr[:] = value
+        _, check_call, (norms, _, _, _) = self._calls["check"]
+        check_call()
+        return norms.copy()
+
+    def newton_step(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
+        lu = self.factorized(z, p, held)
         _, check_call, (_, residual, _, _) = self._calls["check"]
         check_call()
-        return self._fresh_step(residual)
+        return lu.solve(residual)
 
     def solve(self, p: np.ndarray, z0: np.ndarray, held: np.ndarray | None = None):
         """Newton from z0 at p, ``held`` compressions at their limit: (Solution, a, ∂𝓛/∂a,

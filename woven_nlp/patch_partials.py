@@ -11,10 +11,11 @@ bending stiffness, its load). Along directions V of p (n_p × n),
     R_p V = [G_q,y (q_y,p V);  (∂r_B/∂e) (E_q,y (q_y,p V)) + (∂r_B/∂p) V],
 
 with G_q = ∂∇_b𝓛_y/∂q and E_q = ∂e_y/∂q, Jacobians of n_q = pieces + 3 columns,
-built in SX per yarn layout and mapped over the family (:meth:`PatchPartials.tangent`);
-nothing of the patch is differentiated as a whole, and the cost of the Jacobians
-does not grow with n. The tangent dz = −J_z⁻¹ R_p V is then the Newton step's own
-sparse LU of J_z (:meth:`woven_nlp.patch_newton.PatchNewton.solve_linear`).
+built in SX per yarn layout and mapped over the family
+(:meth:`PatchPartials.residual_along`); nothing of the patch is differentiated as a
+whole, and the cost of the Jacobians does not grow with n. The tangent
+dz = −J_z⁻¹ R_p V is then solved with the Newton step's own sparse LU of J_z
+(:meth:`woven_nlp.patch_newton.PatchNewton.factorized`).
 
 Likewise ∂𝓛/∂a of every crossing (the yarns' ``dlda``, W_patch of the sweep) moves
 along (dz, dp) as D_b,y db_y + D_c,y dc_y + D_q,y dq_y
@@ -171,11 +172,12 @@ class PatchPartials:
                                     self.held)
         return ca.vertcat(*dg, ca.mtimes(dr_de, ca.vertcat(*de)) + ca.mtimes(dr_dp, v))
 
-    def tangent(self, n: int) -> ca.Function:
-        """(z, p, held, V) ↦ −J_z⁻¹ R_p V, V of n columns (module docstring)."""
+    def residual_along(self, n: int) -> ca.Function:
+        """(z, p, held, V) ↦ R_p V, V of n columns, in the rows of the system (module
+        docstring)."""
         v = ca.MX.sym("V", self.p.numel(), n)
-        dz = self.newton.solve_linear(-self.residual_along_p(v))
-        return ca.Function("patch_tangent", [self.z, self.p, self.held, v], [ca.densify(dz)])
+        return ca.Function("patch_residual_along_p", [self.z, self.p, self.held, v],
+                           [ca.densify(self.residual_along_p(v))])
 
     def dlda_along(self, dz: ca.MX, dp: ca.MX) -> ca.MX:
         """d(∂𝓛/∂a)(z, p) along (dz, dp), in the rows of the sweep's ∂𝓛/∂a (every crossing

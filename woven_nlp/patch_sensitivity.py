@@ -80,8 +80,8 @@ class PatchSensitivity:
         # ∂𝓛/∂p (J per unit of p), for the envelope theorem dV*/dθ = ∂𝓛/∂p · dp/dθ
         x, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("lam", m.lbg.size)
         f, g = m.core(x, p)
-        self._lag = ca.Function("patch_lagrangian_dp", [x, p, lam], [ca.gradient(
-            (f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p)])
+        self._lag = Evaluator(ca.Function("patch_lagrangian_dp", [x, p, lam], [ca.densify(
+            ca.gradient((f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p))]))
 
     # ----------------------------------------------------------------- symbolic
     def _outputs(self, z, p, dlda=True, yarns=None):
@@ -161,12 +161,13 @@ class PatchSensitivity:
         return np.hstack([directions, np.zeros((directions.shape[0], width - n))])
 
     def _tangent(self, z, p, held, directions) -> np.ndarray:
-        """dz along the columns of ``directions`` (n_p × n): −J_z⁻¹ R_p·directions, by the
-        Newton step's own sparse LU (woven_nlp.patch_partials), n_θ + 2 at a time."""
+        """dz along the columns of ``directions`` (n_p × n): −J_z⁻¹ R_p·directions, with the
+        Newton step's own sparse LU of J_z factorised at the state (woven_nlp.patch_partials),
+        n_θ + 2 at a time."""
         if self.width not in self._tangents:
-            self._tangents[self.width] = Evaluator(self.partials.tangent(self.width))
-        fn = self._tangents[self.width]
-        return fn(z, p, held, self._padded(directions, self.width))[0][:, :directions.shape[1]]
+            self._tangents[self.width] = Evaluator(self.partials.residual_along(self.width))
+        along = self._tangents[self.width](z, p, held, self._padded(directions, self.width))[0]
+        return self.newton.factorized(z, p, held).solve(along)[:, :directions.shape[1]]
 
     def _rows_along(self, z, p, dz, dp) -> np.ndarray:
         """y_z dz + y_p dp: the forward derivative of the outputs y(z, p), n_θ directions at
@@ -227,7 +228,7 @@ class PatchSensitivity:
             flags, reasons = [], []
             if held[:nt.n_comp].any():
                 flags.append(f"kawabata_limit({int(held[:nt.n_comp].sum())} compressions held)")
-            norms = np.asarray(nt._check(z, p, held)[0]).ravel()
+            norms = nt.residual_norms(z, p, held)
             if not (norms[0] <= 10 * pr.settings.tol and norms[1] <= 10 * pr.settings.patch_tol):
                 reasons.append("the state is not a root of the joint Newton system (nested "
                                "path): no derivative")
@@ -268,7 +269,7 @@ class PatchSensitivity:
         """∂𝓛/∂p (J per unit of p) at the state, its semi-axes in p."""
         pa = np.array(p)
         pa[self.model.p_slices["semi_axes"]] = st.semi_axes
-        return np.asarray(self._lag(st.solution.x, pa, st.solution.lam_g)).ravel()
+        return self._lag(st.solution.x, pa, st.solution.lam_g)[0].ravel()
 
 
 def patch_columns(problem, result, keys, outputs) -> dict:
