@@ -148,9 +148,9 @@ def test_hertz_rows_follow_their_formula(kind, points):
 
 @pytest.mark.parametrize("kind, points", [("periodic-patch", 3), ("finite-patch", 1)])
 def test_compression_rows_follow_their_formula(kind, points):
-    """∂𝓛/∂η = e^(−η) [(L_c/K) C η/(1 N·L) + λ_gap C/L] of a free compression (its own
-    yarn's C and K, the other's diameter L_c), η + ln ε of a held one, whose multiplier
-    is μ = −∂𝓛/∂ξ."""
+    """∂𝓛/∂ξ = (L_c/K) C η/(1 N·L) + λ_gap C/L of a free compression (its own yarn's C and
+    K, the other's diameter L_c; the NLP's own row, not e^(−η) times it), η + ln ε of a
+    held one, whose multiplier is μ = −∂𝓛/∂ξ."""
     problem, border, (e, zb, p, held), s = border_case(kind, points)
     model = problem.model
     J, K, nc, comp, n_h = s["J"], s["K"], s["nc"], s["comp"], s["n_h"]
@@ -166,7 +166,7 @@ def test_compression_rows_follow_their_formula(kind, points):
         dl_dxi = (mat[f"{other}.diameter_m"] / mat[f"{own}.kawabata_K_m_per_N"] * c
                   * eta[:, f, :] / (FORCE_UNIT_N * unit) + lam * c / unit)
         expect = np.where(hold[:, f, :] > 0, eta[:, f, :] + np.log(XI_MARGIN),
-                          dl_dxi * np.exp(-eta[:, f, :]))
+                          dl_dxi)
         np.testing.assert_allclose(rows.reshape(K, 2, J)[:, f, :], expect, rtol=1e-12)
         np.testing.assert_allclose(mu.reshape(K, 2, J)[:, f, :],
                                    np.where(hold[:, f, :] > 0, -dl_dxi, 0.0), rtol=1e-12)

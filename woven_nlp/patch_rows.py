@@ -86,15 +86,19 @@ def crossing_rows(comp: bool, length_unit_m: float, jacobian: bool = True) -> ca
     (without ∂r_c/∂q unless ``jacobian``),
     h = [σ, open, a⁰_warp/L, a⁰_weft/L, held_warp, held_weft], m = p's MATERIALS,
 
-    r_c = [∂𝓛/∂η_warp, ∂𝓛/∂η_weft (if ``comp``); gap; ln u_warp − ln h_warp,
+    r_c = [∂𝓛/∂ξ_warp, ∂𝓛/∂ξ_weft (if ``comp``); gap; ln u_warp − ln h_warp,
     ln u_weft − ln h_weft] (σ = +1 where the warp is on top; :func:`border_function`):
 
         gap = σ (z̄_warp − z̄_weft) − (r_warp + r_weft − C_warp ξ_warp − C_weft ξ_weft),
-        ∂𝓛/∂ξ = (L_c/K) C η/(1 N·L) + λ_gap C/L,   ∂𝓛/∂η = ∂𝓛/∂ξ · e^(−η),
+        ∂𝓛/∂ξ = (L_c/K) C η/(1 N·L) + λ_gap C/L,   ξ = 1 − e^(−η),
         u_warp = 2/D_weft − max(σ κ_warp, 0),   h = N Σk R_D (contact.hertz_relative_curvatures),
 
     a held compression's row pinning η at −ln ε and its multiplier μ = −∂𝓛/∂ξ; an open
-    crossing's gap row its multiplier's (λ = 0) and its Hertz rows its semi-axes at a⁰."""
+    crossing's gap row its multiplier's (λ = 0) and its Hertz rows its semi-axes at a⁰.
+
+    The compression's row is the NLP's own ∂𝓛/∂ξ, as the unit cell's (woven_nlp.increment),
+    not ∂𝓛/∂η = e^(−η) ∂𝓛/∂ξ: that row would pass the KKT test at any force once e^(−η)
+    is small, a spurious root as ξ → 1 that the iteration can reach."""
     unit = float(length_unit_m)
     scale = FORCE_UNIT_N * unit
     names = CROSSING_INPUTS if comp else CROSSING_INPUTS[:-2]
@@ -114,7 +118,7 @@ def crossing_rows(comp: bool, length_unit_m: float, jacobian: bool = True) -> ca
             # U_c' = −(L_c/K) C ln(1 − ξ) = (L_c/K) C η (Eq. C.5; η exactly, where 1 − ξ
             # would round to 0)
             dl_dxi = (mat[d_other] / mat[k_own]) * c * eta / scale + lam * c / unit
-            rows.append((1 - held) * dl_dxi * ca.exp(-eta) + held * (eta + np.log(XI_MARGIN)))
+            rows.append((1 - held) * dl_dxi + held * (eta + np.log(XI_MARGIN)))
             mu.append(held * -dl_dxi)
         d_wa, d_we = c_wa * -ca.expm1(-v["eta_warp"]), c_we * -ca.expm1(-v["eta_weft"])
     r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
@@ -155,7 +159,7 @@ def border_function(model: PatchModel, comp: int, n_e: int, n_h: int,
     gap / L; without the Jacobians, (r_B, μ, g), unless ``jacobians`` (a residual's
     check: a Function's call evaluates all its outputs).
 
-    r_B = [∇_z 𝓛 of every yarn's heights (from e); ∂𝓛/∂η (η's order); gap (every
+    r_B = [∇_z 𝓛 of every yarn's heights (from e); ∂𝓛/∂ξ (η's order); gap (every
     crossing); the closures / L (every warp's pieces, then every weft's); the mean height
     (periodic patch); Hertz (every crossing's warp row, then every weft row)]. The rows
     linear in e (the heights' gradients, closures and mean height) are one constant
