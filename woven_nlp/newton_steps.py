@@ -24,9 +24,11 @@ first, from the start and after every step, and kept if it contracts the
 residual, ‖R(z + dz)‖₁ ≤ CHORD_CONTRACTION ‖R(z)‖₁; one that only reaches
 CHORD_KEPT ‖R(z)‖₁ is kept with a fresh step next (a J nearer the root than the
 one it came from); otherwise z goes back and a fresh step (a new J, factorised
-and kept) follows. Its root is the same: the
-test is on R alone. The chord's convergence is linear, with the rate
-‖I − J(z_k)⁻¹J(z)‖, small while z stays near z_k.
+and kept) follows. Its root is the same: the test is on R alone. The chord's
+convergence is linear, with the rate ‖I − J(z_k)⁻¹J(z)‖, small while z stays near
+z_k; each chord step is first mixed with the ones before it since the last fresh
+step (:class:`Anderson`), and the plain chord step is tried where the mixed one
+does not contract.
 """
 
 from __future__ import annotations

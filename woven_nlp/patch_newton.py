@@ -205,7 +205,7 @@ class PatchNewton:
             if self.distributed else None)
         self.border_nonzeros = int(system.pattern.nnz())
         self.border_size = n_border
-        # the step, the check and the outputs called on fixed arrays (newton_steps.bound):
+        # the check, ∂𝓛/∂a and the Hertz step called on fixed arrays (newton_steps.bound):
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
         self._calls = {name: bound(f, self._args) for name, f in (
