@@ -42,11 +42,13 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
         return WeavePatchProblem(scene, kind, settings=settings, reason=reason, newton=newton,
                                  repeat=one_repeat(scene), **solver_options)
     if kind != "unit-cell":
-        # the patch starts from the unit cell of the same scene under uniform load
+        # the patch starts from the unit cell of the same scene under uniform load; it
+        # needs the cell's rest state alone, which IPOPT solves in less time than the
+        # cell's Newton functions take to build
         uniform = dataclasses.replace(
             scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
             domain=Domain("unit-cell"))
-        cell = build_problem(uniform, settings=settings, **solver_options)
+        cell = build_problem(uniform, settings=settings, newton=False, **solver_options)
         return PatchProblem(scene, kind, cell, settings=settings, reason=reason,
                             newton=newton, **solver_options)
     t0 = time.perf_counter()
