@@ -51,8 +51,11 @@ def test_block_lower_triangular_solve_matches_a_dense_solve():
     expected = np.zeros(N)
     expected[places[0]], expected[places[1]] = x[:N_O], x[N_O:]
     np.testing.assert_allclose(lu.solve(r), expected, rtol=1e-12, atol=1e-13)
-    # the factors are kept: new inputs change nothing until the next factorisation
+    # the factors are kept: new inputs, or the values buffer they factorised from
+    # overwritten, change nothing until the next factorisation
     z_in[:] = rng.standard_normal(N)
+    for values in lu._values:
+        values[:] = np.nan
     np.testing.assert_allclose(lu.solve(r), expected, rtol=1e-12, atol=1e-13)
     lu.factorize()
     assert np.max(np.abs(lu.solve(r) - expected)) > 1e-6

@@ -71,8 +71,10 @@ class KeptLU:
         self._factors, self.tag = None, None
 
     def _matrix(self, i: int):
+        """Block i on the values buffer, no copy (SuperLU keeps its own factors; the
+        coupling block's tocsr copies)."""
         rows, colind, shape = self.patterns[i]
-        return self._csc((self._values[i].copy(), rows, colind), shape=shape)
+        return self._csc((self._values[i], rows, colind), shape=shape)
 
     def factorize(self, tag=None):
         """Evaluate the blocks at the inputs' current values and factorise them."""
