@@ -12,7 +12,9 @@ With ``--patch K J`` the scene is a K × J periodic patch whose warps are pulled
 unevenly (factors 1, 1.2, 1, 1.2, ...), and the first warp's load factor
 replaces load.biaxial_ratio among the ten parameters; the derivative time is
 then also split into the functions' build (first call) and their evaluation
-(a second call on the same problem).
+(a second call on the same problem). A patch's derivatives share the states among
+threads (``--threads``, default 0: one per core, woven_nlp.state.Settings.threads);
+their CPU time, summed over the threads, is printed too.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import time
 from woven_nlp import presets
 from woven_nlp.loadpath import build_problem, sweep
 from woven_nlp.sensitivities import sensitivity
+from woven_nlp.state import Settings
 
 TEN = ["warp.diameter_m", "warp.tensile_modulus_Pa", "warp.bending_stiffness_Nm2",
        "warp.kawabata_C_m", "warp.kawabata_K_m_per_N", "weft.tensile_modulus_Pa",
@@ -31,7 +34,8 @@ TEN = ["warp.diameter_m", "warp.tensile_modulus_Pa", "warp.bending_stiffness_Nm2
        "load.biaxial_ratio"]
 
 
-def measure(preset: str, points: int, steps: int, repeat: int, patch=None) -> dict:
+def measure(preset: str, points: int, steps: int, repeat: int, patch=None,
+            threads: int = 0) -> dict:
     values = {"contact.points": points, "load.steps": steps}
     params = TEN
     if patch:
@@ -41,21 +45,23 @@ def measure(preset: str, points: int, steps: int, repeat: int, patch=None) -> di
                        "load.warp_factors": [1.0 + 0.2 * (i % 2) for i in range(k)]})
         params = TEN[:-1] + ["load.warp_factors[0]"]
     scene = presets.get(preset).with_values(values)
-    sweeps, derivs, again = [], [], []
+    sweeps, derivs, again, cpu = [], [], [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        problem = build_problem(scene)
+        problem = build_problem(scene, settings=Settings(threads=threads))
         result = sweep(scene, problem=problem, progress=False)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         sens = sensitivity(scene, params, result=result, problem=problem)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         sensitivity(scene, params, result=result, problem=problem)
         t3 = time.perf_counter()
         sweeps.append(t1 - t0)
         derivs.append(t2 - t1)
+        cpu.append(c2 - c1)
         again.append(t3 - t2)
     s, d = statistics.median(sweeps), statistics.median(derivs)
     return {"sweep_s": s, "jacobian_s": d, "ratio": d / s, "outputs": len(sens.outputs),
+            "cpu_s": statistics.median(cpu),
             "flagged": sum(bool(f) for f in sens.flags), "rows": len(sens.flags),
             "again_s": statistics.median(again), "domain": result.domain}
 
@@ -66,13 +72,15 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--patch", type=int, nargs=2, metavar=("WARPS", "WEFTS"))
+    parser.add_argument("--threads", type=int, default=0)
     args = parser.parse_args(argv)
     for nr in (1, 15):
-        m = measure(args.preset, nr, args.steps, args.repeat, args.patch)
+        m = measure(args.preset, nr, args.steps, args.repeat, args.patch, args.threads)
         print(f"{args.preset} {m['domain']} NR={nr:2d}, {args.steps} increments: "
               f"sweep {1e3 * m['sweep_s']:7.1f} ms, "
               f"Jacobian of {m['outputs']} columns x {len(TEN)} parameters at {m['rows']} rows "
-              f"{1e3 * m['jacobian_s']:7.1f} ms; ratio {m['ratio']:.2f} "
+              f"{1e3 * m['jacobian_s']:7.1f} ms (CPU {1e3 * m['cpu_s']:7.1f} ms); "
+              f"ratio {m['ratio']:.2f} "
               f"(central differences: 20 sweeps = {20 * m['sweep_s']:.2f} s); "
               f"{m['flagged']} flagged rows; again on the same problem "
               f"{1e3 * m['again_s']:7.1f} ms (ratio {m['again_s'] / m['sweep_s']:.2f})")

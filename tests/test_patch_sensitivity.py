@@ -174,3 +174,29 @@ def test_columns_from_the_yarns_values_are_those_of_the_patch_outputs(preset, va
         a, b = (np.asarray(v).ravel() for v in fn(
             zv, problem.newton_parameters(st.load_warp, st.load_weft, zv)))
         assert np.all(np.abs(a - b) <= 1e-12 * np.abs(a) + 1e-13 * np.max(np.abs(a))), (a, b)
+
+
+def test_threads_share_the_states_without_changing_a_bit(uneven):
+    # the states after the rest state are shared among threads (woven_nlp.patch_state_
+    # derivative); each thread has its own buffers and LU, so the derivative of every
+    # state must be the serial one, bit for bit, whatever the number of threads
+    sc, _, serial_ref = uneven
+    out = {}
+    for threads in (1, 3):
+        settings = Settings(tol=FD_SETTINGS.tol, patch_tol=FD_SETTINGS.patch_tol,
+                            rest_tol=FD_SETTINGS.rest_tol, threads=threads)
+        problem = build_problem(sc, settings=settings)
+        result = sweep(sc, problem=problem)
+        out[threads] = sensitivity(sc, PARAMS, result=result, problem=problem)
+    assert len(out[1].flags) == 4  # the rest state and three more: one per thread
+    for a in (out[3], serial_ref):
+        assert np.array_equal(a.jacobian, out[1].jacobian, equal_nan=True)
+        assert np.array_equal(a.dp_dparam, out[1].dp_dparam, equal_nan=True)
+        assert a.flags == out[1].flags and a.reasons == out[1].reasons
+    assert np.all(np.isfinite(out[1].jacobian))
+
+
+@pytest.mark.parametrize("threads", [-1, 1.5, True, "2"])
+def test_a_bad_thread_count_is_refused_by_name(threads):
+    with pytest.raises(ValueError, match="Settings.threads"):
+        Settings(threads=threads)

@@ -25,6 +25,8 @@ increment).
 
 from __future__ import annotations
 
+import copy
+
 import casadi as ca
 import numpy as np
 
@@ -54,14 +56,23 @@ class KeptLU:
         self.patterns = [(np.asarray(b.sparsity().row(), np.int32),
                           np.asarray(b.sparsity().colind(), np.int32), b.shape) for b in blocks]
         values = [ca.sparsity_cast(b, ca.Sparsity.dense(b.nnz(), 1)) for b in blocks]
-        fn = ca.Function("kept_lu_blocks", list(symbols), values)
-        self._buffer, self._evaluate, self._values = bound(fn, inputs)
+        self._fn = ca.Function("kept_lu_blocks", list(symbols), values)
+        self._buffer, self._evaluate, self._values = bound(self._fn, inputs)
         self.rows = [np.asarray(r, np.int64) for r in rows]
         self.places = [np.asarray(pl, np.int64) for pl in places]
         self.size = size
         self._factors = None
         #: any tag of what the factors belong to (the caller's: its held set)
         self.tag = None
+
+    def on(self, inputs: list[np.ndarray]) -> "KeptLU":
+        """The same blocks' LU reading ``inputs`` instead, with buffers and factors of its
+        own (one per thread: CasADi evaluates a Function's buffers independently, and
+        SuperLU runs without Python's lock)."""
+        other = copy.copy(self)
+        other._buffer, other._evaluate, other._values = bound(self._fn, inputs)
+        other._factors, other.tag = None, None
+        return other
 
     @property
     def ready(self) -> bool:

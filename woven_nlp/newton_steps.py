@@ -99,7 +99,8 @@ def bound(function: ca.Function, inputs: list[np.ndarray]):
 
     The arrays are read and written in place (CasADi ``Function.buffer``: no conversion
     of the arguments and results at each call); the caller keeps ``inputs`` alive and
-    fills them before each call."""
+    fills them before each call, and keeps the buffer and every output array as long as
+    it evaluates (the evaluation reads the one and writes into the others)."""
     buffer, evaluate = function.buffer()
     for i, arr in enumerate(inputs):
         buffer.set_arg(i, memoryview(arr))

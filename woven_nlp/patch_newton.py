@@ -302,21 +302,16 @@ class PatchNewton:
         return self.lu.solve(residual)
 
     def factorized(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> KeptLU:
-        """The LU of J_z at (z, p, held), factorised afresh (and kept): its ``solve(r)``
-        is −J_z⁻¹ r (r of one column or more, in the rows of the system; the tangents of
-        woven_nlp.patch_sensitivity)."""
+        """The LU of J_z at (z, p, held), factorised afresh (and kept)."""
         for arr, value in zip(self._args, (z, p, held)):
             arr[:] = value
         self.lu.factorize(self._args[2].copy())
         return self.lu
 
-    def residual_norms(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
-        """(‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at (z, p, held) (newton_steps.newton_iterations)."""
-        for arr, value in zip(self._args, (z, p, held)):
-            arr[:] = value
-        _, check_call, (norms, _, _, _) = self._calls["check"]
-        check_call()
-        return norms.copy()
+    def at_states(self) -> "StateSystem":
+        """R's norms and J_z's LU at given states, on arrays of their own (module
+        StateSystem)."""
+        return StateSystem(self)
 
     def newton_step(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
         """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
@@ -380,3 +375,34 @@ class PatchNewton:
                        success=True, status=STATUS, iterations=steps,
                        seconds=time.perf_counter() - t0)
         return sol, a, dlda, z.copy()
+
+
+class StateSystem:
+    """The joint Newton system at one state after another, on arrays, a check and an LU
+    of its own: one per thread of a sweep's derivatives (woven_nlp.patch_sensitivity);
+    the solve's own arrays and kept LU are left as they are."""
+
+    def __init__(self, newton: PatchNewton):
+        self._args = [np.zeros_like(a) for a in newton._args]
+        # the buffer and every output array kept: the evaluation reads the one and writes
+        # the others
+        self._buffer, self._check, self._outputs = bound(newton._check, self._args)
+        self.lu = newton.lu.on(self._args)
+
+    def _at(self, z, p, held):
+        for arr, value in zip(self._args, (z, p, held)):
+            arr[:] = value
+
+    def residual_norms(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """(‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at (z, p, held)."""
+        self._at(z, p, held)
+        self._check()
+        return self._outputs[0].copy()
+
+    def factorized(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> KeptLU:
+        """The LU of J_z at (z, p, held), factorised afresh: its ``solve(r)`` is −J_z⁻¹ r
+        (r of one column or more, in the rows of the system). Raises RuntimeError where J_z
+        has a non-finite entry or is singular."""
+        self._at(z, p, held)
+        self.lu.factorize(self._args[2].copy())
+        return self.lu

@@ -33,6 +33,7 @@ c = T z_B, :func:`woven_nlp.patch_rows.yarn_border_map`).
 
 from __future__ import annotations
 
+import functools
 
 import casadi as ca
 import numpy as np
@@ -42,7 +43,7 @@ from .patch import MATERIALS
 from .newton_steps import bound
 from .yarn_newton import yarn_symbols
 from .yarn_sums import SUMMED, compressions, yarn_sum_outputs
-from .yarn_layout import yarn_function
+from .yarn_layout import yarn_function, yarn_layout
 
 #: The yarn function's outputs the result columns read (outputs_from_yarns).
 ROW_VALUES = SUMMED
@@ -80,7 +81,6 @@ class PatchPartials:
                 "nc": ncy, "b_rows": slice(b_start, b_start + nb * fam.count),
                 "c_rows": slice(c_start, c_start + ncy * fam.count)})
             b_start, c_start = b_start + nb * fam.count, c_start + ncy * fam.count
-        self._yarn = {}  # layout ↦ its SX yarn functions
         # the step's own border rows, expanded to SX: their Jacobian in p evaluates faster
         # than through the mapped crossing Function
         border = nt.border.expand()
@@ -91,51 +91,12 @@ class PatchPartials:
         self._border = ca.Function("patch_border_p", [e, zb, ps_, hs],
                                    [dr_de, ca.jacobian(r, ps_)])
 
-    def _functions(self, i: int) -> dict:
-        """The SX Jacobians of family i's yarn (built once per distinct layout)."""
-        fam = self.families[i]
-        key = fam["layout"].key
-        if key not in self._yarn:  # the step's own expressions (built with it)
-            sym = yarn_symbols(fam["layout"], self.newton.model.length_unit_m, self.mean_rows)
-            ins = sym.inputs
-            q = ca.vertcat(*ins[2:])  # S, EA, B, P
-            grad, e = sym.expression("grad"), sym.expression("e")
-            self._yarn[key] = {"ins": ins, "e": e, "q": q, "n_g": grad.numel(),
-                               "gq": ca.jacobian(ca.vertcat(grad, e), q),
-                               "dlda": sym.expression("dlda"), "fns": {}}
-        return self._yarn[key]
-
     def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
         """Family i's yarn Function ``kind`` ('tangent', 'dlda' or 'values') in n directions,
-        mapped."""
-        f = self._functions(i)
-        key = (kind, n)
-        if key not in f["fns"]:
-            ins = f["ins"]
-            if kind == "tangent":  # (ins, dq) ↦ (e, G_q dq, E_q dq)
-                dq = ca.SX.sym("dq", f["q"].numel(), n)
-                prod = ca.mtimes(f["gq"], dq)
-                fn = ca.Function("yarn_residual_along_p", ins + [dq],
-                                 [f["e"], prod[:f["n_g"], :], prod[f["n_g"]:, :]])
-            else:  # (ins, db, dc, dq) ↦ [w,] D_b db + D_c dc + D_q dq
-                w = self._yarn_values(i) if kind == "values" else f["dlda"]
-                d = ca.jacobian(w, ca.vertcat(ins[0], ins[1], f["q"]))
-                dbcq = ca.SX.sym("dbcq", d.size2(), n)
-                fn = ca.Function(f"yarn_{kind}_along", ins + [dbcq],
-                                 ([w] if kind == "values" else []) + [ca.mtimes(d, dbcq)])
-            f["fns"][key] = fn
-        return f["fns"][key].map(self.families[i]["count"], "serial")
-
-    def _yarn_values(self, i: int) -> ca.SX:
-        """ROW_VALUES of family i's yarn from its joint-Newton arguments: the yarn function of
-        patch.build_patch at θ, u = b and heights, a = the ends of c (c = [a; w; μ; λ; z])."""
-        f = self._functions(i)
-        layout = self.families[i]["layout"]
-        b, c, arc, ea, bend, _ = f["ins"]
-        m, n = layout.size, layout.crossings
-        fn = yarn_function(layout, self.newton.model.length_unit_m)
-        out = fn(theta=b[:m], u=b[m:], z=c[c.numel() - n:], a=c[:n], S=arc, EA=ea, B=bend)
-        return ca.vertcat(*(out[name] for name in ROW_VALUES))
+        mapped (:func:`yarn_along`)."""
+        fam = self.families[i]
+        return yarn_along(fam["layout"].key, float(self.newton.model.length_unit_m),
+                          self.mean_rows, kind, n).map(fam["count"], "serial")
 
     def _along_yarns(self, kind: str, dz: ca.MX, dp: ca.MX) -> list:
         """Family by family, the outputs of the mapped yarn Function ``kind`` along (dz, dp)."""
@@ -149,10 +110,30 @@ class PatchPartials:
             out.append(self._mapped(i, kind, n)(*fam["args"], dbcq))
         return out
 
+    def rows_along(self, dz: ca.MX, dp: ca.MX, dlda: bool = True) -> tuple:
+        """([(w, dw) of the warps, of the wefts], d(∂𝓛/∂a) or None): ROW_VALUES of every
+        yarn (len × count) at (z, p) and along (dz, dp) (len·count × n, yarn after yarn,
+        as vec(w)), and with ``dlda`` ∂𝓛/∂a along (dz, dp) in the rows of the sweep's
+        ∂𝓛/∂a (every crossing of the warps, then of the wefts, k·J + j), one mapped yarn
+        Function per family for both."""
+        n = dz.size2()
+        outs = self._along_yarns("values_dlda" if dlda else "values", dz, dp)
+        pairs = [(o[0], _unblocks(o[1], n)) for o in outs]
+        if not dlda:
+            return pairs, None
+        j_count, k_count = self.newton.model.shape
+        d = [_unblocks(o[2], n) for o in outs]
+        # the wefts' rows (weft j, crossing k) in the order k·J + j
+        weft = [j * k_count + k for k in range(k_count) for j in range(j_count)]
+        return pairs, ca.vertcat(d[0], d[1][weft, :])
+
     def values_along(self, dz: ca.MX, dp: ca.MX) -> list:
-        """[(w, dw) of the warps, of the wefts]: ROW_VALUES of every yarn (len × count) at
-        (z, p) and along (dz, dp) (len·count × n, yarn after yarn, as vec(w))."""
-        return [(w, _unblocks(dw, dz.size2())) for w, dw in self._along_yarns("values", dz, dp)]
+        """The first part of :meth:`rows_along`."""
+        return self.rows_along(dz, dp, dlda=False)[0]
+
+    def dlda_along(self, dz: ca.MX, dp: ca.MX) -> ca.MX:
+        """The second part of :meth:`rows_along`."""
+        return self.rows_along(dz, dp)[1]
 
     def _dq(self, fam: dict, v: ca.MX) -> ca.MX:
         """q_p v of every yarn of the family, (n_q × n·count)."""
@@ -178,16 +159,6 @@ class PatchPartials:
         v = ca.MX.sym("V", self.p.numel(), n)
         return ca.Function("patch_residual_along_p", [self.z, self.p, self.held, v],
                            [ca.densify(self.residual_along_p(v))])
-
-    def dlda_along(self, dz: ca.MX, dp: ca.MX) -> ca.MX:
-        """d(∂𝓛/∂a)(z, p) along (dz, dp), in the rows of the sweep's ∂𝓛/∂a (every crossing
-        of the warps, then of the wefts, k·J + j)."""
-        j_count, k_count = self.newton.model.shape
-        out = [_unblocks(d, dz.size2()) for d in self._along_yarns("dlda", dz, dp)]
-        # the wefts' rows (weft j, crossing k) in the order k·J + j
-        weft = [j * k_count + k for k in range(k_count) for j in range(j_count)]
-        return ca.vertcat(out[0], out[1][weft, :])
-
 
 
 class Evaluator:
@@ -230,3 +201,54 @@ def outputs_from_yarns(model, w_warp, w_weft, x, p, lam) -> dict:
         *({name: w[i, :].T for i, name in enumerate(ROW_VALUES)} for w in (w_warp, w_weft)),
         d_wa, d_we, u_comp, x0[:k], x0[k:], p[ps["load"].start:ps["load"].stop], f[:k], f[k:])
     return {"reaction_N": -lam[model.g_slices["gap"]] * FORCE_UNIT_N, **sums}
+
+
+@functools.lru_cache(maxsize=64)
+def yarn_along(key, length_unit_m: float, mean_rows: int, kind: str, n: int) -> ca.Function:
+    """One yarn's Function ``kind`` in n directions, of the joint Newton's arguments
+    (b, c, S, EA, B, P) and the directions (module docstring):
+
+    * 'tangent': (ins, dq) ↦ (e, G_q dq, E_q dq);
+    * 'values': (ins, [db; dc; dq]) ↦ (w, D_b db + D_c dc + D_q dq), w = ROW_VALUES;
+    * 'dlda': (ins, [db; dc; dq]) ↦ D_b db + D_c dc + D_q dq of ∂𝓛/∂a;
+    * 'values_dlda': (ins, [db; dc; dq]) ↦ both, w first.
+
+    An SX Function gives the yarn's Jacobian as a sparse matrix and an MX product applies
+    it to the n directions (one sparse-times-dense product in C; in SX the product would
+    take two instructions per nonzero and direction). Built once per layout, length unit,
+    mean row, kind and n: every patch of one topology shares them."""
+    sym = yarn_symbols(yarn_layout(*key), length_unit_m, mean_rows)
+    ins = sym.inputs
+    q = ca.vertcat(*ins[2:])  # S, EA, B, P
+    if kind == "tangent":
+        grad, e = sym.expression("grad"), sym.expression("e")
+        jac = ca.Function("yarn_residual_p", ins, [e, ca.jacobian(ca.vertcat(grad, e), q)])
+        n_g = grad.numel()
+    else:  # one SX Function for w's and ∂𝓛/∂a's Jacobians: their common nodes once
+        bcq = ca.vertcat(ins[0], ins[1], q)
+        w = _yarn_values(key, length_unit_m, ins)
+        rows = {"values": [w], "dlda": [sym.expression("dlda")],
+                "values_dlda": [w, sym.expression("dlda")]}[kind]
+        jac = ca.Function(f"yarn_{kind}_jacobian", ins, ([w] if kind != "dlda" else [])
+                          + [ca.jacobian(r, bcq) for r in rows])
+    mx = [ca.MX.sym(f"in{j}", s.sparsity()) for j, s in enumerate(ins)]
+    out = jac.call(mx)
+    seed = ca.MX.sym("seed", out[-1].size2(), n)
+    if kind == "tangent":
+        prod = ca.mtimes(out[1], seed)
+        res = [out[0], prod[:n_g, :], prod[n_g:, :]]
+    else:
+        lead = 0 if kind == "dlda" else 1  # w first, unless 'dlda'
+        res = out[:lead] + [ca.mtimes(d, seed) for d in out[lead:]]
+    return ca.Function(f"yarn_{kind}_along", mx + [seed], res)
+
+
+def _yarn_values(key, length_unit_m: float, ins) -> ca.SX:
+    """ROW_VALUES of a yarn from its joint-Newton arguments ``ins``: the yarn function of
+    patch.build_patch at θ, u = b and heights, a = the ends of c (c = [a; w; μ; λ; z])."""
+    layout = yarn_layout(*key)
+    b, c, arc, ea, bend, _ = ins
+    m, n = layout.size, layout.crossings
+    fn = yarn_function(layout, length_unit_m)
+    out = fn(theta=b[:m], u=b[m:], z=c[c.numel() - n:], a=c[:n], S=arc, EA=ea, B=bend)
+    return ca.vertcat(*(out[name] for name in ROW_VALUES))

@@ -29,16 +29,24 @@ yarns and crossings as :meth:`woven_nlp.patch_problem.PatchProblem.row_values`
 and :func:`woven_nlp.results.crimp_columns`), so dy/dθ = y_z dz/dθ + y_p dp/dθ
 exactly (forward mode through the patch's outputs in n directions, ∂𝓛/∂a yarn by yarn);
 the works are the trapezoid sums of the sweep, differentiated term by term.
+
+The rest state is differentiated first; the states after it, independent of each
+other, are shared among ``Settings.threads`` threads in runs of consecutive states
+(:mod:`woven_nlp.patch_state_derivative`: each thread its own buffers and LU).
 """
 
 from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
 import numpy as np
 
 from .energy import FORCE_UNIT_N
 from .patch import MATERIALS
-from .patch_partials import Evaluator, PatchPartials, outputs_from_yarns
+from .patch_partials import PatchPartials, outputs_from_yarns
+from .patch_state_derivative import StateWork
 from .scene import Scene, SceneError
 from .sensitivity_result import check_works, trapezoid
 
@@ -73,15 +81,27 @@ class PatchSensitivity:
         m, nt = self.model, self.newton
         z = ca.MX.sym("z", nt.nz)
         p = ca.MX.sym("p", m.p_mx.numel())
-        self._rows = Evaluator(ca.Function("patch_rows", [z, p], [ca.densify(
-            self._outputs(z, p))]))
+        self.rows = ca.Function("patch_rows", [z, p], [ca.densify(self._outputs(z, p))])
         self.partials = PatchPartials(nt)
         self._forward, self._tangents = {}, {}  # directions ↦ Function, built on first use
         # ∂𝓛/∂p (J per unit of p), for the envelope theorem dV*/dθ = ∂𝓛/∂p · dp/dθ
         x, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("lam", m.lbg.size)
         f, g = m.core(x, p)
-        self._lag = Evaluator(ca.Function("patch_lagrangian_dp", [x, p, lam], [ca.densify(
-            ca.gradient((f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p))]))
+        self.lagrangian_dp = ca.Function("patch_lagrangian_dp", [x, p, lam], [ca.densify(
+            ca.gradient((f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p))])
+        # where the state-by-state derivative (woven_nlp.patch_state_derivative) reads and
+        # writes: E_S (p's two rest arcs), X⁰'s rows of p, and of y: the mean projected
+        # lengths, every yarn's projected length, the semi-axes
+        ps = m.p_slices
+        j, k = m.shape
+        nc = j * k
+        self.e_s = np.zeros((m.p_mx.numel(), 2))
+        self.e_s[ps["arc"].start, 0] = self.e_s[ps["arc"].start + 1, 1] = 1.0
+        self.x0_rows = np.arange(ps["rest_projection"].start, ps["rest_projection"].stop)
+        self.projected_rows = [_S["mean_projected_warp_m"], _S["mean_projected_weft_m"]]
+        n_y = len(_SCALARS) + k + j + 4 * nc + k + j
+        self.x0_outputs = np.arange(n_y - (k + j), n_y)
+        self.a_rows = slice(len(_SCALARS) + k + j + 2 * nc, len(_SCALARS) + k + j + 4 * nc)
 
     # ----------------------------------------------------------------- symbolic
     def _outputs(self, z, p, dlda=True, yarns=None):
@@ -133,7 +153,7 @@ class PatchSensitivity:
                           a, o["projected_warp_m"], o["projected_weft_m"])
 
     # ----------------------------------------------------------------- numeric
-    def _along(self, n) -> Evaluator:
+    def along(self, n) -> ca.Function:
         """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use, yarn by yarn
         (woven_nlp.patch_partials): the yarns' values w and ∂𝓛/∂a by their Jacobians,
         the columns' assembly from w by forward mode."""
@@ -141,7 +161,7 @@ class PatchSensitivity:
             pt, nt = self.partials, self.newton
             z, p = pt.z, pt.p
             dz, dp = ca.MX.sym("dz", z.numel(), n), ca.MX.sym("dp", p.numel(), n)
-            (w_wa, dw_wa), (w_we, dw_we) = pt.values_along(dz, dp)
+            ((w_wa, dw_wa), (w_we, dw_we)), dlda = pt.rows_along(dz, dp, nt.distributed)
             sym = [ca.MX.sym(f"w{i}", w.shape) for i, w in enumerate((w_wa, w_we))]
             ds = [ca.MX.sym(f"dw{i}", d.shape) for i, d in enumerate((dw_wa, dw_we))]
             rows = ca.jtimes(self._outputs(z, p, dlda=False, yarns=sym),
@@ -150,33 +170,18 @@ class PatchSensitivity:
             rest = assembly(z, p, dz, dp, w_wa, w_we, dw_wa, dw_we)
             j, k = self.model.shape
             lo = len(_SCALARS) + k + j  # the first row of ∂𝓛/∂a
-            dlda = pt.dlda_along(dz, dp) if nt.distributed else ca.MX.zeros(2 * j * k, n)
-            self._forward[n] = Evaluator(ca.Function("patch_rows_along", [z, p, dz, dp], [
-                ca.densify(ca.vertcat(rest[:lo, :], dlda, rest[lo:, :]))]))
+            if dlda is None:  # punctual: no W_patch
+                dlda = ca.MX.zeros(2 * j * k, n)
+            self._forward[n] = ca.Function("patch_rows_along", [z, p, dz, dp], [
+                ca.densify(ca.vertcat(rest[:lo, :], dlda, rest[lo:, :]))])
         return self._forward[n]
 
-    @staticmethod
-    def _padded(directions, width) -> np.ndarray:
-        n = directions.shape[1]
-        return np.hstack([directions, np.zeros((directions.shape[0], width - n))])
-
-    def _tangent(self, z, p, held, directions) -> np.ndarray:
-        """dz along the columns of ``directions`` (n_p × n): −J_z⁻¹ R_p·directions, with the
-        Newton step's own sparse LU of J_z factorised at the state (woven_nlp.patch_partials),
-        n_θ + 2 at a time."""
-        if self.width not in self._tangents:
-            self._tangents[self.width] = Evaluator(self.partials.residual_along(self.width))
-        along = self._tangents[self.width](z, p, held, self._padded(directions, self.width))[0]
-        return self.newton.factorized(z, p, held).solve(along)[:, :directions.shape[1]]
-
-    def _rows_along(self, z, p, dz, dp) -> np.ndarray:
-        """y_z dz + y_p dp: the forward derivative of the outputs y(z, p), n_θ directions at
-        a time (the rest state's n_θ + 2 in two calls)."""
-        n = self.width - 2
-        fn = self._along(n)
-        return np.hstack([fn(z, p, self._padded(dz[:, c:c + n], n),
-                             self._padded(dp[:, c:c + n], n))[0][:, :dz.shape[1] - c]
-                          for c in range(0, dz.shape[1], n)])
+    def residual_along(self, n) -> ca.Function:
+        """(z, p, held, V) ↦ R_p V in n directions (woven_nlp.patch_partials), built on first
+        use."""
+        if n not in self._tangents:
+            self._tangents[n] = self.partials.residual_along(n)
+        return self._tangents[n]
 
     def _seeds(self, keys):
         """∂p/∂θ direct (n_p × n), d(targets)/dθ (2 × n), and the loads' coefficients:
@@ -207,69 +212,47 @@ class PatchSensitivity:
 
     def differentiate(self, result, keys) -> dict:
         """Values and derivatives of the columns at every state of ``result`` (the sweep of
-        this problem): {"y", "dy", "dp", "dlag", "flags", "reasons"} per row."""
-        pr, m, nt = self.problem, self.model, self.newton
-        ps = m.p_slices
-        direct, dtargets, (c_wa, c_we, c_alpha) = self._seeds(keys)
-        n_t = len(keys)
-        self.width = n_t + 2
-        e_s = np.zeros((m.p_mx.numel(), 2))
-        e_s[ps["arc"].start, 0] = e_s[ps["arc"].start + 1, 1] = 1.0
-        x0_rows = np.arange(ps["rest_projection"].start, ps["rest_projection"].stop)
-        j, k = m.shape
-        nc = j * k
-        a_rows = slice(len(_SCALARS) + k + j + 2 * nc, len(_SCALARS) + k + j + 4 * nc)
-        out = {"y": [], "dy": [], "dp": [], "dlag": [], "flags": [], "reasons": []}
-        ds = dx0 = None
-        for i, st in enumerate(result.states):
+        this problem): {"y", "dy", "dp", "dlag", "flags", "reasons"} per row. The rest
+        state first (it fixes dS/dθ and dX⁰/dθ), then the others, shared among
+        ``settings.threads`` threads in runs of consecutive states."""
+        states, pr, nt = result.states, self.problem, self.newton
+        # every state's (z, p, held) here: the threads call nothing of CasADi's but its
+        # buffers (patch_state_derivative.StateWork.state)
+        points = []
+        for st in states:
             z = nt.point(st)
-            p = pr.newton_parameters(st.load_warp, st.load_weft, z)
-            held = nt.held_guess(st.solution)
-            flags, reasons = [], []
-            if held[:nt.n_comp].any():
-                flags.append(f"kawabata_limit({int(held[:nt.n_comp].sum())} compressions held)")
-            norms = nt.residual_norms(z, p, held)
-            if not (norms[0] <= 10 * pr.settings.tol and norms[1] <= 10 * pr.settings.patch_tol):
-                reasons.append("the state is not a root of the joint Newton system (nested "
-                               "path): no derivative")
-            elif i > 0 and ds is None:
-                reasons.append("the rest state has no derivative")
-            y = self._rows(z, p)[0].ravel()
-            dp = np.full((m.p_mx.numel(), n_t), np.nan)
-            dy = np.full((y.size, n_t), np.nan)
-            if not reasons:
-                dp = direct.copy()
-                dp[ps["load"].start] += c_wa * st.load_warp
-                dp[ps["load"].start + 1] += c_we * st.load_weft + c_alpha * st.load_warp
-                if i == 0:  # the rest calibration of S, then X⁰ (module docstring)
-                    seeds = np.hstack([dp, e_s])
-                    t = self._tangent(z, p, held, seeds)
-                    xbar = self._rows_along(z, p, t, seeds)[[_S["mean_projected_warp_m"],
-                                                             _S["mean_projected_weft_m"]]]
-                    ds = np.linalg.solve(xbar[:, n_t:], dtargets - xbar[:, :n_t])
-                    dp += e_s @ ds
-                    dz = t[:, :n_t] + t[:, n_t:] @ ds
-                    dx0 = self._rows_along(z, p, dz, dp)[-(k + j):]
-                    dp[x0_rows] += dx0
-                else:
-                    dp += e_s @ ds
-                    dp[x0_rows] += dx0
-                    dz = self._tangent(z, p, held, dp)
-                dy = self._rows_along(z, p, dz, dp)
-                dp[ps["semi_axes"]] = dy[a_rows]  # da/dθ: the state's semi-axes in p
-            out["y"].append(y)
-            out["dy"].append(dy)
-            out["dp"].append(dp)
-            out["dlag"].append(self._lagrangian_dp(st, p))
-            out["flags"].append(flags)
-            out["reasons"].append(reasons)
-        return out
+            points.append((z, pr.newton_parameters(st.load_warp, st.load_weft, z),
+                           nt.held_guess(st.solution)))
+        works = [StateWork(self, len(keys))
+                 for _ in range(min(thread_count(pr.settings), max(1, len(states) - 1)))]
+        first = works[0]
+        first.seed(*self._seeds(keys))
+        rows = [first.state(0, states[0], *points[0])]
+        for w in works[1:]:
+            w.take(first)
+        runs = np.array_split(np.arange(1, len(states)), len(works))
 
-    def _lagrangian_dp(self, st, p) -> np.ndarray:
-        """∂𝓛/∂p (J per unit of p) at the state, its semi-axes in p."""
-        pa = np.array(p)
-        pa[self.model.p_slices["semi_axes"]] = st.semi_axes
-        return self._lag(st.solution.x, pa, st.solution.lam_g)[0].ravel()
+        def run(work, indices):
+            return [work.state(i, states[i], *points[i]) for i in indices]
+
+        if len(works) == 1:
+            rows += run(first, runs[0])
+        else:
+            with ThreadPoolExecutor(len(works)) as pool:
+                for part in pool.map(run, works, runs):
+                    rows += part
+        return {key: [r[key] for r in rows]
+                for key in ("y", "dy", "dp", "dlag", "flags", "reasons")}
+
+
+def thread_count(settings) -> int:
+    """settings.threads, or with 0 the cores this process may run on."""
+    if settings.threads:
+        return settings.threads
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        return os.cpu_count() or 1
 
 
 def patch_columns(problem, result, keys, outputs) -> dict:

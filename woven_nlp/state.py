@@ -24,7 +24,9 @@ class Settings:
     whole path (woven_nlp.load_chain), the per-increment loop from the first increment
     that call does not verify (False: the loop for every increment); ``compiled_code``:
     that call as C code built by the system's C compiler (woven_nlp.compiled_code: some
-    seconds once per topology and machine, then cached; for studies of many variants).
+    seconds once per topology and machine, then cached; for studies of many variants);
+    ``threads``: how many threads a patch's sensitivities share the sweep's states among
+    (woven_nlp.patch_sensitivity; 0: one per core this process may run on).
     """
 
     tol: float = DEFAULT_TOL
@@ -35,6 +37,13 @@ class Settings:
     max_cuts: int = 5
     compiled_path: bool = True
     compiled_code: bool = False
+    threads: int = 0
+
+    def __post_init__(self):
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) \
+                or self.threads < 0:
+            raise ValueError(f"Settings.threads = {self.threads!r}: a whole number ≥ 0 "
+                             "(0: one thread per core)")
 
 
 def folded(values: dict) -> bool:
