@@ -31,13 +31,14 @@ exactly (forward mode through the patch's outputs in n directions, ∂𝓛/∂a 
 the works are the trapezoid sums of the sweep, differentiated term by term.
 
 The rest state is differentiated first; the states after it, independent of each
-other, are shared among ``Settings.threads`` threads in runs of consecutive states
+other, are shared among ``Settings.threads`` threads, one task per state
 (:mod:`woven_nlp.patch_state_derivative`: each thread its own buffers and LU).
 """
 
 from __future__ import annotations
 
 import os
+import queue
 from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
@@ -214,7 +215,7 @@ class PatchSensitivity:
         """Values and derivatives of the columns at every state of ``result`` (the sweep of
         this problem): {"y", "dy", "dp", "dlag", "flags", "reasons"} per row. The rest
         state first (it fixes dS/dθ and dX⁰/dθ), then the others, shared among
-        ``settings.threads`` threads in runs of consecutive states."""
+        ``settings.threads`` threads, each state a task."""
         states, pr, nt = result.states, self.problem, self.newton
         # every state's (z, p, held) here: the threads call nothing of CasADi's but its
         # buffers (patch_state_derivative.StateWork.state)
@@ -228,21 +229,34 @@ class PatchSensitivity:
         first = works[0]
         first.seed(*self._seeds(keys))
         rows = [first.state(0, states[0], *points[0])]
+        if len(works) == 1:
+            return _by_key(rows + [first.state(i, st, *points[i])
+                                   for i, st in enumerate(states) if i])
         for w in works[1:]:
             w.take(first)
-        runs = np.array_split(np.arange(1, len(states)), len(works))
+        idle = queue.SimpleQueue()  # as many works as threads: a task always finds one
+        for w in works:
+            idle.put(w)
 
-        def run(work, indices):
-            return [work.state(i, states[i], *points[i]) for i in indices]
+        def task(i):
+            work = idle.get()
+            try:
+                return work.state(i, states[i], *points[i])
+            finally:
+                idle.put(work)
 
-        if len(works) == 1:
-            rows += run(first, runs[0])
-        else:
-            with ThreadPoolExecutor(len(works)) as pool:
-                for part in pool.map(run, works, runs):
-                    rows += part
-        return {key: [r[key] for r in rows]
-                for key in ("y", "dy", "dp", "dlag", "flags", "reasons")}
+        # one task per state: an interrupt waits for the states under way only
+        pool = ThreadPoolExecutor(len(works))
+        try:
+            rows += [f.result() for f in [pool.submit(task, i) for i in range(1, len(states))]]
+        finally:
+            pool.shutdown(cancel_futures=True)
+        return _by_key(rows)
+
+
+def _by_key(rows: list) -> dict:
+    return {key: [r[key] for r in rows]
+            for key in ("y", "dy", "dp", "dlag", "flags", "reasons")}
 
 
 def thread_count(settings) -> int:

@@ -3,7 +3,7 @@ r"""The derivative of a patch's sweep at one state after another, on one thread.
 :class:`woven_nlp.patch_sensitivity.PatchSensitivity` builds the functions once;
 a :class:`StateWork` evaluates them on buffers of its own, with an LU of its own
 (:meth:`woven_nlp.patch_newton.PatchNewton.at_states`), so that several threads
-can each take a run of the sweep's states: CasADi evaluates a Function's buffers
+can each take one state after another: CasADi evaluates a Function's buffers
 independently and SuperLU factorises and solves without Python's lock. At a state,
 
     dz/dθ = −J_z⁻¹ R_p dp/dθ,       dy/dθ = y_z dz/dθ + y_p dp/dθ,
