@@ -195,9 +195,10 @@ class PatchNewton:
             self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx], [-ca.solve(
                 d_s, r_border[hertz], "csparse")])
         n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
-        # the residual's norms, R, and the multipliers μ of the held compressions and the
-        # gaps (the acceptance's limits, solve), all from one evaluation of R
-        self._check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
+        #: (z, p, held) ↦ (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁; R; μ; gap): the residual's norms,
+        #: R, and the multipliers μ of the held compressions and the gaps (the acceptance's
+        #: limits, solve), all from one evaluation of R
+        self.check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
             ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res)), res, mu, gap])
         #: ∂𝓛/∂a·(1 N·L) of every crossing (W_patch; punctual: none)
         self.dlda = (ca.Function("patch_newton_dlda", [z, p, held_mx], [ca.vertcat(
@@ -209,7 +210,7 @@ class PatchNewton:
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
         self._calls = {name: bound(f, self._args) for name, f in (
-            ("check", self._check),) + ((("dlda", self.dlda),) if self.distributed else ())
+            ("check", self.check),) + ((("dlda", self.dlda),) if self.distributed else ())
             + ((("hertz_step", self._hertz_step),) if self.late else ())}
         #: the step's LU (woven_nlp.kept_lu), kept for chord steps
         self.lu = self._kept_lu()
@@ -308,11 +309,6 @@ class PatchNewton:
         self.lu.factorize(self._args[2].copy())
         return self.lu
 
-    def at_states(self) -> "StateSystem":
-        """R's norms and J_z's LU at given states, on arrays of their own (module
-        StateSystem)."""
-        return StateSystem(self)
-
     def newton_step(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
         """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
         lu = self.factorized(z, p, held)
@@ -375,34 +371,3 @@ class PatchNewton:
                        success=True, status=STATUS, iterations=steps,
                        seconds=time.perf_counter() - t0)
         return sol, a, dlda, z.copy()
-
-
-class StateSystem:
-    """The joint Newton system at one state after another, on arrays, a check and an LU
-    of its own: one per thread of a sweep's derivatives (woven_nlp.patch_sensitivity);
-    the solve's own arrays and kept LU are left as they are."""
-
-    def __init__(self, newton: PatchNewton):
-        self._args = [np.zeros_like(a) for a in newton._args]
-        # the buffer and every output array kept: the evaluation reads the one and writes
-        # the others
-        self._buffer, self._check, self._outputs = bound(newton._check, self._args)
-        self.lu = newton.lu.on(self._args)
-
-    def _at(self, z, p, held):
-        for arr, value in zip(self._args, (z, p, held)):
-            arr[:] = value
-
-    def residual_norms(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
-        """(‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at (z, p, held)."""
-        self._at(z, p, held)
-        self._check()
-        return self._outputs[0].copy()
-
-    def factorized(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> KeptLU:
-        """The LU of J_z at (z, p, held), factorised afresh: its ``solve(r)`` is −J_z⁻¹ r
-        (r of one column or more, in the rows of the system). Raises RuntimeError where J_z
-        has a non-finite entry or is singular."""
-        self._at(z, p, held)
-        self.lu.factorize(self._args[2].copy())
-        return self.lu

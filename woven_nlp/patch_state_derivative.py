@@ -2,7 +2,7 @@ r"""The derivative of a patch's sweep at one state after another, on one thread.
 
 :class:`woven_nlp.patch_sensitivity.PatchSensitivity` builds the functions once;
 a :class:`StateWork` evaluates them on buffers of its own, with an LU of its own
-(:meth:`woven_nlp.patch_newton.PatchNewton.at_states`), so that several threads
+(:class:`StateSystem`), so that several threads
 can each take one state after another: CasADi evaluates a Function's buffers
 independently and SuperLU factorises and solves without Python's lock. At a state,
 
@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kept_lu import KeptLU
+from .newton_steps import bound
 from .patch_partials import Evaluator
 
 
@@ -34,7 +36,7 @@ class StateWork:
         self.lag = Evaluator(sens.lagrangian_dp)
         self.residual_along = Evaluator(sens.residual_along(n))
         self.along = Evaluator(sens.along(n))
-        self.system = sens.newton.at_states()
+        self.system = StateSystem(sens.newton)
         self.seeds = self.ds = self.dx0 = None
 
     def seed(self, direct, targets, coefficients):
@@ -127,3 +129,35 @@ class StateWork:
         pa = np.array(p)
         pa[self.sens.model.p_slices["semi_axes"]] = st.semi_axes
         return self.lag(st.solution.x, pa, st.solution.lam_g)[0].ravel()
+
+
+class StateSystem:
+    """The joint Newton system at one state after another, on arrays, a check and an LU
+    of its own: one per thread of a sweep's derivatives (woven_nlp.patch_sensitivity);
+    the solve's own arrays and kept LU are left as they are."""
+
+    def __init__(self, newton):
+        self._args = [np.zeros(newton.nz), np.zeros(newton.model.p_mx.numel()),
+                      np.zeros(newton.n_held)]
+        # the buffer and every output array kept: the evaluation reads the one and writes
+        # the others
+        self._buffer, self._check, self._outputs = bound(newton.check, self._args)
+        self.lu = newton.lu.on(self._args)
+
+    def _at(self, z, p, held):
+        for arr, value in zip(self._args, (z, p, held)):
+            arr[:] = value
+
+    def residual_norms(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """(‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁) at (z, p, held)."""
+        self._at(z, p, held)
+        self._check()
+        return self._outputs[0].copy()
+
+    def factorized(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> KeptLU:
+        """The LU of J_z at (z, p, held), factorised afresh: its ``solve(r)`` is −J_z⁻¹ r
+        (r of one column or more, in the rows of the system). Raises RuntimeError where J_z
+        has a non-finite entry or is singular."""
+        self._at(z, p, held)
+        self.lu.factorize(self._args[2].copy())
+        return self.lu
