@@ -37,7 +37,6 @@ other, are shared among ``Settings.threads`` threads, one task per state
 
 from __future__ import annotations
 
-import os
 import queue
 from concurrent.futures import ThreadPoolExecutor
 
@@ -225,7 +224,7 @@ class PatchSensitivity:
             points.append((z, pr.newton_parameters(st.load_warp, st.load_weft, z),
                            nt.held_guess(st.solution)))
         works = [StateWork(self, len(keys))
-                 for _ in range(min(thread_count(pr.settings), max(1, len(states) - 1)))]
+                 for _ in range(min(pr.settings.thread_count(), max(1, len(states) - 1)))]
         first = works[0]
         first.seed(*self._seeds(keys))
         rows = [first.state(0, states[0], *points[0])]
@@ -257,16 +256,6 @@ class PatchSensitivity:
 def _by_key(rows: list) -> dict:
     return {key: [r[key] for r in rows]
             for key in ("y", "dy", "dp", "dlag", "flags", "reasons")}
-
-
-def thread_count(settings) -> int:
-    """settings.threads, or with 0 the cores this process may run on."""
-    if settings.threads:
-        return settings.threads
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on every platform
-        return os.cpu_count() or 1
 
 
 def patch_columns(problem, result, keys, outputs) -> dict:

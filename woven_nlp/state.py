@@ -6,6 +6,7 @@ iterations (imported by the unit cell's :mod:`woven_nlp.cell_problem` and the pa
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,15 @@ class Settings:
                 or self.threads < 0:
             raise ValueError(f"Settings.threads = {self.threads!r}: a whole number ≥ 0 "
                              "(0: one thread per core)")
+
+    def thread_count(self) -> int:
+        """``threads``, or with 0 the cores this process may run on."""
+        if self.threads:
+            return self.threads
+        try:
+            return len(os.sched_getaffinity(0))
+        except AttributeError:  # not on every platform
+            return os.cpu_count() or 1
 
 
 def folded(values: dict) -> bool:
