@@ -92,8 +92,8 @@ class PatchPartials:
                                    [dr_de, ca.jacobian(r, ps_)])
 
     def _mapped(self, i: int, kind: str, n: int) -> ca.Function:
-        """Family i's yarn Function ``kind`` ('tangent', 'dlda' or 'values') in n directions,
-        mapped (:func:`yarn_along`)."""
+        """Family i's yarn Function ``kind`` ('tangent', 'values' or 'values_dlda') in n
+        directions, mapped (:func:`yarn_along`)."""
         fam = self.families[i]
         return yarn_along(fam["layout"].key, float(self.newton.model.length_unit_m),
                           self.mean_rows, kind, n).map(fam["count"], "serial")
@@ -210,8 +210,7 @@ def yarn_along(key, length_unit_m: float, mean_rows: int, kind: str, n: int) -> 
 
     * 'tangent': (ins, dq) ↦ (e, G_q dq, E_q dq);
     * 'values': (ins, [db; dc; dq]) ↦ (w, D_b db + D_c dc + D_q dq), w = ROW_VALUES;
-    * 'dlda': (ins, [db; dc; dq]) ↦ D_b db + D_c dc + D_q dq of ∂𝓛/∂a;
-    * 'values_dlda': (ins, [db; dc; dq]) ↦ both, w first.
+    * 'values_dlda': (ins, [db; dc; dq]) ↦ (w, that, and the same of ∂𝓛/∂a).
 
     An SX Function gives the yarn's Jacobian as a sparse matrix and an MX product applies
     it to the n directions (one sparse-times-dense product in C; in SX the product would
@@ -227,19 +226,17 @@ def yarn_along(key, length_unit_m: float, mean_rows: int, kind: str, n: int) -> 
     else:  # one SX Function for w's and ∂𝓛/∂a's Jacobians: their common nodes once
         bcq = ca.vertcat(ins[0], ins[1], q)
         w = _yarn_values(key, length_unit_m, ins)
-        rows = {"values": [w], "dlda": [sym.expression("dlda")],
-                "values_dlda": [w, sym.expression("dlda")]}[kind]
-        jac = ca.Function(f"yarn_{kind}_jacobian", ins, ([w] if kind != "dlda" else [])
-                          + [ca.jacobian(r, bcq) for r in rows])
+        rows = [w, sym.expression("dlda")] if kind == "values_dlda" else [w]
+        jac = ca.Function(f"yarn_{kind}_jacobian", ins,
+                          [w] + [ca.jacobian(r, bcq) for r in rows])
     mx = [ca.MX.sym(f"in{j}", s.sparsity()) for j, s in enumerate(ins)]
     out = jac.call(mx)
     seed = ca.MX.sym("seed", out[-1].size2(), n)
     if kind == "tangent":
         prod = ca.mtimes(out[1], seed)
         res = [out[0], prod[:n_g, :], prod[n_g:, :]]
-    else:
-        lead = 0 if kind == "dlda" else 1  # w first, unless 'dlda'
-        res = out[:lead] + [ca.mtimes(d, seed) for d in out[lead:]]
+    else:  # w, then every Jacobian along the directions
+        res = [out[0]] + [ca.mtimes(d, seed) for d in out[1:]]
     return ca.Function(f"yarn_{kind}_along", mx + [seed], res)
 
 
