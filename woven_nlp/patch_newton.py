@@ -65,6 +65,7 @@ import numpy as np
 
 from .energy import XI_MARGIN
 from .increment import NEAR_LIMIT, PREDICTOR_POINTS
+from .family_threads import TwoStageCheck
 from .kept_lu import KeptLU
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
@@ -91,10 +92,15 @@ class YarnFamily:
     args: dict
 
 
+#: the fewest yarns in each family for which the sweep's checks evaluate the two families
+#: at once (woven_nlp.family_threads; below, the handing over costs more than it saves)
+THREADED_YARNS = 4
+
+
 class PatchNewton:
     """Joint Newton solve of (x, λ, a) of a patch at one load (module docstring)."""
 
-    def __init__(self, model: PatchModel, tol: float, patch_tol: float):
+    def __init__(self, model: PatchModel, tol: float, patch_tol: float, threads: int = 1):
         sc = model.scene
         self.model, self.tol, self.patch_tol = model, tol, patch_tol
         self.distributed = sc.contact.points > 1
@@ -195,11 +201,26 @@ class PatchNewton:
             self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx], [-ca.solve(
                 d_s, r_border[hertz], "csparse")])
         n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
+
+        def checked(r):
+            return ca.vertcat(ca.norm_inf(r[:n_kkt]), ca.norm_inf(r[n_kkt:]), ca.norm_1(r))
+
         #: (z, p, held) ↦ (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁; R; μ; gap): the residual's norms,
         #: R, and the multipliers μ of the held compressions and the gaps (the acceptance's
         #: limits, solve), all from one evaluation of R
-        self.check = ca.Function("patch_newton_check", [z, p, held_mx], [ca.vertcat(
-            ca.norm_inf(res[:n_kkt]), ca.norm_inf(res[n_kkt:]), ca.norm_1(res)), res, mu, gap])
+        self.check = ca.Function("patch_newton_check", [z, p, held_mx],
+                                 [checked(res), res, mu, gap])
+        two_stage = None
+        if threads > 1 and min(J, K) >= THREADED_YARNS:  # woven_nlp.family_threads
+            part = {t: {n: ca.MX.sym(f"{t}_{n}", residual[t][n].sparsity())
+                        for n in ("grad", "e")} for t in ("warp", "weft")}
+            r_b, mu_b, gap_b = rows_only(stacked(part, "e"), zp[n_int:], p, held_mx)
+            res_b = ca.vertcat(stacked(part, "grad"), r_b)
+            two_stage = [ca.Function(f"patch_newton_{t}_yarns", [z, p], [
+                residual[t]["grad"], residual[t]["e"]]) for t in ("warp", "weft")] + [
+                ca.Function("patch_newton_check_rows", [z, p, held_mx] + [
+                    part[t][n] for t in ("warp", "weft") for n in ("grad", "e")],
+                    [checked(res_b), res_b, mu_b, gap_b])]
         #: ∂𝓛/∂a·(1 N·L) of every crossing (W_patch; punctual: none)
         self.dlda = (ca.Function("patch_newton_dlda", [z, p, held_mx], [ca.vertcat(
             ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))])
@@ -212,6 +233,9 @@ class PatchNewton:
         self._calls = {name: bound(f, self._args) for name, f in (
             ("check", self.check),) + ((("dlda", self.dlda),) if self.distributed else ())
             + ((("hertz_step", self._hertz_step),) if self.late else ())}
+        if two_stage:  # the same check, its two families at once
+            check = TwoStageCheck(*two_stage, self._args)
+            self._calls["check"] = (check, check, check.outputs)
         #: the step's LU (woven_nlp.kept_lu), kept for chord steps
         self.lu = self._kept_lu()
 

@@ -61,7 +61,8 @@ class PatchProblem(PatchNestedPath):
         tol, patch_tol = settings.tol, settings.patch_tol
         self._solver = None  # IPOPT, built on first need (the fallback of the joint Newton)
         self._kkt = None
-        self.newton = PatchNewton(self.model, tol, patch_tol) if newton else None
+        self.newton = (PatchNewton(self.model, tol, patch_tol, settings.thread_count())
+                       if newton else None)
         self._kkt_p = None
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
         self._outputs = None  # the outputs Function on fixed arrays (evaluate)

@@ -26,8 +26,10 @@ class Settings:
     that call does not verify (False: the loop for every increment); ``compiled_code``:
     that call as C code built by the system's C compiler (woven_nlp.compiled_code: some
     seconds once per topology and machine, then cached; for studies of many variants);
-    ``threads``: how many threads a patch's sensitivities share the sweep's states among
-    (woven_nlp.patch_sensitivity; 0: one per core this process may run on).
+    ``threads``: how many threads a patch may use (0: one per core this process may run
+    on): with two or more, its sweep's checks evaluate the warps and the wefts at once
+    (woven_nlp.family_threads), and its sensitivities share the states among them
+    (woven_nlp.patch_sensitivity). A study's workers use one each.
     """
 
     tol: float = DEFAULT_TOL

@@ -75,8 +75,10 @@ def cached_problem(scene: Scene, tol: float):
     problem = problems.get(key)
     if problem is None:
         # the joint Newton as C code (Settings.compiled_code): a compile once per topology
-        # and machine for some 2× the variants per second, the same rows to the last bit
-        problem = build_problem(scene, settings=Settings(tol=tol, compiled_code=True))
+        # and machine for some 2× the variants per second, the same rows to the last bit;
+        # one thread (Settings.threads): the study's workers already share the cores
+        problem = build_problem(scene, settings=Settings(tol=tol, compiled_code=True,
+                                                         threads=1))
         _CACHE.builds += 1
         problems[key] = problem
         while len(problems) > CACHE_SIZE:

@@ -1,0 +1,83 @@
+"""The sweep's two-stage check (woven_nlp.family_threads) against the one-Function check.
+
+Reference: PatchNewton.check, the residual as one CasADi Function of (z, p, held),
+evaluated on arrays of its own; the two-stage check evaluates the warps and the
+wefts at once and the border rows after them, and must give the same numbers.
+"""
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from woven_nlp import presets
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.newton_steps import bound
+from woven_nlp.state import Settings
+
+
+@pytest.fixture(scope="module")
+def uneven():
+    sc = presets.get("pet").with_values({
+        "weave.warp_count": 4, "weave.weft_count": 6, "contact.points": 3, "load.steps": 2,
+        "load.warp_factors": [1.0, 1.3, 0.8, 1.1], "load.biaxial_ratio": 0.4,
+        "discretization.segments_per_half_wave": 16, "domain.kind": "periodic-patch"})
+    problem = build_problem(sc, settings=Settings(threads=2))
+    return problem, sweep(sc, problem=problem)
+
+
+def test_the_two_stage_check_is_the_one_function_check_bit_for_bit(uneven):
+    problem, result = uneven
+    nt = problem.newton
+    check, call, outputs = nt._calls["check"]
+    assert call is check and type(check).__name__ == "TwoStageCheck"
+    args = [np.zeros_like(a) for a in nt._args]
+    buffer, reference, expected = bound(nt.check, args)  # (every array kept)
+    every_other = np.arange(nt.n_held) % 2.0
+    for st in result.states:
+        z = nt.point(st)
+        p = problem.newton_parameters(st.load_warp, st.load_weft, z)
+        for held in (nt.held_guess(st.solution), every_other):
+            for arrays in (nt._args, args):
+                for arr, value in zip(arrays, (z, p, held)):
+                    arr[:] = value
+            call()
+            reference()
+            for ours, theirs in zip(outputs, expected):
+                assert ours.size == theirs.size and np.array_equal(ours, theirs)
+    assert np.max(np.abs(expected[1])) > 0
+
+
+def test_a_small_patch_checks_in_one_function():
+    sc = presets.get("pet").with_values({"weave.warp_count": 2, "weave.weft_count": 2,
+                                         "domain.kind": "periodic-patch"})
+    check = build_problem(sc, settings=Settings(threads=2)).newton._calls["check"][0]
+    assert type(check).__name__ == "FunctionBuffer"
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork here")
+def test_a_forked_child_checks_with_a_helper_of_its_own(uneven):
+    # the parent's helper thread does not exist in a child: without a helper of its own
+    # the child would wait for it for ever
+    problem, result = uneven
+    nt = problem.newton
+    nt._calls["check"][1]()  # the parent's helper is running
+    pid = os.fork()
+    if pid == 0:  # the child: one check, then out without pytest's teardown
+        try:
+            nt._calls["check"][1]()
+            os._exit(0 if np.isfinite(nt._calls["check"][2][0]).all() else 2)
+        except BaseException:
+            os._exit(3)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, status
+            return
+        time.sleep(0.05)
+    os.kill(pid, signal.SIGKILL)
+    os.waitpid(pid, 0)
+    pytest.fail("the forked child's check did not finish")
