@@ -200,3 +200,39 @@ def test_threads_share_the_states_without_changing_a_bit(uneven):
 def test_a_bad_thread_count_is_refused_by_name(threads):
     with pytest.raises(ValueError, match="Settings.threads"):
         Settings(threads=threads)
+
+
+def test_problems_of_one_structure_share_the_functions_and_keep_every_bit():
+    # patch_sensitivity caches its Functions by the patch's structure; a second problem of
+    # that structure but other numbers must get the derivatives a cold build gives it, bit
+    # for bit, and one of another length unit (a constant of the yarn Functions) its own
+    from woven_nlp import patch_sensitivity as ps
+    base = presets.get("pet").with_values({
+        "weave.warp_count": 2, "weave.weft_count": 4, "contact.points": 3, "load.steps": 2,
+        "load.warp_factors": [1.0, 1.3], "discretization.segments_per_half_wave": 16,
+        "domain.kind": "periodic-patch"})
+    other = base.with_values({"warp.tensile_modulus_Pa": 1.3 * base.warp.tensile_modulus_Pa,
+                              "load.warp_max_N": 0.7 * base.load.warp_max_N,
+                              "load.warp_factors": [1.2, 0.9]})
+    wider = base.with_values({"weave.weft_spacing_m": 1.1 * base.weave.weft_spacing_m})
+    keys = ["warp.diameter_m", "load.warp_factors[1]", "load.biaxial_ratio"]
+
+    def run(scene):
+        problem = build_problem(scene)
+        return problem, sensitivity(scene, keys, result=sweep(scene, problem=problem),
+                                    problem=problem)
+
+    cold = {}
+    for name, scene in (("other", other), ("wider", wider)):
+        ps._FUNCTIONS.clear()
+        cold[name] = run(scene)[1]
+    ps._FUNCTIONS.clear()
+    first = run(base)[0].sensitivity_functions
+    for name, scene in (("other", other), ("wider", wider)):
+        problem, warm = run(scene)
+        shared = problem.sensitivity_functions.rows is first.rows
+        assert shared == (name == "other"), name
+        assert np.all(np.isfinite(warm.jacobian)) and np.max(np.abs(warm.jacobian)) > 0
+        for field in ("values", "jacobian", "dp_dparam", "lagrangian_dp"):
+            assert np.array_equal(getattr(warm, field), getattr(cold[name], field)), \
+                (name, field)

@@ -32,12 +32,15 @@ the works are the trapezoid sums of the sweep, differentiated term by term.
 
 The rest state is differentiated first; the states after it, independent of each
 other, are shared among ``Settings.threads`` threads, one task per state
-(:mod:`woven_nlp.patch_state_derivative`: each thread its own buffers and LU).
+(:mod:`woven_nlp.patch_state_derivative`: each thread its own buffers and LU). The
+Functions are built once per structure of the patch (:func:`structure`) and kept for the
+next problem of that structure, as a fit builds one at every point it tries.
 """
 
 from __future__ import annotations
 
 import queue
+from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
@@ -69,6 +72,23 @@ def patch_parameter_keys(scene: Scene) -> list[str]:
             + [f"load.weft_factors[{j}]" for j in range(w.weft_count)])
 
 
+#: PatchSensitivity's Functions by the patch's structure (:func:`structure`), the most
+#: recently used last: a fit or a study builds many problems of one structure, and every
+#: number they differ in is an entry of p or z
+_FUNCTIONS: OrderedDict = OrderedDict()
+FUNCTION_CACHE = 4
+
+
+def structure(problem) -> tuple:
+    """What a patch's Functions are built from besides p and z: the domain, the counts, the
+    weave's signs, the yarn layouts (segments, contact points), the compressions and the
+    length unit L (the weft spacing, a constant of the yarn Functions)."""
+    m, nt = problem.model, problem.newton
+    return (problem.kind, m.shape, np.asarray(m.sign).tobytes(), m.layout_warp.key,
+            m.layout_weft.key, nt.n_comp, nt.distributed, float(m.length_unit_m),
+            m.p_mx.numel(), nt.nz)
+
+
 class PatchSensitivity:
     """The functions of one patch problem (built once) and the derivative of its sweep."""
 
@@ -79,16 +99,26 @@ class PatchSensitivity:
                              "patch_newton)")
         self.problem, self.model, self.newton = problem, problem.model, problem.newton
         m, nt = self.model, self.newton
-        z = ca.MX.sym("z", nt.nz)
-        p = ca.MX.sym("p", m.p_mx.numel())
-        self.rows = ca.Function("patch_rows", [z, p], [ca.densify(self._outputs(z, p))])
-        self.partials = PatchPartials(nt)
-        self._forward, self._tangents = {}, {}  # directions ↦ Function, built on first use
-        # ∂𝓛/∂p (J per unit of p), for the envelope theorem dV*/dθ = ∂𝓛/∂p · dp/dθ
-        x, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("lam", m.lbg.size)
-        f, g = m.core(x, p)
-        self.lagrangian_dp = ca.Function("patch_lagrangian_dp", [x, p, lam], [ca.densify(
-            ca.gradient((f + ca.dot(lam, g)) * FORCE_UNIT_N * m.length_unit_m, p))])
+        key = structure(problem)
+        shared = _FUNCTIONS.pop(key, None)
+        if shared is None:
+            z = ca.MX.sym("z", nt.nz)
+            p = ca.MX.sym("p", m.p_mx.numel())
+            # ∂𝓛/∂p (J per unit of p), for the envelope theorem dV*/dθ = ∂𝓛/∂p · dp/dθ
+            x, lam = ca.MX.sym("x", m.x_mx.numel()), ca.MX.sym("lam", m.lbg.size)
+            f, g = m.core(x, p)
+            shared = {"rows": ca.Function("patch_rows", [z, p], [ca.densify(
+                          self._outputs(z, p))]),
+                      "lagrangian_dp": ca.Function("patch_lagrangian_dp", [x, p, lam], [
+                          ca.densify(ca.gradient((f + ca.dot(lam, g)) * FORCE_UNIT_N
+                                                 * m.length_unit_m, p))]),
+                      "along": {}, "residual_along": {}}  # directions ↦ Function
+        _FUNCTIONS[key] = shared  # the newest last
+        while len(_FUNCTIONS) > FUNCTION_CACHE:
+            _FUNCTIONS.popitem(last=False)
+        self._shared = shared
+        self.rows, self.lagrangian_dp = shared["rows"], shared["lagrangian_dp"]
+        self._partials = None
         # where the state-by-state derivative (woven_nlp.patch_state_derivative) reads and
         # writes: E_S (p's two rest arcs), X⁰'s rows of p, and of y: the mean projected
         # lengths, every yarn's projected length, the semi-axes
@@ -152,12 +182,19 @@ class PatchSensitivity:
         return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], *dlda,
                           a, o["projected_warp_m"], o["projected_weft_m"])
 
+    @property
+    def partials(self) -> PatchPartials:
+        """The yarn-level partials of this problem's joint Newton, built on first use."""
+        if self._partials is None:
+            self._partials = PatchPartials(self.newton)
+        return self._partials
+
     # ----------------------------------------------------------------- numeric
     def along(self, n) -> ca.Function:
         """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use, yarn by yarn
         (woven_nlp.patch_partials): the yarns' values w and ∂𝓛/∂a by their Jacobians,
         the columns' assembly from w by forward mode."""
-        if n not in self._forward:
+        if n not in self._shared["along"]:
             pt, nt = self.partials, self.newton
             z, p = pt.z, pt.p
             dz, dp = ca.MX.sym("dz", z.numel(), n), ca.MX.sym("dp", p.numel(), n)
@@ -172,16 +209,17 @@ class PatchSensitivity:
             lo = len(_SCALARS) + k + j  # the first row of ∂𝓛/∂a
             if dlda is None:  # punctual: no W_patch
                 dlda = ca.MX.zeros(2 * j * k, n)
-            self._forward[n] = ca.Function("patch_rows_along", [z, p, dz, dp], [
+            self._shared["along"][n] = ca.Function("patch_rows_along", [z, p, dz, dp], [
                 ca.densify(ca.vertcat(rest[:lo, :], dlda, rest[lo:, :]))])
-        return self._forward[n]
+        return self._shared["along"][n]
 
     def residual_along(self, n) -> ca.Function:
         """(z, p, held, V) ↦ R_p V in n directions (woven_nlp.patch_partials), built on first
         use."""
-        if n not in self._tangents:
-            self._tangents[n] = self.partials.residual_along(n)
-        return self._tangents[n]
+        built = self._shared["residual_along"]
+        if n not in built:
+            built[n] = self.partials.residual_along(n)
+        return built[n]
 
     def _seeds(self, keys):
         """∂p/∂θ direct (n_p × n), d(targets)/dθ (2 × n), and the loads' coefficients:
