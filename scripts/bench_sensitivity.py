@@ -14,7 +14,10 @@ replaces load.biaxial_ratio among the ten parameters; the derivative time is
 then also split into the functions' build (first call) and their evaluation
 (a second call on the same problem). A patch's derivatives share the states among
 threads (``--threads``, default 0: one per core, woven_nlp.state.Settings.threads);
-their CPU time, summed over the threads, is printed too.
+their CPU time, summed over the threads, is printed too. A patch's derivative functions
+are kept for the next problem of the same structure (woven_nlp.patch_sensitivity), so
+only the first repeat builds them: its ratio, both times measured in a fresh process,
+is printed apart ("first repeat").
 """
 
 from __future__ import annotations
@@ -61,7 +64,7 @@ def measure(preset: str, points: int, steps: int, repeat: int, patch=None,
         again.append(t3 - t2)
     s, d = statistics.median(sweeps), statistics.median(derivs)
     return {"sweep_s": s, "jacobian_s": d, "ratio": d / s, "outputs": len(sens.outputs),
-            "cpu_s": statistics.median(cpu),
+            "cpu_s": statistics.median(cpu), "first_ratio": derivs[0] / sweeps[0],
             "flagged": sum(bool(f) for f in sens.flags), "rows": len(sens.flags),
             "again_s": statistics.median(again), "domain": result.domain}
 
@@ -83,7 +86,8 @@ def main(argv=None):
               f"ratio {m['ratio']:.2f} "
               f"(central differences: 20 sweeps = {20 * m['sweep_s']:.2f} s); "
               f"{m['flagged']} flagged rows; again on the same problem "
-              f"{1e3 * m['again_s']:7.1f} ms (ratio {m['again_s'] / m['sweep_s']:.2f})")
+              f"{1e3 * m['again_s']:7.1f} ms (ratio {m['again_s'] / m['sweep_s']:.2f}); "
+              f"first repeat: ratio {m['first_ratio']:.2f}")
 
 
 if __name__ == "__main__":
