@@ -231,8 +231,9 @@ class PatchNewton:
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
         self._calls = {name: bound(f, self._args) for name, f in (
-            ("check", self.check),) + ((("dlda", self.dlda),) if self.distributed else ())
-            + ((("hertz_step", self._hertz_step),) if self.late else ())}
+            (() if two_stage else (("check", self.check),))
+            + ((("dlda", self.dlda),) if self.distributed else ())
+            + ((("hertz_step", self._hertz_step),) if self.late else ()))}
         if two_stage:  # the same check, its two families at once
             check = TwoStageCheck(*two_stage, self._args)
             self._calls["check"] = (check, check, check.outputs)
@@ -326,19 +327,13 @@ class PatchNewton:
         self.lu.factorize(self._args[2].copy())
         return self.lu.solve(residual)
 
-    def factorized(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> KeptLU:
-        """The LU of J_z at (z, p, held), factorised afresh (and kept)."""
-        for arr, value in zip(self._args, (z, p, held)):
-            arr[:] = value
-        self.lu.factorize(self._args[2].copy())
-        return self.lu
-
     def newton_step(self, z: np.ndarray, p: np.ndarray, held: np.ndarray) -> np.ndarray:
         """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
-        lu = self.factorized(z, p, held)
+        for arr, value in zip(self._args, (z, p, held)):
+            arr[:] = value
         _, check_call, (_, residual, _, _) = self._calls["check"]
         check_call()
-        return lu.solve(residual)
+        return self._fresh_step(residual)
 
     def solve(self, p: np.ndarray, z0: np.ndarray, held: np.ndarray | None = None):
         """Newton from z0 at p, ``held`` compressions at their limit: (Solution, a, ∂𝓛/∂a,
