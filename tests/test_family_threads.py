@@ -1,10 +1,11 @@
 """The sweep's two-stage check (woven_nlp.family_threads) against the one-Function check.
 
-Reference: PatchNewton.check, the residual as one CasADi Function of (z, p, held),
+Reference: PatchNewton.checker, the residual as one CasADi Function of (z, p, held),
 evaluated on arrays of its own; the two-stage check evaluates the warps and the
 wefts at once and the border rows after them, and must give the same numbers.
 """
 
+import math
 import os
 import signal
 import time
@@ -13,8 +14,8 @@ import numpy as np
 import pytest
 
 from woven_nlp import presets
+from woven_nlp.family_threads import norms_into
 from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.newton_steps import bound
 from woven_nlp.state import Settings
 
 
@@ -34,7 +35,8 @@ def test_the_two_stage_check_is_the_one_function_check_bit_for_bit(uneven):
     check, call, outputs = nt._calls["check"]
     assert call is check and type(check).__name__ == "TwoStageCheck"
     args = [np.zeros_like(a) for a in nt._args]
-    buffer, reference, expected = bound(nt.check, args)  # (every array kept)
+    reference = nt.checker(args)
+    expected = reference.outputs
     every_other = np.arange(nt.n_held) % 2.0
     for st in result.states:
         z = nt.point(st)
@@ -50,11 +52,30 @@ def test_the_two_stage_check_is_the_one_function_check_bit_for_bit(uneven):
     assert np.max(np.abs(expected[1])) > 0
 
 
+def test_the_two_stage_jacobian_is_the_one_function_jacobian_bit_for_bit(uneven):
+    problem, result = uneven
+    nt = problem.newton
+    args = [np.zeros_like(a) for a in nt._args]
+    alone = nt.lu.on(args)  # the same blocks in one Function, on arrays of its own
+    assert nt.lu._evaluate is not alone._evaluate
+    for st in result.states:
+        z = nt.point(st)
+        p = problem.newton_parameters(st.load_warp, st.load_weft, z)
+        for arrays in (nt._args, args):
+            for arr, value in zip(arrays, (z, p, nt.held_guess(st.solution))):
+                arr[:] = value
+        nt.lu._evaluate()
+        alone._evaluate()
+        for ours, theirs in zip(nt.lu._values, alone._values):
+            assert ours.size == theirs.size > 0 and np.array_equal(ours, theirs)
+            assert np.count_nonzero(ours) > ours.size // 2
+
+
 def test_a_small_patch_checks_in_one_function():
     sc = presets.get("pet").with_values({"weave.warp_count": 2, "weave.weft_count": 2,
                                          "domain.kind": "periodic-patch"})
     check = build_problem(sc, settings=Settings(threads=2)).newton._calls["check"][0]
-    assert type(check).__name__ == "FunctionBuffer"
+    assert type(check).__name__ == "OneFunctionCheck"
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork here")
@@ -81,3 +102,19 @@ def test_a_forked_child_checks_with_a_helper_of_its_own(uneven):
     os.kill(pid, signal.SIGKILL)
     os.waitpid(pid, 0)
     pytest.fail("the forked child's check did not finish")
+
+
+def test_the_norms_of_a_check_are_the_max_and_the_sum_of_its_rows():
+    rng = np.random.default_rng(3)
+    r = rng.standard_normal(1001) * np.exp(rng.uniform(-20, 5, 1001))
+    out = np.zeros(3)
+    norms_into(r, 700, out)
+    assert out[0] == max(abs(v) for v in r[:700])
+    assert out[1] == max(abs(v) for v in r[700:])
+    assert out[2] == pytest.approx(math.fsum(abs(v) for v in r), rel=1e-14)
+    norms_into(r, r.size, out)  # no Hertz rows: the norm of none is zero
+    assert out[1] == 0.0
+    r[800] = np.nan  # a NaN among the Hertz rows: their norm and the 1-norm say so
+    norms_into(r, 700, out)
+    assert out[0] == max(abs(v) for v in r[:700])
+    assert np.isnan(out[1]) and np.isnan(out[2])

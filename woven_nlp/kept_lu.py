@@ -30,6 +30,7 @@ import copy
 import casadi as ca
 import numpy as np
 
+from .family_threads import at_once
 from .newton_steps import bound
 
 #: a diagonal pivot is kept unless it is below this fraction of its column's largest
@@ -42,14 +43,17 @@ class KeptLU:
     """The LU factors of the Jacobian blocks ``[A]`` or ``[A, D, C]`` (module docstring)
     at the last :meth:`factorize`, and the solves with them.
 
-    ``blocks``: MX matrices in ``symbols``; A's rows are the residual's rows ``rows[0]``
-    and its columns the unknowns ``places[0]`` of z (their indices in z), D's rows and
-    columns ``rows[1]`` and ``places[1]``, C has D's rows and A's columns; ``inputs``:
-    the arrays ``symbols`` take their values from (newton_steps.bound: read in place at
-    each factorisation)."""
+    ``blocks``: MX matrices in ``symbols`` = (z, p, held, parts...); A's rows are the
+    residual's rows ``rows[0]`` and its columns the unknowns ``places[0]`` of z (their
+    indices in z), D's rows and columns ``rows[1]`` and ``places[1]``, C has D's rows and
+    A's columns; ``inputs``: the arrays (z, p, held) take their values from
+    (newton_steps.bound: read in place at each factorisation); ``stages``: two Functions
+    of (z, p) whose outputs, in turn, are the parts (a patch's warps and wefts), evaluated
+    at once where ``threaded`` (woven_nlp.family_threads.at_once), else in turn."""
 
     def __init__(self, blocks: list[ca.MX], symbols, inputs: list[np.ndarray],
-                 rows: list[np.ndarray], places: list[np.ndarray], size: int):
+                 rows: list[np.ndarray], places: list[np.ndarray], size: int,
+                 stages=(), threaded: bool = False):
         from scipy.sparse import csc_matrix  # imported with the first patch's solver only
         from scipy.sparse.linalg import splu
         self._csc, self._splu = csc_matrix, splu
@@ -57,7 +61,13 @@ class KeptLU:
                           np.asarray(b.sparsity().colind(), np.int32), b.shape) for b in blocks]
         values = [ca.sparsity_cast(b, ca.Sparsity.dense(b.nnz(), 1)) for b in blocks]
         self._fn = ca.Function("kept_lu_blocks", list(symbols), values)
-        self._buffer, self._evaluate, self._values = bound(self._fn, inputs)
+        self._stages, self._whole = tuple(stages), self._fn
+        if self._stages:  # the same values as one Function of (z, p, held)
+            z, p, held = symbols[:3]
+            parts = [out for f in self._stages for out in f.call([z, p])]
+            self._whole = ca.Function("kept_lu_blocks_whole", [z, p, held],
+                                      self._fn.call([z, p, held, *parts]))
+        self._buffer, self._evaluate, self._values = self._bind(inputs, threaded)
         self.rows = [np.asarray(r, np.int64) for r in rows]
         self.places = [np.asarray(pl, np.int64) for pl in places]
         self.size = size
@@ -65,12 +75,25 @@ class KeptLU:
         #: any tag of what the factors belong to (the caller's: its held set)
         self.tag = None
 
+    def _bind(self, inputs: list[np.ndarray], threaded: bool):
+        """(what to keep, evaluate(), the blocks' value arrays) on the arrays ``inputs``."""
+        if not (threaded and self._stages):
+            return bound(self._whole, inputs)
+        stages = [bound(f, inputs[:2]) for f in self._stages]
+        rest = bound(self._fn, list(inputs) + [a for _, _, outs in stages for a in outs])
+
+        def evaluate():
+            at_once(stages[0][1], stages[1][1])
+            rest[1]()
+
+        return (stages, rest), evaluate, rest[2]
+
     def on(self, inputs: list[np.ndarray]) -> "KeptLU":
         """The same blocks' LU reading ``inputs`` instead, with buffers and factors of its
-        own (one per thread: CasADi evaluates a Function's buffers independently, and
-        SuperLU runs without Python's lock)."""
+        own, evaluated on one thread (one per thread: CasADi evaluates a Function's
+        buffers independently, and SuperLU runs without Python's lock)."""
         other = copy.copy(self)
-        other._buffer, other._evaluate, other._values = bound(self._fn, inputs)
+        other._buffer, other._evaluate, other._values = other._bind(inputs, False)
         other._factors, other.tag = None, None
         return other
 

@@ -94,17 +94,22 @@ class Anderson:
         return out
 
 
-def bound(function: ca.Function, inputs: list[np.ndarray]):
+def bound(function: ca.Function, inputs: list[np.ndarray], outputs=None):
     """``function`` evaluated on fixed arrays: (buffer, evaluate(), [output arrays]).
 
     The arrays are read and written in place (CasADi ``Function.buffer``: no conversion
     of the arguments and results at each call); the caller keeps ``inputs`` alive and
     fills them before each call, and keeps the buffer and every output array as long as
-    it evaluates (the evaluation reads the one and writes into the others)."""
+    it evaluates (the evaluation reads the one and writes into the others). ``outputs``,
+    if given, are the output arrays (contiguous, of the outputs' sizes; views into a
+    larger array, say), else new ones."""
     buffer, evaluate = function.buffer()
     for i, arr in enumerate(inputs):
         buffer.set_arg(i, memoryview(arr))
-    outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+    if outputs is None:
+        outputs = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+    elif [o.size for o in outputs] != [function.nnz_out(i) for i in range(function.n_out())]:
+        raise ValueError(f"{function.name()}: output arrays of the wrong sizes")
     for i, arr in enumerate(outputs):
         buffer.set_res(i, memoryview(arr))
     return buffer, evaluate, outputs

@@ -65,7 +65,7 @@ import numpy as np
 
 from .energy import XI_MARGIN
 from .increment import NEAR_LIMIT, PREDICTOR_POINTS
-from .family_threads import TwoStageCheck
+from .family_threads import OneFunctionCheck, TwoStageCheck
 from .kept_lu import KeptLU
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
@@ -136,7 +136,7 @@ class PatchNewton:
         factors = p[ps["load_factors"].start:ps["load_factors"].stop]
         c_all = ca.mtimes(to_yarns, zp[n_int:])
         nc_wa = K * (3 * J + pieces_wa + mean_rows)
-        full, residual, dlda = {}, {}, {}
+        full, residual, dlda, parts = {}, {}, {}, {}
         self.families: list[YarnFamily] = []
         blocks = {name: [] for name in ("H", "Hc", "Eb", "Ec")}
         for tag, layout, count, loads, b_fam, c_fam in (
@@ -156,17 +156,20 @@ class PatchNewton:
             self.families.append(YarnFamily(tag, layout, count, args))
             for (values, _), fn in zip(kinds, fns):
                 values[tag] = fn.map(count, "serial")(**args)
+            # the Jacobian in the family's outputs as symbols (woven_nlp.kept_lu's stages)
+            parts[tag] = {n: ca.MX.sym(f"{tag}_{n}", full[tag][n].sparsity())
+                          for n in ("e", *blocks)}
             for name in blocks:  # every yarn's block on the diagonal
-                blocks[name].append(ca.sparsity_cast(full[tag][name], ca.diagcat(
+                blocks[name].append(ca.sparsity_cast(parts[tag][name], ca.diagcat(
                     *[plain.sparsity_out(name)] * count)))
-        bd = {name: ca.diagcat(*parts) for name, parts in blocks.items()}
+        bd = {name: ca.diagcat(*diagonal) for name, diagonal in blocks.items()}
 
         def stacked(values, name):
             return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
 
         #: (e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ, gap): the border rows
         self.border = border = border_function(model, comp, stacked(full, "e").numel(), n_h)
-        r_border, dr_de, dr_dz, _, _ = border(stacked(full, "e"), zp[n_int:], p, held_mx)
+        r_border, dr_de, dr_dz, _, _ = border(stacked(parts, "e"), zp[n_int:], p, held_mx)
         # the residual (∇_b𝓛; r_B) and its Jacobian in (b; z_B), c = T z_B
         tm = ca.DM(to_yarns)
         jac = [[bd["H"], ca.mtimes(bd["Hc"], tm)],
@@ -175,8 +178,13 @@ class PatchNewton:
         #: no row but the Hertz rows depends on the semi-axes (punctual contact)
         self.late = system.labels[:nz - 2 * nc, nz - 2 * nc:].nnz() == 0
         self._perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
-        #: the Jacobian's blocks, z's order of them, and the symbols of every Function here
+        #: the Jacobian's blocks (in symbols and the families' ``parts``, computed by
+        #: ``jacobian_stages`` from (z, p)), z's order of them, and the symbols of every
+        #: Function here
         self.system, self.order, self.symbols = system, order, (z, p, held_mx)
+        self.parts = [parts[t][n] for t in ("warp", "weft") for n in parts[t]]
+        self.jacobian_stages = [ca.Function(f"patch_newton_{t}_jacobians", [z, p], [
+            full[t][n] for n in parts[t]]) for t in ("warp", "weft")]
         #: every yarn's c = T z_B, z_B the border after the n_interior yarn unknowns
         self.to_yarns, self.n_interior = tm, n_int
         rows_only = border_function(model, comp, stacked(full, "e").numel(), n_h, False)
@@ -200,27 +208,21 @@ class PatchNewton:
                                                   tm[:, hertz])
             self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx], [-ca.solve(
                 d_s, r_border[hertz], "csparse")])
-        n_kkt = self.z_slices["multipliers"].stop  # rows ∇ₓ𝓛 and g first, then Hertz
-
-        def checked(r):
-            return ca.vertcat(ca.norm_inf(r[:n_kkt]), ca.norm_inf(r[n_kkt:]), ca.norm_1(r))
-
-        #: (z, p, held) ↦ (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁; R; μ; gap): the residual's norms,
-        #: R, and the multipliers μ of the held compressions and the gaps (the acceptance's
-        #: limits, solve), all from one evaluation of R
-        self.check = ca.Function("patch_newton_check", [z, p, held_mx],
-                                 [checked(res), res, mu, gap])
+        #: rows ∇ₓ𝓛 and g first, then Hertz (the norms of a check, woven_nlp.family_threads)
+        self.n_kkt = self.z_slices["multipliers"].stop
+        #: (z, p, held) ↦ (R; μ; gap): R, and the multipliers μ of the held compressions and
+        #: the gaps (the acceptance's limits, solve), all from one evaluation of R
+        self.check = ca.Function("patch_newton_check", [z, p, held_mx], [res, mu, gap])
         two_stage = None
-        if threads > 1 and min(J, K) >= THREADED_YARNS:  # woven_nlp.family_threads
-            part = {t: {n: ca.MX.sym(f"{t}_{n}", residual[t][n].sparsity())
-                        for n in ("grad", "e")} for t in ("warp", "weft")}
-            r_b, mu_b, gap_b = rows_only(stacked(part, "e"), zp[n_int:], p, held_mx)
-            res_b = ca.vertcat(stacked(part, "grad"), r_b)
+        self._threaded = threads > 1 and min(J, K) >= THREADED_YARNS
+        if self._threaded:  # woven_nlp.family_threads
+            part = {t: ca.MX.sym(f"{t}_e", residual[t]["e"].sparsity()) for t in residual}
             two_stage = [ca.Function(f"patch_newton_{t}_yarns", [z, p], [
                 residual[t]["grad"], residual[t]["e"]]) for t in ("warp", "weft")] + [
-                ca.Function("patch_newton_check_rows", [z, p, held_mx] + [
-                    part[t][n] for t in ("warp", "weft") for n in ("grad", "e")],
-                    [checked(res_b), res_b, mu_b, gap_b])]
+                ca.Function("patch_newton_check_rows", [z, p, held_mx, part["warp"],
+                                                        part["weft"]], list(rows_only(
+                    ca.vertcat(ca.vec(part["warp"]), ca.vec(part["weft"])), zp[n_int:], p,
+                    held_mx)))]
         #: ∂𝓛/∂a·(1 N·L) of every crossing (W_patch; punctual: none)
         self.dlda = (ca.Function("patch_newton_dlda", [z, p, held_mx], [ca.vertcat(
             ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))])
@@ -231,14 +233,18 @@ class PatchNewton:
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
         self._calls = {name: bound(f, self._args) for name, f in (
-            (() if two_stage else (("check", self.check),))
-            + ((("dlda", self.dlda),) if self.distributed else ())
+            ((("dlda", self.dlda),) if self.distributed else ())
             + ((("hertz_step", self._hertz_step),) if self.late else ()))}
-        if two_stage:  # the same check, its two families at once
-            check = TwoStageCheck(*two_stage, self._args)
-            self._calls["check"] = (check, check, check.outputs)
+        check = (TwoStageCheck(*two_stage, self._args, self.n_kkt) if two_stage  # at once
+                 else self.checker(self._args))
+        self._calls["check"] = (check, check, check.outputs)
         #: the step's LU (woven_nlp.kept_lu), kept for chord steps
         self.lu = self._kept_lu()
+
+    def checker(self, args: list[np.ndarray]) -> OneFunctionCheck:
+        """The check on the arrays ``args`` = (z, p, held), in one Function: calling it
+        writes its ``outputs`` (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁), R, μ, gap."""
+        return OneFunctionCheck(self.check, args, self.n_kkt)
 
     def _kept_lu(self) -> KeptLU:
         """The LU of J_z in nested-dissection order, of the whole system, or with the
@@ -255,7 +261,8 @@ class PatchNewton:
         if self.late:
             blocks += [system.sub(rest, rest), system.sub(rest, perm)]
             rows.append(rest)
-        return KeptLU(blocks, self.symbols, self._args, rows, [order[r] for r in rows], nz)
+        return KeptLU(blocks, (*self.symbols, *self.parts), self._args, rows,
+                      [order[r] for r in rows], nz, self.jacobian_stages, self._threaded)
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 
 from .kept_lu import KeptLU
-from .newton_steps import bound
 from .patch_partials import Evaluator
 
 
@@ -139,9 +138,8 @@ class StateSystem:
     def __init__(self, newton):
         self._args = [np.zeros(newton.nz), np.zeros(newton.model.p_mx.numel()),
                       np.zeros(newton.n_held)]
-        # the buffer and every output array kept: the evaluation reads the one and writes
-        # the others
-        self._buffer, self._check, self._outputs = bound(newton.check, self._args)
+        self._check = newton.checker(self._args)
+        self._outputs = self._check.outputs
         self.lu = newton.lu.on(self._args)
 
     def _at(self, z, p, held):
