@@ -16,7 +16,7 @@ from collections import Counter
 import casadi as ca
 import numpy as np
 
-from woven_nlp.sparse_order import BlockSystem, nested_dissection
+from woven_nlp.sparse_order import BlockSystem, nested_dissection, triplet
 
 
 def grid_kkt(n):
@@ -353,3 +353,15 @@ def test_without_clusters_the_order_is_by_rank():
     pattern, _, _, _, rank = random_system(rng, n, 5, rng.random(n) < 0.5)
     order = nested_dissection(pattern, np.full(n, -1), np.zeros((0, 2)), np.zeros((2, 0)), rank)
     assert order.tolist() == sorted(range(n), key=lambda i: (rank[i], i))
+
+
+def test_triplet_reads_a_pattern_as_casadi_lists_it():
+    rng = np.random.default_rng(11)
+    for h, w, density in ((7, 9, 0.3), (12, 5, 0.05), (1, 1, 1.0), (6, 6, 0.0)):
+        mask = rng.random((h, w)) < density
+        mask[:, w // 2] = False  # an empty column
+        r, c = np.nonzero(mask)
+        pattern = ca.Sparsity.triplet(h, w, r.tolist(), c.tolist())
+        rows, cols = triplet(pattern)
+        assert rows.tolist() == list(pattern.row())
+        assert cols.tolist() == pattern.get_triplet()[1]

@@ -32,6 +32,7 @@ import numpy as np
 
 from .family_threads import at_once
 from .newton_steps import bound
+from .sparse_order import triplet
 
 #: a diagonal pivot is kept unless it is below this fraction of its column's largest
 #: entry (the order puts a pivot before every structurally zero diagonal,
@@ -57,7 +58,9 @@ class KeptLU:
         from scipy.sparse import csc_matrix  # imported with the first patch's solver only
         from scipy.sparse.linalg import splu
         self._csc, self._splu = csc_matrix, splu
-        self.patterns = [(np.asarray(b.sparsity().row(), np.int32),
+        # every block's pattern for SciPy (its rows written by CasADi into an array, not
+        # a Python list of them, sparse_order.triplet)
+        self.patterns = [(triplet(b.sparsity())[0].astype(np.int32),
                           np.asarray(b.sparsity().colind(), np.int32), b.shape) for b in blocks]
         values = [ca.sparsity_cast(b, ca.Sparsity.dense(b.nnz(), 1)) for b in blocks]
         self._fn = ca.Function("kept_lu_blocks", list(symbols), values)

@@ -47,7 +47,7 @@ def _edges(src, dst) -> tuple[np.ndarray, np.ndarray]:
     return np.right_shift(key, 32), key & 0xFFFFFFFF
 
 
-def _triplet(pattern: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+def triplet(pattern: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
     """(row, column) of every non-zero, in column-major order; the rows the non-zeros of
     diag(0, 1, ..., n − 1) · pattern, which CasADi writes into a numpy buffer (faster
     than a Python list of them)."""
@@ -186,7 +186,7 @@ def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
     clusters' coordinates ``xy`` (m, 2); ``keys`` (k, m) order the clusters of a leaf
     (np.lexsort: the last row first), ``rank`` the unknowns of a cluster."""
     n, m = pattern.size1(), xy.shape[0]
-    rows, cols = _triplet(pattern)
+    rows, cols = triplet(pattern)
     c_rows, c_cols = cluster[rows], cluster[cols]
     inner = (c_rows >= 0) & (c_cols >= 0) & (c_rows != c_cols)
     out = _dissection(_edges(c_rows[inner], c_cols[inner]), xy, keys, leaf)
