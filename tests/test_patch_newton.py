@@ -144,7 +144,8 @@ def test_hertz_step_of_punctual_contact_is_newtons_step_in_the_semi_axes():
     for eps in (1e-2, 1e-3):
         z = root.copy()
         z[s] += eps * direction
-        ds = np.asarray(nt._hertz_step(z, p, held)).ravel()
+        e = nt.check(z, p, held)[3:]  # the yarns' border outputs at z, as a check leaves them
+        ds = np.asarray(nt._hertz_step(z, p, held, *e)).ravel()
         assert ds.size == root[s].size
         z1 = z.copy()
         z1[nt._s_at] += ds

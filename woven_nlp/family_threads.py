@@ -72,8 +72,9 @@ def norms_into(r: np.ndarray, n_kkt: int, out: np.ndarray):
 
 
 class OneFunctionCheck:
-    """``function`` (z, p, held) ↦ (R, μ, gap) on the arrays ``args``, and R's norms:
-    ``outputs`` = [norms, R, μ, gap]. Calling it evaluates."""
+    """``function`` (z, p, held) ↦ (R, μ, gap, e of the warps, e of the wefts) on the
+    arrays ``args``, and R's norms: ``outputs`` = [norms, R, μ, gap, e, e]. Calling it
+    evaluates."""
 
     def __init__(self, function: ca.Function, args: list[np.ndarray], n_kkt: int):
         self._bound = bound(function, args)  # (every array kept)
@@ -89,7 +90,7 @@ class TwoStageCheck:
     """``rows`` ∘ (``warps``, ``wefts``) on the arrays ``args`` = (z, p, held):
     ``warps`` and ``wefts`` are Functions of (z, p) ↦ (∇_b𝓛, e) of their family, ``rows``
     of (z, p, held, e of the warps, e of the wefts) ↦ (r_B, μ, gap); ``outputs`` =
-    [norms, R, μ, gap] as OneFunctionCheck's. Calling it evaluates."""
+    [norms, R, μ, gap, e, e] as OneFunctionCheck's. Calling it evaluates."""
 
     def __init__(self, warps: ca.Function, wefts: ca.Function, rows: ca.Function,
                  args: list[np.ndarray], n_kkt: int):
@@ -103,7 +104,7 @@ class TwoStageCheck:
         self._rows = bound(rows, list(args) + inner,
                            [views[2]] + [np.zeros(rows.nnz_out(i)) for i in (1, 2)])
         self._n_kkt = n_kkt
-        self.outputs = [np.zeros(3), r] + self._rows[2][1:]
+        self.outputs = [np.zeros(3), r] + self._rows[2][1:] + inner
 
     def __call__(self):
         at_once(self._stages[0][1], self._stages[1][1])

@@ -58,7 +58,6 @@ caller's nested IPOPT path solves the increment.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -70,26 +69,15 @@ from .kept_lu import KeptLU
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
 from .nlp import Solution
-from .patch import MATERIALS, PatchModel, YarnLayout, piece_arcs
+from .patch import MATERIALS, PatchModel, piece_arcs
 from .patch_order import newton_clusters, newton_layout
 from .patch_rows import border_function, yarn_border_map
 from .predictor import predicted_point
 from .sparse_order import BlockSystem, nested_dissection
-from .yarn_newton import yarn_newton_function
+from .yarn_newton import YarnFamily, yarn_newton_function
 
 #: Solution.status of a state solved here.
 STATUS = "joint Newton"
-
-
-@dataclass(frozen=True)
-class YarnFamily:
-    """One family's yarns in the joint Newton system: ``args`` (b, c, S, EA, B, P) are the
-    mapped yarn Function's arguments as MX in PatchNewton.symbols, one column per yarn."""
-
-    tag: str
-    layout: YarnLayout
-    count: int
-    args: dict
 
 
 #: the fewest yarns in each family for which the sweep's checks evaluate the two families
@@ -164,8 +152,9 @@ class PatchNewton:
                     *[plain.sparsity_out(name)] * count)))
         bd = {name: ca.diagcat(*diagonal) for name, diagonal in blocks.items()}
 
-        def stacked(values, name):
-            return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
+        def stacked(values, name):  # (name None: the values themselves)
+            return ca.vertcat(*(ca.vec(values[t] if name is None else values[t][name])
+                                for t in ("warp", "weft")))
 
         #: (e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ, gap): the border rows
         self.border = border = border_function(model, comp, stacked(full, "e").numel(), n_h)
@@ -194,10 +183,12 @@ class PatchNewton:
         #: the semi-axes' places in z
         self._s_at = np.asarray(order)[nz - 2 * nc:]
         self._hertz_step = None
-        if self.late:  # the Hertz rows' Newton step in s alone (newton_steps):
-            # ∂r_H/∂s = ∂r_H/∂s|_e + ∂r_H/∂e ∂e/∂c ∂c/∂s (κ at a = L s)
+        #: the families' yarn outputs e, as symbols: the last check's (family_threads)
+        e_at = {t: ca.MX.sym(f"{t}_e", residual[t]["e"].sparsity()) for t in residual}
+        if self.late:  # the Hertz rows' Newton step in s alone (newton_steps), from the
+            # last check's e: ∂r_H/∂s = ∂r_H/∂s|_e + ∂r_H/∂e ∂e/∂c ∂c/∂s (κ at a = L s)
             hertz = np.arange(n_border - 2 * nc, n_border).tolist()
-            r_border, dr_de, dr_dz, _, _ = border(stacked(residual, "e"), zp[n_int:], p,
+            r_border, dr_de, dr_dz, _, _ = border(stacked(e_at, None), zp[n_int:], p,
                                                   held_mx)
             e_c = []
             for fam in self.families:
@@ -206,23 +197,24 @@ class PatchNewton:
                                             ca.diagcat(*[fn.sparsity_out(0)] * fam.count)))
             d_s = dr_dz[hertz, hertz] + ca.mtimes(ca.mtimes(dr_de[hertz, :], ca.diagcat(*e_c)),
                                                   tm[:, hertz])
-            self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx], [-ca.solve(
+            self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx, e_at["warp"],
+                                                                e_at["weft"]], [-ca.solve(
                 d_s, r_border[hertz], "csparse")])
         #: rows ∇ₓ𝓛 and g first, then Hertz (the norms of a check, woven_nlp.family_threads)
         self.n_kkt = self.z_slices["multipliers"].stop
-        #: (z, p, held) ↦ (R; μ; gap): R, and the multipliers μ of the held compressions and
-        #: the gaps (the acceptance's limits, solve), all from one evaluation of R
-        self.check = ca.Function("patch_newton_check", [z, p, held_mx], [res, mu, gap])
+        #: (z, p, held) ↦ (R; μ; gap; e of the warps; e of the wefts): R, the multipliers μ
+        #: of the held compressions and the gaps (the acceptance's limits, solve), and the
+        #: yarns' border outputs (the Hertz step's), all from one evaluation of R
+        self.check = ca.Function("patch_newton_check", [z, p, held_mx], [
+            res, mu, gap, residual["warp"]["e"], residual["weft"]["e"]])
         two_stage = None
         self._threaded = threads > 1 and min(J, K) >= THREADED_YARNS
         if self._threaded:  # woven_nlp.family_threads
-            part = {t: ca.MX.sym(f"{t}_e", residual[t]["e"].sparsity()) for t in residual}
             two_stage = [ca.Function(f"patch_newton_{t}_yarns", [z, p], [
                 residual[t]["grad"], residual[t]["e"]]) for t in ("warp", "weft")] + [
-                ca.Function("patch_newton_check_rows", [z, p, held_mx, part["warp"],
-                                                        part["weft"]], list(rows_only(
-                    ca.vertcat(ca.vec(part["warp"]), ca.vec(part["weft"])), zp[n_int:], p,
-                    held_mx)))]
+                ca.Function("patch_newton_check_rows", [z, p, held_mx, e_at["warp"],
+                                                        e_at["weft"]], list(rows_only(
+                    stacked(e_at, None), zp[n_int:], p, held_mx)))]
         #: ∂𝓛/∂a·(1 N·L) of every crossing (W_patch; punctual: none)
         self.dlda = (ca.Function("patch_newton_dlda", [z, p, held_mx], [ca.vertcat(
             ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))])
@@ -232,18 +224,19 @@ class PatchNewton:
         # the check, ∂𝓛/∂a and the Hertz step called on fixed arrays (newton_steps.bound):
         # no conversion of z and of the results at every call
         self._args = [np.zeros(nz), np.zeros(p.numel()), np.zeros(self.n_held)]
-        self._calls = {name: bound(f, self._args) for name, f in (
-            ((("dlda", self.dlda),) if self.distributed else ())
-            + ((("hertz_step", self._hertz_step),) if self.late else ()))}
         check = (TwoStageCheck(*two_stage, self._args, self.n_kkt) if two_stage  # at once
                  else self.checker(self._args))
-        self._calls["check"] = (check, check, check.outputs)
+        self._calls = {"check": (check, check, check.outputs)}
+        if self.distributed:
+            self._calls["dlda"] = bound(self.dlda, self._args)
+        if self.late:  # (the check's e arrays)
+            self._calls["hertz_step"] = bound(self._hertz_step, self._args + check.outputs[4:])
         #: the step's LU (woven_nlp.kept_lu), kept for chord steps
         self.lu = self._kept_lu()
 
     def checker(self, args: list[np.ndarray]) -> OneFunctionCheck:
         """The check on the arrays ``args`` = (z, p, held), in one Function: calling it
-        writes its ``outputs`` (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁), R, μ, gap."""
+        writes its ``outputs`` (‖R_KKT‖_∞, ‖R_Hertz‖_∞, ‖R‖₁), R, μ, gap, e, e."""
         return OneFunctionCheck(self.check, args, self.n_kkt)
 
     def _kept_lu(self) -> KeptLU:
@@ -338,9 +331,9 @@ class PatchNewton:
         """The Newton step −J(z)⁻¹R(z) at (z, p, held), J factorised afresh (and kept)."""
         for arr, value in zip(self._args, (z, p, held)):
             arr[:] = value
-        _, check_call, (_, residual, _, _) = self._calls["check"]
+        _, check_call, outputs = self._calls["check"]
         check_call()
-        return self._fresh_step(residual)
+        return self._fresh_step(outputs[1])
 
     def solve(self, p: np.ndarray, z0: np.ndarray, held: np.ndarray | None = None):
         """Newton from z0 at p, ``held`` compressions at their limit: (Solution, a, ∂𝓛/∂a,
@@ -349,7 +342,8 @@ class PatchNewton:
         z, p_in, held_in = self._args
         z[:], p_in[:] = z0, p
         held_in[:] = 0.0 if held is None else held
-        _, check_call, (norms, residual, mu, gap) = self._calls["check"]
+        _, check_call, buffers = self._calls["check"]
+        norms, residual, mu, gap = buffers[:4]
         lu = self.lu
         if lu.tag is not None and not np.array_equal(lu.tag, held_in):
             lu.clear()  # another held set: other rows
@@ -363,7 +357,6 @@ class PatchNewton:
         checked = []  # the last two points checked and their buffers' values
 
         def residual_norms():  # (a chord step taken back returns to a checked point)
-            buffers = (norms, residual, mu, gap)
             for at, values in checked:
                 if np.array_equal(at, z):
                     for buffer, value in zip(buffers, values):

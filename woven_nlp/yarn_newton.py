@@ -12,12 +12,25 @@ border outputs and their derivatives, built once per layout (and only those aske
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from .energy import FORCE_UNIT_N
 from .yarn_layout import YarnLayout, yarn_function, yarn_layout
+
+@dataclass(frozen=True)
+class YarnFamily:
+    """One family's yarns in a patch's joint Newton system (woven_nlp.patch_newton):
+    ``args`` (b, c, S, EA, B, P) are the mapped yarn Function's arguments as MX in
+    PatchNewton.symbols, one column per yarn."""
+
+    tag: str
+    layout: YarnLayout
+    count: int
+    args: dict
+
 
 #: The outputs of :func:`yarn_newton_function`.
 YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
