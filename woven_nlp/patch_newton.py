@@ -152,9 +152,8 @@ class PatchNewton:
                     *[plain.sparsity_out(name)] * count)))
         bd = {name: ca.diagcat(*diagonal) for name, diagonal in blocks.items()}
 
-        def stacked(values, name):  # (name None: the values themselves)
-            return ca.vertcat(*(ca.vec(values[t] if name is None else values[t][name])
-                                for t in ("warp", "weft")))
+        def stacked(values, name):
+            return ca.vertcat(ca.vec(values["warp"][name]), ca.vec(values["weft"][name]))
 
         #: (e, z_B, p, held) ↦ (r_B, ∂r_B/∂e, ∂r_B/∂z_B, μ, gap): the border rows
         self.border = border = border_function(model, comp, stacked(full, "e").numel(), n_h)
@@ -183,12 +182,11 @@ class PatchNewton:
         #: the semi-axes' places in z
         self._s_at = np.asarray(order)[nz - 2 * nc:]
         self._hertz_step = None
-        #: the families' yarn outputs e, as symbols: the last check's (family_threads)
-        e_at = {t: ca.MX.sym(f"{t}_e", residual[t]["e"].sparsity()) for t in residual}
         if self.late:  # the Hertz rows' Newton step in s alone (newton_steps), from the
-            # last check's e: ∂r_H/∂s = ∂r_H/∂s|_e + ∂r_H/∂e ∂e/∂c ∂c/∂s (κ at a = L s)
+            # last check's e (parts' symbols of it):
+            # ∂r_H/∂s = ∂r_H/∂s|_e + ∂r_H/∂e ∂e/∂c ∂c/∂s (κ at a = L s)
             hertz = np.arange(n_border - 2 * nc, n_border).tolist()
-            r_border, dr_de, dr_dz, _, _ = border(stacked(e_at, None), zp[n_int:], p,
+            r_border, dr_de, dr_dz, _, _ = border(stacked(parts, "e"), zp[n_int:], p,
                                                   held_mx)
             e_c = []
             for fam in self.families:
@@ -197,8 +195,8 @@ class PatchNewton:
                                             ca.diagcat(*[fn.sparsity_out(0)] * fam.count)))
             d_s = dr_dz[hertz, hertz] + ca.mtimes(ca.mtimes(dr_de[hertz, :], ca.diagcat(*e_c)),
                                                   tm[:, hertz])
-            self._hertz_step = ca.Function("patch_hertz_step", [z, p, held_mx, e_at["warp"],
-                                                                e_at["weft"]], [-ca.solve(
+            self._hertz_step = ca.Function("patch_hertz_step", [
+                z, p, held_mx, parts["warp"]["e"], parts["weft"]["e"]], [-ca.solve(
                 d_s, r_border[hertz], "csparse")])
         #: rows ∇ₓ𝓛 and g first, then Hertz (the norms of a check, woven_nlp.family_threads)
         self.n_kkt = self.z_slices["multipliers"].stop
@@ -212,9 +210,9 @@ class PatchNewton:
         if self._threaded:  # woven_nlp.family_threads
             two_stage = [ca.Function(f"patch_newton_{t}_yarns", [z, p], [
                 residual[t]["grad"], residual[t]["e"]]) for t in ("warp", "weft")] + [
-                ca.Function("patch_newton_check_rows", [z, p, held_mx, e_at["warp"],
-                                                        e_at["weft"]], list(rows_only(
-                    stacked(e_at, None), zp[n_int:], p, held_mx)))]
+                ca.Function("patch_newton_check_rows", [
+                    z, p, held_mx, parts["warp"]["e"], parts["weft"]["e"]], list(rows_only(
+                    stacked(parts, "e"), zp[n_int:], p, held_mx)))]
         #: ∂𝓛/∂a·(1 N·L) of every crossing (W_patch; punctual: none)
         self.dlda = (ca.Function("patch_newton_dlda", [z, p, held_mx], [ca.vertcat(
             ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))])

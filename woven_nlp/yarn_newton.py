@@ -20,6 +20,7 @@ import numpy as np
 from .energy import FORCE_UNIT_N
 from .yarn_layout import YarnLayout, yarn_function, yarn_layout
 
+
 @dataclass(frozen=True)
 class YarnFamily:
     """One family's yarns in a patch's joint Newton system (woven_nlp.patch_newton):
