@@ -159,10 +159,8 @@ def yarn_layout(crossings: int, segments: int, points: int, periodic: bool,
     # z_p − z_c = −Σ_{c ≤ i < p} ℓᵢ sin θᵢ after the crossing, +Σ_{p ≤ i < c} before it
     drops = np.zeros((n, m))
     for j, c in enumerate(nodes):
-        for node in range(m + 1):
+        for node in np.flatnonzero(weights[j]).tolist():
             wt = weights[j, node]
-            if wt == 0.0:
-                continue
             off = (node - c + m // 2) % m - m // 2 if periodic else node - c
             for i in range(c, c + off):
                 drops[j, i % m] += wt
