@@ -66,9 +66,9 @@ def test_the_two_stage_jacobian_is_the_one_function_jacobian_bit_for_bit(uneven)
                 arr[:] = value
         nt.lu._evaluate()
         alone._evaluate()
-        for ours, theirs in zip(nt.lu._values, alone._values):
-            assert ours.size == theirs.size > 0 and np.array_equal(ours, theirs)
-            assert np.count_nonzero(ours) > ours.size // 2
+        ours, theirs = nt.lu._stacked, alone._stacked  # every block's non-zeros
+        assert ours.size == theirs.size > 0 and np.array_equal(ours, theirs)
+        assert np.count_nonzero(ours) > ours.size // 2
 
 
 def test_a_small_patch_checks_in_one_function():

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from woven_nlp.kept_lu import KeptLU
+from woven_nlp.sparse_order import BlockSystem
 
 N_O, N_S = 7, 4
 N = N_O + N_S
@@ -31,6 +32,22 @@ def dense(fn, z):
     return [np.array(m) for m in fn.call([z])]
 
 
+def kept(blocks, rows, places, z, z_in, size):
+    """KeptLU of the blocks [A] or [A, D, C] of J = [[A, 0], [C, D]], gathered from J's
+    block system as a patch's are (woven_nlp.patch_newton)."""
+    a = blocks[0]
+    n_o = a.shape[0]
+    if len(blocks) == 1:
+        system = BlockSystem([[a]])
+        gathers = [system.sub(np.arange(n_o), np.arange(n_o))]
+    else:
+        _, d, c = blocks
+        system = BlockSystem([[a, ca.MX(n_o, d.shape[1])], [c, d]])
+        o, s = np.arange(n_o), np.arange(n_o, n_o + d.shape[0])
+        gathers = [system.sub(o, o), system.sub(s, s), system.sub(s, o)]
+    return KeptLU(system.values, gathers, [z], [z_in], rows, places, size)
+
+
 def test_block_lower_triangular_solve_matches_a_dense_solve():
     """dz = −J⁻¹ r placed in z's order, with rows and places permuted as a patch's are."""
     z = ca.MX.sym("z", N)
@@ -41,7 +58,7 @@ def test_block_lower_triangular_solve_matches_a_dense_solve():
     places = [rng.permutation(N)[:N_O], None]
     places[1] = np.setdiff1d(np.arange(N), places[0])
     z_in = rng.standard_normal(N)
-    lu = KeptLU([a, d, c], [z], [z_in], rows, places, N)
+    lu = kept([a, d, c], rows, places, z, z_in, N)
     lu.factorize("tag")
     assert lu.ready and lu.tag == "tag"
     r = rng.standard_normal(N)
@@ -54,6 +71,7 @@ def test_block_lower_triangular_solve_matches_a_dense_solve():
     # the factors are kept: new inputs, or the values buffer they factorised from
     # overwritten, change nothing until the next factorisation
     z_in[:] = rng.standard_normal(N)
+    lu._stacked[:] = np.nan
     for values in lu._values:
         values[:] = np.nan
     np.testing.assert_allclose(lu.solve(r), expected, rtol=1e-12, atol=1e-13)
@@ -66,7 +84,7 @@ def test_single_block_solve_matches_a_dense_solve():
     a = blocks(z)[0]
     z_in = np.linspace(0.1, 0.7, N)
     order = np.arange(N_O)[::-1]
-    lu = KeptLU([a], [z], [z_in], [order], [order], N_O)
+    lu = kept([a], [order], [order], z, z_in, N_O)
     lu.factorize()
     r = np.arange(1.0, N_O + 1)
     a_v = dense(ca.Function("b", [z], [a]), z_in)[0]
@@ -83,7 +101,7 @@ def test_singular_or_non_finite_matrix_raises(value):
     a = ca.MX.zeros(2, 2)
     a[0, 0], a[1, 1], a[0, 1] = z[0], z[1], 1.0
     z_in = np.array([1.0, value])
-    lu = KeptLU([a], [z], [z_in], [np.arange(2)], [np.arange(2)], 2)
+    lu = kept([a], [np.arange(2)], [np.arange(2)], z, z_in, 2)
     with pytest.raises(RuntimeError):
         lu.factorize()
     assert not lu.ready

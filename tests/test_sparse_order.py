@@ -7,7 +7,7 @@ first pivot is zero); on random systems, the order's defining properties (a
 permutation, the unknowns outside every cluster last, a cluster's unknowns by rank, a
 single leaf in the order of its keys) and, every diagonal non-zero, the order of a
 plain recursive dissection written here from the module docstring, one part at a
-time with Python sets; the block system's labels and submatrices against a dense
+time with Python sets; the block system's places and submatrices against a dense
 numpy assembly of the same blocks.
 """
 
@@ -15,6 +15,8 @@ from collections import Counter
 
 import casadi as ca
 import numpy as np
+import pytest
+from scipy.sparse import csc_matrix
 
 from woven_nlp.sparse_order import BlockSystem, nested_dissection, triplet
 
@@ -54,7 +56,7 @@ def grid_kkt(n):
 
 def order_of(a, xy, rank):
     n = a.shape[0]
-    return nested_dissection(a.sparsity(), np.arange(n), xy, xy.T[::-1].copy(), rank)
+    return nested_dissection(triplet(a.sparsity()), np.arange(n), xy, xy.T[::-1].copy(), rank)
 
 
 def cholesky_fill(a, order):
@@ -96,6 +98,17 @@ def test_every_zero_diagonal_is_eliminated_after_a_pivot():
     assert smallest_pivot(a, order) > 1e-6
 
 
+def stacked_values(system):
+    """The blocks' non-zeros as BlockSystem.values gives them, evaluated and stacked."""
+    return np.concatenate([np.array(ca.evalf(v)).ravel() for v in system.values])
+
+
+def gathered(system, gather):
+    """The submatrix a Gather describes, as a SciPy CSC matrix of the stacked values."""
+    return csc_matrix((stacked_values(system)[gather.index], gather.indices, gather.indptr),
+                      shape=gather.shape)
+
+
 def test_block_system_gathers_the_blocks_in_any_order():
     a, _, _ = grid_kkt(6)
     n = a.shape[0]
@@ -104,9 +117,12 @@ def test_block_system_gathers_the_blocks_in_any_order():
     system = BlockSystem(blocks)
     order = np.random.default_rng(2).permutation(n)
     p = [int(i) for i in order]
-    gathered = ca.evalf(system.sub(order, order))
-    assert gathered.sparsity() == a[p, p].sparsity()
-    assert float(ca.mmax(ca.fabs(gathered - a[p, p]))) == 0.0
+    got = gathered(system, system.sub(order, order))
+    ref = a[p, p]
+    assert got.has_sorted_indices
+    assert np.array_equal(got.indptr, ref.sparsity().colind())
+    assert np.array_equal(got.indices, ref.sparsity().row())
+    assert np.array_equal(got.data, np.array(ref.nonzeros()))
 
 
 def random_blocks(rng, heights, widths, density=0.3):
@@ -152,14 +168,16 @@ def csc_nonzeros(matrix, mask):
     return matrix.T[mask.T]
 
 
-def test_block_system_labels_and_submatrices_match_a_dense_assembly():
+def test_block_system_places_and_submatrices_match_a_dense_assembly():
     rng = np.random.default_rng(5)
     blocks, dense = random_blocks(rng, heights=(7, 4, 5), widths=(6, 3, 8))
     system = BlockSystem(blocks)
     whole = np.block(dense)
     labels = dense_labels(dense)
-    assert np.array_equal(np.array(ca.DM(system.pattern, 1.0)), (labels != 0).astype(float))
-    assert np.array_equal(np.array(system.labels), labels)
+    # the stacked non-zeros' places: label k + 1 sits at (rows[k], cols[k])
+    assert system.shape == whole.shape and system.nnz == np.count_nonzero(labels)
+    assert np.array_equal(labels[system.rows, system.cols], np.arange(1, system.nnz + 1))
+    assert np.array_equal(stacked_values(system), whole[system.rows, system.cols])
     n_r, n_c = whole.shape
     choices = [(np.arange(n_r), np.arange(n_c)), (rng.permutation(n_r), rng.permutation(n_c)),
                (rng.permutation(n_r)[:9], range(4, 12)),
@@ -170,11 +188,19 @@ def test_block_system_labels_and_submatrices_match_a_dense_assembly():
     for rows, cols in choices:
         rows, cols = np.asarray(rows), np.asarray(cols)
         ref, ref_mask = whole[np.ix_(rows, cols)], labels[np.ix_(rows, cols)] != 0
-        got = ca.evalf(system.sub(rows, cols))
+        got = gathered(system, system.sub(rows, cols))
         assert got.shape == ref.shape
-        assert np.array_equal(np.array(ca.DM(got.sparsity(), 1.0)), ref_mask.astype(float))
+        assert np.array_equal(got.toarray() != 0, ref_mask)
         # the same entries, in the column-major order of the submatrix's pattern
-        assert np.array_equal(np.array(got.nonzeros()), csc_nonzeros(ref, ref_mask))
+        assert got.has_sorted_indices
+        assert np.array_equal(got.data, csc_nonzeros(ref, ref_mask))
+
+
+def test_block_system_names_a_block_of_the_wrong_shape():
+    blocks = [[ca.MX.sym("a", 3, 2), ca.MX.sym("b", 3, 4)], [ca.MX.sym("c", 2, 2),
+                                                             ca.MX.sym("d", 2, 3)]]
+    with pytest.raises(ValueError, match=r"block \(1, 1\) is \(2, 3\).*\(2, 4\)"):
+        BlockSystem(blocks)
 
 
 def random_system(rng, n, m, diagonal):
@@ -197,7 +223,7 @@ def test_nested_dissection_orders_every_unknown_once_outsiders_last_ranks_in_ord
         n, m = 300, 60
         diagonal = rng.random(n) < (1.0 if trial % 2 else 0.7)
         pattern, cluster, xy, keys, rank = random_system(rng, n, m, diagonal)
-        order = nested_dissection(pattern, cluster, xy, keys, rank, leaf=8)
+        order = nested_dissection(triplet(pattern), cluster, xy, keys, rank, leaf=8)
         assert np.array_equal(np.sort(order), np.arange(n))
         outside = np.flatnonzero(cluster < 0)
         assert set(order[n - outside.size:]) == set(outside)
@@ -215,7 +241,7 @@ def test_a_single_leaf_keeps_the_order_of_its_keys():
     rng = np.random.default_rng(3)
     n, m = 200, 40
     pattern, cluster, xy, keys, rank = random_system(rng, n, m, np.ones(n, dtype=bool))
-    order = nested_dissection(pattern, cluster, xy, keys, rank, leaf=m)
+    order = nested_dissection(triplet(pattern), cluster, xy, keys, rank, leaf=m)
     position = np.empty(m + 1)
     position[np.lexsort(keys)] = np.arange(m)
     position[m] = m
@@ -243,7 +269,7 @@ def test_a_zero_diagonal_waits_for_a_neighbour_pivot(monkeypatch):
     """Keys that put each leaf's multipliers first: their clusters move behind a pivot;
     one pass alone (whose moves the returned order does not hold yet) leaves them first."""
     a, xy, rank = grid_kkt(12)
-    args = (a.sparsity(), np.arange(a.shape[0]), xy, np.vstack([xy.T[::-1], -rank]), rank)
+    args = (triplet(a.sparsity()), np.arange(a.shape[0]), xy, np.vstack([xy.T[::-1], -rank]), rank)
     order = nested_dissection(*args)
     assert first_without_pivot(a.sparsity(), order) == []
     monkeypatch.setattr("woven_nlp.sparse_order.PIVOT_PASSES", 1)
@@ -341,7 +367,7 @@ def test_nested_dissection_orders_like_the_plain_recursion():
         place = {c: k for k, c in enumerate(clusters)}
         place[-1] = m
         expected = sorted(range(n), key=lambda i: (place[cluster[i]], rank[i], i))
-        order = nested_dissection(pattern, cluster, xy, keys, rank, leaf=leaf)
+        order = nested_dissection(triplet(pattern), cluster, xy, keys, rank, leaf=leaf)
         assert order.tolist() == expected, trial
 
 
@@ -351,7 +377,7 @@ def test_without_clusters_the_order_is_by_rank():
     rng = np.random.default_rng(4)
     n = 60
     pattern, _, _, _, rank = random_system(rng, n, 5, rng.random(n) < 0.5)
-    order = nested_dissection(pattern, np.full(n, -1), np.zeros((0, 2)), np.zeros((2, 0)), rank)
+    order = nested_dissection(triplet(pattern), np.full(n, -1), np.zeros((0, 2)), np.zeros((2, 0)), rank)
     assert order.tolist() == sorted(range(n), key=lambda i: (rank[i], i))
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from .family_threads import at_once
 from .newton_steps import bound
-from .sparse_order import triplet
+from .sparse_order import Gather
 
 #: a diagonal pivot is kept unless it is below this fraction of its column's largest
 #: entry (the order puts a pivot before every structurally zero diagonal,
@@ -44,33 +44,31 @@ class KeptLU:
     """The LU factors of the Jacobian blocks ``[A]`` or ``[A, D, C]`` (module docstring)
     at the last :meth:`factorize`, and the solves with them.
 
-    ``blocks``: MX matrices in ``symbols`` = (z, p, held, parts...); A's rows are the
-    residual's rows ``rows[0]`` and its columns the unknowns ``places[0]`` of z (their
-    indices in z), D's rows and columns ``rows[1]`` and ``places[1]``, C has D's rows and
-    A's columns; ``inputs``: the arrays (z, p, held) take their values from
-    (newton_steps.bound: read in place at each factorisation); ``stages``: two Functions
-    of (z, p) whose outputs, in turn, are the parts (a patch's warps and wefts), evaluated
-    at once where ``threaded`` (woven_nlp.family_threads.at_once), else in turn."""
+    ``values``: MX columns in ``symbols`` = (z, p, held, parts...), the non-zeros of a
+    woven_nlp.sparse_order.BlockSystem; ``gathers``: the blocks as its Gathers (their
+    non-zeros those values, stacked, at their indices); A's rows are the residual's rows
+    ``rows[0]`` and its columns the unknowns ``places[0]`` of z (their indices in z), D's
+    rows and columns ``rows[1]`` and ``places[1]``, C has D's rows and A's columns;
+    ``inputs``: the arrays (z, p, held) take their values from (newton_steps.bound: read
+    in place at each factorisation); ``stages``: two Functions of (z, p) whose outputs,
+    in turn, are the parts (a patch's warps and wefts), evaluated at once where
+    ``threaded`` (woven_nlp.family_threads.at_once), else in turn."""
 
-    def __init__(self, blocks: list[ca.MX], symbols, inputs: list[np.ndarray],
-                 rows: list[np.ndarray], places: list[np.ndarray], size: int,
-                 stages=(), threaded: bool = False):
+    def __init__(self, values: list[ca.MX], gathers: list[Gather], symbols,
+                 inputs: list[np.ndarray], rows: list[np.ndarray], places: list[np.ndarray],
+                 size: int, stages=(), threaded: bool = False):
         from scipy.sparse import csc_matrix  # imported with the first patch's solver only
         from scipy.sparse.linalg import splu
         self._csc, self._splu = csc_matrix, splu
-        # every block's pattern for SciPy (its rows written by CasADi into an array, not
-        # a Python list of them, sparse_order.triplet)
-        self.patterns = [(triplet(b.sparsity())[0].astype(np.int32),
-                          np.asarray(b.sparsity().colind(), np.int32), b.shape) for b in blocks]
-        values = [ca.sparsity_cast(b, ca.Sparsity.dense(b.nnz(), 1)) for b in blocks]
-        self._fn = ca.Function("kept_lu_blocks", list(symbols), values)
+        self.gathers = list(gathers)
+        self._fn = ca.Function("kept_lu_blocks", list(symbols), list(values))
         self._stages, self._whole = tuple(stages), self._fn
         if self._stages:  # the same values as one Function of (z, p, held)
             z, p, held = symbols[:3]
             parts = [out for f in self._stages for out in f.call([z, p])]
             self._whole = ca.Function("kept_lu_blocks_whole", [z, p, held],
                                       self._fn.call([z, p, held, *parts]))
-        self._buffer, self._evaluate, self._values = self._bind(inputs, threaded)
+        self._bind(inputs, threaded)
         self.rows = [np.asarray(r, np.int64) for r in rows]
         self.places = [np.asarray(pl, np.int64) for pl in places]
         self.size = size
@@ -79,24 +77,32 @@ class KeptLU:
         self.tag = None
 
     def _bind(self, inputs: list[np.ndarray], threaded: bool):
-        """(what to keep, evaluate(), the blocks' value arrays) on the arrays ``inputs``."""
+        """Arrays of its own: the stacked values (the Function's outputs written into
+        views of one array) and each block's gathered from them, the Function bound on
+        ``inputs`` and them (what to keep, evaluate())."""
+        sizes = [self._fn.nnz_out(i) for i in range(self._fn.n_out())]
+        self._stacked = np.empty(sum(sizes))
+        ends = np.cumsum(sizes)
+        views = [self._stacked[end - size:end] for size, end in zip(sizes, ends)]
+        self._values = [np.empty(g.index.size) for g in self.gathers]
         if not (threaded and self._stages):
-            return bound(self._whole, inputs)
+            self._buffer, self._evaluate, _ = bound(self._whole, inputs, views)
+            return
         stages = [bound(f, inputs[:2]) for f in self._stages]
-        rest = bound(self._fn, list(inputs) + [a for _, _, outs in stages for a in outs])
+        rest = bound(self._fn, list(inputs) + [a for _, _, outs in stages for a in outs], views)
 
         def evaluate():
             at_once(stages[0][1], stages[1][1])
             rest[1]()
 
-        return (stages, rest), evaluate, rest[2]
+        self._buffer, self._evaluate = (stages, rest), evaluate
 
     def on(self, inputs: list[np.ndarray]) -> "KeptLU":
         """The same blocks' LU reading ``inputs`` instead, with buffers and factors of its
         own, evaluated on one thread (one per thread: CasADi evaluates a Function's
         buffers independently, and SuperLU runs without Python's lock)."""
         other = copy.copy(self)
-        other._buffer, other._evaluate, other._values = other._bind(inputs, False)
+        other._bind(inputs, False)
         other._factors, other.tag = None, None
         return other
 
@@ -110,13 +116,15 @@ class KeptLU:
     def _matrix(self, i: int):
         """Block i on the values buffer, no copy (SuperLU keeps its own factors; the
         coupling block's tocsr copies)."""
-        rows, colind, shape = self.patterns[i]
-        return self._csc((self._values[i], rows, colind), shape=shape)
+        g = self.gathers[i]
+        return self._csc((self._values[i], g.indices, g.indptr), shape=g.shape)
 
     def factorize(self, tag=None):
         """Evaluate the blocks at the inputs' current values and factorise them."""
         self._factors = None
         self._evaluate()
+        for g, out in zip(self.gathers, self._values):
+            np.take(self._stacked, g.index, out=out)
         if not all(np.isfinite(v.sum()) for v in self._values):
             raise RuntimeError("a Jacobian entry is not finite")
         # SuperLU: the given column order ("NATURAL"), a symmetric pattern's pivoting;

@@ -164,8 +164,9 @@ class PatchNewton:
                [ca.mtimes(dr_de, bd["Eb"]), ca.mtimes(ca.mtimes(dr_de, bd["Ec"]), tm) + dr_dz]]
         system = BlockSystem(jac)
         #: no row but the Hertz rows depends on the semi-axes (punctual contact)
-        self.late = system.labels[:nz - 2 * nc, nz - 2 * nc:].nnz() == 0
-        self._perm = nested_dissection(system.pattern, *newton_clusters(model, comp))
+        self.late = not np.any((system.rows < nz - 2 * nc) & (system.cols >= nz - 2 * nc))
+        self._perm = nested_dissection((system.rows, system.cols),
+                                       *newton_clusters(model, comp))
         #: the Jacobian's blocks (in symbols and the families' ``parts``, computed by
         #: ``jacobian_stages`` from (z, p)), z's order of them, and the symbols of every
         #: Function here
@@ -217,7 +218,7 @@ class PatchNewton:
         self.dlda = (ca.Function("patch_newton_dlda", [z, p, held_mx], [ca.vertcat(
             ca.vec(dlda["warp"]["dlda"]), ca.vec(dlda["weft"]["dlda"].T))])
             if self.distributed else None)
-        self.border_nonzeros = int(system.pattern.nnz())
+        self.border_nonzeros = system.nnz
         self.border_size = n_border
         # the check, ∂𝓛/∂a and the Hertz step called on fixed arrays (newton_steps.bound):
         # no conversion of z and of the results at every call
@@ -252,7 +253,7 @@ class PatchNewton:
         if self.late:
             blocks += [system.sub(rest, rest), system.sub(rest, perm)]
             rows.append(rest)
-        return KeptLU(blocks, (*self.symbols, *self.parts), self._args, rows,
+        return KeptLU(system.values, blocks, (*self.symbols, *self.parts), self._args, rows,
                       [order[r] for r in rows], nz, self.jacobian_stages, self._threaded)
 
     # ----------------------------------------------------------------- points

@@ -22,6 +22,8 @@ that a threshold-pivoting LU (CSparse's, or SuperLU's in woven_nlp.kept_lu, tole
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import casadi as ca
 import numpy as np
 
@@ -177,16 +179,17 @@ def _pieces(pieces, nodes, v, part, place, m):
         pieces[int(nodes[p])] = piece
 
 
-def nested_dissection(pattern: ca.Sparsity, cluster: np.ndarray, xy: np.ndarray,
+def nested_dissection(pattern, cluster: np.ndarray, xy: np.ndarray,
                       keys: np.ndarray, rank: np.ndarray, leaf: int = LEAF_CLUSTERS) -> np.ndarray:
-    """The order (a permutation of the unknowns) described in the module docstring.
+    """The order (a permutation of the unknowns) described in the module docstring, of
+    the square pattern ``pattern`` = (rows, columns) of its non-zeros (:func:`triplet`).
 
     The dissection splits clusters of unknowns (``cluster``: each unknown's cluster,
     −1 for the unknowns coupled to the whole system, ordered at the end), at the
     clusters' coordinates ``xy`` (m, 2); ``keys`` (k, m) order the clusters of a leaf
     (np.lexsort: the last row first), ``rank`` the unknowns of a cluster."""
-    n, m = pattern.size1(), xy.shape[0]
-    rows, cols = triplet(pattern)
+    n, m = cluster.size, xy.shape[0]
+    rows, cols = (np.asarray(a, dtype=np.int64) for a in pattern)
     c_rows, c_cols = cluster[rows], cluster[cols]
     inner = (c_rows >= 0) & (c_cols >= 0) & (c_rows != c_cols)
     out = _dissection(_edges(c_rows[inner], c_cols[inner]), xy, keys, leaf)
@@ -261,53 +264,61 @@ def _late_clusters(couplings, lead, lead_edges, order, cluster, zero_diagonal, p
     return movable.size > 0
 
 
+class Gather(NamedTuple):
+    """A submatrix of a :class:`BlockSystem` as SciPy's CSC arrays (``indices``,
+    ``indptr``, ``shape``: its rows sorted in each column) whose non-zeros are
+    ``stacked[index]``, ``stacked`` the blocks' non-zeros one block after another
+    (BlockSystem.values, evaluated)."""
+
+    index: np.ndarray
+    indices: np.ndarray
+    indptr: np.ndarray
+    shape: tuple
+
+
 class BlockSystem:
     """A matrix of sparse MX blocks (a list of block rows, all of the same width),
-    assembled in a given order of its rows and columns as one gather of the blocks'
+    assembled in a given order of its rows and columns by one gather of the blocks'
     non-zeros (no concatenation of the sparse blocks at every evaluation).
 
-    ``labels`` (a DM of the whole matrix's pattern) numbers the blocks' non-zeros 1, 2,
-    ... block after block (block row after block row; in a block, in its column-major
-    order). A block row's labels run in the column-major order of its horizontal
-    concatenation, and in column c of the whole matrix the entries of each block row
-    follow those of the rows above: the whole matrix's non-zeros come in runs, one per
-    column and block row, along which the labels rise by one, so label = k + 1 + the
-    run's offset for non-zero k, placed from the block rows' column counts alone (no
-    Python list of the non-zeros' rows)."""
+    ``values``: each block's non-zeros (column-major) as a column, block row after block
+    row, one block after another; ``rows``, ``cols``: the whole matrix's row and column
+    of each of them, in the same order (the stacked non-zeros' places). Every pattern
+    crosses from CasADi to NumPy once, written into an array (:func:`triplet`); the
+    submatrices are SciPy's (:meth:`sub`), so that no large index list goes back to
+    CasADi."""
 
     def __init__(self, blocks):
-        row_patterns = [ca.horzcat(*(block.sparsity() for block in row)) for row in blocks]
-        self.pattern = ca.vertcat(*row_patterns)
-        # counts[r, c]: the non-zeros of column c in block row r
-        counts = np.array([np.diff(np.asarray(sp.colind(), dtype=np.int64))
-                           for sp in row_patterns]).reshape(len(blocks), -1)
-        # a run's first label − 1 (its place in the block row's column-major order after
-        # the rows above) less its first place in the whole matrix (the runs of the
-        # column's block rows above and of the columns before)
-        in_row = np.cumsum(counts, axis=1) - counts
-        in_row += (np.cumsum(counts.sum(axis=1)) - counts.sum(axis=1))[:, None]
-        in_whole = np.cumsum(counts, axis=0) - counts
-        in_whole += np.cumsum(counts.sum(axis=0)) - counts.sum(axis=0)
-        offset = np.repeat((in_row - in_whole).T.ravel(), counts.T.ravel())
-        labels = offset + np.arange(1.0, offset.size + 1)
-        #: non-zero k of the whole matrix is non-zero label − 1 of the stacked blocks
-        self.labels = ca.DM(self.pattern, memoryview(labels))  # a sequence: no list
-        self.values = ca.vertcat(*(ca.sparsity_cast(block, ca.Sparsity.dense(block.nnz(), 1))
-                                   for row in blocks for block in row))
+        heights = [row[0].size1() for row in blocks]
+        widths = [block.size2() for block in blocks[0]]
+        row_at, col_at = np.cumsum([0] + heights), np.cumsum([0] + widths)
+        rows, cols, self.values = [], [], []
+        for i, row in enumerate(blocks):
+            for j, block in enumerate(row):
+                if block.shape != (heights[i], widths[j]):
+                    raise ValueError(f"block ({i}, {j}) is {block.shape}, its row and column "
+                                     f"make it {(heights[i], widths[j])}")
+                r, c = triplet(block.sparsity())
+                rows.append(r + row_at[i])
+                cols.append(c + col_at[j])
+                self.values.append(ca.sparsity_cast(block, ca.Sparsity.dense(block.nnz(), 1)))
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        self.shape = (int(row_at[-1]), int(col_at[-1]))
+        self._labelled = None
 
-    def sub(self, rows, cols) -> ca.MX:
-        """The rows ``rows`` and columns ``cols`` of the matrix, in these orders: the
-        labels' submatrix (one index of the DM, in C++; a run i, i + 1, ... as a slice),
-        its labels − 1 the gather's indices into the stacked non-zeros."""
-        labels = self.labels[_index(rows), _index(cols)]
-        index = ca.sparsity_cast(labels, ca.Sparsity.dense(labels.nnz(), 1)) - 1
-        return ca.sparsity_cast(self.values[index], labels.sparsity())
+    @property
+    def nnz(self) -> int:
+        return int(self.rows.size)
 
-
-def _index(indices):
-    """``indices`` as an index of a DM: a slice if they run i, i + 1, ..., j (i ≥ 0), else
-    a list."""
-    indices = np.asarray(indices, dtype=np.int64)
-    if indices.size and indices[0] >= 0 and np.all(np.diff(indices) == 1):
-        return slice(int(indices[0]), int(indices[-1]) + 1)
-    return indices.tolist()
+    def sub(self, rows, cols) -> Gather:
+        """The rows ``rows`` and columns ``cols`` of the matrix, in these orders (a row or
+        column given twice is there twice): SciPy's submatrix of the matrix of labels
+        1, 2, ... of the stacked non-zeros, its labels − 1 the gather's indices."""
+        if self._labelled is None:
+            from scipy.sparse import csc_matrix  # imported with the first patch's solver only
+            self._labelled = csc_matrix((np.arange(1, self.nnz + 1, dtype=np.int64),
+                                         (self.rows, self.cols)), shape=self.shape)
+        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        part = self._labelled[rows, :][:, cols]
+        part.sort_indices()
+        return Gather(part.data - 1, part.indices, part.indptr, part.shape)
