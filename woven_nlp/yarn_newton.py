@@ -37,15 +37,24 @@ class YarnFamily:
 YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
 
 
+#: the punctual κ interpolates θ over this fraction of a half-wave's segments on either
+#: side of a crossing (docs/model.md §3): the crossings along a yarn are a half-wave
+#: apart, so a longer semi-axis would overlap the next crossing's ellipse
+PUNCTUAL_REACH = 0.5
+
+
 def _punctual_turning(layout: YarnLayout, th, l0, a):
-    """(θ(+a) − θ(−a))/(2a) at every crossing, symbolic (patch.turning_at on floats)."""
+    """(θ(+a) − θ(−a))/(2a) at every crossing, symbolic (patch.turning_at on floats), θ
+    interpolated over PUNCTUAL_REACH of a half-wave's segments on either side; NaN where
+    a reaches beyond them (the residual is not finite there: the joint Newton iteration
+    hands the increment to the nested path, whose κ on floats reaches a whole half-wave)."""
     m = layout.size
-    reach = layout.segments_per_half_wave + 2 * layout.patch_segments
+    reach = max(1, int(PUNCTUAL_REACH * layout.segments_per_half_wave))
     out = []
     for j, c in enumerate(layout.crossing_nodes):
         inner = layout.periodic or 0 < c < m
         node = 0.5 * (th[c % m] + th[(c - 1) % m]) if inner else th[int(c)]
-        sides = []
+        sides, ends = [], []
         for idx in (np.arange(c, c + reach), np.arange(c - 1, c - 1 - reach, -1)):
             if not layout.periodic:
                 idx = idx[(idx >= 0) & (idx < m)]
@@ -53,7 +62,9 @@ def _punctual_turning(layout: YarnLayout, th, l0, a):
             seg = l0[idx]
             mids = ca.vertcat(0.0, ca.cumsum(seg) - 0.5 * seg)
             sides.append(ca.pw_lin(a[j], mids, ca.vertcat(node, th[idx])))
-        out.append((sides[0] - sides[1]) / (2.0 * a[j]))
+            ends.append(mids[-1])
+        kappa = (sides[0] - sides[1]) / (2.0 * a[j])
+        out.append(ca.if_else(a[j] <= ca.fmin(*ends), kappa, np.nan))
     return ca.vertcat(*out)
 
 

@@ -1,0 +1,62 @@
+"""The punctual crimp curvature in a yarn's joint Newton Function (woven_nlp.yarn_newton).
+
+Reference: the float κ of woven_nlp.patch.turning_at (np.interp between the segment
+midpoints, over a whole half-wave on either side), on periodic and finite yarns with
+rest arcs of their own per piece; beyond the symbolic κ's reach (PUNCTUAL_REACH of a
+half-wave's segments on either side of a crossing) its value is NaN, so that the
+joint Newton iteration leaves such a state to the nested path.
+"""
+
+import numpy as np
+import pytest
+
+from woven_nlp.patch import turning_at, yarn_layout
+from woven_nlp.yarn_newton import PUNCTUAL_REACH, yarn_newton_function
+
+SEGMENTS = 12
+UNIT_M = 1e-3
+
+
+def kappa(layout, theta, arcs, a):
+    """κ of every crossing from the yarn Function's border outputs e (docs: z̄, closure,
+    κ, ...)."""
+    fn = yarn_newton_function(layout, UNIT_M, 0, ("e",))
+    n, pieces = layout.crossings, len(layout.piece_ends)
+    c = np.concatenate([a, np.zeros(2 * n + pieces)])
+    e = np.asarray(fn(np.r_[theta, np.zeros(layout.size)], c, arcs, 1e3, 1e-3, 1.0)).ravel()
+    return e[n + pieces:2 * n + pieces]
+
+
+def yarn(periodic, rng):
+    layout = yarn_layout(4, SEGMENTS, 1, periodic)
+    theta = 0.2 * rng.standard_normal(layout.size)
+    arcs = UNIT_M * rng.uniform(0.9, 1.1, layout.piece_count)
+    l0 = layout.s_coef @ arcs  # NR = 1: the regular segments share their piece's arc
+    return layout, theta, arcs, l0
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_punctual_kappa_is_the_float_interpolation_within_its_reach(periodic):
+    rng = np.random.default_rng(7)
+    layout, theta, arcs, l0 = yarn(periodic, rng)
+    # up to the last midpoint within reach of the shortest piece's segments
+    reach = int(PUNCTUAL_REACH * SEGMENTS)
+    for fraction in (0.02, 0.2, 0.6, 1.0):
+        a = fraction * (reach - 0.5) * l0.min() * rng.uniform(0.9, 1.0, layout.crossings)
+        expected = turning_at(theta, l0, layout, a)
+        np.testing.assert_allclose(kappa(layout, theta, arcs, a), expected, rtol=1e-12,
+                                   atol=1e-12 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_punctual_kappa_is_nan_beyond_its_reach(periodic):
+    """One crossing's semi-axis past the last midpoint within reach (half a half-wave):
+    its κ alone is NaN; the float κ there is finite (it reaches a whole half-wave)."""
+    rng = np.random.default_rng(8)
+    layout, theta, arcs, l0 = yarn(periodic, rng)
+    reach = int(PUNCTUAL_REACH * SEGMENTS)
+    a = 0.5 * l0.min() * np.ones(layout.crossings)
+    a[2] = (reach - 0.5) * l0.max() * 1.01
+    got = kappa(layout, theta, arcs, a)
+    assert np.isnan(got[2]) and np.isfinite(np.delete(got, 2)).all()
+    assert np.isfinite(turning_at(theta, l0, layout, a)).all()
