@@ -131,8 +131,9 @@ class PatchNewton:
                 ("warp", lw, K, load[0] * factors[:K].T, zp[:n_int_wa], c_all[:nc_wa]),
                 ("weft", lf, J, load[1] * factors[K:].T, zp[n_int_wa:n_int], c_all[nc_wa:])):
             # the residual and its Jacobian for a step, the residual alone for the checks,
-            # ∂𝓛/∂a alone for the outputs
-            kinds = (full, ("e", *blocks)), (residual, ("grad", "e")), (dlda, ("dlda",))
+            # ∂𝓛/∂a alone for the outputs (distributed contact: W_patch)
+            kinds = (full, ("e", *blocks)), (residual, ("grad", "e"))
+            kinds += ((dlda, ("dlda",)),) if self.distributed else ()
             fns = yarn_newton_function(layout, unit, mean_rows, [names for _, names in kinds])
             plain = fns[0]
             d = mat[f"{tag}.diameter_m"]
