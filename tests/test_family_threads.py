@@ -2,7 +2,8 @@
 
 Reference: PatchNewton.checker, the residual as one CasADi Function of (z, p, held),
 evaluated on arrays of its own; the two-stage check evaluates the warps and the
-wefts at once and the border rows after them, and must give the same numbers.
+wefts at once and the border rows after them, and must give the same numbers; the
+same for a fresh step's Jacobian (KeptLU) and for a state's outputs (PatchModel.outputs).
 """
 
 import math
@@ -69,6 +70,24 @@ def test_the_two_stage_jacobian_is_the_one_function_jacobian_bit_for_bit(uneven)
         ours, theirs = nt.lu._stacked, alone._stacked  # every block's non-zeros
         assert ours.size == theirs.size > 0 and np.array_equal(ours, theirs)
         assert np.count_nonzero(ours) > ours.size // 2
+
+
+def test_the_staged_outputs_are_the_one_function_outputs_bit_for_bit(uneven):
+    """A state's outputs (PatchProblem.evaluate): the warps' and the wefts' yarn values at
+    once, then the rest, against PatchModel.outputs called as one Function."""
+    problem, result = uneven
+    assert isinstance(problem._outputs[1], tuple)  # (the stages, the rest): staged
+    f = problem.model.outputs
+    for st in result.states:
+        z = problem.newton.point(st)
+        p = problem.newton_parameters(st.load_warp, st.load_weft, z)
+        got = problem.evaluate(st.solution, p)
+        expected = f(x=st.solution.x, p=p, lam_g=st.solution.lam_g)
+        assert list(got) == f.name_out()
+        for name, value in got.items():
+            reference = np.array(expected[name]).ravel()
+            assert np.array_equal(np.ravel(value), reference), name
+        assert np.count_nonzero(got["reaction_N"]) and np.count_nonzero(got["arc_warp_m"])
 
 
 def test_a_small_patch_checks_in_one_function():

@@ -110,6 +110,9 @@ class PatchModel:
     p_slices: dict[str, slice]
     g_slices: dict[str, slice]
     outputs: ca.Function
+    #: the same outputs in stages: (x, p) ↦ the warps' yarn values, the wefts', and
+    #: (x, p, λ_g, those values) ↦ the outputs (evaluated at once, woven_nlp.patch_problem)
+    output_stages: tuple
     yarn_values: ca.Function
     sign: np.ndarray          # (J, K): +1 where the warp is on top
     #: of the mapped graph: "lam_g" (the multipliers' symbol), "lagrangian" (f + λᵀg, f =
@@ -322,11 +325,18 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
           else None)
     d_wa, d_we, u_comp = compressions(xi, mat, (J, K))
     r_sum = 0.5 * (mat["warp.diameter_m"] + mat["weft.diameter_m"])
-    gap = sg * (wa["patch_height"] - we["patch_height"].T) - (r_sum - d_wa - d_we)
-    sums = yarn_sum_outputs(
-        *({name: values[name].T for name in SUMMED} for values in (wa, we)), d_wa, d_we,
-        u_comp, pm["x0_wa"], pm["x0_we"], pm["load"], pm["f_wa"], pm["f_we"])
-    potential = sums["potential_J"]
+
+    def assembled(wa, we):  # the gaps and the outputs but the reactions, from yarn values
+        gap = sg * (wa["patch_height"] - we["patch_height"].T) - (r_sum - d_wa - d_we)
+        sums = yarn_sum_outputs(
+            *({name: values[name].T for name in SUMMED} for values in (wa, we)), d_wa, d_we,
+            u_comp, pm["x0_wa"], pm["x0_we"], pm["load"], pm["f_wa"], pm["f_we"])
+        return gap, {**sums, "gap_m": ca.vec(gap),
+                     "min_stretch": ca.mmin(ca.horzcat(wa["min_stretch"], we["min_stretch"])),
+                     "max_angle_rad": ca.mmax(ca.horzcat(wa["max_angle"], we["max_angle"]))}
+
+    gap, named = assembled(wa, we)
+    potential = named["potential_J"]
 
     scale = FORCE_UNIT_N * unit
     g_parts = [("gap", ca.vec(gap) / unit), ("closure_warp", ca.vec(wa["closure"]) / unit),
@@ -353,14 +363,20 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
 
     lam_mx = ca.MX.sym("lam_g", g_mx.numel())
     reaction = -lam_mx[g_slices["gap"]] * FORCE_UNIT_N
-    named = {
-        "reaction_N": reaction, **sums,
-        "gap_m": ca.vec(gap),
-        "min_stretch": ca.mmin(ca.horzcat(wa["min_stretch"], we["min_stretch"])),
-        "max_angle_rad": ca.mmax(ca.horzcat(wa["max_angle"], we["max_angle"])),
-    }
-    out_fn = ca.Function("outputs", [x_mx, p_mx, lam_mx], list(named.values()),
-                         ["x", "p", "lam_g"], list(named))
+    # the outputs in two stages: the yarns' values they read, the warps' and the wefts'
+    # (two Functions of (x, p), evaluated at once by woven_nlp.patch_problem), then the rest
+    # from them; ``outputs`` is the one Function of both (the same operations)
+    read = ("patch_height", *SUMMED, "min_stretch", "max_angle")
+    held = [{k: ca.MX.sym(f"{tag}_{k}", v[k].sparsity()) for k in read}
+            for tag, v in (("warp", wa), ("weft", we))]
+    stages = tuple(ca.Function(f"outputs_{tag}s", [x_mx, p_mx], [v[k] for k in read])
+                   for tag, v in (("warp", wa), ("weft", we)))
+    rest = ca.Function("outputs_rest", [x_mx, p_mx, lam_mx, *held[0].values(),
+                                        *held[1].values()],
+                       [reaction, *assembled(*held)[1].values()])
+    out_fn = ca.Function("outputs", [x_mx, p_mx, lam_mx], rest.call(
+        [x_mx, p_mx, lam_mx, *stages[0].call([x_mx, p_mx]), *stages[1].call([x_mx, p_mx])]),
+        ["x", "p", "lam_g"], ["reaction_N", *named])
     # derivatives along the uniform change of all a_wa and of all a_we (patch Newton)
     seed = np.zeros((p_mx.numel(), 2))
     seed[p_slices["semi_axes"].start:p_slices["semi_axes"].start + n_c, 0] = 1.0
@@ -374,6 +390,6 @@ def build_patch(scene: Scene, kind: str) -> PatchModel:
     return PatchModel(
         scene=scene, kind=kind, layout_warp=lay_wa, layout_weft=lay_we, length_unit_m=unit,
         x_mx=x_mx, p_mx=p_mx, core=core, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,
-        p_slices=p_slices, g_slices=g_slices, outputs=out_fn, yarn_values=yarn_values,
-        sign=sign, terms=terms,
+        p_slices=p_slices, g_slices=g_slices, outputs=out_fn, output_stages=(*stages, rest),
+        yarn_values=yarn_values, sign=sign, terms=terms,
     )

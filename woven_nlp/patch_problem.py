@@ -33,12 +33,13 @@ import casadi as ca
 import numpy as np
 
 from . import nested_path
+from .family_threads import at_once
 from .kkt import KKT
 from .newton_steps import bound
 from .nlp import Solution, Solver
 from .patch import PatchModel, build_patch
 from .patch_nested import PatchNestedPath
-from .patch_newton import PatchNewton
+from .patch_newton import THREADED_YARNS, PatchNewton
 from .predictor import predicted_start
 from .scene import Scene
 from .state import Settings, State, SweepError, folded
@@ -113,12 +114,30 @@ class PatchProblem(PatchNestedPath):
             if not all(f.sparsity_out(i).is_dense() for i in range(f.n_out())):
                 raise ValueError("the patch's outputs must be dense")
             args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-            self._outputs = (args, *bound(f, args), f.name_out())
+            self._outputs = (args, *self._bound_outputs(args), f.name_out())
         args, _, call, outputs, names = self._outputs
         for arr, value in zip(args, (sol.x, p, sol.lam_g)):
             arr[:] = np.ravel(value)
         call()
         return {k: (float(v[0]) if v.size == 1 else v.copy()) for k, v in zip(names, outputs)}
+
+    def _bound_outputs(self, args):
+        """(what to keep, evaluate(), the output arrays) of the outputs on ``args``: on a
+        patch of THREADED_YARNS yarns per family or more and more than one thread, the
+        warps' and the wefts' yarn values at once, then the rest (PatchModel.output_stages,
+        woven_nlp.family_threads.at_once: the same operations as ``outputs``)."""
+        j, k = self.model.shape
+        if self.settings.thread_count() < 2 or min(j, k) < THREADED_YARNS:
+            return bound(self.model.outputs, args)
+        *families, rest = self.model.output_stages
+        stages = [bound(f, args[:2]) for f in families]
+        last = bound(rest, args + [a for _, _, outs in stages for a in outs])
+
+        def evaluate():
+            at_once(stages[0][1], stages[1][1])
+            last[1]()
+
+        return (stages, last), evaluate, last[2]
 
     # ----------------------------------------------------------------- solves
     def solve_increment(self, load_warp, load_weft, history):
