@@ -201,6 +201,8 @@ def test_block_system_names_a_block_of_the_wrong_shape():
                                                              ca.MX.sym("d", 2, 3)]]
     with pytest.raises(ValueError, match=r"block \(1, 1\) is \(2, 3\).*\(2, 4\)"):
         BlockSystem(blocks)
+    with pytest.raises(ValueError, match="block row 1 has 1 blocks, the first 2"):
+        BlockSystem([blocks[0], [ca.MX.sym("e", 2, 6)]])
 
 
 def random_system(rng, n, m, diagonal):

@@ -114,7 +114,7 @@ class KeptLU:
         self._factors, self.tag = None, None
 
     def _matrix(self, i: int):
-        """Block i on the values buffer, no copy (SuperLU keeps its own factors; the
+        """Block i on its gathered values, no copy (SuperLU keeps its own factors; the
         coupling block's tocsr copies)."""
         g = self.gathers[i]
         return self._csc((self._values[i], g.indices, g.indptr), shape=g.shape)

@@ -294,6 +294,9 @@ class BlockSystem:
         row_at, col_at = np.cumsum([0] + heights), np.cumsum([0] + widths)
         rows, cols, self.values = [], [], []
         for i, row in enumerate(blocks):
+            if len(row) != len(widths):
+                raise ValueError(f"block row {i} has {len(row)} blocks, the first "
+                                 f"{len(widths)}")
             for j, block in enumerate(row):
                 if block.shape != (heights[i], widths[j]):
                     raise ValueError(f"block ({i}, {j}) is {block.shape}, its row and column "
