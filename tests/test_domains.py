@@ -76,6 +76,26 @@ def test_periodic_patch_reproduces_the_unit_cell(warps, wefts, points, compressi
     assert_same_csv(cell, patch)
 
 
+def test_an_ellipse_beyond_half_a_half_wave_goes_to_the_nested_path():
+    """Transverse moduli a thousand times lower: loaded, a ≈ 0.6 S, beyond half a
+    half-wave, where the punctual κ's interpolation ends (yarn_layout.punctual_reach: the
+    unit cell's reduced half-wave; the next crossing's ellipse begins there). Those
+    increments are the nested path's on either domain, θ(a) held at the last midpoint's
+    on both, and the patch reproduces the unit cell. Rigid yarns: near the Kawabata limit
+    IPOPT's barrier would move d by more than the 1e-8 compared (newton_cell)."""
+    soft = GLASS.warp.transverse_modulus_Pa * 1e-3
+    sc = scene(2, 2, contact__points=1, load__steps=4, contact__compression=False,
+               warp__transverse_modulus_Pa=soft, weft__transverse_modulus_Pa=soft)
+    cell = sweep(sc, problem=newton_cell(sc))
+    problem = build_problem(sc.with_values({"domain.kind": "periodic-patch"}))
+    patch = sweep(problem.scene, problem=problem)
+    assert patch.complete and patch.states[0].solution.status == "joint Newton"
+    half = 0.5 * problem.arc_lengths.min()
+    for state in patch.states[1:]:
+        assert np.max(state.semi_axes) > half and state.solution.status != "joint Newton"
+    assert_same_csv(cell, patch)
+
+
 @pytest.mark.parametrize("warps, wefts, points", [(4, 4, 15), (6, 4, 1)])
 def test_finite_patch_equals_the_unit_cell_under_uniform_load(warps, wefts, points):
     # The ends sit on the mid-plane at half-wave midpoints, where the periodic solution is

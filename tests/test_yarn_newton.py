@@ -1,17 +1,19 @@
 """The punctual crimp curvature in a yarn's joint Newton Function (woven_nlp.yarn_newton).
 
 Reference: the float κ of woven_nlp.patch.turning_at (np.interp between the segment
-midpoints, over a whole half-wave on either side), on periodic and finite yarns with
-rest arcs of their own per piece; beyond the symbolic κ's reach (PUNCTUAL_REACH of a
-half-wave's segments on either side of a crossing) its value is NaN, so that the
-joint Newton iteration leaves such a state to the nested path.
+midpoints), on periodic and finite yarns with rest arcs of their own per piece; beyond
+the reach of both (yarn_layout.punctual_reach: half a half-wave on either side of a
+crossing, as the unit cell's reduced half-wave) the symbolic κ is NaN, so that the
+joint Newton iteration leaves such a state to the nested path, and the float κ holds θ
+at the last midpoint's.
 """
 
 import numpy as np
 import pytest
 
 from woven_nlp.patch import turning_at, yarn_layout
-from woven_nlp.yarn_newton import PUNCTUAL_REACH, yarn_newton_function
+from woven_nlp.yarn_layout import punctual_reach
+from woven_nlp.yarn_newton import yarn_newton_function
 
 SEGMENTS = 12
 UNIT_M = 1e-3
@@ -40,7 +42,7 @@ def test_punctual_kappa_is_the_float_interpolation_within_its_reach(periodic):
     rng = np.random.default_rng(7)
     layout, theta, arcs, l0 = yarn(periodic, rng)
     # up to the last midpoint within reach of the shortest piece's segments
-    reach = int(PUNCTUAL_REACH * SEGMENTS)
+    reach = punctual_reach(layout)
     for fraction in (0.02, 0.2, 0.6, 1.0):
         a = fraction * (reach - 0.5) * l0.min() * rng.uniform(0.9, 1.0, layout.crossings)
         expected = turning_at(theta, l0, layout, a)
@@ -51,10 +53,10 @@ def test_punctual_kappa_is_the_float_interpolation_within_its_reach(periodic):
 @pytest.mark.parametrize("periodic", [True, False])
 def test_punctual_kappa_is_nan_beyond_its_reach(periodic):
     """One crossing's semi-axis past the last midpoint within reach (half a half-wave):
-    its κ alone is NaN; the float κ there is finite (it reaches a whole half-wave)."""
+    its κ alone is NaN; the float κ there is finite, θ held at the last midpoint's."""
     rng = np.random.default_rng(8)
     layout, theta, arcs, l0 = yarn(periodic, rng)
-    reach = int(PUNCTUAL_REACH * SEGMENTS)
+    reach = punctual_reach(layout)
     a = 0.5 * l0.min() * np.ones(layout.crossings)
     a[2] = (reach - 0.5) * l0.max() * 1.01
     got = kappa(layout, theta, arcs, a)

@@ -291,13 +291,23 @@ def _yarn_function(key: tuple, length_unit_m: float) -> ca.Function:
                        ["theta", "u", "z", "a", "S", "EA", "B"], list(YARN_OUTPUTS))
 
 
+def punctual_reach(layout: YarnLayout) -> int:
+    """The segments on either side of a crossing over which the punctual θ(a) is
+    interpolated: those of the unit cell's reduced half-wave (:func:`half_wave_layout`,
+    its crown to the middle of the half-wave), so that a patch's punctual κ is the unit
+    cell's wherever a reaches (docs/model.md §3)."""
+    return layout.patch_segments + (layout.segments_per_half_wave + 1) // 2
+
+
 def turning_at(theta, l0, layout: YarnLayout, semi_axes) -> np.ndarray:
     """(θ(+a) − θ(−a))/(2a) at each crossing on floats, θ linear between segment midpoints
-    and equal to the mean of its two segments on the crossing node (punctual reporting)."""
+    and equal to the mean of its two segments on the crossing node (punctual reporting),
+    over :func:`punctual_reach` segments on either side; beyond them θ stays at the last
+    midpoint's (np.interp), as the unit cell's (woven_nlp.chain.angle_at_arc)."""
     theta, l0 = np.asarray(theta, float), np.asarray(l0, float)
     out = np.empty(layout.crossings)
     m = layout.size
-    reach = layout.segments_per_half_wave + 2 * layout.patch_segments
+    reach = punctual_reach(layout)
     for j, c in enumerate(layout.crossing_nodes):
         node_theta = 0.5 * (theta[c % m] + theta[(c - 1) % m]) if (
             layout.periodic or 0 < c < m) else theta[c]

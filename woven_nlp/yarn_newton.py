@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 
 from .energy import FORCE_UNIT_N
-from .yarn_layout import YarnLayout, yarn_function, yarn_layout
+from .yarn_layout import YarnLayout, punctual_reach, yarn_function, yarn_layout
 
 
 @dataclass(frozen=True)
@@ -37,19 +37,15 @@ class YarnFamily:
 YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
 
 
-#: the punctual κ interpolates θ over this fraction of a half-wave's segments on either
-#: side of a crossing (docs/model.md §3): the crossings along a yarn are a half-wave
-#: apart, so a longer semi-axis would overlap the next crossing's ellipse
-PUNCTUAL_REACH = 0.5
-
-
 def _punctual_turning(layout: YarnLayout, th, l0, a):
     """(θ(+a) − θ(−a))/(2a) at every crossing, symbolic (patch.turning_at on floats), θ
-    interpolated over PUNCTUAL_REACH of a half-wave's segments on either side; NaN where
-    a reaches beyond them (the residual is not finite there: the joint Newton iteration
-    hands the increment to the nested path, whose κ on floats reaches a whole half-wave)."""
+    interpolated over yarn_layout.punctual_reach segments on either side (the unit cell's
+    reduced half-wave: the crossings along a yarn are a half-wave apart, so a longer
+    semi-axis would overlap the next crossing's ellipse); NaN where a reaches beyond
+    them (the residual is not finite there: the joint Newton iteration hands the
+    increment to the nested path, as the unit cell's does)."""
     m = layout.size
-    reach = max(1, int(PUNCTUAL_REACH * layout.segments_per_half_wave))
+    reach = punctual_reach(layout)
     out = []
     for j, c in enumerate(layout.crossing_nodes):
         inner = layout.periodic or 0 < c < m
