@@ -17,7 +17,7 @@ from woven_nlp.cli import main
 from woven_nlp.domains import choose_domain, nlp_size
 from woven_nlp.loadpath import build_problem, sweep
 from woven_nlp.nlp import DEFAULT_TOL
-from woven_nlp.results import COLUMNS
+from woven_nlp.results import COLUMNS, ELLIPSES_OVERLAP
 from woven_nlp.scene import SceneError
 
 GLASS = presets.get("glass-case1")
@@ -93,6 +93,8 @@ def test_an_ellipse_beyond_half_a_half_wave_goes_to_the_nested_path():
     half = 0.5 * problem.arc_lengths.min()
     for state in patch.states[1:]:
         assert np.max(state.semi_axes) > half and state.solution.status != "joint Newton"
+    # the rows say so (results.validity), on both domains alike (compared below)
+    assert list(patch["validity"]) == [""] + [ELLIPSES_OVERLAP] * 4
     assert_same_csv(cell, patch)
 
 

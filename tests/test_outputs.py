@@ -6,6 +6,7 @@ import logging
 import math
 import tomllib
 
+import numpy as np
 import pytest
 
 from woven_nlp import presets
@@ -13,13 +14,15 @@ from woven_nlp.cli import main
 from woven_nlp.loadpath import sweep
 from woven_nlp.outputs import OutputSet
 from woven_nlp.plotting import plot_sensitivity
-from woven_nlp.results import COLUMNS
+from woven_nlp.results import COLUMNS, ELLIPSES_OVERLAP, STRAIN_OVER, validity
 from woven_nlp.scene import load_scene, loads_scene
 from woven_nlp.sensitivities import sensitivity
 
 from strict_csv import TEXT_COLUMNS, read_strict
 
 FAST = ["--contact-points", "1", "--steps", "3", "--segments", "12"]
+#: glass's transverse modulus times this: loaded, its contact ellipses overlap
+GLASS_SOFT_FACTOR = 1e-3
 #: the sweep set's geometry files (geometry.vtu only where meshio can write it)
 SWEEP_GEOMETRY = ["geometry.png"] + (["geometry.vtu"] if importlib.util.find_spec("meshio") else [])
 
@@ -157,6 +160,41 @@ def test_yarn_strain_flagged_beyond_the_limit_and_said_once(caplog):
     assert flagged == [75.0, 150.0, 225.0, 300.0]  # 75 N / EA ≈ 15 % > 5 %; rest 0.06 %
     assert len([m for m in caplog.messages if "yarn strain" in m]) == 1
     (note,) = [n for n in r.advisories() if "yarn strain" in n]
+    assert "4 of 5 rows" in note
+
+
+def test_validity_names_every_reason_of_a_row():
+    """results.validity: the strain limit (a NaN strain is not within it), and a
+    semi-axis over half its own family's rest arc, per crossing on a patch (the warps'
+    semi-axes first), both reasons joined."""
+    arcs = (2.0, 4.0)  # S_warp, S_weft
+    assert validity(0.01, [0.9, 1.9], arcs) == ""
+    assert validity(0.06, [0.9, 1.9], arcs) == STRAIN_OVER
+    assert validity(float("nan"), [0.9, 1.9], arcs) == STRAIN_OVER
+    assert validity(0.01, [1.1, 1.9], arcs) == ELLIPSES_OVERLAP  # a over S_warp / 2
+    assert validity(0.01, [0.9, 2.1], arcs) == ELLIPSES_OVERLAP  # b over S_weft / 2
+    assert validity(0.01, [0.9, 1.5, 1.9, 1.9], arcs) == ELLIPSES_OVERLAP  # one warp a
+    assert validity(0.01, [0.9, 0.9, 1.9, 2.1], arcs) == ELLIPSES_OVERLAP  # one weft b
+    assert validity(0.01, [0.9, 0.9, 1.5, 1.9], arcs) == ""  # 1.5 is a b: under S_weft/2
+    assert validity(0.01, [float("nan")] * 2, arcs) == ""  # no ellipse: nothing overlaps
+    assert validity(0.06, [1.1, 1.9], arcs) == f"{STRAIN_OVER}; {ELLIPSES_OVERLAP}"
+
+
+def test_overlapping_ellipses_flagged_and_said_once(caplog):
+    """A soft transverse modulus (glass's / 1000): the unit cell's loaded semi-axis b
+    passes half the weft's rest arc; those rows, and only those, are flagged, and the
+    run says so once."""
+    soft = GLASS_SOFT_FACTOR * presets.get("glass-case1").weft.transverse_modulus_Pa
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "load.steps": 4, "contact.compression": False,
+        "warp.transverse_modulus_Pa": soft, "weft.transverse_modulus_Pa": soft})
+    with caplog.at_level(logging.WARNING, logger="woven_nlp.results"):
+        r = sweep(sc, progress=False)
+    over = np.asarray(r["contact_b_m"]) > 0.5 * r.arc_lengths_m[1]
+    assert over.tolist() == [False, True, True, True, True]
+    assert [row["validity"] == ELLIPSES_OVERLAP for row in r.rows] == over.tolist()
+    assert len([m for m in caplog.messages if "ellipses" in m]) == 1
+    (note,) = [n for n in r.advisories() if "ellipses" in n]
     assert "4 of 5 rows" in note
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .results import COLUMNS, YARN_STRAIN_LIMIT
+from .results import COLUMNS, validity
 
 
 def path_rows(scene, names, arrays: dict, loads_warp_N, loads_weft_N, previous,
@@ -72,9 +72,8 @@ def path_rows(scene, names, arrays: dict, loads_warp_N, loads_weft_N, previous,
     columns["solve_time_s"] = [arrays["seconds"]] * count
     columns["status"] = ["converged" if ok else "converged; no Hertz ellipse"
                          for ok in np.isfinite(a).all(axis=0)]
-    over = f"yarn strain over {100 * YARN_STRAIN_LIMIT:g} %"
-    columns["validity"] = ["" if ok else over
-                           for ok in columns["yarn_strain_max"] <= YARN_STRAIN_LIMIT]
+    columns["validity"] = [validity(strain, a[:, k], arc_lengths_m)
+                           for k, strain in enumerate(columns["yarn_strain_max"])]
     lists = [c.tolist() if isinstance(c, np.ndarray) else c
              for c in (columns[name] for name in COLUMNS)]
     return [dict(zip(COLUMNS, row)) for row in zip(*lists)]

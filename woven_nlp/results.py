@@ -56,6 +56,28 @@ TIMING_COLUMNS = ("solve_time_s",)
 #: PET yarns leave their linear range at a few percent, so 5 % is the most any of the
 #: presets' materials can take while the linear law and the fixed section still stand.
 YARN_STRAIN_LIMIT = 0.05
+#: The validity column's words for a row beyond YARN_STRAIN_LIMIT.
+STRAIN_OVER = f"yarn strain over {100 * YARN_STRAIN_LIMIT:g} %"
+#: ... and for a row whose contact ellipses overlap: the crossings along a yarn are a
+#: half-wave apart, so a semi-axis over half a half-wave's rest arc reaches the next
+#: crossing's ellipse (docs/model.md §2, Validity).
+ELLIPSES_OVERLAP = "contact ellipses overlap"
+
+
+def validity(strain_max: float, semi_axes, arc_lengths_m) -> str:
+    """The validity column of a row: "" where the model's assumptions hold, else its
+    reasons joined by "; " — STRAIN_OVER where the yarn strain ``strain_max`` is over
+    YARN_STRAIN_LIMIT (or not a number), ELLIPSES_OVERLAP where a semi-axis along the warp
+    (the first half of ``semi_axes``: one, or one per crossing) is over half the warp's
+    rest arc S_warp (``arc_lengths_m`` = (S_warp, S_weft)), or one along the weft over
+    S_weft/2."""
+    axes = np.asarray(semi_axes, float).ravel()
+    half = axes.size // 2
+    reasons = [] if strain_max <= YARN_STRAIN_LIMIT else [STRAIN_OVER]
+    if (np.any(axes[:half] > 0.5 * arc_lengths_m[0])
+            or np.any(axes[half:] > 0.5 * arc_lengths_m[1])):
+        reasons.append(ELLIPSES_OVERLAP)
+    return "; ".join(reasons)
 
 
 def crimp_columns(values: dict, rest_arc_m, half_waves=(1, 1)) -> dict:
@@ -192,30 +214,40 @@ class SweepResult:
             "solve_time_s": state.seconds,
             "status": "converged" if math.isfinite(a) and math.isfinite(b)
             else "converged; no Hertz ellipse",
-            "validity": "" if row["yarn_strain_max"] <= YARN_STRAIN_LIMIT
-            else f"yarn strain over {100 * YARN_STRAIN_LIMIT:g} %",
+            "validity": validity(row["yarn_strain_max"], state.semi_axes,
+                                 self.arc_lengths_m),
         })
         if physics.get("open_crossings"):  # a weave's float lifted off (woven_nlp.weave_patch)
             row["status"] += f"; {physics['open_crossings']} crossings open (N = 0)"
-        if row["validity"] and not any(r["validity"] for r in self.rows):
-            self._warn_validity(row)
+        self._warn_validity([row])
         self.rows.append({c: row[c] for c in COLUMNS})
         self.states.append(state)
 
     def extend(self, states: list, rows: list[dict]) -> None:
         """Rows computed together (woven_nlp.cell_rows.path_rows, the same columns as
         :meth:`add`), one per state."""
-        flagged = next((r for r in rows if r["validity"]), None)
-        if flagged is not None and not any(r["validity"] for r in self.rows):
-            self._warn_validity(flagged)
+        self._warn_validity(rows)
         self.rows.extend(rows)
         self.states.extend(states)
 
-    def _warn_validity(self, row: dict) -> None:
-        log.warning("%s: from P_warp = %.6g N the yarn strain (%.3g %%) is over %g %%, "
-                    "beyond the linear-elastic yarn of fixed section the model assumes; "
-                    "such rows are flagged in the validity column", self.scene.name,
-                    row["load_warp_N"], 100 * row["yarn_strain_max"], 100 * YARN_STRAIN_LIMIT)
+    def _warn_validity(self, rows: list[dict]) -> None:
+        """Say once per reason, at the first of ``rows`` (about to be added) that has it
+        where no earlier row had it, that rows leave the model's validity."""
+        for reason in (STRAIN_OVER, ELLIPSES_OVERLAP):
+            row = next((r for r in rows if reason in r["validity"]), None)
+            if row is None or any(reason in r["validity"] for r in self.rows):
+                continue
+            if reason == STRAIN_OVER:
+                log.warning("%s: from P_warp = %.6g N the yarn strain (%.3g %%) is over "
+                            "%g %%, beyond the linear-elastic yarn of fixed section the "
+                            "model assumes; such rows are flagged in the validity column",
+                            self.scene.name, row["load_warp_N"], 100 * row["yarn_strain_max"],
+                            100 * YARN_STRAIN_LIMIT)
+            else:
+                log.warning("%s: from P_warp = %.6g N a contact semi-axis is over half a "
+                            "half-wave, so the ellipses of successive crossings overlap, "
+                            "which the model does not describe; such rows are flagged in "
+                            "the validity column", self.scene.name, row["load_warp_N"])
 
     def stop(self, message: str, load: float) -> None:
         """The sweep ended before its last load: the rows so far are kept, the last one
@@ -268,7 +300,7 @@ class SweepResult:
     def advisories(self) -> list[str]:
         """One line per way the rows leave the model's validity (said once, rows flagged)."""
         notes = []
-        over = [r for r in self.rows if r["validity"]]
+        over = [r for r in self.rows if STRAIN_OVER in r["validity"]]
         if over:
             notes.append(
                 f"{len(over)} of {len(self.rows)} rows, from P_warp = "
@@ -276,6 +308,13 @@ class SweepResult:
                 f"{100 * YARN_STRAIN_LIMIT:g} % (up to {100 * max(r['yarn_strain_max'] for r in over):.3g} %), "
                 "beyond the linear-elastic yarn of fixed section the model assumes; "
                 "see the validity column")
+        overlap = [r for r in self.rows if ELLIPSES_OVERLAP in r["validity"]]
+        if overlap:
+            notes.append(
+                f"{len(overlap)} of {len(self.rows)} rows, from P_warp = "
+                f"{overlap[0]['load_warp_N']:.6g} N, have a contact semi-axis over half a "
+                "half-wave: the ellipses of successive crossings overlap, which the model "
+                "does not describe; see the validity column")
         no_hertz = sum("no Hertz ellipse" in r["status"] for r in self.rows)
         if no_hertz:
             notes.append(f"{no_hertz} rows have no Hertz ellipse (contact_a_m, contact_b_m, "
