@@ -19,6 +19,7 @@ import numpy as np
 
 from .energy import FORCE_UNIT_N
 from .yarn_layout import YarnLayout, punctual_reach, yarn_function, yarn_layout
+from .yarn_tiles import SHORT_CROSSINGS, repeat_spacing, tiled_function
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,29 @@ class YarnFamily:
 
 #: The outputs of :func:`yarn_newton_function`.
 YARN_NEWTON_OUTPUTS = ("grad", "e", "H", "Hc", "Eb", "Ec", "dlda")
+#: each output's vectors of rows and columns (None: a column vector), as named in
+#: :func:`_vectors`
+AXES = {"grad": ("b", None), "e": ("e", None), "H": ("b", "b"), "Hc": ("b", "c"),
+        "Eb": ("e", "b"), "Ec": ("e", "c"), "dlda": ("a", None)}
+
+
+#: the outputs a Function of a long periodic yarn takes from a short yarn's regions
+#: (woven_nlp.yarn_tiles): the second derivatives, costly to build for a whole yarn and
+#: evaluated once per fresh Newton step, with e; a Function with ∇_b𝓛 or ∂𝓛/∂a, cheap to
+#: build and evaluated at every check, differentiates the whole yarn's SX
+TILED = frozenset({"e", "H", "Hc", "Eb", "Ec"})
+#: ... from this many crossings of the yarn on (the short yarn's derivatives and its
+#: templates cost about as much as a whole yarn of this length's derivatives)
+TILED_CROSSINGS = 8
+
+
+def _vectors(mean_rows: int) -> dict:
+    """The blocks of b, c, S, e and a (woven_nlp.yarn_tiles.Entries): b = [θ; u/L],
+    c = [a; w; μ; λ_mean; z/L], e = [z̄; closure; κ; z_first/L; ∇_z𝓛]."""
+    node, crossing, piece, mean = ("node", None), ("crossing", None), ("piece", None), (
+        "global", mean_rows)
+    return {"b": [node, node], "c": [crossing, crossing, piece, mean, crossing],
+            "S": [piece], "e": [crossing, piece, crossing, mean, crossing], "a": [crossing]}
 
 
 def _punctual_turning(layout: YarnLayout, th, l0, a):
@@ -88,10 +112,29 @@ def yarn_newton_function(layout: YarnLayout, length_unit_m: float, mean_rows: in
 @functools.lru_cache(maxsize=32)
 def _yarn_newton(key, length_unit_m: float, mean_rows: int, names: tuple) -> ca.Function:
     """yarn_newton_function's Function of ``names`` (cached: the expressions below are built
-    once per layout, and only those some Function asks for)."""
+    once per layout, and only those some Function asks for). Outputs in TILED of a
+    periodic yarn of TILED_CROSSINGS crossings or more are the short yarn's
+    regions' outputs, moved to each of its own (woven_nlp.yarn_tiles: the same
+    operations, without differentiating the long yarn)."""
+    q = (repeat_spacing(yarn_layout(*key))
+         if set(names) <= TILED and key[0] >= TILED_CROSSINGS else None)
+    inputs = ["b", "c", "S", "EA", "B", "P"]
+    tiled = None if q is None else tiled_function(
+        *_short_outputs((SHORT_CROSSINGS, *key[1:]), length_unit_m, mean_rows), key[0], q,
+        _vectors(mean_rows), AXES, names, inputs)
+    if tiled is not None:
+        return tiled
     sym = _yarn_symbols(key, length_unit_m, mean_rows)
     return ca.Function("yarn_newton", sym.inputs, [sym.expression(name) for name in names],
-                       ["b", "c", "S", "EA", "B", "P"], list(names))
+                       inputs, list(names))
+
+
+@functools.lru_cache(maxsize=16)
+def _short_outputs(key, length_unit_m: float, mean_rows: int):
+    """The inputs of a short yarn's YarnSymbols and its outputs in TILED (the templates of
+    woven_nlp.yarn_tiles read them)."""
+    sym = _yarn_symbols(key, length_unit_m, mean_rows)
+    return sym.inputs, {name: sym.expression(name) for name in TILED}
 
 
 class YarnSymbols:
@@ -128,7 +171,9 @@ class YarnSymbols:
     def expression(self, name: str) -> ca.SX:
         if name not in self._found:
             found, b, c, lag = self._found, self.b, self.c, self.lag
-            if name in ("grad", "H"):
+            if name == "grad" and "H" not in found:  # (reverse mode: no Hessian)
+                found["grad"] = ca.gradient(lag, b)
+            elif name in ("grad", "H"):
                 found["H"], found["grad"] = ca.hessian(lag, b)
             elif name == "e":
                 out = self.out
