@@ -1,6 +1,7 @@
 """Build and sweep time of the periodic patch against its size, and the paper's 16 × 16 NR = 15.
 
     python scripts/bench_patch_scaling.py [--sizes 2 4 8 16 32] [--steps 10] [--points 1]
+                                          [--repeat 1] [--docs docs/patch-benchmarks.md]
 
 For n × n yarns of glass-case1 (domain.kind = "periodic-patch", uniform
 load, so every size solves the same physics as the unit cell) it prints the
@@ -11,40 +12,78 @@ cell over the load path (relative to each column's largest value), and the
 growth exponents of build and sweep time against the number of crossings
 (least-squares slope of log t against log n², over the sizes ≥ 4 × 4). Then,
 unless ``--no-paper``, the paper's scene: 16 × 16 yarns, NR = 15, the same
-number of steps. Timings are wall-clock on a shared machine: read them as
-measured, not as properties of the code.
+number of steps. With ``--repeat N`` every size is built and swept N times and
+the medians are printed; with ``--docs`` the figures are written to that
+markdown page (docs/patch-benchmarks.md is generated so). Timings are
+wall-clock on a shared machine: read them as measured, not as properties of
+the code.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+# Run as a script: single-threaded BLAS (as scripts/bench_speed_vs_error.py); set before
+# numpy is imported
+if __name__ == "__main__":
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
 
-from woven_nlp import presets
-from woven_nlp.domains import nlp_size
-from woven_nlp.loadpath import build_problem, sweep
+import numpy as np  # noqa: E402
+
+from woven_nlp import presets  # noqa: E402
+from woven_nlp.domains import nlp_size  # noqa: E402
+from woven_nlp.loadpath import build_problem, sweep  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_speed_vs_error import machine  # noqa: E402
+
+#: the issue's targets for the paper's scene and for 32 × 32 (build + sweep, seconds),
+#: and for the growth exponents
+PAPER_TARGET_S, LARGE_TARGET_S, GROWTH_TARGET = 3.0, 10.0, 1.1
 
 #: the columns compared with the unit cell
 COMPARED = ("du_warp_m", "du_weft_m", "reaction_N", "contact_a_m", "contact_b_m",
             "compression_warp_m", "energy_bending_J")
 
 
-def measure(n: int, points: int, steps: int) -> dict:
+def forget_functions() -> None:
+    """Clear the package's caches of built Functions (functools.lru_cache), so that the
+    next build of a layout builds it again, as a new process would (imports stay)."""
+    for name, module in list(sys.modules.items()):
+        if name == "woven_nlp" or name.startswith("woven_nlp."):
+            for value in vars(module).values():
+                if callable(getattr(value, "cache_clear", None)):
+                    value.cache_clear()
+
+
+def measure(n: int, points: int, steps: int, repeat: int = 1) -> dict:
+    """One size: build (every repeat from scratch, forget_functions) and sweep ``repeat``
+    times (medians), and compare the last sweep with the unit cell's."""
     scene = presets.get("glass-case1").with_values({
         "weave.warp_count": n, "weave.weft_count": n, "contact.points": points,
         "load.steps": steps, "domain.kind": "periodic-patch"})
-    t0 = time.perf_counter()
-    problem = build_problem(scene)
-    t1 = time.perf_counter()
-    result = sweep(scene, problem=problem, progress=False)
-    t2 = time.perf_counter()
+    builds, sweeps = [], []
+    for _ in range(repeat):
+        forget_functions()
+        t0 = time.perf_counter()
+        problem = build_problem(scene)
+        t1 = time.perf_counter()
+        result = sweep(scene, problem=problem, progress=False)
+        builds.append(t1 - t0)
+        sweeps.append(time.perf_counter() - t1)
     cell = sweep(scene.with_values({"domain.kind": "unit-cell"}), progress=False)
     worst = max(float(np.max(np.abs(result[c] - cell[c])) / max(np.max(np.abs(cell[c])), 1e-300))
                 for c in COMPARED) if len(cell) == len(result) else float("inf")
     newton = sum(s.solution.status == "joint Newton" for s in result.states)
-    return {"n": n, "crossings": n * n, "build_s": t1 - t0, "sweep_s": t2 - t1,
+    return {"n": n, "points": points, "crossings": n * n,
+            "build_s": statistics.median(builds), "sweep_s": statistics.median(sweeps),
+            "repeats": repeat,
             "complete": result.complete, "states": len(result.states),
             "newton_states": newton, "cell_difference": worst, **nlp_size(problem)}
 
@@ -66,26 +105,73 @@ def report(m: dict, label: str) -> str:
             f"{m['cell_difference']:.1e}, complete={m['complete']}")
 
 
+def write_docs(path: Path, rows: list[dict], growth: dict, steps: int, command: str) -> None:
+    """The markdown page of the figures (generated: docs/patch-benchmarks.md)."""
+    series = [r for r in rows if not r.get("paper")]
+    lines = [
+        "# Patch size against time", "",
+        "Generated by `scripts/bench_patch_scaling.py`; do not edit by hand.", "",
+        f"Scene: glass-case1 as an n × n periodic patch (`domain.kind = \"periodic-patch\"`), "
+        f"uniform load, {steps} load steps, so that every size solves the unit cell's "
+        "equations. *build* makes the joint Newton's functions (every repeat from scratch, "
+        "the package's caches of Functions cleared; the imports done), *sweep* is the rest "
+        "state and every increment; both are medians over the repeats. *vs unit cell* is "
+        "the largest difference from the unit cell's sweep over the load path, relative "
+        "to each compared column's largest value. Timings are wall-clock on a shared "
+        "machine: read them as measured.", "",
+        f"Machine: {machine()}.", "",
+        f"Command: `{command}`", "",
+        "| patch | NR | crossings | variables | repeats | build [s] | sweep [s] | "
+        "build + sweep [s] | joint Newton states | vs unit cell |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        label = "paper (16 × 16)" if r.get("paper") else f"{r['n']} × {r['n']}"
+        lines.append(
+            f"| {label} | {r['points']} | {r['crossings']} | {r['variables']} | {r['repeats']} | "
+            f"{r['build_s']:.2f} | {r['sweep_s']:.2f} | {r['build_s'] + r['sweep_s']:.2f} | "
+            f"{r['newton_states']}/{r['states']} | {r['cell_difference']:.1e} |")
+    lines.append("")
+    if np.isfinite(growth["build_s"]):
+        lines.append(f"- Growth exponents in the number of crossings (least-squares slope of "
+                     f"log t against log n², sizes 4 × 4 and up): build {growth['build_s']:.2f}, "
+                     f"sweep {growth['sweep_s']:.2f} (target ≤ {GROWTH_TARGET:g}).")
+    targets = [(r, PAPER_TARGET_S, "The paper's 16 × 16, NR = 15") for r in rows if r.get("paper")]
+    targets += [(r, LARGE_TARGET_S, "32 × 32") for r in series if r["n"] == 32]
+    for r, target, what in targets:
+        total = r["build_s"] + r["sweep_s"]
+        lines.append(f"- {what}: build + sweep {total:.2f} s (target ≤ {target:g} s).")
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[2, 4, 8, 16, 32])
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--points", type=int, default=1, help="NR of the scaling series")
+    parser.add_argument("--repeat", type=int, default=1, help="builds and sweeps per size")
     parser.add_argument("--no-paper", action="store_true", help="skip the 16 x 16 NR = 15 run")
+    parser.add_argument("--docs", default=None, help="write the figures to this markdown page")
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error(f"--repeat must be at least 1, got {args.repeat}")
     print(f"periodic patch, glass-case1, NR = {args.points}, {args.steps} load steps")
     rows = []
     for n in args.sizes:
-        m = measure(n, args.points, args.steps)
+        m = measure(n, args.points, args.steps, args.repeat)
         rows.append(m)
         print(report(m, f"{n}x{n}"), flush=True)
-    print(f"growth exponent in the number of crossings: build "
-          f"{growth_exponent(rows, 'build_s'):.2f}, sweep {growth_exponent(rows, 'sweep_s'):.2f}")
+    growth = {key: growth_exponent(rows, key) for key in ("build_s", "sweep_s")}
+    print(f"growth exponent in the number of crossings: build {growth['build_s']:.2f}, "
+          f"sweep {growth['sweep_s']:.2f}")
     if not args.no_paper:
-        m = measure(16, 15, args.steps)
+        m = measure(16, 15, args.steps, args.repeat)
         m["paper"] = True
         rows.append(m)
         print(report(m, "paper"), f"(16 x 16 yarns, NR = 15, {args.steps} steps)")
+    if args.docs:
+        command = "python scripts/bench_patch_scaling.py " + " ".join(
+            argv if argv is not None else sys.argv[1:])
+        write_docs(Path(args.docs), rows, growth, args.steps, command.strip())
     return rows
 
 

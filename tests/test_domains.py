@@ -231,10 +231,12 @@ def test_sweep_explain_prints_domain_reason_and_size(tmp_path, capsys):
     assert header == ",".join(COLUMNS)
 
 
-def test_bench_patch_scaling_smoke(capsys):
+def test_bench_patch_scaling_smoke(capsys, tmp_path):
     path = Path(__file__).parents[1] / "scripts" / "bench_patch_scaling.py"
     bench = runpy.run_path(str(path))["main"]
-    rows = bench(["--sizes", "2", "4", "--steps", "2", "--points", "1", "--no-paper"])
+    page = tmp_path / "patch-benchmarks.md"
+    rows = bench(["--sizes", "2", "4", "--steps", "2", "--points", "1", "--no-paper",
+                  "--repeat", "2", "--docs", str(page)])
     out = capsys.readouterr().out
     assert "growth exponent" in out and "4x4" in out
     assert [r["n"] for r in rows] == [2, 4] and [r["crossings"] for r in rows] == [4, 16]
@@ -243,6 +245,17 @@ def test_bench_patch_scaling_smoke(capsys):
         # the same discrete equations as the unit cell, both solved to the KKT tolerance
         assert r["cell_difference"] <= 1e-8
         assert r["border_unknowns"] == 9 * r["crossings"] + 1
+        assert r["repeats"] == 2 and r["build_s"] > 0 and r["sweep_s"] > 0
+    # the page's table: one row per size, every figure a number, the sum its parts'
+    table = [line.split("|")[1:-1] for line in page.read_text().splitlines()
+             if line.startswith("| ") and "×" in line]
+    assert [cells[0].strip() for cells in table] == ["2 × 2", "4 × 4"]
+    for cells, r in zip(table, rows):
+        nr, crossings, variables, repeats = (int(c) for c in cells[1:5])
+        build, sweep_s, total, difference = (float(cells[i]) for i in (5, 6, 7, 9))
+        assert (nr, crossings, variables, repeats) == (1, r["crossings"], r["variables"], 2)
+        assert abs(build + sweep_s - total) <= 0.011 and difference <= 1e-8
+        assert cells[8].strip() == "3/3"
 
 
 def test_a_compressed_patch_beyond_the_stability_checks_size_is_refused():
