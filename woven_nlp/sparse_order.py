@@ -54,7 +54,7 @@ def triplet(pattern: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
     diag(0, 1, ..., n − 1) · pattern, which CasADi writes into a numpy buffer (faster
     than a Python list of them)."""
     x = ca.MX.sym("x", pattern.size1())
-    rows = ca.Function("rows", [x], [ca.mtimes(ca.diag(x), ca.MX(ca.DM.ones(pattern)))])
+    rows = ca.Function("rows", [x], [ca.mtimes(ca.diag(x), ca.MX.ones(pattern))])
     buffer, evaluate = rows.buffer()
     numbers, out = np.arange(float(pattern.size1())), np.empty(pattern.nnz())
     buffer.set_arg(0, memoryview(numbers))
