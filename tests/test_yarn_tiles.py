@@ -84,11 +84,16 @@ def test_a_template_reading_two_regions_away_or_across_the_seam_is_refused():
     assert _reads_near(reads(n * q - 3, 2), [entries, *empty], SEAM)
 
 
-def test_a_long_patch_sweeps_the_same_with_whole_and_tiled_second_derivatives(monkeypatch):
-    scene = presets.get("glass-case1").with_values({
-        "weave.warp_count": 10, "weave.weft_count": 8, "contact.points": 3,
-        "discretization.segments_per_half_wave": 12, "load.steps": 3,
-        "domain.kind": "periodic-patch"})
+@pytest.mark.parametrize("preset, values, tiled_families", [
+    ("glass-case1", {"weave.warp_count": 10, "weave.weft_count": 8, "contact.points": 3,
+                     "domain.kind": "periodic-patch"}, 2),  # a warp's 8 crossings, a weft's 10
+    # (one layout; uneven loads: the whole patch, not one repeat of it)
+    ("twill-2-2", {"weave.warp_count": 8, "weave.weft_count": 8,
+                   "load.warp_factors": [1.0, 1.1] * 4}, 1)])
+def test_a_long_patch_sweeps_the_same_with_whole_and_tiled_second_derivatives(
+        monkeypatch, preset, values, tiled_families):
+    scene = presets.get(preset).with_values({
+        **values, "discretization.segments_per_half_wave": 12, "load.steps": 3})
     made = []
 
     def spied(*args):
@@ -98,7 +103,7 @@ def test_a_long_patch_sweeps_the_same_with_whole_and_tiled_second_derivatives(mo
     yarn_newton._yarn_newton.cache_clear()
     monkeypatch.setattr(yarn_newton, "tiled_function", spied)
     tiled = sweep(scene, problem=build_problem(scene), progress=False)
-    assert len(made) == 2 and None not in made  # a warp's 8 crossings, a weft's 10
+    assert len(made) == tiled_families and None not in made
     yarn_newton._yarn_newton.cache_clear()
     monkeypatch.setattr(yarn_newton, "TILED_CROSSINGS", 10**6)
     whole_problem = build_problem(scene)
