@@ -54,11 +54,11 @@ def repeat_spacing(layout) -> int | None:
         return None
     if layout.segment_counts is not None or layout.node_counts is not None:
         return None
-    shifted = [np.roll(np.roll(layout.s_coef, q, 0), 1, 1), np.roll(np.roll(layout.a_coef, q, 0), 1, 1),
-               np.roll(np.roll(layout.drops, q, 1), 1, 0), np.roll(np.roll(layout.pieces, q, 1), 1, 0)]
-    same = [layout.s_coef, layout.a_coef, layout.drops, layout.pieces]
-    if not all(np.array_equal(x, y) for x, y in zip(shifted, same)):
-        return None
+    # (nodes × crossings or pieces), then (crossings or pieces × nodes)
+    for array, axes in ((layout.s_coef, (0, 1)), (layout.a_coef, (0, 1)),
+                        (layout.drops, (1, 0)), (layout.pieces, (1, 0))):
+        if not np.array_equal(np.roll(np.roll(array, q, axes[0]), 1, axes[1]), array):
+            return None
     for sides in (layout.after, layout.before):
         if not np.array_equal(np.roll(sides, 1, 0), (sides - q) % m):
             return None
