@@ -63,6 +63,22 @@ def at_once(here, there):
     later.result()
 
 
+def bound_stages(families, rest: ca.Function, inputs: list[np.ndarray], outputs=None):
+    """(what to keep, evaluate(), ``rest``'s output arrays): the two Functions
+    ``families`` of ``inputs[:2]`` (a patch's warps and wefts) and ``rest`` of
+    (``inputs``, their outputs in turn) bound on fixed arrays (newton_steps.bound;
+    ``outputs``: rest's arrays, if given), evaluate() calling the two families at once
+    (:func:`at_once`), then ``rest``."""
+    stages = [bound(f, inputs[:2]) for f in families]
+    last = bound(rest, list(inputs) + [a for _, _, outs in stages for a in outs], outputs)
+
+    def evaluate():
+        at_once(stages[0][1], stages[1][1])
+        last[1]()
+
+    return (stages, last), evaluate, last[2]
+
+
 def norms_into(r: np.ndarray, n_kkt: int, out: np.ndarray):
     """``out`` = (‖r[:n_kkt]‖_∞, ‖r[n_kkt:]‖_∞, ‖r‖₁), each NaN where an entry it reads is."""
     size = np.abs(r)

@@ -30,7 +30,7 @@ import copy
 import casadi as ca
 import numpy as np
 
-from .family_threads import at_once
+from .family_threads import bound_stages
 from .newton_steps import bound
 from .sparse_order import Gather
 
@@ -52,7 +52,7 @@ class KeptLU:
     ``inputs``: the arrays (z, p, held) take their values from (newton_steps.bound: read
     in place at each factorisation); ``stages``: two Functions of (z, p) whose outputs,
     in turn, are the parts (a patch's warps and wefts), evaluated at once where
-    ``threaded`` (woven_nlp.family_threads.at_once), else in turn."""
+    ``threaded`` (woven_nlp.family_threads.bound_stages), else in turn."""
 
     def __init__(self, values: list[ca.MX], gathers: list[Gather], symbols,
                  inputs: list[np.ndarray], rows: list[np.ndarray], places: list[np.ndarray],
@@ -85,17 +85,10 @@ class KeptLU:
         ends = np.cumsum(sizes)
         views = [self._stacked[end - size:end] for size, end in zip(sizes, ends)]
         self._values = [np.empty(g.index.size) for g in self.gathers]
-        if not (threaded and self._stages):
+        if threaded and self._stages:
+            self._buffer, self._evaluate, _ = bound_stages(self._stages, self._fn, inputs, views)
+        else:
             self._buffer, self._evaluate, _ = bound(self._whole, inputs, views)
-            return
-        stages = [bound(f, inputs[:2]) for f in self._stages]
-        rest = bound(self._fn, list(inputs) + [a for _, _, outs in stages for a in outs], views)
-
-        def evaluate():
-            at_once(stages[0][1], stages[1][1])
-            rest[1]()
-
-        self._buffer, self._evaluate = (stages, rest), evaluate
 
     def on(self, inputs: list[np.ndarray]) -> "KeptLU":
         """The same blocks' LU reading ``inputs`` instead, with buffers and factors of its

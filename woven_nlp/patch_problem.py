@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from . import nested_path
-from .family_threads import at_once
+from .family_threads import bound_stages
 from .kkt import KKT
 from .newton_steps import bound
 from .nlp import Solution, Solver
@@ -125,19 +125,12 @@ class PatchProblem(PatchNestedPath):
         """(what to keep, evaluate(), the output arrays) of the outputs on ``args``: on a
         patch of THREADED_YARNS yarns per family or more and more than one thread, the
         warps' and the wefts' yarn values at once, then the rest (PatchModel.output_stages,
-        woven_nlp.family_threads.at_once: the same operations as ``outputs``)."""
+        woven_nlp.family_threads.bound_stages: the same operations as ``outputs``)."""
         j, k = self.model.shape
         if self.settings.thread_count() < 2 or min(j, k) < THREADED_YARNS:
             return bound(self.model.outputs, args)
         *families, rest = self.model.output_stages
-        stages = [bound(f, args[:2]) for f in families]
-        last = bound(rest, args + [a for _, _, outs in stages for a in outs])
-
-        def evaluate():
-            at_once(stages[0][1], stages[1][1])
-            last[1]()
-
-        return (stages, last), evaluate, last[2]
+        return bound_stages(families, rest, args)
 
     # ----------------------------------------------------------------- solves
     def solve_increment(self, load_warp, load_weft, history):
