@@ -99,12 +99,15 @@ class Entries:
         other = (self.local - centre + n // 2) % n - n // 2
         return np.select([self.code == 0, self.code == 1], [node, other], self.local)
 
-    def moved(self, other: "Entries", centre: int, to: int) -> np.ndarray:
+    def moved(self, other: "Entries", centre: int, to) -> np.ndarray:
         """For each of ``other``'s entries (another yarn's vector of the same blocks), the
-        entry here at the offset from region ``to`` that it has from region ``centre``."""
+        entry here at the offset from region ``to`` that it has from region ``centre``:
+        one row per region of ``to`` (a list of regions)."""
         offset = other.offsets(centre)
+        to = np.asarray(to, dtype=np.int64)[:, None]
         local = np.select([other.code == 0, other.code == 1],
-                          [(to * self.q + offset) % self.m, (to + offset) % self.n], offset)
+                          [(to * self.q + offset) % self.m, (to + offset) % self.n],
+                          np.broadcast_to(offset, (to.shape[0], offset.size)))
         return self.starts[other.block] + local
 
 
@@ -166,19 +169,18 @@ def tiled_function(short_inputs, short_outputs: dict, crossings: int, q: int, ve
         if not _reads_near(template, [short[k] for k in ("b", "c", "S")], centre):
             return None
         # every region's entries, one column each
-        args = [ca.reshape(x[np.concatenate([long[k].moved(short[k], centre, r)
-                                             for r in regions]).tolist()],
+        args = [ca.reshape(x[long[k].moved(short[k], centre, regions).ravel().tolist()],
                            short[k].size, len(regions))
                 for k, x in zip(("b", "c", "S"), arrays)] + scalars
         mapped = template if len(regions) == 1 else template.map(len(regions), "serial")
         for i, (name, out) in enumerate(zip(names, mapped.call(args))):
             r, c = (np.asarray(x, int) for x in template.sparsity_out(i).get_triplet())
             row_key, col_key = axes[name]
-            for region in regions:  # the mapped outputs' non-zeros: region after region
-                parts[name][0].append(long[row_key].moved(short[row_key], centre,
-                                                          region)[rows[name][r]])
-                parts[name][1].append(np.zeros(r.size, int) if col_key is None else
-                                      long[col_key].moved(short[col_key], centre, region)[c])
+            # the mapped outputs' non-zeros: region after region
+            parts[name][0].append(
+                long[row_key].moved(short[row_key], centre, regions)[:, rows[name][r]].ravel())
+            parts[name][1].append(np.zeros(r.size * len(regions), int) if col_key is None else
+                                  long[col_key].moved(short[col_key], centre, regions)[:, c].ravel())
             parts[name][2].append(ca.sparsity_cast(out, ca.Sparsity.dense(out.nnz(), 1)))
     shapes = {name: (long[r].size, 1 if c is None else long[c].size)
               for name, (r, c) in axes.items()}
