@@ -237,9 +237,10 @@ API_CASES = [
      "given twice"),
     ("sens-tol", lambda: woven_nlp.sensitivity(SCENE, ["warp.diameter_m"], tol=-1), ValueError,
      "tol must be a positive"),
-    ("sens-weave", lambda: woven_nlp.sensitivity(SCENE.with_values(
-        {"weave.pattern": "twill-2/2", "weave.warp_count": 4, "weave.weft_count": 4}),
-        ["warp.diameter_m"]), SceneError, "weave.pattern = 'twill-2/2': sensitivities are "),
+    ("sens-weave-repeat-factor", lambda: woven_nlp.sensitivity(SCENE.with_values(
+        {"weave.pattern": "twill-2/2", "weave.warp_count": 8, "weave.weft_count": 4}),
+        ["load.warp_factors[5]"]), SceneError,
+     "'load.warp_factors[5]': a scene under uniform load on a weave is solved on one repeat"),
     ("repeat-too-big", lambda: SCENE.with_values(
         {"weave.pattern": [[int((7 * i + j) % 97 == 0) for j in range(97)] for i in range(97)],
          "weave.warp_count": 97, "weave.weft_count": 97}), SceneError,

@@ -20,7 +20,8 @@ R_p V yarn by yarn from Jacobians in the few scalars by which p enters a yarn
   at P = 0 by the mean projected length of the warps, J·s_weft, and of the
   wefts, K·s_warp (the unit cell's calibration, tiled):
   (X̄_z T_S + X̄_p E_S) dS/dθ = d(J s_weft, K s_warp)/dθ − X̄_z T_d − X̄_p (∂p/∂θ)_d,
-  with T = −J_z⁻¹R_p at the rest state;
+  with T = −J_z⁻¹R_p at the rest state (a weave's patch: one arc per piece between
+  crossings, each fixed by its own projected length, woven_nlp.weave_rest_derivative);
 * X⁰, every yarn's rest projection, dX⁰ = X_z dz₀ + X_p dp₀ (it moves no state:
   P·X⁰ is a constant of the energy, it moves the displacements).
 
@@ -84,9 +85,9 @@ def structure(problem) -> tuple:
     weave's signs, the yarn layouts (segments, contact points), the compressions and the
     length unit L (the weft spacing, a constant of the yarn Functions)."""
     m, nt = problem.model, problem.newton
-    return (problem.kind, m.shape, np.asarray(m.sign).tobytes(), m.layout_warp.key,
-            m.layout_weft.key, nt.n_comp, nt.distributed, float(m.length_unit_m),
-            m.p_mx.numel(), nt.nz)
+    return (type(problem).__name__, problem.kind, m.shape, np.asarray(m.sign).tobytes(),
+            m.layout_warp.key, m.layout_weft.key, nt.n_comp, nt.distributed,
+            float(m.length_unit_m), m.p_mx.numel(), nt.nz)
 
 
 class PatchSensitivity:
@@ -151,7 +152,6 @@ class PatchSensitivity:
         o = (m.outputs(x=x, p=pa, lam_g=lam) if yarns is None
              else outputs_from_yarns(m, *yarns, x, pa, lam))
         x0 = p[ps["rest_projection"].start:ps["rest_projection"].stop]
-        arc = p[ps["arc"].start:ps["arc"].stop]
 
         def mean(v):
             return ca.sum1(ca.vec(v)) / v.numel()
@@ -170,9 +170,9 @@ class PatchSensitivity:
         for name in ("energy_bending_J", "energy_extension_J", "energy_compression_J",
                      "potential_J"):
             col[name] = o[name]
-        # results.crimp_columns: a warp's unstretched length is J rest half-waves
-        for i, (fam, half_waves) in enumerate((("warp", j), ("weft", k))):
-            rest, proj = half_waves * arc[i], o[f"projected_{fam}_m"]
+        # results.crimp_columns: a yarn's unstretched length is its rest arc
+        for fam, rest in zip(("warp", "weft"), self._yarn_rest_arcs(p)):
+            proj = o[f"projected_{fam}_m"]
             col[f"crimp_{fam}"] = mean(rest / proj - 1.0)
             col[f"takeup_{fam}"] = mean(1.0 - proj / rest)
             col[f"crimp_arc_{fam}"] = mean(o[f"arc_{fam}_m"] / proj - 1.0)
@@ -180,7 +180,21 @@ class PatchSensitivity:
         dlda = [nt.dlda(z, p, ca.DM.zeros(nt.n_held)) if nt.distributed
                 else ca.DM.zeros(2 * nt.nc)] if dlda else []
         return ca.vertcat(*(col[c] for c in _SCALARS), o["du_warp_m"], o["du_weft_m"], *dlda,
-                          a, o["projected_warp_m"], o["projected_weft_m"])
+                          a, o["projected_warp_m"], o["projected_weft_m"],
+                          *self._extra_rows(x, pa))
+
+    def _yarn_rest_arcs(self, p) -> tuple:
+        """The rest arc of a warp, J half-waves of S_warp, and of a weft, K of S_weft."""
+        j, k = self.model.shape
+        arc = p[self.model.p_slices["arc"]]
+        return j * arc[0], k * arc[1]
+
+    def _extra_rows(self, x, p) -> list:
+        """Rows after those of y (none here; a weave's rest calibration appends its own)."""
+        return []
+
+    def scene_columns(self, col_v, col_d, y, dy, result) -> None:
+        """The columns of the domain as the scene's (here the same: the patch is the scene)."""
 
     @property
     def partials(self) -> PatchPartials:
@@ -296,13 +310,14 @@ def _by_key(rows: list) -> dict:
             for key in ("y", "dy", "dp", "dlag", "flags", "reasons")}
 
 
-def patch_columns(problem, result, keys, outputs) -> dict:
+def patch_columns(problem, result, keys, outputs, functions=None) -> dict:
     """CSV-column values and derivatives of a patch's sweep (the fields of
-    :class:`woven_nlp.sensitivity_result.SensitivityResult`); the functions are built on
-    the problem's first call and kept with it."""
+    :class:`woven_nlp.sensitivity_result.SensitivityResult`); the functions
+    (``functions``, default :class:`PatchSensitivity`, of the problem) are built on the
+    problem's first call and kept with it."""
     sens = getattr(problem, "sensitivity_functions", None)
     if sens is None:
-        sens = problem.sensitivity_functions = PatchSensitivity(problem)
+        sens = problem.sensitivity_functions = (functions or PatchSensitivity)(problem)
     d = sens.differentiate(result, keys)
     m = sens.model
     j, k = m.shape
@@ -311,6 +326,7 @@ def patch_columns(problem, result, keys, outputs) -> dict:
     y, dy = np.array(d["y"]), np.array(d["dy"])
     col_v = {c: y[:, _S[c]] for c in _SCALARS}
     col_d = {c: dy[:, _S[c]] for c in _SCALARS}
+    sens.scene_columns(col_v, col_d, y, dy, result)
     # works (PatchProblem.work_increment): Σ_yarns f P dΔu and Σ_c (∂𝓛/∂a) da, trapezoids
     du, ddu = y[:, n_s:n_s + k + j], dy[:, n_s:n_s + k + j]
     f_p = np.array([dp[m.p_slices["load_factors"]] for dp in d["dp"]])  # d f / dθ
@@ -324,6 +340,10 @@ def patch_columns(problem, result, keys, outputs) -> dict:
                                   dy[:, hi:hi + 2 * nc])
     if not sens.problem.distributed:
         w_patch, dw_patch = np.zeros(rows), np.zeros((rows, n_t))
+    # a weave's repeat stands for `copies` of itself (woven_nlp.weave_patch: W_ext is
+    # (the scene's yarns per yarn of the repeat) Σ f P ΔΔu, Δu of the scene's yarn)
+    copies = getattr(sens.problem, "copies", 1.0)
+    w_ext, dw_ext, w_patch, dw_patch = (copies * w for w in (w_ext, dw_ext, w_patch, dw_patch))
     col_v["work_external_J"], col_d["work_external_J"] = w_ext, dw_ext
     col_v["work_patch_J"], col_d["work_patch_J"] = w_patch, dw_patch
     reasons = d["reasons"]

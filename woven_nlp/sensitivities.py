@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import time
 
-from . import cell_sensitivity
+from . import cell_sensitivity, weave_rest_derivative
 from .domains import choose_domain
 from .limits import sweep_loads
 from .loadpath import Problem, build_problem, sweep
@@ -32,7 +32,7 @@ from .results import SweepResult
 from .scene import Scene, SceneError
 from .sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
 from .state import Settings
-from .weaves import describe, is_plain
+from .weave_patch import WeavePatchProblem
 
 __all__ = ["OUTPUTS", "SensitivityResult", "parameter_keys", "sensitivity"]
 
@@ -68,14 +68,11 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
             raise SceneError(f"{o!r} is not a differentiable result column; choose from "
                              f"{', '.join(OUTPUTS)}")
     t0 = time.perf_counter()
-    if not is_plain(scene.weave.pattern):
-        raise SceneError(f"weave.pattern = {describe(scene.weave.pattern)}: sensitivities are "
-                         "computed for the plain weave (a weave's rest arcs per interval are "
-                         "calibrated at rest, and their derivatives are not part of them yet)")
     if problem is None:
         kind, _ = choose_domain(scene)  # refused before any build
     else:
         kind = "unit-cell" if isinstance(problem, Problem) else problem.kind
+    weave_rest_derivative.check_params(scene, params)
     allowed = parameter_keys(scene) + (patch_parameter_keys(scene) if kind != "unit-cell"
                                        else [])
     for k in params:
@@ -94,6 +91,8 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
     t1 = time.perf_counter()
     if cell:
         out = cell_sensitivity.differentiate(problem, result, seeds, outputs)
+    elif isinstance(problem, WeavePatchProblem):
+        out = weave_rest_derivative.weave_columns(problem, result, params, outputs)
     else:
         out = patch_columns(problem, result, params, outputs)
     t2 = time.perf_counter()

@@ -1,0 +1,139 @@
+"""Sensitivities on patches of weaves other than plain (woven_nlp.weave_rest_derivative).
+
+Reference: central differences of whole sweeps of perturbed scenes (each sweep
+calibrates its own rest arcs per interval; nothing of the derivative machinery is
+shared). The step is chosen by a convergence check: of the relative steps STEPS, the
+first whose Richardson estimate of the difference's own error, |D(h) − D(10h)|/99
+(central differences: error ∝ h²), is within half the agreement asked. PET's warp and
+weft differ in every constant and in their spacings, and the repeat stands for a
+different number of yarns along each family, so that a swapped index cannot hide.
+"""
+
+import numpy as np
+import pytest
+
+from woven_nlp import presets
+from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.scene import SceneError
+from woven_nlp.sensitivities import sensitivity
+from woven_nlp.sensitivity_result import scene_value
+from woven_nlp.state import Settings
+from woven_nlp.weave_patch import WeavePatchProblem
+
+#: tight KKT, patch and rest tolerances: their residuals, over the step, would swamp the
+#: differences
+FD_SETTINGS = Settings(tol=1e-12, patch_tol=1e-13, rest_tol=1e-13)
+#: relative steps tried, coarse to fine (each with the one ten times coarser before it)
+STEPS = (1e-3, 1e-4, 1e-5)
+#: agreement asked for, relative to the derivative's own largest value along the path
+AGREEMENT = 1e-6
+
+PET = presets.get("pet")
+SMALL = {"contact.points": 1, "load.steps": 3, "discretization.segments_per_half_wave": 6,
+         "load.warp_max_N": 3.0, "load.biaxial_ratio": 0.4}
+#: each weave on one repeat standing for the scene (uniform load; a repeat of 3 × 3 or
+#: 5 × 5 standing for 2 warps per warp and 1 weft per weft) with a yarn constant and a
+#: spacing (a weft's and the weft spacing for one weave, a warp's and the warp spacing
+#: for the other), and on a patch of every yarn of the scene with its warps pulled
+#: unevenly, with a yarn's load factor
+CASES = {
+    "twill-2/1": (({"weave.warp_count": 6, "weave.weft_count": 3},
+                   ["weft.bending_stiffness_Nm2", "weave.weft_spacing_m"]),
+                  ({"weave.warp_count": 3, "weave.weft_count": 3,
+                    "load.warp_factors": [1.0, 1.3, 0.8]}, ["load.warp_factors[1]"])),
+    "satin-5": (({"weave.warp_count": 10, "weave.weft_count": 5},
+                 ["warp.tensile_modulus_Pa", "weave.warp_spacing_m"]),
+                ({"weave.warp_count": 5, "weave.weft_count": 5,
+                  "load.warp_factors": [1.0, 1.2, 0.9, 1.1, 0.8]}, ["load.warp_factors[1]"])),
+}
+
+
+def scene_of(pattern, values):
+    return PET.with_values({**SMALL, "weave.pattern": pattern, **values})
+
+
+def column(result, name):
+    if name == "potential_J":  # V* of the whole scene, from the patch's own outputs
+        return np.array([st.values["potential_J"] for st in result.states])
+    return np.asarray(result[name], float)
+
+
+def perturbed(scene, key, value):
+    if key.startswith("load.warp_factors["):
+        factors = list(scene.load.warp_factors)
+        factors[int(key[len("load.warp_factors["):-1])] = value
+        return scene.with_values({"load.warp_factors": factors})
+    return scene.with_values({key: value})
+
+
+def differences(scene, key, outputs):
+    """Central differences of whole sweeps at the first converged step of STEPS."""
+    v = scene_value(scene, key)
+
+    def at(rel):
+        h = rel * abs(v)
+        up = sweep(perturbed(scene, key, v + h), settings=FD_SETTINGS, progress=False)
+        down = sweep(perturbed(scene, key, v - h), settings=FD_SETTINGS, progress=False)
+        return {o: (column(up, o) - column(down, o)) / (2 * h) for o in outputs}, h
+
+    coarse, _ = at(STEPS[0])
+    for rel in STEPS[1:]:
+        fine, h = at(rel)
+        error = max(np.max(np.abs(fine[o] - coarse[o])) / 99.0
+                    / max(np.max(np.abs(fine[o])), 1e-300) for o in outputs
+                    if np.max(np.abs(fine[o])) > 0)
+        if error <= 0.5 * AGREEMENT:
+            return fine, h
+        coarse = fine
+    raise AssertionError(f"{key}: central differences did not converge over {STEPS} "
+                         f"(last error estimate {error:.2g})")
+
+
+@pytest.fixture(scope="module", params=[(p, i) for p in CASES for i in (0, 1)],
+                ids=lambda c: f"{c[0]}-{('repeat', 'patch')[c[1]]}")
+def case(request):
+    pattern, which = request.param
+    values, params = CASES[pattern][which]
+    sc = scene_of(pattern, values)
+    problem = build_problem(sc, settings=FD_SETTINGS)
+    result = sweep(sc, problem=problem, progress=False)
+    return sc, problem, result, sensitivity(sc, params, result=result, problem=problem)
+
+
+def test_the_cases_are_what_they_claim(case):
+    sc, problem, result, sens = case
+    assert isinstance(problem, WeavePatchProblem)
+    assert {s.solution.status for s in result.states} == {"joint Newton"}
+    assert all(not r for r in sens.reasons)
+    if sc.load.warp_factors is None:  # one repeat standing for twice the warps
+        assert problem.model.shape[1] * 2 == sc.weave.warp_count
+        assert list(problem.along) == [1.0, 2.0]
+    else:
+        assert problem.model.shape == (sc.weave.weft_count, sc.weave.warp_count)
+
+
+def test_values_are_the_sweeps_columns(case):
+    """The derivative's own evaluation of every column (the scene's, from the domain's
+    state) is the sweep's: the repeat's scaling and the open crossings' a = 0 included."""
+    _, _, result, sens = case
+    for j, o in enumerate(sens.outputs):
+        np.testing.assert_allclose(sens.values[:, j], column(result, o), rtol=1e-9,
+                                   atol=1e-12 * np.max(np.abs(column(result, o))), err_msg=o)
+
+
+def test_weave_derivatives_agree_with_central_differences_of_sweeps(case):
+    sc, _, base, sens = case
+    for key in sens.params:
+        fd, h = differences(sc, key, sens.outputs)
+        for o in sens.outputs:
+            exact = sens.d(o, key)
+            noise = 1e-12 * np.max(np.abs(column(base, o))) / h  # the sweeps' own, over 2h
+            assert np.all(np.abs(exact - fd[o]) <= AGREEMENT * np.max(np.abs(fd[o])) + noise), \
+                (key, o, exact, fd[o])
+        assert np.max(np.abs(sens.d("du_warp_m", key))) > 0  # every one moves the fabric
+
+
+def test_a_load_factor_on_one_repeat_is_refused_before_any_build():
+    sc = scene_of("twill-2/1", CASES["twill-2/1"][0][0])
+    with pytest.raises(SceneError, match=r"load.warp_factors\[1\]'.*one repeat.*periodic-patch"):
+        sensitivity(sc, ["load.warp_factors[1]"])

@@ -1,0 +1,158 @@
+r"""Sensitivities on a patch of any weave: the derivative of the per-interval rest calibration.
+
+A weave's patch (:mod:`woven_nlp.weave_patch`) has a rest arc S_r of its own for every
+piece r between two crossings, calibrated at rest (P = 0) by
+(:mod:`woven_nlp.weave_rest`)
+
+    F_r(S, θ) = X_r(z₀(S, θ), p(S, θ)) − s_r(θ) = 0,      X_r = Σ_{i ∈ r} ℓᵢ cos θᵢ,
+
+s_r the piece's nominal spacing (½ of it for a finite yarn's end piece), z₀ the rest
+equilibrium, a root of the joint Newton system R(z₀, p) = 0. By the implicit function
+theorem on both,
+
+    dz₀ = T dp,  T = −J_z⁻¹ R_p,      dp = (∂p/∂θ)_d + E_S dS,
+
+    (X_z T E_S + X_p E_S) dS/dθ = ds/dθ − X_z T (∂p/∂θ)_d − X_p (∂p/∂θ)_d,
+
+one equation per piece: ∂F/∂S = X_z T E_S + X_p E_S is the total derivative of every
+piece's projection in every piece's arc, the rest equilibrium's own response included
+(an extra arc in one piece moves the whole yarn), all exact from CasADi. E_S puts dS_r
+in p's "arc_offsets" (the model reads S_family + δ_r only, woven_nlp.patch), and
+ds_r/dθ is the piece's share of a spacing. This is the plain patch's calibration of its two
+arcs (:mod:`woven_nlp.patch_sensitivity`) with one arc per piece, so the state-by-state
+derivative (:mod:`woven_nlp.patch_state_derivative`) runs unchanged with E_S of
+n_pieces columns and the rows X_r appended to y.
+
+Every column is then the weave patch's (:meth:`woven_nlp.weave_patch.WeavePatchProblem.
+evaluate`, ``row_values``): a yarn's crimp from its own rest arc Σ_r share_r S_r; on one
+repeat standing for the scene, the lengths along a yarn × its copies along it and the
+energies and works × the repeat's copies (constants of the domain); the contact columns
+are means with a = 0 at an open crossing (held there by the joint Newton, so its
+derivative is zero too).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from . import weave_rest
+from .patch_sensitivity import PatchSensitivity, patch_columns
+from .scene import Scene, SceneError
+from .weaves import one_repeat, smallest_repeat
+
+#: the columns that are lengths along a yarn (× its copies along it on one repeat)
+_ALONG = ("du_{}_m", "du_{}_flex_m", "du_{}_ext_m")
+#: the columns that are energies of the whole domain (× the repeat's copies)
+_ENERGIES = ("energy_bending_J", "energy_extension_J", "energy_compression_J", "potential_J")
+
+
+def check_params(scene: Scene, params) -> None:
+    """SceneError where a yarn's load factor is asked of a scene that is solved on one
+    repeat of its weave standing for more yarns: every copy of the repeat's yarn shares it,
+    so no single yarn of the scene can be moved (raised before any build)."""
+    if not one_repeat(scene):
+        return
+    rows, cols = smallest_repeat(scene.weave.pattern).shape
+    if (rows, cols) == (scene.weave.warp_count, scene.weave.weft_count):
+        return  # the repeat is the whole scene
+    for key in params:
+        if "_factors[" in key:
+            raise SceneError(
+                f"{key!r}: a scene under uniform load on a weave is solved on one repeat "
+                f"({rows} warps × {cols} wefts) standing for every yarn; a yarn's load factor "
+                "is a parameter on a patch of every yarn: set domain.kind = 'periodic-patch'")
+
+
+def piece_projection(model) -> ca.Function:
+    """(x, p) ↦ X_r of every piece (order of p's "arc_offsets"): X_r = Σ_{i ∈ r}
+    (ℓ⁰ᵢ + Δuᵢ) cos θᵢ, Δuᵢ = uᵢ − uᵢ₋₁ (u₋₁ = 0), as weave_rest.piece_projections."""
+    x, p = ca.MX.sym("x", model.x_mx.numel()), ca.MX.sym("p", model.p_mx.numel())
+    rest = model.yarn_values(x, p)
+    j, k = model.shape
+    out = []
+    for fam, layout, count, l0 in (("warp", model.layout_warp, k, rest[0]),
+                                   ("weft", model.layout_weft, j, rest[1])):
+        shape = (layout.size, count)
+        theta = ca.reshape(x[model.slices[f"angle_{fam}"].tolist()], *shape)
+        u = model.length_unit_m * ca.reshape(x[model.slices[f"displacement_{fam}"].tolist()],
+                                             *shape)
+        du = u - ca.vertcat(ca.DM.zeros(1, count), u[:-1, :])
+        out.append(ca.vec(ca.mtimes(ca.DM(layout.pieces), (l0 + du) * ca.cos(theta))))
+    return ca.Function("piece_projection", [x, p], [ca.vertcat(*out)])
+
+
+class WeaveSensitivity(PatchSensitivity):
+    """:class:`~woven_nlp.patch_sensitivity.PatchSensitivity` of a
+    :class:`~woven_nlp.weave_patch.WeavePatchProblem` (module docstring)."""
+
+    def __init__(self, problem):
+        m = problem.model
+        self.shares = weave_rest.piece_shares(m)
+        self._projection = piece_projection(m)
+        super().__init__(problem)
+        n_wa, n_we = m.piece_counts
+        n_pieces = n_wa + n_we
+        # E_S: every piece's arc into its offset (S_family + δ_r is all the model reads)
+        self.e_s = np.zeros((m.p_mx.numel(), n_pieces))
+        self.e_s[m.p_slices["arc_offsets"], :] = np.eye(n_pieces)
+        n_y = self.rows.sparsity_out(0).size1()
+        self.projected_rows = np.arange(n_y - n_pieces, n_y)  # X_r, after every yarn's X
+
+    def _yarn_rest_arcs(self, p) -> tuple:
+        """Every warp's and every weft's rest arc Σ_r share_r S_r, S_r = S_family + δ_r."""
+        m = self.model
+        j, k = m.shape
+        n_wa, n_we = m.piece_counts
+        ps = m.p_slices
+        arcs = (ca.vertcat(ca.repmat(p[ps["arc"].start], n_wa, 1),
+                           ca.repmat(p[ps["arc"].start + 1], n_we, 1))
+                + p[ps["arc_offsets"]]) * ca.DM(self.shares)
+        return (ca.sum1(ca.reshape(arcs[:n_wa], n_wa // k, k)).T,
+                ca.sum1(ca.reshape(arcs[n_wa:], n_we // j, j)).T)
+
+    def _extra_rows(self, x, p) -> list:
+        """X_r of every piece: the rest calibration's conditions F_r = X_r − s_r."""
+        return [self._projection(x, p)]
+
+    def _seeds(self, keys):
+        """As the plain patch's, with ds_r/dθ of every piece for the targets: share_r for
+        a warp's piece and the weft spacing, a weft's and the warp spacing."""
+        direct, _, coefficients = super()._seeds(keys)
+        n_wa, n_we = self.model.piece_counts
+        targets = np.zeros((n_wa + n_we, len(keys)))
+        for c, key in enumerate(keys):
+            if key == "weave.weft_spacing_m":
+                targets[:n_wa, c] = self.shares[:n_wa]
+            elif key == "weave.warp_spacing_m":
+                targets[n_wa:, c] = self.shares[n_wa:]
+        return direct, targets, coefficients
+
+    def scene_columns(self, col_v, col_d, y, dy, result) -> None:
+        """The domain's columns as the scene's: on one repeat lengths along a yarn × its
+        copies along it, energies × the repeat's copies; contact means with a = 0 at an
+        open crossing (N = 0, woven_nlp.weave_patch.WeavePatchProblem.row_values)."""
+        pr = self.problem
+        for fam, factor in zip(("warp", "weft"), pr.along):
+            for key in _ALONG:
+                col_v[key.format(fam)] = factor * col_v[key.format(fam)]
+                col_d[key.format(fam)] = factor * col_d[key.format(fam)]
+        for key in _ENERGIES:
+            col_v[key], col_d[key] = pr.copies * col_v[key], pr.copies * col_d[key]
+        closed = np.array([st.values["reaction_N"] > 0.0 for st in result.states], float)
+        if closed.all():
+            return
+        nc = closed.shape[1]
+        a, da = y[:, self.a_rows], dy[:, self.a_rows]
+        a_wa, a_we = a[:, :nc] * closed, a[:, nc:] * closed
+        da_wa, da_we = da[:, :nc] * closed[..., None], da[:, nc:] * closed[..., None]
+        col_v["contact_a_m"], col_d["contact_a_m"] = a_wa.mean(axis=1), da_wa.mean(axis=1)
+        col_v["contact_b_m"], col_d["contact_b_m"] = a_we.mean(axis=1), da_we.mean(axis=1)
+        col_v["contact_area_m2"] = np.pi * (a_wa * a_we).mean(axis=1)
+        col_d["contact_area_m2"] = np.pi * (da_wa * a_we[..., None]
+                                            + a_wa[..., None] * da_we).mean(axis=1)
+
+
+def weave_columns(problem, result, keys, outputs) -> dict:
+    """:func:`woven_nlp.patch_sensitivity.patch_columns` of a weave's patch."""
+    return patch_columns(problem, result, keys, outputs, functions=WeaveSensitivity)
