@@ -1,7 +1,7 @@
 """Cost of the Jacobian of every result column in ten scene parameters, relative to the sweep.
 
     python scripts/bench_sensitivity.py [--preset NAME] [--steps K] [--repeat N]
-                                        [--patch WARPS WEFTS]
+                                        [--patch WARPS WEFTS] [--weave PATTERN]
 
 For NR = 1 and NR = 15 prints the median over N runs of: the sweep (rest
 state and K increments, model and solver built), the derivatives of all
@@ -17,7 +17,11 @@ threads (``--threads``, default 0: one per core, woven_nlp.state.Settings.thread
 their CPU time, summed over the threads, is printed too. A patch's derivative functions
 are kept for the next problem of the same structure (woven_nlp.patch_sensitivity), so
 only the first repeat builds them: its ratio, both times measured in a fresh process,
-is printed apart ("first repeat").
+is printed apart ("first repeat"). ``--weave PATTERN`` (``weave.pattern``, e.g. twill-2/1)
+solves a weave other than plain: under uniform load on one repeat of it standing for a
+scene of four repeats each way, with ``--patch`` on the patch of those yarns (multiples of
+the repeat); its rest arcs are calibrated per interval, and so differentiated
+(woven_nlp.weave_rest_derivative).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from woven_nlp import presets
 from woven_nlp.loadpath import build_problem, sweep
 from woven_nlp.sensitivities import sensitivity
 from woven_nlp.state import Settings
+from woven_nlp.weaves import smallest_repeat
 
 TEN = ["warp.diameter_m", "warp.tensile_modulus_Pa", "warp.bending_stiffness_Nm2",
        "warp.kawabata_C_m", "warp.kawabata_K_m_per_N", "weft.tensile_modulus_Pa",
@@ -38,9 +43,13 @@ TEN = ["warp.diameter_m", "warp.tensile_modulus_Pa", "warp.bending_stiffness_Nm2
 
 
 def measure(preset: str, points: int, steps: int, repeat: int, patch=None,
-            threads: int = 0) -> dict:
+            threads: int = 0, weave: str | None = None) -> dict:
     values = {"contact.points": points, "load.steps": steps}
     params = TEN
+    if weave:
+        rows, cols = smallest_repeat(weave).shape
+        values.update({"weave.pattern": weave, "weave.warp_count": 4 * rows,
+                       "weave.weft_count": 4 * cols})
     if patch:
         k, j = patch
         values.update({"weave.warp_count": k, "weave.weft_count": j,
@@ -76,10 +85,13 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--patch", type=int, nargs=2, metavar=("WARPS", "WEFTS"))
     parser.add_argument("--threads", type=int, default=0)
+    parser.add_argument("--weave", metavar="PATTERN")
     args = parser.parse_args(argv)
+    name = f"{args.preset} {args.weave}" if args.weave else args.preset
     for nr in (1, 15):
-        m = measure(args.preset, nr, args.steps, args.repeat, args.patch, args.threads)
-        print(f"{args.preset} {m['domain']} NR={nr:2d}, {args.steps} increments: "
+        m = measure(args.preset, nr, args.steps, args.repeat, args.patch, args.threads,
+                    args.weave)
+        print(f"{name} {m['domain']} NR={nr:2d}, {args.steps} increments: "
               f"sweep {1e3 * m['sweep_s']:7.1f} ms, "
               f"Jacobian of {m['outputs']} columns x {len(TEN)} parameters at {m['rows']} rows "
               f"{1e3 * m['jacobian_s']:7.1f} ms (CPU {1e3 * m['cpu_s']:7.1f} ms); "
