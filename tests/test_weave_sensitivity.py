@@ -35,14 +35,17 @@ SMALL = {"contact.points": 1, "load.steps": 3, "discretization.segments_per_half
 #: 5 × 5 standing for 2 warps per warp and 1 weft per weft) with a yarn constant and a
 #: spacing (a weft's and the weft spacing for one weave, a warp's and the warp spacing
 #: for the other), and on a patch of every yarn of the scene with its warps pulled
-#: unevenly, with a yarn's load factor
+#: unevenly, with a yarn's load factor. The satin's floats lift off: ten crossings of its
+#: repeat are open from rest, and on the repeat (NR = 3, distributed contact) their held
+#: patches place mesh nodes, held at the rest state's start (woven_nlp.weave_rest), which
+#: moves with the weft's diameter and the spacing
 CASES = {
     "twill-2/1": (({"weave.warp_count": 6, "weave.weft_count": 3},
                    ["weft.bending_stiffness_Nm2", "weave.weft_spacing_m"]),
                   ({"weave.warp_count": 3, "weave.weft_count": 3,
                     "load.warp_factors": [1.0, 1.3, 0.8]}, ["load.warp_factors[1]"])),
-    "satin-5": (({"weave.warp_count": 10, "weave.weft_count": 5},
-                 ["warp.tensile_modulus_Pa", "weave.warp_spacing_m"]),
+    "satin-5": (({"weave.warp_count": 10, "weave.weft_count": 5, "contact.points": 3},
+                 ["weft.diameter_m", "weave.warp_spacing_m"]),
                 ({"weave.warp_count": 5, "weave.weft_count": 5,
                   "load.warp_factors": [1.0, 1.2, 0.9, 1.1, 0.8]}, ["load.warp_factors[1]"])),
 }
@@ -131,6 +134,15 @@ def test_weave_derivatives_agree_with_central_differences_of_sweeps(case):
             assert np.all(np.abs(exact - fd[o]) <= AGREEMENT * np.max(np.abs(fd[o])) + noise), \
                 (key, o, exact, fd[o])
         assert np.max(np.abs(sens.d("du_warp_m", key))) > 0  # every one moves the fabric
+
+
+def test_the_satins_open_crossings_are_there(case):
+    sc, problem, result, sens = case
+    if sc.weave.pattern != "satin-5":
+        pytest.skip("the twill's crossings are all closed")
+    assert all(int(np.sum(st.values["reaction_N"] <= 0.0)) == 10 for st in result.states)
+    assert problem.distributed == (sc.load.warp_factors is None)
+    assert all(not f for f in sens.flags)  # open from rest: no size of the path's held
 
 
 def test_a_load_factor_on_one_repeat_is_refused_before_any_build():

@@ -37,6 +37,9 @@ class StateWork:
         self.along = Evaluator(sens.along(n))
         self.system = StateSystem(sens.newton)
         self.seeds = self.ds = self.dx0 = None
+        #: (rows of p, their dp/dθ) of the next state: a weave's open crossings' held
+        #: semi-axes (woven_nlp.weave_rest_derivative); None: p's semi-axes do not move z
+        self.held_axes = None
 
     def seed(self, direct, targets, coefficients):
         """∂p/∂θ direct, d(targets)/dθ and the loads' coefficients
@@ -105,6 +108,8 @@ class StateWork:
         dp = direct.copy()
         dp[ps["load"].start] += c_wa * st.load_warp
         dp[ps["load"].start + 1] += c_we * st.load_weft + c_alpha * st.load_warp
+        if self.held_axes is not None:
+            dp[self.held_axes[0]] = self.held_axes[1]
         if i == 0:  # the rest calibration of S, then X⁰ (woven_nlp.patch_sensitivity)
             seeds = np.hstack([dp, e_s])
             t = self._tangent(z, p, held, seeds)

@@ -37,7 +37,9 @@ import casadi as ca
 import numpy as np
 
 from . import weave_rest
-from .patch_sensitivity import PatchSensitivity, patch_columns
+from .contact import hertz_jacobian
+from .patch_sensitivity import PatchSensitivity, _by_key, patch_columns
+from .patch_state_derivative import StateWork
 from .scene import Scene, SceneError
 from .weaves import one_repeat, smallest_repeat
 
@@ -80,6 +82,43 @@ def piece_projection(model) -> ca.Function:
         du = u - ca.vertcat(ca.DM.zeros(1, count), u[:-1, :])
         out.append(ca.vec(ca.mtimes(ca.DM(layout.pieces), (l0 + du) * ca.cos(theta))))
     return ca.Function("piece_projection", [x, p], [ca.vertcat(*out)])
+
+
+#: the arguments of contact.crossed_yarn_ellipse that are scene keys (after the force)
+_HERTZ_KEYS = {"warp.diameter_m": 1, "weft.diameter_m": 3, "warp.transverse_modulus_Pa": 5,
+               "warp.poisson_ratio": 6, "weft.transverse_modulus_Pa": 7, "weft.poisson_ratio": 8}
+
+
+def start_axes_derivative(scene: Scene, keys) -> np.ndarray:
+    """d(a_wa, a_we)/dθ (2 × n) of the rest state's starting semi-axes
+    (weave_rest._axes_guess): the Hertz ellipse of straight yarns (κ = 0) under the beam
+    estimate F = (D_wa + D_we)/c, c = s_we³/(24 B_wa) + s_wa³/(24 B_we)
+    (weave_rest._force_guess), by contact.hertz_jacobian and
+
+        ∂F/∂D = 1/c,   ∂F/∂B_wa = (F/c) s_we³/(24 B_wa²),   ∂F/∂s_we = −(F/c) s_we²/(8 B_wa)
+
+    (and the weft's alike)."""
+    wa, we, w = scene.warp, scene.weft, scene.weave
+    force = weave_rest._force_guess(scene)
+    _, jac = hertz_jacobian([force, wa.diameter_m, 0.0, we.diameter_m, 0.0,
+                             wa.transverse_modulus_Pa, wa.poisson_ratio,
+                             we.transverse_modulus_Pa, we.poisson_ratio])
+    c = (wa.diameter_m + we.diameter_m) / force
+    s_wa, s_we = w.warp_spacing_m, w.weft_spacing_m
+    b_wa, b_we = wa.bending_stiffness_Nm2, we.bending_stiffness_Nm2
+    d_force = {"warp.diameter_m": 1.0 / c, "weft.diameter_m": 1.0 / c,
+               "warp.bending_stiffness_Nm2": force / c * s_we**3 / (24.0 * b_wa**2),
+               "weft.bending_stiffness_Nm2": force / c * s_wa**3 / (24.0 * b_we**2),
+               "weave.weft_spacing_m": -force / c * s_we**2 / (8.0 * b_wa),
+               "weave.warp_spacing_m": -force / c * s_wa**2 / (8.0 * b_we)}
+    out = np.zeros((2, len(keys)))
+    for col, key in enumerate(keys):
+        d_args = np.zeros(9)
+        d_args[0] = d_force.get(key, 0.0)
+        if key in _HERTZ_KEYS:
+            d_args[_HERTZ_KEYS[key]] += 1.0
+        out[:, col] = jac @ d_args
+    return out
 
 
 class WeaveSensitivity(PatchSensitivity):
@@ -127,6 +166,41 @@ class WeaveSensitivity(PatchSensitivity):
             elif key == "weave.warp_spacing_m":
                 targets[n_wa:, c] = self.shares[n_wa:]
         return direct, targets, coefficients
+
+    def differentiate(self, result, keys) -> dict:
+        """As the plain patch's, but under distributed contact with an open crossing state
+        after state on one thread: an open crossing's semi-axes are held (p's a⁰, the joint
+        Newton's row s = a⁰/L: they place its mesh nodes), where open from rest at the rest
+        state's start (weave_rest._axes_guess, a closed form of the scene:
+        :func:`start_axes_derivative`), else at the last state's, so that their dp/dθ is
+        the start's, then the last state's da/dθ. A crossing that opened along the path
+        holds the size the path gave it (woven_nlp.weave_patch): flagged while it is open."""
+        pr, nt = self.problem, self.newton
+        states = result.states
+        opened = [st.values["reaction_N"] <= 0.0 for st in states]
+        if not pr.distributed or not any(o.any() for o in opened):
+            return super().differentiate(result, keys)
+        work = StateWork(self, len(keys))
+        work.seed(*self._seeds(keys))
+        axes = self.model.p_slices["semi_axes"]
+        rows_a = np.arange(axes.start, axes.stop)
+        last = np.repeat(start_axes_derivative(pr.scene, keys), pr.crossings, axis=0)
+        from_path = np.zeros_like(opened[0])  # opened along the path, still open
+        rows = []
+        for i, st in enumerate(states):
+            held = np.tile(opened[i], 2)
+            work.held_axes = (rows_a[held], last[held])
+            z = nt.point(st)
+            row = work.state(i, st, z, pr.newton_parameters(st.load_warp, st.load_weft, z),
+                             nt.held_guess(st.solution))
+            if i:
+                from_path = opened[i] & (from_path | ~opened[i - 1])
+            if from_path.any():
+                row["flags"].append(f"held_patch({int(from_path.sum())} crossings opened "
+                                    "along the path: their patch sizes are the path's)")
+            rows.append(row)
+            last = row["dp"][axes]
+        return _by_key(rows)
 
     def scene_columns(self, col_v, col_d, y, dy, result) -> None:
         """The domain's columns as the scene's: on one repeat lengths along a yarn × its
