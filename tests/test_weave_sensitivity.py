@@ -31,23 +31,31 @@ AGREEMENT = 1e-6
 PET = presets.get("pet")
 SMALL = {"contact.points": 1, "load.steps": 3, "discretization.segments_per_half_wave": 6,
          "load.warp_max_N": 3.0, "load.biaxial_ratio": 0.4}
-#: each weave on one repeat standing for the scene (uniform load; a repeat of 3 × 3 or
-#: 5 × 5 standing for 2 warps per warp and 1 weft per weft) with a yarn constant and a
-#: spacing (a weft's and the weft spacing for one weave, a warp's and the warp spacing
-#: for the other), and on a patch of every yarn of the scene with its warps pulled
-#: unevenly, with a yarn's load factor. The satin's floats lift off: ten crossings of its
-#: repeat are open from rest, and on the repeat (NR = 3, distributed contact) their held
-#: patches place mesh nodes, held at the rest state's start (woven_nlp.weave_rest), which
-#: moves with the weft's diameter and the spacing
+#: (pattern, scene values, parameters): each weave on one repeat standing for the scene
+#: (uniform load; a repeat of 3 × 3 or 5 × 5 standing for 2 warps per warp and 1 weft per
+#: weft) with a yarn constant and a spacing (a weft's and the weft spacing for one weave,
+#: the weft's diameter and the warp spacing for the other), and on a patch of every yarn
+#: of the scene with its warps pulled unevenly, with a yarn's load factor; and a basket on
+#: a finite patch, whose end pieces run half a spacing from the mid-plane. The satin's
+#: floats lift off: ten crossings of its repeat are open from rest, and on the repeat
+#: (NR = 3, distributed contact) their held patches place mesh nodes, held at the rest
+#: state's start (woven_nlp.weave_rest), which moves with the weft's diameter and the
+#: spacing
 CASES = {
-    "twill-2/1": (({"weave.warp_count": 6, "weave.weft_count": 3},
-                   ["weft.bending_stiffness_Nm2", "weave.weft_spacing_m"]),
-                  ({"weave.warp_count": 3, "weave.weft_count": 3,
-                    "load.warp_factors": [1.0, 1.3, 0.8]}, ["load.warp_factors[1]"])),
-    "satin-5": (({"weave.warp_count": 10, "weave.weft_count": 5, "contact.points": 3},
-                 ["weft.diameter_m", "weave.warp_spacing_m"]),
-                ({"weave.warp_count": 5, "weave.weft_count": 5,
-                  "load.warp_factors": [1.0, 1.2, 0.9, 1.1, 0.8]}, ["load.warp_factors[1]"])),
+    "twill-2/1-repeat": ("twill-2/1", {"weave.warp_count": 6, "weave.weft_count": 3},
+                         ["weft.bending_stiffness_Nm2", "weave.weft_spacing_m"]),
+    "twill-2/1-patch": ("twill-2/1", {"weave.warp_count": 3, "weave.weft_count": 3,
+                                      "load.warp_factors": [1.0, 1.3, 0.8]},
+                        ["load.warp_factors[1]"]),
+    "satin-5-repeat": ("satin-5", {"weave.warp_count": 10, "weave.weft_count": 5,
+                                   "contact.points": 3},
+                       ["weft.diameter_m", "weave.warp_spacing_m"]),
+    "satin-5-patch": ("satin-5", {"weave.warp_count": 5, "weave.weft_count": 5,
+                                  "load.warp_factors": [1.0, 1.2, 0.9, 1.1, 0.8]},
+                      ["load.warp_factors[1]"]),
+    "basket-2/2-finite": ("basket-2/2", {"weave.warp_count": 4, "weave.weft_count": 4,
+                                         "domain.kind": "finite-patch"},
+                          ["weave.weft_spacing_m"]),
 }
 
 
@@ -92,11 +100,9 @@ def differences(scene, key, outputs):
                          f"(last error estimate {error:.2g})")
 
 
-@pytest.fixture(scope="module", params=[(p, i) for p in CASES for i in (0, 1)],
-                ids=lambda c: f"{c[0]}-{('repeat', 'patch')[c[1]]}")
+@pytest.fixture(scope="module", params=list(CASES))
 def case(request):
-    pattern, which = request.param
-    values, params = CASES[pattern][which]
+    pattern, values, params = CASES[request.param]
     sc = scene_of(pattern, values)
     problem = build_problem(sc, settings=FD_SETTINGS)
     result = sweep(sc, problem=problem, progress=False)
@@ -108,7 +114,9 @@ def test_the_cases_are_what_they_claim(case):
     assert isinstance(problem, WeavePatchProblem)
     assert {s.solution.status for s in result.states} == {"joint Newton"}
     assert all(not r for r in sens.reasons)
-    if sc.load.warp_factors is None:  # one repeat standing for twice the warps
+    if sc.domain.kind == "finite-patch":
+        assert problem.kind == "finite-patch" and list(problem.along) == [1.0, 1.0]
+    elif sc.load.warp_factors is None:  # one repeat standing for twice the warps
         assert problem.model.shape[1] * 2 == sc.weave.warp_count
         assert list(problem.along) == [1.0, 2.0]
     else:
@@ -139,13 +147,13 @@ def test_weave_derivatives_agree_with_central_differences_of_sweeps(case):
 def test_the_satins_open_crossings_are_there(case):
     sc, problem, result, sens = case
     if sc.weave.pattern != "satin-5":
-        pytest.skip("the twill's crossings are all closed")
+        pytest.skip("only the satin's floats lift off")
     assert all(int(np.sum(st.values["reaction_N"] <= 0.0)) == 10 for st in result.states)
     assert problem.distributed == (sc.load.warp_factors is None)
     assert all(not f for f in sens.flags)  # open from rest: no size of the path's held
 
 
 def test_a_load_factor_on_one_repeat_is_refused_before_any_build():
-    sc = scene_of("twill-2/1", CASES["twill-2/1"][0][0])
+    sc = scene_of(*CASES["twill-2/1-repeat"][:2])
     with pytest.raises(SceneError, match=r"load.warp_factors\[1\]'.*one repeat.*periodic-patch"):
         sensitivity(sc, ["load.warp_factors[1]"])
