@@ -81,7 +81,8 @@ FUNCTION_CACHE = 4
 
 
 def structure(problem) -> tuple:
-    """What a patch's Functions are built from besides p and z: the domain, the counts, the
+    """What a patch's Functions are built from besides p and z: the problem's class (a
+    weave's rows end with its pieces' projections), the domain, the counts, the
     weave's signs, the yarn layouts (segments, contact points), the compressions and the
     length unit L (the weft spacing, a constant of the yarn Functions)."""
     m, nt = problem.model, problem.newton
