@@ -153,6 +153,30 @@ def test_the_satins_open_crossings_are_there(case):
     assert all(not f for f in sens.flags)  # open from rest: no size of the path's held
 
 
+def test_crossings_opening_along_the_path_carry_their_held_patch():
+    """glass-case1's satin pulled along the warp alone (its weft thicker and sparser):
+    every crossing closed at rest, ten open from the first increment on, each patch held
+    at the rest state's size (NR = 3: the held semi-axes place mesh nodes), so its
+    derivative is carried."""
+    sc = presets.get("glass-case1").with_values({
+        "weave.pattern": "satin-5", "weave.warp_count": 5, "weave.weft_count": 5,
+        "contact.points": 3, "load.steps": 3, "discretization.segments_per_half_wave": 6,
+        "load.warp_max_N": 6.0, "load.biaxial_ratio": 0.0, "weft.diameter_m": 0.5e-3,
+        "weave.weft_spacing_m": 1.5e-3})
+    problem = build_problem(sc, settings=FD_SETTINGS)
+    result = sweep(sc, problem=problem, progress=False)
+    assert [int(np.sum(st.values["reaction_N"] <= 0.0)) for st in result.states] == [0, 10, 10, 10]
+    key = "warp.diameter_m"
+    sens = sensitivity(sc, [key], result=result, problem=problem)
+    assert [bool(f) for f in sens.flags] == [False, True, True, True]
+    assert all("held_patch(10 crossings" in f[0] for f in sens.flags[1:])
+    fd, h = differences(sc, key, sens.outputs)
+    for o in sens.outputs:
+        noise = 1e-12 * np.max(np.abs(column(result, o))) / h
+        assert np.all(np.abs(sens.d(o, key) - fd[o]) <= AGREEMENT * np.max(np.abs(fd[o]))
+                      + noise), (o, sens.d(o, key), fd[o])
+
+
 def test_a_load_factor_on_one_repeat_is_refused_before_any_build():
     sc = scene_of(*CASES["twill-2/1-repeat"][:2])
     with pytest.raises(SceneError, match=r"load.warp_factors\[1\]'.*one repeat.*periodic-patch"):

@@ -174,7 +174,9 @@ class WeaveSensitivity(PatchSensitivity):
         state's start (weave_rest._axes_guess, a closed form of the scene:
         :func:`start_axes_derivative`), else at the last state's, so that their dp/dθ is
         the start's, then the last state's da/dθ. A crossing that opened along the path
-        holds the size the path gave it (woven_nlp.weave_patch): flagged while it is open."""
+        holds the size of the state before it opened (woven_nlp.weave_patch), a state of
+        the rows unless the sweep cut that step (then of a sub-step not kept): flagged
+        while it is open."""
         pr, nt = self.problem, self.newton
         states = result.states
         opened = [st.values["reaction_N"] <= 0.0 for st in states]
@@ -197,7 +199,8 @@ class WeaveSensitivity(PatchSensitivity):
                 from_path = opened[i] & (from_path | ~opened[i - 1])
             if from_path.any():
                 row["flags"].append(f"held_patch({int(from_path.sum())} crossings opened "
-                                    "along the path: their patch sizes are the path's)")
+                                    "along the path, each held at the size of the state "
+                                    "before it opened)")
             rows.append(row)
             last = row["dp"][axes]
         return _by_key(rows)
