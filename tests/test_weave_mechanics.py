@@ -101,10 +101,10 @@ def test_every_warp_carries_the_same_history(pattern, twill_run):
 
 def test_one_repeat_stands_for_the_whole_scene():
     sc = weave("twill-2/2", 8, 4, steps=2)
-    repeat = build_problem(sc)
-    whole = build_problem(sc.with_values({"domain.kind": "periodic-patch"}))
+    every_yarn = sc.with_values({"domain.kind": "periodic-patch"})
+    repeat, whole = build_problem(sc), build_problem(every_yarn)
     assert repeat.model.shape == (4, 4) and whole.model.shape == (4, 8)
-    a, b = sweep(sc, problem=repeat), sweep(sc, problem=whole)
+    a, b = sweep(sc, problem=repeat), sweep(every_yarn, problem=whole)
     # two NLPs of the same equilibrium at KKT tolerance 1e-10
     assert max_relative(a, b) <= 1e-8
     text = explain(repeat)

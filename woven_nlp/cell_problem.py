@@ -28,6 +28,7 @@ from .load_chain import LoadChain
 from .newton import ActiveSetNewton
 from .nlp import Solution, Solver
 from .predictor import predicted_start
+from .problem_contract import checked_key
 from .results import unit_cell_row
 from .scene import Scene
 from .state import Settings, State, SweepError, folded
@@ -87,17 +88,30 @@ class Problem(CellHertz, CellRest):
         self._topology = topology_key(self.scene)
 
     # ----------------------------------------------------------------- reuse
+    #: the unit cell solves runs of increments as one compiled call (solve_path)
+    solves_paths = True
+
+    @property
+    def full_scene(self) -> Scene:
+        """The scene solved (the unit cell stands for the whole scene)."""
+        return self.scene
+
+    @property
+    def topology(self) -> tuple:
+        return self._topology
+
+    def reset(self) -> None:
+        """Nothing of a solve outlives it on the unit cell (woven_nlp.problem_contract)."""
+
     def rebind(self, scene: Scene, key: tuple | None = None) -> None:
         """Point this built problem at ``scene``, a variant of the same topology
         (:func:`woven_nlp.topology.topology_key` equal: only values read at solve time
-        differ), so that one build serves every variant of a study. Resets the scene
-        (also the model's, which fills p), the constant part of p and the rest state;
-        the next ``sweep(scene, problem=self)`` solves the rest state afresh (the
-        rest-length midpoints are cached by the values of p, so need no reset)."""
-        key = topology_key(scene) if key is None else key  # ``key``: the caller's, if known
-        if key != self._topology:
-            raise ValueError(f"scene {scene.name!r} has another topology than the built "
-                             f"problem of {self.scene.name!r}: build a problem for it")
+        differ), so that one build serves every variant of a study; a scene of another
+        topology is refused naming the key (:func:`woven_nlp.problem_contract.checked_key`).
+        Resets the scene (also the model's, which fills p), the constant part of p and the
+        rest state; the next ``sweep(scene, problem=self)`` solves the rest state afresh
+        (the rest-length midpoints are cached by the values of p, so need no reset)."""
+        checked_key(self, scene, key)  # ``key``: the caller's, if known
         self.scene = self.model.scene = scene
         self._p_constants = self.model.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
         self.arc_lengths, self.rest_projection = np.zeros(2), np.zeros(2)

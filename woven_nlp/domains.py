@@ -69,8 +69,8 @@ def nlp_size(problem) -> dict[str, int]:
     Jacobian (those and every yarn's θ and u), else
     the non-zeros of the Lagrangian's Hessian (the triangle CasADi gives IPOPT)."""
     m = problem.model
-    newton = getattr(problem, "newton", None)
-    if hasattr(m, "x_mx") and newton is not None:  # a patch solved by its joint Newton
+    newton = problem.newton
+    if problem.kind != "unit-cell" and newton is not None:  # a patch by its joint Newton
         return {"variables": int(m.x_mx.numel()), "constraints": int(m.lbg.size),
                 "border_unknowns": newton.border_size, "border_nonzeros": newton.border_nonzeros}
     hess = problem.solver.warm.get_function("nlp_hess_l").sparsity_out(0)
@@ -80,7 +80,7 @@ def nlp_size(problem) -> dict[str, int]:
 
 def explain(problem) -> str:
     """The chosen domain, why, and the NLP size (``woven-nlp sweep --explain``)."""
-    sc = getattr(problem, "full_scene", problem.scene)  # a weave's repeat stands for it
+    sc = problem.full_scene  # a weave's repeat stands for it
     size = nlp_size(problem)
     m = problem.model
     unknowns = {k: (s.stop - s.start if isinstance(s, slice) else len(s))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 
 from .cell_problem import Problem
@@ -13,6 +14,7 @@ from .nlp import DEFAULT_TOL, Solver
 from .patch_problem import PatchProblem
 from .scene import Domain, Scene
 from .state import Settings
+from .topology import topology_key
 from .weave_patch import WeavePatchProblem
 from .weaves import is_plain, one_repeat
 
@@ -42,15 +44,10 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
         return WeavePatchProblem(scene, kind, settings=settings, reason=reason, newton=newton,
                                  repeat=one_repeat(scene), **solver_options)
     if kind != "unit-cell":
-        # the patch starts from the unit cell of the same scene under uniform load; it
-        # needs the cell's rest state alone, which IPOPT solves in less time than the
-        # cell's Newton functions take to build
-        uniform = dataclasses.replace(
-            scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
-            domain=Domain("unit-cell"))
-        cell = build_problem(uniform, settings=settings, newton=False, **solver_options)
-        return PatchProblem(scene, kind, cell, settings=settings, reason=reason,
-                            newton=newton, **solver_options)
+        cell_of = functools.partial(_starting_cell, settings=settings,
+                                    solver_options=solver_options)
+        return PatchProblem(scene, kind, cell_of(scene), settings=settings, reason=reason,
+                            newton=newton, cell_of=cell_of, **solver_options)
     t0 = time.perf_counter()
     model = build_unit_cell(scene, compression_variable)
     solver = Solver(model, tol=tol, **solver_options)
@@ -67,3 +64,17 @@ def build_problem(scene: Scene, tol: float = DEFAULT_TOL, compression_variable: 
     problem.reason = reason
     return problem
 
+
+
+def _starting_cell(scene: Scene, cell=None, *, settings: Settings, solver_options: dict):
+    """The unit cell that starts a plain patch's rest state: ``scene`` under uniform load.
+    The patch needs the cell's rest state alone, which IPOPT solves in less time than the
+    cell's Newton functions take to build. ``cell`` (a patch rebound to ``scene``) is
+    rebound where it serves the uniform scene's topology, else a cell is built anew."""
+    uniform = dataclasses.replace(
+        scene, load=dataclasses.replace(scene.load, warp_factors=None, weft_factors=None),
+        domain=Domain("unit-cell"))
+    if cell is not None and cell.topology == topology_key(uniform):
+        cell.rebind(uniform)
+        return cell
+    return build_problem(uniform, settings=settings, newton=False, **solver_options)

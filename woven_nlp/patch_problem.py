@@ -29,7 +29,6 @@ import logging
 import math
 import time
 
-import casadi as ca
 import numpy as np
 
 from . import nested_path
@@ -40,9 +39,12 @@ from .nlp import Solution, Solver
 from .patch import PatchModel, build_patch
 from .patch_nested import PatchNestedPath
 from .patch_newton import THREADED_YARNS, PatchNewton
+from .patch_rest_start import tiled_primal, tiled_start
 from .predictor import predicted_start
+from .problem_contract import checked_key
 from .scene import Scene
 from .state import Settings, State, SweepError, folded
+from .topology import topology_key
 
 log = logging.getLogger(__name__)
 
@@ -51,12 +53,23 @@ class PatchProblem(PatchNestedPath):
     """A patch's model and solver, built once, plus its rest state (same interface as
     :class:`woven_nlp.loadpath.Problem` for :func:`woven_nlp.loadpath.sweep`)."""
 
+    #: every increment is the sweep loop's (no compiled path, woven_nlp.problem_contract)
+    solves_paths = False
+
     def __init__(self, scene: Scene, kind: str, cell, settings: Settings = Settings(),
-                 reason: str = "", newton: bool = True, **ipopt_extra):
+                 reason: str = "", newton: bool = True, full_scene: Scene | None = None,
+                 cell_of=None, **ipopt_extra):
         """``cell``: the unit cell of the same scene under uniform load (its rest arc
-        length S and rest state start the patch's, module docstring)."""
+        length S and rest state start the patch's, module docstring); ``cell_of(scene,
+        cell)`` gives it for a rebound scene (the factory's: ``cell`` rebound or built
+        anew). ``full_scene``: the scene the patch stands for (one repeat of a weave's,
+        woven_nlp.weave_patch), default ``scene``."""
         t0 = time.perf_counter()
         self.scene, self.kind, self.reason = scene, kind, reason
+        self.full_scene = scene if full_scene is None else full_scene
+        #: what a scene must share with the built one to be solved by it (rebind)
+        self.topology = topology_key(self.full_scene)
+        self._cell_of = cell_of
         self.model: PatchModel = build_patch(scene, kind)
         self.settings, self._ipopt_extra = settings, ipopt_extra
         tol, patch_tol = settings.tol, settings.patch_tol
@@ -68,12 +81,38 @@ class PatchProblem(PatchNestedPath):
         self._blocks = None  # patch Jacobian blocks, reused across iterates and increments
         self._outputs = None  # the outputs Function on fixed arrays (evaluate)
         self.cell = cell
+        self._bind_scene(self.full_scene)
+        self.build_seconds = time.perf_counter() - t0
+
+    # ----------------------------------------------------------------- reuse
+    def _bind_scene(self, scene: Scene) -> None:
+        """The scene the patch stands for and so the domain's (the same for a patch of
+        the plain weave), which the model reads when it fills p (its materials, load
+        factors and spacings: woven_nlp.topology), and no rest state yet."""
+        self.scene = self.model.scene = scene
         j, k = self.model.shape
         self.factors_warp = np.asarray(scene.load.warp_factors or [1.0] * k, float)
         self.factors_weft = np.asarray(scene.load.weft_factors or [1.0] * j, float)
         self.arc_lengths = np.zeros(2)
         self.rest_projection = np.zeros(k + j)
-        self.build_seconds = time.perf_counter() - t0
+
+    def reset(self) -> None:
+        """Forget the kept factorisation of the joint Newton (its chord steps), so that
+        a sweep depends on its scene alone, not on what the problem solved before."""
+        if self.newton is not None:
+            self.newton.lu.clear()
+
+    def rebind(self, scene: Scene, key: tuple | None = None) -> None:
+        """Point this built patch at ``scene`` of the same topology (its yarn constants,
+        warp spacing, load path and load factors may differ: woven_nlp.topology); a scene
+        of another topology is refused naming the key. The unit cell that starts the rest
+        state is rebound (or built anew where its own topology differs)."""
+        checked_key(self, scene, key)
+        self.full_scene = scene
+        if self._cell_of is not None:
+            self.cell = self._cell_of(scene, self.cell)
+        self._bind_scene(scene)
+        self.reset()
 
     @property
     def kkt(self) -> KKT:
@@ -133,6 +172,10 @@ class PatchProblem(PatchNestedPath):
         return bound_stages(families, rest, args)
 
     # ----------------------------------------------------------------- solves
+    def solve_path(self, loads_warp_N, loads_weft_N, history, works):
+        """No compiled path on a patch (``solves_paths`` False): no increment solved."""
+        return [], []
+
     def solve_increment(self, load_warp, load_weft, history):
         """The next state at this load: the joint Newton solve of x, λ and every patch
         (woven_nlp.patch_newton) from the extrapolated path, else :meth:`solve_consistent`
@@ -252,10 +295,10 @@ class PatchProblem(PatchNestedPath):
             # the first Newton step's, linear in them)
             lam_g = np.zeros(self.model.lbg.size)
             lam_g[self.model.g_slices["gap"]] = cell_rest.solution.lam_g[0]
-            z0 = self.newton.start(self._tile_primal(cell_rest), lam_g, a0)
+            z0 = self.newton.start(tiled_primal(self.model, self.cell.model, cell_rest), lam_g, a0)
             state = self._joint_newton(0.0, 0.0, z0, self.arc_lengths, targets)
         if state is None:
-            start = self._tile(cell_rest, a0, targets)
+            start = tiled_start(self, cell_rest, a0, targets)
             sol, state = self._polished(*self.solve_consistent(
                 0.0, 0.0, a0, start, self.arc_lengths, targets), self.arc_lengths, targets)
         if state is None:
@@ -265,72 +308,6 @@ class PatchProblem(PatchNestedPath):
         p = self.parameters(0.0, 0.0, state.semi_axes)
         state.values = self.evaluate(state.solution, p)
         return state
-
-    def _tile(self, cell_state, semi_axes, targets):
-        """Warm start of the rest state: the unit cell's rest half-wave repeated over every
-        yarn, its contact and bound multipliers at every crossing, and the chain conditions'
-        multipliers by least squares on the Lagrangian's stationarity."""
-        m = self.model
-        x = self._tile_primal(cell_state)
-        cell = self.cell.model
-        lam_x = np.zeros(x.size)
-        lam_g = np.zeros(m.lbg.size)
-        lam_g[m.g_slices["gap"]] = cell_state.solution.lam_g[0]
-        if "compression" in cell.slices:
-            cx = cell_state.solution.lam_x[cell.slices["compression"]]
-            lam_x[m.slices["compression_warp"]] = cx[0]
-            lam_x[m.slices["compression_weft"]] = cx[1]
-        p = self.parameters(0.0, 0.0, semi_axes, self.arc_lengths, targets)
-        grad = np.asarray(self.solver.warm.get_function("nlp_grad_f")(x, p)[1]).ravel()
-        jac = self.solver.warm.get_function("nlp_jac_g")(x, p)[1]
-        rest = np.flatnonzero(m.lbg == m.ubg)
-        j_r = jac[list(rest), :]
-        residual = grad + np.asarray(ca.mtimes(jac.T, ca.DM(lam_g))).ravel() + lam_x
-        normal = ca.mtimes(j_r, j_r.T)
-        lam_g[rest] = -np.asarray(ca.solve(normal, ca.mtimes(j_r, ca.DM(residual)),
-                                           "csparse")).ravel()
-        sol = Solution(x, lam_x, lam_g, 0.0, True, "tiled", 0, 0.0)
-        return State(0.0, 0.0, semi_axes, sol, {}, np.zeros(0), 0, 0, 0.0)
-
-    def _tile_primal(self, cell_state) -> np.ndarray:
-        """The unit cell's rest half-wave repeated over every yarn."""
-        cell, m = self.cell.model, self.model
-        views = cell.unpack(cell_state.solution.x)
-        odd = self.scene.discretization.segments_per_half_wave % 2
-        j, k = m.shape
-        x = np.zeros(m.x_mx.numel())
-
-        def chain(theta_r, u_r, signs, layout):
-            du_r = np.diff(np.concatenate([[0.0], u_r]))
-            th_hw = np.concatenate([theta_r, theta_r[::-1][odd:]])
-            du_hw = np.concatenate([du_r, du_r[::-1][odd:]])
-            if layout.periodic:
-                th = np.concatenate([s * th_hw for s in signs])
-                du = np.tile(du_hw, len(signs))
-            else:
-                th = np.concatenate([-signs[0] * theta_r[::-1]]
-                                    + [s * th_hw for s in signs[:-1]] + [signs[-1] * theta_r])
-                du = np.concatenate([du_r[::-1]] + [du_hw] * (len(signs) - 1) + [du_r])
-            return th, np.cumsum(du) / m.length_unit_m
-
-        rise = {"warp": cell_state.values["rise_warp_m"], "weft": cell_state.values["rise_weft_m"]}
-        for tag, count, signs_of in (("warp", k, lambda q: m.sign[:, q]),
-                                     ("weft", j, lambda q: -m.sign[q, :])):
-            layout = m.layout_warp if tag == "warp" else m.layout_weft
-            ths, us, zs = [], [], []
-            for q in range(count):
-                s = signs_of(q)
-                th, u = chain(views[f"angle_{tag}"], views[f"displacement_{tag}"], s, layout)
-                ths.append(th)
-                us.append(u)
-                zs.append(0.5 * s * rise[tag] / m.length_unit_m)
-            x[m.slices[f"angle_{tag}"]] = np.concatenate(ths)
-            x[m.slices[f"displacement_{tag}"]] = np.concatenate(us)
-            x[m.slices[f"height_{tag}"]] = np.concatenate(zs)
-        if "compression" in views:
-            x[m.slices["compression_warp"]] = views["compression"][0]
-            x[m.slices["compression_weft"]] = views["compression"][1]
-        return x
 
     # ----------------------------------------------------------------- results
     def row_values(self, state) -> dict:

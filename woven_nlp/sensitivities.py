@@ -25,8 +25,9 @@ import time
 from . import cell_sensitivity
 from .domains import choose_domain
 from .limits import sweep_loads
-from .loadpath import Problem, build_problem, sweep
+from .loadpath import build_problem, sweep
 from .nlp import DEFAULT_TOL
+from .problem_contract import SolveProblem, bind
 from .patch_sensitivity import patch_columns, patch_parameter_keys
 from .results import SweepResult
 from .scene import Scene, SceneError
@@ -40,7 +41,7 @@ log = logging.getLogger(__name__)
 
 
 def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
-                result: SweepResult | None = None, problem: Problem | None = None,
+                result: SweepResult | None = None, problem: SolveProblem | None = None,
                 settings: Settings | None = None) -> SensitivityResult:
     """d(output)/d(param) at every converged increment of the scene's sweep.
 
@@ -68,14 +69,16 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
             raise SceneError(f"{o!r} is not a differentiable result column; choose from "
                              f"{', '.join(OUTPUTS)}")
     t0 = time.perf_counter()
+    if problem is not None:
+        if result is not None and result.scene != scene:
+            raise SceneError(f"the given result is of scene {result.scene.name!r}, not of "
+                             f"{scene.name!r}: sweep this scene, or give no result")
+        bind(problem, scene)  # another topology is refused, naming the key
     if not is_plain(scene.weave.pattern):
         raise SceneError(f"weave.pattern = {describe(scene.weave.pattern)}: sensitivities are "
                          "computed for the plain weave (a weave's rest arcs per interval are "
                          "calibrated at rest, and their derivatives are not part of them yet)")
-    if problem is None:
-        kind, _ = choose_domain(scene)  # refused before any build
-    else:
-        kind = "unit-cell" if isinstance(problem, Problem) else problem.kind
+    kind = choose_domain(scene)[0] if problem is None else problem.kind  # before any build
     allowed = parameter_keys(scene) + (patch_parameter_keys(scene) if kind != "unit-cell"
                                        else [])
     for k in params:

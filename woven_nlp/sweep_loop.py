@@ -18,6 +18,7 @@ from . import stability
 from .factory import build_problem
 from .limits import sweep_loads
 from .nlp import DEFAULT_TOL
+from .problem_contract import bind
 from .results import SweepResult
 from .scene import Scene
 from .state import Settings, State
@@ -44,7 +45,7 @@ def _compiled_prefix(problem, loads, first, alpha, history, result,
     check, woven_nlp.stability); add them to ``history`` and ``result``. Returns the
     index in ``loads`` of the first increment left to the loop and the works
     (W_ext, W_patch) up to it."""
-    if not hasattr(problem, "solve_path"):  # a patch: the loop solves every increment
+    if not problem.solves_paths:  # a patch: the loop solves every increment
         return first, works
     targets = np.asarray(loads[first:], float)
     repeated = np.flatnonzero(np.diff(np.asarray(loads[first - 1:], float)) == 0.0)
@@ -80,9 +81,17 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
     (the first must be 0). ``progress``: a progress line on stderr (default:
     when stderr is a terminal and the sweep is long). ``settings``: the solvers'
     tolerances (:class:`woven_nlp.state.Settings`) of the problem built here.
+    ``problem``: a problem built before (:func:`woven_nlp.factory.build_problem`) for a
+    scene of the same topology, pointed at ``scene`` (its ``rebind``): the rows equal a
+    fresh build's bit for bit; a problem of another topology is refused with a
+    :class:`woven_nlp.scene.SceneError` naming the first key that differs.
     """
     loads = sweep_loads(scene, loads, tol)  # checked before any build (woven_nlp.limits)
-    problem = problem or build_problem(scene, tol=tol, settings=settings)
+    if problem is None:
+        problem = build_problem(scene, tol=tol, settings=settings)
+    else:  # pointed at this scene; another topology is refused (woven_nlp.problem_contract)
+        bind(problem, scene)
+    problem.reset()  # a sweep depends on its scene alone, not on the problem's last solves
     t_start = time.perf_counter()  # the sweep's own time; the build is problem.build_seconds
     sc = scene
     alpha = sc.load.biaxial_ratio

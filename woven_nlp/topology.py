@@ -1,19 +1,30 @@
-"""Which scenes share one built model: the topology of a scene.
+"""Which scenes share one built model: the topology of a scene, on every domain.
 
-A built unit-cell problem (:func:`woven_nlp.loadpath.build_problem`) bakes in
-only part of its scene: the structure (contact points, compression on or off,
-segments per half-wave, the domain, whether α = 0 leaves out the weft load
-term), the length unit of the scaled NLP (the weft spacing) and the Hertz
-constants of the joint Newton (E_T and ν of both yarns,
-:mod:`woven_nlp.increment`). Everything else is read at solve time: the NLP
-parameters (:data:`woven_nlp.energy.PARAMETERS`: the yarn constants in
-:data:`woven_nlp.energy.YARN_KEYS`), and what only the sweep and its rows read
-(the load path, the warp spacing of the rest state, the yarn counts that scale
-a cell to the scene, the name).
+A built problem (:func:`woven_nlp.factory.build_problem`) bakes in only part of
+its scene; everything else is read at solve time, so one build serves every
+scene that differs only there, pointed at each in turn by the problem's
+``rebind`` (the contract of :mod:`woven_nlp.problem_contract`).
 
-``topology_key(scene)`` is the scene with those run-time values blanked: two
-scenes with equal keys are solved by the same built problem, pointed at each
-in turn by :meth:`woven_nlp.loadpath.Problem.rebind`.
+* Every domain bakes in its domain (:func:`woven_nlp.domains.choose_domain`'s
+  kind, and whether a weave is solved on one repeat), the structure (contact
+  points, compression on or off, segments per half-wave, the pattern) and the
+  length unit of the scaled NLP (the weft spacing).
+* The unit cell also bakes in the Hertz constants of its joint Newton (E_T and
+  ν of both yarns, :mod:`woven_nlp.increment`) and whether α = 0 leaves out the
+  weft load term (:func:`woven_nlp.energy.build_unit_cell`). It reads at solve
+  time the yarn constants of :data:`woven_nlp.energy.YARN_KEYS`, the warp
+  spacing, the yarn counts (which scale a cell to the scene) and the load path.
+* A patch (periodic or finite, any weave) reads at solve time every yarn
+  constant (:data:`woven_nlp.patch.MATERIALS`, E_T and ν included: p's
+  "materials"), the warp spacing, the load path and the per-yarn load factors
+  (p's "load_factors"); its yarn counts are its size. One repeat of a weave
+  (:func:`woven_nlp.weaves.one_repeat`) has the repeat's size whatever the
+  scene's counts, which only scale its results, so they are read at solve time
+  too.
+
+``topology_key(scene)`` is the scene with its run-time values blanked, plus the
+domain: two scenes with equal keys are solved by one built problem.
+:func:`difference` names the first key in which two topologies differ.
 """
 
 from __future__ import annotations
@@ -21,13 +32,21 @@ from __future__ import annotations
 from .energy import YARN_KEYS
 from .scene import Scene
 
-#: Scene keys read at solve time, not when the problem is built (module docstring).
+#: Scene keys every domain reads at solve time, not when the problem is built.
 RUN_TIME_KEYS = (
     "name",
     *(f"{table}.{k}" for table in ("warp", "weft") for k in YARN_KEYS),
-    "weave.warp_spacing_m", "weave.warp_count", "weave.weft_count",
-    "load.warp_max_N", "load.steps", "load.biaxial_ratio",
+    "weave.warp_spacing_m", "load.warp_max_N", "load.steps", "load.biaxial_ratio",
 )
+#: The unit cell reads these at solve time too (they scale a cell to the scene).
+CELL_RUN_TIME_KEYS = RUN_TIME_KEYS + ("weave.warp_count", "weave.weft_count")
+#: A patch reads these at solve time too (p's "materials" and "load_factors").
+PATCH_RUN_TIME_KEYS = RUN_TIME_KEYS + tuple(
+    f"{table}.{k}" for table in ("warp", "weft")
+    for k in ("transverse_modulus_Pa", "poisson_ratio")) + (
+    "load.warp_factors", "load.weft_factors")
+#: One repeat of a weave reads the scene's yarn counts at solve time as well.
+REPEAT_RUN_TIME_KEYS = PATCH_RUN_TIME_KEYS + ("weave.warp_count", "weave.weft_count")
 
 
 def _frozen(value):
@@ -35,19 +54,52 @@ def _frozen(value):
     return tuple(_frozen(v) for v in value) if isinstance(value, (list, tuple)) else value
 
 
-def topology_key(scene: Scene) -> tuple:
-    """A hashable key, equal for scenes one built problem serves (module docstring).
-
-    A patch domain bakes in more (its yarns and their load factors), so for a patch
-    the key is the whole scene but its name: no reuse across its variants."""
+def flat_values(scene: Scene) -> dict:
+    """Every scene key, dotted (``"warp.diameter_m"``), with hashable values."""
     data = scene.to_dict()
     flat = {"name": data.pop("name")}
     flat.update({f"{t}.{k}": v for t, values in data.items() for k, v in values.items()})
-    flat = {k: _frozen(v) for k, v in flat.items()}
-    uniform = scene.load.uniform and scene.domain.kind in ("auto", "unit-cell")
-    blanked = RUN_TIME_KEYS if uniform else ("name",)
+    return {k: _frozen(v) for k, v in flat.items()}
+
+
+def domain_of(scene: Scene) -> str:
+    """The domain a scene is solved on: ``unit-cell``, ``periodic-patch``, ``finite-patch``,
+    or ``repeat`` (one repeat of a weave, periodic, for the whole scene)."""
+    from .domains import choose_domain
+    from .weaves import one_repeat
+
+    kind, _ = choose_domain(scene)
+    return "repeat" if one_repeat(scene) else kind
+
+
+def run_time_keys(domain: str) -> tuple[str, ...]:
+    """The scene keys a problem of ``domain`` (:func:`domain_of`) reads at solve time."""
+    return {"unit-cell": CELL_RUN_TIME_KEYS, "repeat": REPEAT_RUN_TIME_KEYS}.get(
+        domain, PATCH_RUN_TIME_KEYS)
+
+
+def topology_key(scene: Scene) -> tuple:
+    """A hashable key, equal for scenes one built problem serves (module docstring)."""
+    flat = flat_values(scene)
+    domain = domain_of(scene)
+    blanked = run_time_keys(domain)
     key = {k: (None if k in blanked else v) for k, v in flat.items()}
-    # α = 0 leaves the weft load term out of the energy (energy.build_unit_cell)
-    key["load.biaxial_ratio"] = (flat["load.biaxial_ratio"] == 0.0
-                                 if uniform else flat["load.biaxial_ratio"])
-    return tuple(sorted(key.items()))
+    # α = 0 leaves the weft load term out of the unit cell's energy (energy.build_unit_cell);
+    # a plain patch starts from that cell's rest state, so the flag is kept on every domain
+    key["load.biaxial_ratio"] = flat["load.biaxial_ratio"] == 0.0
+    key["domain"] = domain
+    return tuple(sorted(key.items(), key=lambda kv: kv[0]))
+
+
+def difference(built: tuple, wanted: tuple) -> str:
+    """One line naming the first key in which topology ``wanted`` differs from ``built``
+    (empty when they are equal)."""
+    a, b = dict(built), dict(wanted)
+    for k in sorted(set(a) | set(b)):
+        if a.get(k) != b.get(k):
+            if k == "load.biaxial_ratio":
+                return ("load.biaxial_ratio: the problem was built with the weft load term "
+                        f"{'left out (α = 0)' if a.get(k) else 'in (α ≠ 0)'}, the scene has "
+                        f"{'α = 0' if b.get(k) else 'α ≠ 0'}")
+            return f"{k}: the problem was built for {a.get(k)!r}, the scene has {b.get(k)!r}"
+    return ""

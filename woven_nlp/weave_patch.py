@@ -58,11 +58,16 @@ class WeavePatchProblem(PatchProblem):
 
     def __init__(self, scene: Scene, kind: str, settings: Settings = Settings(),
                  reason: str = "", newton: bool = True, repeat: bool = False, **ipopt_extra):
-        self.full_scene = scene
-        domain = repeat_scene(scene) if repeat else scene
-        super().__init__(domain, kind, None, settings=settings, reason=reason, newton=newton,
+        self._repeat = repeat
+        super().__init__(repeat_scene(scene) if repeat else scene, kind, None,
+                         settings=settings, reason=reason, newton=newton, full_scene=scene,
                          **ipopt_extra)
-        full, rep = scene.weave, domain.weave
+
+    def _bind_scene(self, scene: Scene) -> None:
+        """The domain's scene (one repeat of ``full_scene``'s, or all of it), what scales
+        its results to the whole scene, and no rest arcs yet."""
+        super()._bind_scene(repeat_scene(scene) if self._repeat else scene)
+        full, rep = scene.weave, self.scene.weave
         #: along a warp, along a weft: the scene's yarn per yarn of the domain
         self.along = np.array([full.weft_count / rep.weft_count,
                                full.warp_count / rep.warp_count])

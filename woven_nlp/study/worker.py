@@ -1,9 +1,9 @@
 """One worker's part of a study: a chunk of variants, solved on cached built problems.
 
 Each worker thread keeps the problems it built, keyed by topology
-(:func:`woven_nlp.topology.topology_key`), and points a cached one at each new
-variant (:meth:`woven_nlp.loadpath.Problem.rebind`) instead of building again:
-a study of one topology builds once per worker. The cache is per thread, since
+(:func:`woven_nlp.topology.topology_key`, on every domain), and points a cached one
+at each new variant (its ``rebind``, :mod:`woven_nlp.problem_contract`) instead of
+building again: a study of one topology builds once per worker. The cache is per thread, since
 a built problem holds preallocated buffers (a Dask worker may run several
 threads), and keeps the last ``CACHE_SIZE`` topologies.
 
@@ -22,7 +22,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
-from ..loadpath import Problem, build_problem, sweep
+from ..loadpath import build_problem, sweep
 from ..nlp import DEFAULT_TOL
 from ..scene import Scene
 from ..state import Settings
@@ -85,8 +85,7 @@ def cached_problem(scene: Scene, tol: float):
             problems.popitem(last=False)
         return problem, True
     problems.move_to_end(key)
-    if isinstance(problem, Problem):
-        problem.rebind(scene, key[0])
+    problem.rebind(scene, key[0])
     return problem, False
 
 
