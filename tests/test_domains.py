@@ -65,6 +65,7 @@ def assert_same_csv(a, b):
     (6, 4, 15, True, 0.0),
     (6, 4, 1, False, 1.0),
 ], ids=["4x4-1R-comp-uni", "4x4-15R-rigid-bi", "6x4-15R-comp-uni", "6x4-1R-rigid-bi"])
+@pytest.mark.conformance("sweep", "periodic patch")
 def test_periodic_patch_reproduces_the_unit_cell(warps, wefts, points, compression, alpha):
     sc = scene(warps, wefts, contact__points=points, contact__compression=compression,
                load__biaxial_ratio=alpha)
@@ -98,6 +99,7 @@ def test_an_ellipse_beyond_half_a_half_wave_goes_to_the_nested_path():
     assert_same_csv(cell, patch)
 
 
+@pytest.mark.conformance("sweep", "finite patch")
 @pytest.mark.parametrize("warps, wefts, points", [(4, 4, 15), (6, 4, 1)])
 def test_finite_patch_equals_the_unit_cell_under_uniform_load(warps, wefts, points):
     # The ends sit on the mid-plane at half-wave midpoints, where the periodic solution is

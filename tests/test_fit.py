@@ -23,6 +23,7 @@ KAWABATA = ["warp.kawabata_C_m", "warp.kawabata_K_m_per_N"]
 KAWABATA_START = PET.with_values({KAWABATA[0]: 2 * C_WARP, KAWABATA[1]: K_WARP / 2})
 
 
+@pytest.mark.conformance("fit", "unit cell")
 def test_recovers_three_parameters_of_three_kinds_from_a_sweep_csv(tmp_path):
     """Bending stiffness, Kawabata K and weft spacing of the warp's and weft's elongation
     (all three move du_warp by 0.3-0.8 % per %, README Sensitivities), noise-free."""

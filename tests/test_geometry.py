@@ -34,6 +34,7 @@ def finite():
         "load.biaxial_ratio": 0.5, "load.warp_factors": [1.0, 1.5, 1.0, 1.0]}))
 
 
+@pytest.mark.conformance("geometry", "periodic patch")
 def test_unit_cell_repeat_is_the_periodic_patch():
     """Uniform load: the 2 x 2 periodic patch is the unit cell repeated (docs/model.md §7), so its
     solved centrelines equal the unit cell's rebuilt ones node by node."""
@@ -49,6 +50,7 @@ def test_unit_cell_repeat_is_the_periodic_patch():
         np.testing.assert_allclose(a.contact_force_N, b.contact_force_N, rtol=1e-6)
 
 
+@pytest.mark.conformance("geometry", "unit cell")
 def test_unit_cell_lengths_heights_and_symmetry(cell):
     sc = cell.scene
     for index in (0, -1):
@@ -87,6 +89,7 @@ def test_unit_cell_lengths_heights_and_symmetry(cell):
         assert row["reaction_N"] > 0 and gap == pytest.approx(closed, rel=1e-8)
 
 
+@pytest.mark.conformance("geometry", "finite patch")
 def test_finite_patch_lengths_heights_and_contacts(finite):
     sc = finite.scene
     model = woven_nlp.build_problem(sc).model

@@ -35,6 +35,7 @@ def test_newton_states_are_kkt_points_with_kawabata_exact(newton_run):
         assert row["reaction_N"] == pytest.approx(kaw, abs=DEFAULT_TOL * m.length_unit_m / c)
 
 
+@pytest.mark.conformance("sweep", "unit cell")
 def test_newton_agrees_with_a_tight_ipopt(newton_run):
     problem, result = newton_run
     tight = Solver(problem.model, tol=1e-13)

@@ -7,6 +7,7 @@ against central differences, and the trapezoid ledger's convergence rate
 """
 
 import numpy as np
+import pytest
 
 from woven_nlp import presets
 from woven_nlp.loadpath import build_problem, sweep
@@ -27,6 +28,7 @@ def uneven(steps):
     return presets.get("pet").with_values({**UNEVEN, "load.steps": steps})
 
 
+@pytest.mark.conformance("sweep", "per-yarn loads")
 def test_joint_newton_agrees_with_the_nested_ipopt_path_on_an_uneven_patch():
     sc = uneven(4)
     newton = sweep(sc)

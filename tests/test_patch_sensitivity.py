@@ -59,6 +59,7 @@ def uneven():
     return sc, result, sensitivity(sc, PARAMS, result=result, problem=problem)
 
 
+@pytest.mark.conformance("sensitivity", "per-yarn loads")
 @pytest.mark.parametrize("key", PARAMS)
 def test_patch_derivatives_agree_with_central_differences_of_sweeps(uneven, key):
     sc, base, sens = uneven
@@ -89,6 +90,7 @@ def test_envelope_theorem_on_a_patch(uneven):
         assert np.all(np.abs(total - explicit) <= 1e-7 * scale + 1e-300), (i, total, explicit)
 
 
+@pytest.mark.conformance("sensitivity", "periodic patch")
 @pytest.mark.parametrize("points", [1, 7])
 def test_uniform_patch_has_the_unit_cell_sensitivities(points):
     # a 2 × 2 periodic patch under uniform load is the unit cell tiled: the derivatives of

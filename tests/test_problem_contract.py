@@ -7,6 +7,7 @@ Every scene has unequal warp and weft spacings and unequal warp and weft yarns, 
 that a swapped index cannot hide; the references are independent fresh builds.
 """
 
+import numpy as np
 import pytest
 
 from glass_scenes import glass
@@ -28,6 +29,8 @@ BASE = {"load.steps": 3, "weave.warp_spacing_m": 1.3e-3, "weft.bending_stiffness
 #: every kind of scene of the conformance matrix, with its expected domain
 KINDS = {
     "unit-cell": ({}, "unit-cell"),
+    "periodic patch": ({"weave.warp_count": 4, "weave.weft_count": 2,
+                        "domain.kind": "periodic-patch"}, "periodic-patch"),
     "per-yarn loads": ({"weave.warp_count": 4, "weave.weft_count": 2,
                         "load.warp_factors": [1.0, 1.2, 0.9, 1.0]}, "periodic-patch"),
     "finite patch": ({"weave.warp_count": 4, "weave.weft_count": 4,
@@ -119,6 +122,25 @@ def test_a_problem_of_another_topology_is_refused_naming_the_key(kind, values, n
         sensitivity(other, ["warp.bending_stiffness_Nm2"], ["strain_warp"], problem=problem)
 
 
+@pytest.mark.conformance("sweep", "2/1 twill", "2/2 basket", "5-harness satin")
+@pytest.mark.parametrize("kind", ["twill 2/1", "basket 2/2", "satin 5"])
+def test_one_repeat_of_a_weave_equals_the_patch_of_every_yarn(kind):
+    """The sweep of a weave by two domains: its repeat for the scene (results scaled to the
+    whole scene's yarns) and the periodic patch of all the scene's yarns, twice the repeat
+    along the warps (two NLPs of one equilibrium at KKT tolerance 1e-10)."""
+    scene = scene_of(kind)
+    w = scene.weave
+    scene = scene.with_values({"weave.weft_count": 2 * w.weft_count})
+    whole = scene.with_values({"domain.kind": "periodic-patch"})
+    assert domain_of(scene) == "repeat" and domain_of(whole) == "periodic-patch"
+    a, b = sweep(scene), sweep(whole)
+    assert a.complete and b.complete
+    for c in ("du_warp_m", "du_weft_m", "reaction_N", "contact_a_m", "crimp_warp", "crimp_weft",
+              "energy_bending_J", "work_external_J", "strain_warp", "strain_weft"):
+        scale = max(np.max(np.abs(b[c])), 1e-300)
+        assert np.max(np.abs(a[c] - b[c])) <= 1e-8 * scale, c
+
+
 def test_a_scene_of_another_modulus_and_spacing_is_answered_for_itself():
     """The issue's case: glass-case1's problem swept with a scene of another modulus and
     warp spacing answers for that scene, not for the one it was built for."""
@@ -161,6 +183,7 @@ def _check_against_direct_sweeps(study, run):
             assert values[f"{c}@20N"][i] == pytest.approx(direct[c][-1], rel=1e-9, abs=0.0), c
 
 
+@pytest.mark.conformance("study", "unit cell", "periodic patch", "per-yarn loads", "finite patch", "2/1 twill", "2/2 basket", "5-harness satin")
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_a_study_equals_direct_sweeps_of_its_variants(kind, tmp_path):
     study = _study(scene_of(kind), tmp_path)
@@ -170,6 +193,7 @@ def test_a_study_equals_direct_sweeps_of_its_variants(kind, tmp_path):
     _check_against_direct_sweeps(study, run)
 
 
+@pytest.mark.conformance("study", "2/2 twill")
 def test_a_twill_study_on_two_processes_equals_direct_sweeps(tmp_path):
     """The issue's case (a 2/2 twill, the tensile modulus varied), on a process pool of two
     workers, each reusing its problem."""

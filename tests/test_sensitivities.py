@@ -87,6 +87,7 @@ def pet_sens(request):
     return sc, problem, sensitivity(sc, PARAMS, result=result, problem=problem)
 
 
+@pytest.mark.conformance("sensitivity", "unit cell")
 @pytest.mark.parametrize("key", PARAMS)
 def test_every_entry_agrees_with_central_differences_of_sweeps(pet_sens, key):
     sc, _, sens = pet_sens

@@ -99,6 +99,7 @@ def test_every_warp_carries_the_same_history(pattern, twill_run):
         assert spread > 0.1 * np.max(n)
 
 
+@pytest.mark.conformance("sweep", "2/2 twill")
 def test_one_repeat_stands_for_the_whole_scene():
     sc = weave("twill-2/2", 8, 4, steps=2)
     every_yarn = sc.with_values({"domain.kind": "periodic-patch"})
@@ -208,6 +209,7 @@ def test_explain_on_the_cli_names_the_repeat(tmp_path, capsys):
     assert mesh.points.shape == (8 * (4 * 12 + 1), 3)
 
 
+@pytest.mark.conformance("geometry", "2/2 twill")
 def test_centrelines_of_a_twill_follow_its_pattern(twill_run):
     """At every crossing the yarn on top is the one the pattern says, its centre line
     R_wa + R_we − d_wa − d_we above the other's (the contact condition, closed)."""

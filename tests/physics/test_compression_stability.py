@@ -81,6 +81,7 @@ def guided_elastica_load(rise, arc, bending):
     return bending * (2 * big_k(k) / arc) ** 2, math.degrees(2 * math.asin(k))
 
 
+@pytest.mark.conformance("compression branch", "unit cell")
 def test_critical_load_between_the_fold_and_the_contact_loss_elastica(check):
     """Rigid punctual glass, EA × 1000: as N → 0 the warp is a free guided elastica.
 
@@ -172,6 +173,7 @@ def test_unstable_at_the_euler_load_of_a_straight_half_wave(check):
     check("critical load of the straight half-wave vs π²B/S²", abs(-lo / euler - 1), 1e-2)
 
 
+@pytest.mark.conformance("compression branch", "periodic patch")
 def test_a_periodic_patch_ends_its_compressed_branch_no_later_than_the_unit_cell(check):
     """2 × 2 periodic patch under warp compression: its unknowns hold every mode that
     repeats every two yarns, the cell's point-symmetric ones among them, so its branch
