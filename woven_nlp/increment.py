@@ -59,16 +59,9 @@ from .energy import FORCE_UNIT_N, PARAMETERS
 from .kkt import MULTIPLIER_ACTIVE_TOL
 from .newton_steps import bound, newton_iterations
 from .nlp import Solution
-from .predictor import predicted_point
+from .joint_system import NEAR_LIMIT, PREDICTOR_POINTS, STATUS, JointUnknowns
 
-#: States the load-path predictor extrapolates through (cubic: O(ΔP⁴) start error;
-#: glass-case1, 100 increments: 1.39 / 1.22 steps per increment punctual / NR = 15,
-#: against 1.56 / 1.52 with the quadratic of woven_nlp.predictor).
-PREDICTOR_POINTS = 4
-#: Solution.status of a state solved here (the active-set Newton's reads "Newton").
-STATUS = "joint Newton"
-#: Distance 1 − ε − ξ below which a predicted compression is tried as held at its limit.
-NEAR_LIMIT = 1e-6
+__all__ = ["IncrementNewton", "NEAR_LIMIT", "PREDICTOR_POINTS", "STATUS"]
 
 
 def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz, pin, pinned) -> ca.Function:
@@ -172,6 +165,9 @@ class IncrementNewton:
         perm = list(np.asarray(pattern.unite(pattern.T).amd()))
         self.nx, self.nz = nx, z.numel()
         n_kkt = nx + 1
+        #: z = (η, λ, a/L) and the state ↔ z maps, as every domain's (woven_nlp.joint_system)
+        self.unknowns = JointUnknowns(nx, self.log_limited, ubx[self.log_limited],
+                                      slice(nx + 1, self.nz), unit, slice(0, 1), False)
 
         # residual norms at z (KKT in the NLP's scaling, Hertz relative), and the 1-norm,
         # which is NaN if any entry is (CasADi's max norm, fmax, passes over NaN)
@@ -271,39 +267,27 @@ class IncrementNewton:
 
     # ----------------------------------------------------------------- points
     def point(self, state) -> np.ndarray:
-        """z = (η, λ, a/L) of a converged state (cached on the state)."""
-        if state.newton_point is None:
-            state.newton_point = self.start(state.solution.x, state.solution.lam_g,
-                                            state.semi_axes)
-        return state.newton_point
+        """z = (η, λ, a/L) of a converged state (woven_nlp.joint_system)."""
+        return self.unknowns.point(state)
 
     def start(self, x, lam_g, semi_axes) -> np.ndarray:
         """z = (η, λ, a/L) of a primal-dual point and patch (ξ beyond the limit: at it)."""
-        y = np.array(x, float).ravel()
-        lim = self.log_limited
-        y[lim] = -np.log1p(-np.minimum(y[lim], self.model.ubx[lim]))
-        return np.concatenate([y, np.ravel(lam_g),
-                               np.asarray(semi_axes, float) / self.model.length_unit_m])
+        return self.unknowns.start(x, lam_g, semi_axes)
 
     def held_guess(self, solution) -> tuple[int, ...]:
-        """The compression unknowns that ``solution``'s bound multiplier pushes (above
-        kkt's activity threshold): the guess of the ``held`` set of the next increment.
-
-        IPOPT's answer at a saturated compression keeps a barrier share, ξ some 1e-8
-        short of the limit with λ_x (1 − ε − ξ) ≈ μ; the held Newton then verifies the
-        guess at the exact KKT point (ξ = 1 − ε, −∂𝓛/∂ξ > 0)."""
-        lam_x = solution.lam_x
-        return tuple(i for i in self._limited if lam_x[i] > MULTIPLIER_ACTIVE_TOL)
+        """The compression unknowns that ``solution``'s bound multiplier pushes: the
+        guess of the ``held`` set of the next increment (JointUnknowns.active_set)."""
+        c = self.unknowns.compressions
+        return tuple(int(i) for i in c[self.unknowns.active_set(solution).at_limit])
 
     def near_limit(self, z: np.ndarray) -> tuple[int, ...]:
         """The compressions of z within NEAR_LIMIT of the Kawabata limit 1 − ε."""
-        ubx = self.model.ubx
-        return tuple(i for i in self._limited if ubx[i] + np.expm1(-z[i]) < NEAR_LIMIT)
+        c = self.unknowns.compressions
+        return tuple(int(i) for i in c[self.unknowns.near_limit(z)])
 
     def predicted(self, history, load) -> np.ndarray | None:
         """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""
-        return predicted_point(history, load, self.point, slice(self.nx + 1, self.nz),
-                               PREDICTOR_POINTS)
+        return self.unknowns.predicted(history, load)
 
     # ----------------------------------------------------------------- solve
     def solve(self, p: np.ndarray, z0: np.ndarray):

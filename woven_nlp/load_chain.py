@@ -36,7 +36,8 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from .increment import PREDICTOR_POINTS, STATUS, IncrementNewton
+from .increment import IncrementNewton
+from .joint_system import PREDICTOR_POINTS, STATUS
 from .newton_steps import bound
 from .nlp import Solution
 from .predictor import extrapolation_weights

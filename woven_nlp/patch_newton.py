@@ -63,7 +63,6 @@ import casadi as ca
 import numpy as np
 
 from .energy import XI_MARGIN
-from .increment import NEAR_LIMIT, PREDICTOR_POINTS
 from .family_threads import OneFunctionCheck, TwoStageCheck
 from .kept_lu import KeptLU
 from .kkt import MULTIPLIER_ACTIVE_TOL
@@ -72,13 +71,11 @@ from .nlp import Solution
 from .patch import MATERIALS, PatchModel, piece_arcs
 from .patch_order import newton_clusters, newton_layout
 from .patch_rows import border_function, yarn_border_map
-from .predictor import predicted_point
+from .joint_system import STATUS, JointUnknowns
 from .sparse_order import BlockSystem, nested_dissection
 from .yarn_newton import YarnFamily, yarn_newton_function
 
-#: Solution.status of a state solved here.
-STATUS = "joint Newton"
-
+__all__ = ["PatchNewton", "STATUS", "THREADED_YARNS"]
 
 #: the fewest yarns in each family for which the sweep's checks evaluate the two families
 #: at once (woven_nlp.family_threads; below, the handing over costs more than it saves)
@@ -108,6 +105,9 @@ class PatchNewton:
         comp = self.n_comp = zl.compressions
         self.comp_start = zl.z_slices["compression"].start
         mean_rows = 1 if "mean_height" in gs else 0
+        #: z = (η, λ, a/L) and the state ↔ z maps, as every domain's (woven_nlp.joint_system)
+        self.unknowns = JointUnknowns(nx, np.arange(self.comp_start, nx), 1.0 - XI_MARGIN,
+                                      self.z_slices["semi_axes"], unit, gs["gap"], True)
         pieces_wa = len(lw.piece_ends)
         n_border = nz - n_int
 
@@ -259,49 +259,29 @@ class PatchNewton:
 
     # ----------------------------------------------------------------- points
     def start(self, x, lam_g, semi_axes) -> np.ndarray:
-        """z = (η, λ, a/L) of a primal-dual point and patch (ξ beyond the limit: at it)."""
-        y = np.array(x, float).ravel()
-        if self.n_comp:
-            c = slice(self.comp_start, None)  # of x
-            y[c] = -np.log1p(-np.minimum(y[c], 1.0 - XI_MARGIN))
-        return np.concatenate([y, np.ravel(lam_g),
-                               np.asarray(semi_axes, float).ravel() / self.model.length_unit_m])
+        """z = (η, λ, a/L) of a primal-dual point and patch (woven_nlp.joint_system)."""
+        return self.unknowns.start(x, lam_g, semi_axes)
 
     def point(self, state) -> np.ndarray:
         """z of a converged state (cached on the state)."""
-        if state.newton_point is None or state.newton_point.size != self.nz:
-            state.newton_point = self.start(state.solution.x, state.solution.lam_g,
-                                            state.semi_axes)
-        return state.newton_point
+        return self.unknowns.point(state)
 
     def predicted(self, history, load) -> np.ndarray | None:
-        """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""
-        s = self.z_slices["semi_axes"]
-        z = predicted_point(history, load, self.point, s, PREDICTOR_POINTS)
-        if z is None:
-            return None
-        last = self.point(history[-1])
-        # an open crossing's patch stays as the last state held it (patch_rows: it is held
-        # at the start's), as on the nested path
-        opened = np.tile(self.held_guess(history[-1].solution)[self.n_comp:] > 0, 2)
-        z[s][opened] = last[s][opened]
-        return z
+        """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN);
+        an open crossing's patch stays as the last state held it (patch_rows: it is held
+        at the start's), as on the nested path."""
+        return self.unknowns.predicted(history, load)
 
-    # ----------------------------------------------------------------- solve
     def held_guess(self, solution) -> np.ndarray:
         """The guess of the next increment's held set: 1 for the compressions that
-        ``solution``'s bound multiplier pushes (as increment.IncrementNewton.held_guess),
-        then 1 for the crossings whose contact force is zero (open)."""
-        gap = np.asarray(solution.lam_g)[self.model.g_slices["gap"]]
-        return np.concatenate([
-            np.asarray(solution.lam_x)[self.comp_start:] > MULTIPLIER_ACTIVE_TOL,
-            gap > -MULTIPLIER_ACTIVE_TOL]).astype(float)
+        ``solution``'s bound multiplier pushes, then 1 for the crossings whose contact
+        force is zero (open): JointUnknowns.active_set as the system's ``held`` input."""
+        return self.unknowns.active_set(solution).vector()
 
     def near_limit(self, z: np.ndarray) -> np.ndarray:
-        """1 for the compressions of z within increment.NEAR_LIMIT of the Kawabata limit
-        (every contact closed)."""
-        near = (1.0 - XI_MARGIN) + np.expm1(-z[self.z_slices["compression"]]) < NEAR_LIMIT
-        return np.concatenate([near, np.zeros(self.nc)]).astype(float)
+        """1 for the compressions of z within NEAR_LIMIT of the Kawabata limit (every
+        contact closed)."""
+        return np.concatenate([self.unknowns.near_limit(z), np.zeros(self.nc)]).astype(float)
 
     def _root(self, z, held, mu, gap):
         """(x, λ, a, λ_x, limit) of a root z: the NLP's point, and the largest of the
