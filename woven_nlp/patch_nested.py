@@ -26,7 +26,7 @@ import logging
 import casadi as ca
 import numpy as np
 
-from .contact import crossed_yarn_ellipse
+from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
@@ -165,26 +165,25 @@ class PatchNestedPath:
     def patch_jacobian(self, sol: Solution, p, values, kappa, h) -> np.ndarray:
         """(n, 2, 2) blocks ∂F_c/∂(ā_wa, ā_we) along the uniform directions (module docstring):
         dN/dā and dθ/dā by the exact KKT sensitivity, ∂a_Hertz/∂N = a/(3N) exactly,
-        ∂a_Hertz/∂κ by central differences of the closed form."""
+        ∂a_Hertz/∂κ exactly (contact.hertz_jacobian, as the unit cell's)."""
         m, n = self.model, self.crossings
         force = values["reaction_N"]
         _, dk_dx, dk_da = m.curvature(sol.x, p)
         dx, dlam = self._sensitivity(sol, p)
         dn = -dlam[m.g_slices["gap"]] * FORCE_UNIT_N                     # (n, 2)
         dkap = np.asarray(ca.mtimes(dk_dx, ca.DM(dx))) + np.asarray(dk_da)  # (2n, 2)
-        dh_dk = np.zeros((2 * n, 2))  # column i: d(a_wa, a_we)/d κ_i at each crossing
-        floor = 2.0 / self.scene.warp.diameter_m
-        for i in range(2):
-            step = 1e-6 * np.maximum(np.abs(kappa[i * n:(i + 1) * n]), floor)
-            kp, km = kappa.copy(), kappa.copy()
-            kp[i * n:(i + 1) * n] += step
-            km[i * n:(i + 1) * n] -= step
-            dh_dk[:, i] = (self._ellipses(force, kp) - self._ellipses(force, km)) / np.tile(
-                2 * step, 2)
+        sc = self.scene
         blocks = np.empty((n, 2, 2))
         for c in range(n):
             rows = [c, n + c]
-            blocks[c] = (np.outer(h[rows] / (3.0 * force[c]), dn[c]) + dh_dk[rows] @ dkap[rows]
+            try:  # d(a_wa, a_we)/d(κ_wa, κ_we) of crossing c
+                _, jac = hertz_jacobian(np.array([
+                    force[c], sc.warp.diameter_m, kappa[c], sc.weft.diameter_m, kappa[n + c],
+                    sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                    sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
+            except ValueError as exc:
+                raise SweepError(f"at N = {force[c]:.6g} N (crossing {c}): {exc}") from None
+            blocks[c] = (np.outer(h[rows] / (3.0 * force[c]), dn[c]) + jac[:, [2, 4]] @ dkap[rows]
                          - np.eye(2))
         return blocks
 
