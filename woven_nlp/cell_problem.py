@@ -23,6 +23,7 @@ from . import nested_path
 from .cell_rows import path_rows
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell
 from .increment import IncrementNewton
+from .joint_system import first_root
 from .kkt import KKT
 from .load_chain import LoadChain
 from .newton import ActiveSetNewton
@@ -177,18 +178,18 @@ class Problem(CellHertz, CellRest):
         :meth:`solve_consistent` from the same extrapolation. Returns (sol, state or None)."""
         inc = self.increment
         if inc is not None:
-            z0 = inc.predicted(history, load_warp)
-            # compressions held at the Kawabata limit: those the last state's bound pushed
-            last = inc.held_guess(history[-1].solution)
-            state = self._joint_newton(load_warp, load_weft, z0,
-                                       increment=self._increment_holding(last))
-            if state is None and z0 is not None:
-                # failing that: none (a saturated one let go), or those predicted at the
-                # limit (a compression saturating)
-                second = () if last else inc.near_limit(z0)
-                if second != last:
-                    state = self._joint_newton(load_warp, load_weft, z0,
-                                               increment=self._increment_holding(second))
+            # from the extrapolated path, with the compressions held at the Kawabata limit
+            # that the last state's bound pushed; failing that, with them released or with
+            # those the start has at the limit (joint_system.held_candidates)
+            unknowns = inc.unknowns
+
+            def solve(z0, held):
+                increment = self._increment_holding(
+                    tuple(int(i) for i in unknowns.compressions[held.at_limit]))
+                return self._joint_newton(load_warp, load_weft, z0, increment=increment)
+
+            state = first_root(solve, (inc.predicted(history, load_warp),),
+                               unknowns.active_set(history[-1].solution), unknowns.near_limit)
             if state is not None:
                 return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)

@@ -119,3 +119,33 @@ class JointUnknowns:
         if opened.any():
             z[s][opened] = self.point(history[-1])[s][opened]
         return z
+
+
+def held_candidates(last: ActiveSet, near: np.ndarray) -> list[ActiveSet]:
+    """The active sets a joint solve tries in turn from one start, each once: the last
+    state's; its compressions released (a saturated one let go); the compressions the
+    start has near the limit (one saturating), with the last state's open crossings; and
+    those with every contact closed."""
+    none, closed = np.zeros_like(last.at_limit), np.zeros_like(last.open)
+    near = np.asarray(near, bool)
+    out: list[ActiveSet] = []
+    for held in (last, ActiveSet(none, last.open), ActiveSet(near, last.open),
+                 ActiveSet(near, closed)):
+        if not any(np.array_equal(held.vector(), t.vector()) for t in out):
+            out.append(held)
+    return out
+
+
+def first_root(solve, starts, last: ActiveSet, near_limit):
+    """The first state a domain's joint system accepts (``solve(z0, held)``: a State or
+    None): from each start in turn (None skipped), with each active set of
+    :func:`held_candidates` (``near_limit(z0)``: the start's compressions near the
+    limit); None if no solve is accepted (the caller's nested path then solves)."""
+    for z0 in starts:
+        if z0 is None:
+            continue
+        for held in held_candidates(last, near_limit(z0)):
+            state = solve(z0, held)
+            if state is not None:
+                return state
+    return None

@@ -33,6 +33,7 @@ import numpy as np
 
 from . import nested_path
 from .family_threads import bound_stages
+from .joint_system import ActiveSet, first_root
 from .kkt import KKT
 from .newton_steps import bound
 from .nlp import Solution, Solver
@@ -207,29 +208,18 @@ class PatchProblem(PatchNestedPath):
 
     def _newton_tries(self, load_warp, load_weft, starts, last, arc_lengths=None,
                       targets=None):
-        """The joint Newton from each start in turn, with the held set ``last`` marks
-        (PatchNewton.held_guess: the compressions the last state's bound pushed, the
-        contacts it had open); failing that, with its compressions released or those the
-        start has at the limit (a compression saturating), then with every contact
-        closed. A State, or None."""
+        """The joint Newton from each start in turn, with each active set of
+        joint_system.held_candidates from ``last`` (PatchNewton.held_guess: the
+        compressions the last state's bound pushed, the contacts it had open). A State,
+        or None."""
         nt = self.newton
-        opened = last[nt.n_comp:]
-        for z0 in starts:
-            if z0 is None:
-                continue
-            near = nt.near_limit(z0)[:nt.n_comp]
-            sets = [last, np.concatenate([np.zeros(nt.n_comp), opened]),
-                    np.concatenate([near, opened]), np.concatenate([near, np.zeros_like(opened)])]
-            tried = []
-            for held in sets:
-                if any(np.array_equal(held, t) for t in tried):
-                    continue
-                tried.append(held)
-                state = self._joint_newton(load_warp, load_weft, z0, arc_lengths, targets,
-                                           held=held)
-                if state is not None:
-                    return state
-        return None
+        last = ActiveSet(np.asarray(last[:nt.n_comp]) > 0, np.asarray(last[nt.n_comp:]) > 0)
+
+        def solve(z0, held):
+            return self._joint_newton(load_warp, load_weft, z0, arc_lengths, targets,
+                                      held=held.vector())
+
+        return first_root(solve, starts, last, nt.unknowns.near_limit)
 
     def _polished(self, sol, state, arc_lengths=None, targets=None):
         """A state of the nested path polished by the joint Newton from it: the exact KKT
