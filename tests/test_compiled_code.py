@@ -37,13 +37,15 @@ def test_compiled_code_gives_the_virtual_machines_rows_and_is_built_once(tmp_pat
     reference = sweep(SCENE, problem=build_problem(SCENE), progress=False)
     problem = build_problem(SCENE, settings=Settings(compiled_code=True))
     assert is_c_code(problem)
-    libraries = sorted(cache.iterdir())
-    assert [p.suffix for p in libraries] == [".so"] * 3  # no partial file left
+    libraries = sorted(cache.glob("*.so"))
+    assert len(libraries) == 3 and sorted(p.name for p in cache.iterdir()) == \
+        [".lock"] + [p.name for p in libraries]  # no partial file left
     result = sweep(SCENE, problem=problem, progress=False)
     assert problem.compiled_increments == len(result) - 1
     assert rows(result) == rows(reference)
-    # built again: the libraries are loaded from the cache, the compiler is not run
-    stamps = [p.stat().st_mtime_ns for p in libraries]
+    # built again: the libraries are loaded from the cache (the same files: their
+    # modification time is their last use), the compiler is not run
+    files = [p.stat().st_ino for p in libraries]
 
     def no_compile(*args, **kwargs):
         raise AssertionError("compiled again")
@@ -51,7 +53,7 @@ def test_compiled_code_gives_the_virtual_machines_rows_and_is_built_once(tmp_pat
     monkeypatch.setattr(woven_nlp.compiled_code.subprocess, "run", no_compile)
     again = build_problem(SCENE, settings=Settings(compiled_code=True))
     assert is_c_code(again)
-    assert [p.stat().st_mtime_ns for p in sorted(cache.iterdir())] == stamps
+    assert [p.stat().st_ino for p in sorted(cache.glob("*.so"))] == files
     assert rows(sweep(SCENE, problem=again, progress=False)) == rows(reference)
 
 
