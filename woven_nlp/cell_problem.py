@@ -12,7 +12,7 @@ state is :mod:`woven_nlp.cell_rest`, the sweep loop :mod:`woven_nlp.sweep_loop`.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -101,6 +101,20 @@ class Problem(CellHertz, CellRest):
         self.scene = self.model.scene = scene
         self._p_constants = self.model.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
         self.arc_lengths, self.rest_projection = np.zeros(2), np.zeros(2)
+
+    def use_compiled_code(self) -> None:
+        """From now on the joint Newton's functions as C code (Settings.compiled_code,
+        woven_nlp.compiled_code), in every increment built so far and any built later,
+        and the compiled load paths built again on them: the same rows to the last bit
+        (woven_nlp.compiled_code.CompilePolicy switches a study's problem so)."""
+        if self.increment is None:
+            return
+        self.settings = replace(self.settings, compiled_code=True)
+        for inc in (self.increment, *self._held_increments.values()):
+            inc.use_compiled_code()
+        self._load_chains.clear()
+        if self.settings.compiled_path:
+            self.load_chain()
 
     def _patch_function(self) -> ca.Function:
         """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da, dx/da, dλ_g/da): the patch Newton's derivatives

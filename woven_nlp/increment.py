@@ -69,6 +69,8 @@ PREDICTOR_POINTS = 4
 STATUS = "joint Newton"
 #: Distance 1 − ε − ξ below which a predicted compression is tried as held at its limit.
 NEAR_LIMIT = 1e-6
+#: The functions IncrementNewton.use_compiled_code compiles (the ones a sweep calls).
+COMPILED = ("check", "schur_step", "outputs")
 
 
 def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz, pin, pinned) -> ca.Function:
@@ -227,15 +229,30 @@ class IncrementNewton:
         inertia = ca.Linsol("increment_hessian_inertia", "ldl", pattern)
         inertia.sfact(ca.DM(pattern, 1.0))
         self._hessian = (bound(hessian, [zh, ph]), zh, ph, pattern, inertia)
-        if problem.settings.compiled_code:  # C code where a compiler is found
-            check, schur, outputs = (compiled(f) or f for f in (check, schur, outputs))
         self._z, self._p = np.zeros(self.nz), np.zeros(p.numel())
-        self._check = bound(check, [self._z, self._p])
         self._step = bound(step, [self._z, self._p])
-        self._out = bound(outputs, [self._z, self._p])
-        self._schur = bound(schur, [self._z, self._p])
         self.functions = {"check": check, "jacobian": jac, "step": step, "schur_step": schur,
                           "outputs": outputs, "hessian": hessian}
+        self._bind()
+        if problem.settings.compiled_code:  # C code where a compiler is found
+            self.use_compiled_code()
+
+    def _bind(self):
+        """The check, Schur step and outputs of ``functions`` bound on (z, p)'s arrays."""
+        f, args = self.functions, [self._z, self._p]
+        self._check = bound(f["check"], args)
+        self._out = bound(f["outputs"], args)
+        self._schur = bound(f["schur_step"], args)
+
+    def use_compiled_code(self) -> None:
+        """From now on the check, the Schur step and the outputs as C code
+        (woven_nlp.compiled_code; each that does not compile stays in the virtual
+        machine): the same operations, so the same results to the last bit."""
+        for name in COMPILED:
+            f = self.functions[name]
+            if not f.is_a("External"):
+                self.functions[name] = compiled(f) or f
+        self._bind()
 
     def _curvatures(self, m, x, p, a):
         """κ(x, p, a) of both yarns: the model's patch curvature (distributed) or

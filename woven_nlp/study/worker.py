@@ -22,6 +22,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
+from ..compiled_code import CompilePolicy
 from ..loadpath import Problem, build_problem, sweep
 from ..nlp import DEFAULT_TOL
 from ..scene import Scene
@@ -59,6 +60,7 @@ class _Cache(threading.local):
     def __init__(self):
         self.problems: OrderedDict = OrderedDict()
         self.builds = 0
+        self.policy = CompilePolicy()
 
 
 _CACHE = _Cache()
@@ -74,19 +76,20 @@ def cached_problem(scene: Scene, tol: float):
     problems = _CACHE.problems
     problem = problems.get(key)
     if problem is None:
-        # the joint Newton as C code (Settings.compiled_code): a compile once per topology
-        # and machine for some 2× the variants per second, the same rows to the last bit;
+        # in CasADi's virtual machine until the policy compiles it (compiled_code.
+        # CompilePolicy: the same rows to the last bit, never a compile per variant);
         # one thread (Settings.threads): the study's workers already share the cores
-        problem = build_problem(scene, settings=Settings(tol=tol, compiled_code=True,
-                                                         threads=1))
+        problem = build_problem(scene, settings=Settings(tol=tol, threads=1))
         _CACHE.builds += 1
         problems[key] = problem
         while len(problems) > CACHE_SIZE:
             problems.popitem(last=False)
+        _CACHE.policy.serve(problem)
         return problem, True
     problems.move_to_end(key)
     if isinstance(problem, Problem):
         problem.rebind(scene, key[0])
+    _CACHE.policy.serve(problem)
     return problem, False
 
 
