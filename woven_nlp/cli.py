@@ -38,10 +38,11 @@ import traceback
 from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
-from . import presets
+from . import blas_threads, presets
 from .outputs import OutputError, OutputSet, check_folder
 from .results import Interrupted, signal_name
 from .scene import SceneError
+from .state import Settings
 
 from .cli_scene import (EXIT_BAD_INPUT, EXIT_BUG, EXIT_OK, EXIT_SIGNAL,  # noqa: F401
                         EXIT_STOPPED, InputError, add_scene_options, resolve_scene,
@@ -124,7 +125,9 @@ def cmd_sensitivity(args) -> int:
     from .sensitivities import sensitivity
 
     t0 = time.perf_counter()
-    sens = sensitivity(scene, args.param, args.output or None)
+    # a patch's sensitivities share the states among the cores: BLAS beside them
+    with blas_threads.beside(Settings().thread_count()):
+        sens = sensitivity(scene, args.param, args.output or None)
     args.output_set = OutputSet(out, ("scene.toml", "sensitivity.csv", "sensitivity.png"))
     with args.output_set as files:
         scene.write(files["scene.toml"])

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from . import stability
+from . import blas_threads, stability
 from .factory import build_problem
 from .limits import sweep_loads
 from .nlp import DEFAULT_TOL
@@ -83,6 +83,13 @@ def sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = Non
     """
     loads = sweep_loads(scene, loads, tol)  # checked before any build (woven_nlp.limits)
     problem = problem or build_problem(scene, tol=tol, settings=settings)
+    # BLAS's threads beside the problem's own (woven_nlp.blas_threads)
+    with blas_threads.beside(blas_threads.own_threads(problem)):
+        return _sweep_built(scene, problem, loads, progress)
+
+
+def _sweep_built(scene: Scene, problem, loads: list[float], progress) -> SweepResult:
+    """:func:`sweep` on the built ``problem`` along the checked ``loads``."""
     t_start = time.perf_counter()  # the sweep's own time; the build is problem.build_seconds
     sc = scene
     alpha = sc.load.biaxial_ratio

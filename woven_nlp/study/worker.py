@@ -22,6 +22,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
+from ..blas_threads import limited
 from ..compiled_code import CompilePolicy
 from ..loadpath import Problem, build_problem, sweep
 from ..nlp import DEFAULT_TOL
@@ -137,10 +138,11 @@ def run_chunk(task: Task) -> ChunkResult:
     """Solve a chunk of variants in this worker (the function sent to an executor)."""
     out = ChunkResult(rows=[], worker=worker_name())
     cpu = time.thread_time()
-    for index, overrides in task.variants:
-        row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
-        out.rows.append(row)
-        out.curves.extend(curves)
-        out.builds += built
+    with limited(1):  # a worker per core: BLAS one thread (woven_nlp.blas_threads)
+        for index, overrides in task.variants:
+            row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
+            out.rows.append(row)
+            out.curves.extend(curves)
+            out.builds += built
     out.cpu_seconds = time.thread_time() - cpu
     return out
