@@ -37,8 +37,8 @@ bound to saturate, and turns the energy and the law into
 Numerics: the decision vector is x = [θ_wa, u_wa/L, θ_we, u_we/L, ξ_wa, ξ_we]
 (L = weft spacing), the objective V/(1 N · L) and the constraint g/L, so the
 multiplier of g is N in newtons. Every physical constant is an NLP parameter,
-so the same compiled NLP serves every load, patch size, rest arc length and
-sensitivity study.
+L included, so the same compiled NLP serves every load, patch size, rest arc
+length, spacing and sensitivity study.
 """
 
 from __future__ import annotations
@@ -73,6 +73,7 @@ PARAMETERS = (
     "rest_projection_warp_m", "rest_projection_weft_m",
     *(f"warp.{k}" for k in YARN_KEYS),
     *(f"weft.{k}" for k in YARN_KEYS),
+    "weave.weft_spacing_m",  # the length unit L of the scaled NLP (module docstring)
 )
 
 
@@ -83,7 +84,6 @@ class UnitCell:
     scene: Scene
     layout_warp: HalfWaveLayout
     layout_weft: HalfWaveLayout
-    length_unit_m: float
     x: ca.SX
     p: ca.SX
     f: ca.SX
@@ -105,6 +105,12 @@ class UnitCell:
         """The compression unknowns at the scaled compressions ξ = d/C."""
         xi = np.asarray(xi, dtype=float)
         return xi if self.compression_variable == "ratio" else -np.log1p(-xi)
+
+    @property
+    def length_unit_m(self) -> float:
+        """L, the scene's weft spacing (the NLP reads it from p: a variant of another
+        spacing is served by the same built model)."""
+        return self.scene.weave.weft_spacing_m
 
     @property
     def compression(self) -> bool:
@@ -150,8 +156,8 @@ def build_unit_cell(scene: Scene, compression_variable: str = "ratio") -> UnitCe
     nr = scene.contact.points
     n_seg = scene.discretization.segments_per_half_wave
     lw, lf = HalfWaveLayout(n_seg, nr), HalfWaveLayout(n_seg, nr)
-    unit = scene.weave.weft_spacing_m
     prm = _params()
+    unit = prm["weave.weft_spacing_m"]
     p = ca.vertcat(*prm.values())
 
     th_wa, u_wa = ca.SX.sym("theta_warp", lw.size), ca.SX.sym("u_warp", lw.size)
@@ -262,7 +268,7 @@ def build_unit_cell(scene: Scene, compression_variable: str = "ratio") -> UnitCe
     outputs = ca.Function("outputs", [x, p, lam_g], list(named.values()),
                           ["x", "p", "lam_g"], list(named))
     return UnitCell(
-        scene=scene, layout_warp=lw, layout_weft=lf, length_unit_m=unit,
+        scene=scene, layout_warp=lw, layout_weft=lf,
         x=x, p=p, f=f, g=g, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, slices=slices,
         outputs=outputs, patch_derivative=patch_derivative,
         reference_lengths=reference_lengths, curvature=curvature, warp=wa, weft=we,

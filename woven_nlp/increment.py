@@ -127,7 +127,7 @@ class IncrementNewton:
         self.held = tuple(int(i) for i in held)
         self.distributed = problem.distributed
         x, p = m.x, m.p
-        nx, unit = x.numel(), m.length_unit_m
+        nx, unit = x.numel(), p[PARAMETERS.index("weave.weft_spacing_m")]  # L, from p
         lam = ca.SX.sym("lam_g", 1)
         s = ca.SX.sym("a_scaled", 2)  # a / L
         a = unit * s

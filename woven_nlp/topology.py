@@ -3,13 +3,12 @@
 A built unit-cell problem (:func:`woven_nlp.loadpath.build_problem`) bakes in
 only part of its scene: the structure (contact points, compression on or off,
 segments per half-wave, the domain, whether α = 0 leaves out the weft load
-term), the length unit of the scaled NLP (the weft spacing) and the Hertz
-constants of the joint Newton (E_T and ν of both yarns,
+term) and the Hertz constants of the joint Newton (E_T and ν of both yarns,
 :mod:`woven_nlp.increment`). Everything else is read at solve time: the NLP
 parameters (:data:`woven_nlp.energy.PARAMETERS`: the yarn constants in
-:data:`woven_nlp.energy.YARN_KEYS`), and what only the sweep and its rows read
-(the load path, the warp spacing of the rest state, the yarn counts that scale
-a cell to the scene, the name).
+:data:`woven_nlp.energy.YARN_KEYS` and the weft spacing, the NLP's length unit),
+and what only the sweep and its rows read (the load path, the warp spacing of
+the rest state, the yarn counts that scale a cell to the scene, the name).
 
 ``topology_key(scene)`` is the scene with those run-time values blanked: two
 scenes with equal keys are solved by the same built problem, pointed at each
@@ -25,7 +24,7 @@ from .scene import Scene
 RUN_TIME_KEYS = (
     "name",
     *(f"{table}.{k}" for table in ("warp", "weft") for k in YARN_KEYS),
-    "weave.warp_spacing_m", "weave.warp_count", "weave.weft_count",
+    "weave.weft_spacing_m", "weave.warp_spacing_m", "weave.warp_count", "weave.weft_count",
     "load.warp_max_N", "load.steps", "load.biaxial_ratio",
 )
 
@@ -47,6 +46,8 @@ def topology_key(scene: Scene) -> tuple:
     uniform = scene.load.uniform and scene.domain.kind in ("auto", "unit-cell")
     blanked = RUN_TIME_KEYS if uniform else ("name",)
     key = {k: (None if k in blanked else v) for k, v in flat.items()}
+    if uniform:  # "auto" and "unit-cell" build the same cell (woven_nlp.domains)
+        key["domain.kind"] = None
     # α = 0 leaves the weft load term out of the energy (energy.build_unit_cell)
     key["load.biaxial_ratio"] = (flat["load.biaxial_ratio"] == 0.0
                                  if uniform else flat["load.biaxial_ratio"])
