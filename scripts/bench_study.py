@@ -1,7 +1,7 @@
 """Study throughput: variants per second per core, worker scaling, Dask against the pool.
 
-    OPENBLAS_NUM_THREADS=1 python scripts/bench_study.py [--variants N] [--repeat R] [--smoke]
-                                                         [--compiled-code]
+    python scripts/bench_study.py [--variants N] [--repeat R] [--smoke] [--compiled-code]
+    python scripts/bench_study.py --cold-studies [--samples 40] [--repeat R]
 
 glass-case1 on the unit cell, punctual, default mesh (96 segments), 101 load
 points (100 increments), the warp's bending stiffness varied (one topology):
@@ -22,6 +22,16 @@ points (100 increments), the warp's bending stiffness varied (one topology):
 
 Each figure is the best of ``--repeat`` runs (the machine may be shared).
 ``--smoke``: 12 segments, 5 increments, a few variants (a test runs it).
+
+``--cold-studies`` measures instead a study that varies a spacing against one that
+varies material constants only: a ``--samples``-variant Latin hypercube over
+``warp.bending_stiffness_Nm2`` and ``weave.weft_spacing_m`` against one over
+``warp.bending_stiffness_Nm2`` and ``warp.tensile_modulus_Pa`` (glass-case1, NR = 1,
+24 segments, 100 increments, ``run_study`` on 1 worker in this process), each run on
+an empty compiled-code cache (a fresh ``WOVEN_NLP_CACHE``) and with no built problem
+kept: wall time (median and range of ``--repeat`` runs), variants/s, builds, and the
+libraries the cache holds afterwards; then the compile policy's break-even count on
+24 and 96 segments (:func:`compile_cost`).
 """
 
 from __future__ import annotations
@@ -61,6 +71,107 @@ columns = ["du_warp_m", "reaction_N"]
 at_load_N = [{top}]
 curves = false
 """
+
+
+COLD = """
+[study]
+scene = "glass-case1"
+method = "lhs"
+samples = {samples}
+seed = 1
+
+[set]
+"contact.points" = 1
+"load.steps" = 100
+"discretization.segments_per_half_wave" = 24
+
+[vary]
+"warp.bending_stiffness_Nm2" = {{ distribution = "uniform", low = 2.5e-7, high = 3.7e-7 }}
+{second}
+
+[outputs]
+columns = ["du_warp_m", "reaction_N"]
+at_load_N = [20.0]
+curves = false
+"""
+#: the second varied key of each cold study
+SECOND = {
+    "spacing": '"weave.weft_spacing_m" = { distribution = "uniform", low = 1.2e-3, high = 1.6e-3 }',
+    "material": '"warp.tensile_modulus_Pa" = { distribution = "uniform", low = 1.6e9, high = 2.2e9 }',
+}
+
+
+def cold_studies(samples: int, repeat: int) -> dict:
+    """Wall times of the spacing and the material study, each on an empty cache and with
+    no built problem kept (module docstring), ``repeat`` runs each, alternated."""
+    import os
+    import statistics
+
+    studies = {k: loads_study(COLD.format(samples=samples, second=v)) for k, v in SECOND.items()}
+    walls = {k: [] for k in studies}
+    runs = {}
+    for _ in range(repeat):
+        for kind, study in studies.items():
+            with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+                os.environ["WOVEN_NLP_CACHE"] = cache
+                clear_cache()
+                t0 = time.perf_counter()
+                run = run_study(study, Path(out), workers=1)
+                walls[kind].append(time.perf_counter() - t0)
+                libraries = len(list(Path(cache).glob("*.so")))
+            assert run.failed == 0, f"{kind}: {run.failed} variants failed"
+            runs[kind] = (sum(run.builds.values()), libraries, run.cpu_seconds)
+    figures = {}
+    for kind, w in walls.items():
+        med = statistics.median(w)
+        builds, libraries, cpu = runs[kind]
+        figures[kind] = {"median_s": med, "min_s": min(w), "max_s": max(w),
+                         "per_s": samples / med, "builds": builds, "libraries": libraries,
+                         "cpu_s": cpu}
+        print(f"{kind} study ({samples} variants, cold cache, 1 worker): median {med:.3f} s "
+              f"(range {min(w):.3f}-{max(w):.3f} s over {len(w)} runs), "
+              f"{samples / med:.1f} variants/s, {builds} builds, {libraries} libraries cached; "
+              f"the worker's CPU time {cpu:.3f} s in the last run")
+    ratio = figures["spacing"]["median_s"] / figures["material"]["median_s"]
+    figures["ratio"] = ratio
+    print(f"spacing / material wall time: {ratio:.2f} (target <= 2); spacing study "
+          f"{figures['spacing']['per_s']:.1f} variants/s per core (target >= 50)")
+    return figures
+
+
+def compile_cost(segments: int, repeat: int) -> dict:
+    """The compile policy's figures (woven_nlp.compiled_code.COMPILE_AFTER_VARIANTS): C,
+    the seconds Problem.use_compiled_code takes on an empty cache, the median sweep in the
+    virtual machine and as C code (glass-case1, NR = 1, 100 increments), and the
+    break-even count n* = C / (t_vm - t_c)."""
+    import os
+    import statistics
+
+    scene = make_study(2, False).scene.with_values(
+        {"discretization.segments_per_half_wave": segments})
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["WOVEN_NLP_CACHE"] = cache
+        vm = build_problem(scene, tol=1e-10, settings=Settings(tol=1e-10))
+        code = build_problem(scene, tol=1e-10, settings=Settings(tol=1e-10))
+        t0 = time.perf_counter()
+        code.use_compiled_code()
+        compile_s = time.perf_counter() - t0
+        times = {}
+        for name, problem in (("vm", vm), ("code", code)):
+            sweep(scene, tol=1e-10, problem=problem, progress=False)
+            runs = []
+            for _ in range(max(5, 5 * repeat)):
+                t0 = time.perf_counter()
+                sweep(scene, tol=1e-10, problem=problem, progress=False)
+                runs.append(time.perf_counter() - t0)
+            times[name] = statistics.median(runs)
+    saving = times["vm"] - times["code"]
+    n_star = compile_s / saving if saving > 0 else float("inf")
+    print(f"compile policy, {segments} segments: compile {compile_s:.2f} s, sweep "
+          f"{1e3 * times['vm']:.2f} ms in the virtual machine and {1e3 * times['code']:.2f} ms "
+          f"as C code (medians): break-even n* = {n_star:.0f} variants")
+    return {"compile_s": compile_s, "vm_s": times["vm"], "code_s": times["code"],
+            "n_star": n_star}
 
 
 def make_study(samples: int, smoke: bool):
@@ -154,7 +265,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--profile-lines", type=int, default=25)
     ap.add_argument("--compiled-code", action="store_true",
                     help="also the engine with the joint Newton as C code (Settings.compiled_code)")
+    ap.add_argument("--cold-studies", action="store_true",
+                    help="only the spacing study against the material study, cold cache")
+    ap.add_argument("--samples", type=int, default=40, help="variants of each cold study")
     args = ap.parse_args(argv)
+    if args.cold_studies:
+        figures = cold_studies(args.samples, args.repeat)
+        figures["compile"] = {n: compile_cost(n, args.repeat) for n in (24, 96)}
+        return figures
     n = 6 if args.smoke else args.variants
     repeat = 1 if args.smoke else args.repeat
     study = make_study(n if args.smoke else 41, args.smoke)

@@ -53,9 +53,10 @@ COMPILE_TIMEOUT_S = 600
 #: are compiled (:class:`CompilePolicy`). A compile of C seconds saving s seconds a
 #: variant pays for itself after n* = C/s variants; compiling once n* variants have run
 #: in the virtual machine costs at most twice the better choice made in hindsight,
-#: whatever the study's length (the rent-or-buy argument). C and s are the unit cell's
-#: on a cold cache (docs/benchmarks.md, the compile policy).
-COMPILE_AFTER_VARIANTS = 200
+#: whatever the study's length (the rent-or-buy argument). The count is of the order
+#: of n* for the unit cell on a cold cache (scripts/bench_study.py --cold-studies
+#: measures it).
+COMPILE_AFTER_VARIANTS = 500
 
 
 def compiler() -> str | None:
