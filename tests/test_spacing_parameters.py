@@ -1,5 +1,6 @@
-"""The spacings are parameters of the built unit cell: the topology key differs exactly
-where the built equations do, and a study over the spacings builds once per worker.
+"""The spacings and the Hertz constants are parameters of the built unit cell: the
+topology key differs exactly where the built equations do, and a study over the
+spacings builds once per worker.
 
 Reference for "where the equations differ": the serialized CasADi Functions of two
 fresh builds (the model's energy, constraint and outputs, the joint Newton's check,
@@ -18,7 +19,8 @@ from woven_nlp.topology import topology_key
 BASE = presets.get("glass-case1").with_values({
     "contact.points": 1, "load.steps": 4, "discretization.segments_per_half_wave": 8})
 
-#: one other value per scene key (of base): the run-time keys first, then the baked
+#: one other value per scene key of the base: those read at solve time first, then those
+#: the equations are built with
 CHANGES = {
     "name": "other", "load.warp_max_N": 12.0, "load.steps": 3,
     "weave.warp_spacing_m": 1.5e-3, "weave.weft_spacing_m": 1.25e-3,
@@ -26,9 +28,9 @@ CHANGES = {
     **{f"{t}.{k}": f * getattr(getattr(BASE, t), k) for t, f in (("warp", 1.1), ("weft", 0.9))
        for k in ("diameter_m", "tensile_modulus_Pa", "bending_stiffness_Nm2", "kawabata_C_m",
                  "kawabata_K_m_per_N")},
-    "domain.kind": "unit-cell",
     "warp.transverse_modulus_Pa": 2e9, "weft.transverse_modulus_Pa": 1.5e9,
     "warp.poisson_ratio": 0.3, "weft.poisson_ratio": 0.35,
+    "domain.kind": "unit-cell",
     "contact.points": 2, "contact.compression": False, "load.biaxial_ratio": 0.5,
     "discretization.segments_per_half_wave": 10,
     "weave.pattern": "twill-2/2",

@@ -19,6 +19,7 @@ VARIANTS = [
     {"warp.bending_stiffness_Nm2": 2.5e-7, "weft.tensile_modulus_Pa": 2.2e9},
     {"weave.warp_spacing_m": 1.5e-3, "warp.diameter_m": 0.6e-3, "load.warp_max_N": 12.0},
     {"weave.weft_spacing_m": 1.25e-3, "weave.warp_spacing_m": 1.45e-3},
+    {"warp.transverse_modulus_Pa": 2e9, "weft.poisson_ratio": 0.3},
     {"warp.kawabata_K_m_per_N": 4e-3, "weft.kawabata_C_m": 0.5e-6, "load.steps": 3,
      "weave.weft_count": 8},
 ]
@@ -49,8 +50,7 @@ def test_reused_problem_equals_fresh_build_bit_for_bit(points):
 
 @pytest.mark.parametrize("values", [
     {"contact.points": 2}, {"discretization.segments_per_half_wave": 14},
-    {"warp.transverse_modulus_Pa": 2e9},
-    {"weft.poisson_ratio": 0.3}, {"contact.compression": False}, {"load.biaxial_ratio": 0.5},
+    {"contact.compression": False}, {"load.biaxial_ratio": 0.5},
 ])
 def test_baked_values_change_the_topology(values):
     base = glass(1)

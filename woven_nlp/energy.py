@@ -65,6 +65,10 @@ FORCE_UNIT_N = 1.0
 YARN_KEYS = ("diameter_m", "tensile_modulus_Pa", "bending_stiffness_Nm2", "kawabata_C_m",
              "kawabata_K_m_per_N")
 
+#: The yarns' elastic constants of the Hertz law (woven_nlp.contact), which only the
+#: joint Newton's patch rows read (woven_nlp.increment), not the energy.
+HERTZ_KEYS = ("transverse_modulus_Pa", "poisson_ratio")
+
 #: Named NLP parameters, in order. The first eight are what a sweep changes.
 PARAMETERS = (
     "load_warp_N", "load_weft_N",
@@ -73,6 +77,7 @@ PARAMETERS = (
     "rest_projection_warp_m", "rest_projection_weft_m",
     *(f"warp.{k}" for k in YARN_KEYS),
     *(f"weft.{k}" for k in YARN_KEYS),
+    *(f"{t}.{k}" for t in ("warp", "weft") for k in HERTZ_KEYS),
     "weave.weft_spacing_m",  # the length unit L of the scaled NLP (module docstring)
 )
 

@@ -122,7 +122,7 @@ class IncrementNewton:
     def __init__(self, problem, tol: float, patch_tol: float, held: tuple[int, ...] = ()):
         """``held``: compression unknowns held at their Kawabata limit ξ = 1 − ε (the
         bound active, its multiplier μ = −∂𝓛/∂ξ > 0 an output), see :meth:`held_guess`."""
-        m, sc = problem.model, problem.scene
+        m = problem.model
         self.model, self.tol, self.patch_tol = m, tol, patch_tol
         self.held = tuple(int(i) for i in held)
         self.distributed = problem.distributed
@@ -159,8 +159,8 @@ class IncrementNewton:
         prm = dict(zip(PARAMETERS, ca.vertsplit(p)))
         u = ca.vertcat(2.0 / prm["weft.diameter_m"] - ca.fmax(kappa[0], 0.0),
                        2.0 / prm["warp.diameter_m"] - ca.fmax(kappa[1], 0.0))
-        k_sum = sum(elastic_constant(y_.poisson_ratio, y_.transverse_modulus_Pa)
-                    for y_ in (sc.warp, sc.weft))
+        k_sum = sum(elastic_constant(prm[f"{t}.poisson_ratio"], prm[f"{t}.transverse_modulus_Pa"])
+                    for t in ("warp", "weft"))  # from p: a variant's E_T, ν need no build
         force = -lam * FORCE_UNIT_N
         u_hertz = ca.vertcat(*hertz_relative_curvatures(force, k_sum, a[0], a[1]))
         hertz = ca.log(u) - ca.log(u_hertz)

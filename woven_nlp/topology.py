@@ -1,12 +1,12 @@
 """Which scenes share one built model: the topology of a scene.
 
 A built unit-cell problem (:func:`woven_nlp.loadpath.build_problem`) bakes in
-only part of its scene: the structure (contact points, compression on or off,
-segments per half-wave, the domain, whether α = 0 leaves out the weft load
-term) and the Hertz constants of the joint Newton (E_T and ν of both yarns,
-:mod:`woven_nlp.increment`). Everything else is read at solve time: the NLP
-parameters (:data:`woven_nlp.energy.PARAMETERS`: the yarn constants in
-:data:`woven_nlp.energy.YARN_KEYS` and the weft spacing, the NLP's length unit),
+only the structure of its equations: contact points, compression on or off,
+segments per half-wave, the domain, whether α = 0 leaves out the weft load term.
+Everything else is read at solve time: the NLP parameters
+(:data:`woven_nlp.energy.PARAMETERS`: the yarn constants in
+:data:`woven_nlp.energy.YARN_KEYS` and the Hertz law's in
+:data:`woven_nlp.energy.HERTZ_KEYS`, the weft spacing, the NLP's length unit),
 and what only the sweep and its rows read (the load path, the warp spacing of
 the rest state, the yarn counts that scale a cell to the scene, the name).
 
@@ -17,13 +17,13 @@ in turn by :meth:`woven_nlp.loadpath.Problem.rebind`.
 
 from __future__ import annotations
 
-from .energy import YARN_KEYS
+from .energy import HERTZ_KEYS, YARN_KEYS
 from .scene import Scene
 
 #: Scene keys read at solve time, not when the problem is built (module docstring).
 RUN_TIME_KEYS = (
     "name",
-    *(f"{table}.{k}" for table in ("warp", "weft") for k in YARN_KEYS),
+    *(f"{table}.{k}" for table in ("warp", "weft") for k in YARN_KEYS + HERTZ_KEYS),
     "weave.weft_spacing_m", "weave.warp_spacing_m", "weave.warp_count", "weave.weft_count",
     "load.warp_max_N", "load.steps", "load.biaxial_ratio",
 )
