@@ -121,6 +121,9 @@ def test_a_bad_cache_limit_names_the_variable(cache, monkeypatch):
         monkeypatch.setenv("WOVEN_NLP_CACHE_MAX_MB", bad)
         with pytest.raises(ValueError, match="WOVEN_NLP_CACHE_MAX_MB"):
             code_cache.limit_bytes()
+    with pytest.raises(ValueError, match="WOVEN_NLP_CACHE_MAX_MB = 'nan'"):
+        compiled(small(30))  # before anything is compiled
+    assert not cache.exists()
     monkeypatch.setenv("WOVEN_NLP_CACHE_MAX_MB", "1.5")
     assert code_cache.limit_bytes() == 1_500_000
     monkeypatch.delenv("WOVEN_NLP_CACHE_MAX_MB")

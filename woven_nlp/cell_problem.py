@@ -109,9 +109,9 @@ class Problem(CellHertz, CellRest):
         (woven_nlp.compiled_code.CompilePolicy switches a study's problem so)."""
         if self.increment is None:
             return
-        self.settings = replace(self.settings, compiled_code=True)
         for inc in (self.increment, *self._held_increments.values()):
             inc.use_compiled_code()
+        self.settings = replace(self.settings, compiled_code=True)
         self._load_chains.clear()
         if self.settings.compiled_path:
             self.load_chain()

@@ -102,7 +102,9 @@ def _load(name: str, library: Path, function: ca.Function) -> ca.Function | None
 
 def compiled(function: ca.Function) -> ca.Function | None:
     """``function`` as compiled C code (from the cache, or compiled now), or None where
-    no compiler is found or the compile fails (logged)."""
+    no compiler is found or the compile fails (logged). A bad ``$WOVEN_NLP_CACHE_MAX_MB``
+    is a ValueError naming it, before anything is compiled."""
+    code_cache.limit_bytes()
     cc = compiler()
     if cc is None:
         log.info("no C compiler found: %s runs in CasADi's virtual machine", function.name())
