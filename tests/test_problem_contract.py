@@ -62,9 +62,10 @@ def run_time_variant(scene) -> dict:
         for k in ("diameter_m", "tensile_modulus_Pa", "bending_stiffness_Nm2", "kawabata_C_m",
                   "kawabata_K_m_per_N"):
             new[f"{table}.{k}"] = getattr(yarn, k) * factor
-    if domain != "unit-cell":
-        new["warp.transverse_modulus_Pa"] = scene.warp.transverse_modulus_Pa * 1.2
-        new["weft.poisson_ratio"] = scene.weft.poisson_ratio * 0.8
+    new["warp.transverse_modulus_Pa"] = scene.warp.transverse_modulus_Pa * 1.2
+    new["weft.poisson_ratio"] = scene.weft.poisson_ratio * 0.8
+    if domain == "unit-cell":
+        new["weave.weft_spacing_m"] = 1.42e-3
     if scene.load.warp_factors is not None:
         new["load.warp_factors"] = [1.0, 0.8, 1.1, 1.3]
     if domain in ("unit-cell", "repeat"):
@@ -104,9 +105,9 @@ def test_a_rebound_problem_equals_a_fresh_build_bit_for_bit(built):
 
 
 @pytest.mark.parametrize("kind, values, named", [
-    ("unit-cell", {"weave.weft_spacing_m": 1.4e-3}, "weave.weft_spacing_m"),
+    ("unit-cell", {"contact.compression": False}, "contact.compression"),
     ("unit-cell", {"contact.points": 2}, "contact.points"),
-    ("unit-cell", {"weft.poisson_ratio": 0.3}, "weft.poisson_ratio"),
+    ("per-yarn loads", {"weave.weft_spacing_m": 1.4e-3}, "weave.weft_spacing_m"),
     ("twill 2/1", {"weave.pattern": "twill-1/2"}, "weave.pattern"),
     ("per-yarn loads", {"weave.weft_count": 4}, "weave.weft_count"),
     ("finite patch", {"domain.kind": "periodic-patch", "load.warp_factors": [1, 1, 1, 1.1]},

@@ -61,7 +61,10 @@ from .newton_steps import bound, newton_iterations
 from .nlp import Solution
 from .joint_system import NEAR_LIMIT, PREDICTOR_POINTS, STATUS, JointUnknowns
 
-__all__ = ["IncrementNewton", "NEAR_LIMIT", "PREDICTOR_POINTS", "STATUS"]
+__all__ = ["COMPILED", "IncrementNewton", "NEAR_LIMIT", "PREDICTOR_POINTS", "STATUS"]
+
+#: The functions IncrementNewton.use_compiled_code compiles (the ones a sweep calls).
+COMPILED = ("check", "schur_step", "outputs")
 
 
 def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz, pin, pinned) -> ca.Function:
@@ -113,12 +116,12 @@ class IncrementNewton:
     def __init__(self, problem, tol: float, patch_tol: float, held: tuple[int, ...] = ()):
         """``held``: compression unknowns held at their Kawabata limit ξ = 1 − ε (the
         bound active, its multiplier μ = −∂𝓛/∂ξ > 0 an output), see :meth:`held_guess`."""
-        m, sc = problem.model, problem.scene
+        m = problem.model
         self.model, self.tol, self.patch_tol = m, tol, patch_tol
         self.held = tuple(int(i) for i in held)
         self.distributed = problem.distributed
         x, p = m.x, m.p
-        nx, unit = x.numel(), m.length_unit_m
+        nx, unit = x.numel(), p[PARAMETERS.index("weave.weft_spacing_m")]  # L, from p
         lam = ca.SX.sym("lam_g", 1)
         s = ca.SX.sym("a_scaled", 2)  # a / L
         a = unit * s
@@ -150,8 +153,8 @@ class IncrementNewton:
         prm = dict(zip(PARAMETERS, ca.vertsplit(p)))
         u = ca.vertcat(2.0 / prm["weft.diameter_m"] - ca.fmax(kappa[0], 0.0),
                        2.0 / prm["warp.diameter_m"] - ca.fmax(kappa[1], 0.0))
-        k_sum = sum(elastic_constant(y_.poisson_ratio, y_.transverse_modulus_Pa)
-                    for y_ in (sc.warp, sc.weft))
+        k_sum = sum(elastic_constant(prm[f"{t}.poisson_ratio"], prm[f"{t}.transverse_modulus_Pa"])
+                    for t in ("warp", "weft"))  # from p: a variant's E_T, ν need no build
         force = -lam * FORCE_UNIT_N
         u_hertz = ca.vertcat(*hertz_relative_curvatures(force, k_sum, a[0], a[1]))
         hertz = ca.log(u) - ca.log(u_hertz)
@@ -167,7 +170,8 @@ class IncrementNewton:
         n_kkt = nx + 1
         #: z = (η, λ, a/L) and the state ↔ z maps, as every domain's (woven_nlp.joint_system)
         self.unknowns = JointUnknowns(nx, self.log_limited, ubx[self.log_limited],
-                                      slice(nx + 1, self.nz), unit, slice(0, 1), False)
+                                      slice(nx + 1, self.nz), lambda: m.length_unit_m,
+                                      slice(0, 1), False)
 
         # residual norms at z (KKT in the NLP's scaling, Hertz relative), and the 1-norm,
         # which is NaN if any entry is (CasADi's max norm, fmax, passes over NaN)
@@ -223,15 +227,30 @@ class IncrementNewton:
         inertia = ca.Linsol("increment_hessian_inertia", "ldl", pattern)
         inertia.sfact(ca.DM(pattern, 1.0))
         self._hessian = (bound(hessian, [zh, ph]), zh, ph, pattern, inertia)
-        if problem.settings.compiled_code:  # C code where a compiler is found
-            check, schur, outputs = (compiled(f) or f for f in (check, schur, outputs))
         self._z, self._p = np.zeros(self.nz), np.zeros(p.numel())
-        self._check = bound(check, [self._z, self._p])
         self._step = bound(step, [self._z, self._p])
-        self._out = bound(outputs, [self._z, self._p])
-        self._schur = bound(schur, [self._z, self._p])
         self.functions = {"check": check, "jacobian": jac, "step": step, "schur_step": schur,
                           "outputs": outputs, "hessian": hessian}
+        self._bind()
+        if problem.settings.compiled_code:  # C code where a compiler is found
+            self.use_compiled_code()
+
+    def _bind(self):
+        """The check, Schur step and outputs of ``functions`` bound on (z, p)'s arrays."""
+        f, args = self.functions, [self._z, self._p]
+        self._check = bound(f["check"], args)
+        self._out = bound(f["outputs"], args)
+        self._schur = bound(f["schur_step"], args)
+
+    def use_compiled_code(self) -> None:
+        """From now on the check, the Schur step and the outputs as C code
+        (woven_nlp.compiled_code; each that does not compile stays in the virtual
+        machine): the same operations, so the same results to the last bit."""
+        for name in COMPILED:
+            f = self.functions[name]
+            if not f.is_a("External"):
+                self.functions[name] = compiled(f) or f
+        self._bind()
 
     def _curvatures(self, m, x, p, a):
         """κ(x, p, a) of both yarns: the model's patch curvature (distributed) or

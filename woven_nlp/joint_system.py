@@ -76,13 +76,19 @@ class JointUnknowns:
         self.gaps = gaps
         self.holds_open = holds_open
 
+    @property
+    def unit_m(self) -> float:
+        """L, the length unit of the semi-axes in z."""
+        unit = self.length_unit_m
+        return unit() if callable(unit) else unit
+
     def start(self, x, lam_g, semi_axes) -> np.ndarray:
         """z of a primal-dual point and its semi-axes (ξ beyond the limit: at it)."""
         y = np.array(x, float).ravel()
         c = self.compressions
         y[c] = eta_of(y[c], self.limit)
         return np.concatenate([y, np.ravel(lam_g),
-                               np.asarray(semi_axes, float).ravel() / self.length_unit_m])
+                               np.asarray(semi_axes, float).ravel() / self.unit_m])
 
     def point(self, state) -> np.ndarray:
         """z of a converged state (cached on the state; a state of another system, as the
