@@ -48,7 +48,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from . import weaves
+from . import shear_scene, weaves
 from .errors import SceneError, read_text
 from .limits import limit_problem
 from .toml_text import dumps_toml
@@ -67,6 +67,9 @@ class Yarn:
     poisson_ratio: float
     kawabata_C_m: float
     kawabata_K_m_per_N: float
+    width_m: float | None = None  # the shear keys (woven_nlp.shear_scene)
+    lateral_C_m: float | None = None
+    lateral_K_m_per_N: float | None = None
 
     @property
     def radius_m(self) -> float:
@@ -103,6 +106,8 @@ class Weave:
 class Contact:
     points: int
     compression: bool
+    friction_coefficient: float | None = None  # the shear keys (woven_nlp.shear_scene)
+    lateral_friction_coefficient: float | None = None
 
     @property
     def punctual(self) -> bool:
@@ -116,6 +121,9 @@ class Load:
     biaxial_ratio: float
     warp_factors: tuple[float, ...] | None = None
     weft_factors: tuple[float, ...] | None = None
+    shear_angle_max_deg: float | None = None  # the shear keys (woven_nlp.shear_scene)
+    shear_steps: int | None = None
+    shear_return: bool | None = None
 
     @property
     def uniform(self) -> bool:
@@ -152,6 +160,7 @@ class Scene:
     load: Load
     discretization: Discretization
     domain: Domain
+    shear_test: shear_scene.ShearTest = shear_scene.ShearTest()
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -168,7 +177,8 @@ class Scene:
                 if isinstance(v, tuple):
                     v = [list(r) if isinstance(r, tuple) else r for r in v]
                 values[f.name] = v
-            out[table] = values
+            if values or table not in shear_scene.OPTIONAL_TABLES:
+                out[table] = values
         return out
 
     def to_toml(self) -> str:
@@ -192,7 +202,7 @@ class Scene:
             table, field = parts
             if field not in _FIELDS[table]:
                 raise SceneError(f"unknown key {key!r}{_suggest(key, _all_keys())}")
-            data[table][field] = value
+            data.setdefault(table, {})[field] = value
         return scene_from_dict(data)
 
 
@@ -204,9 +214,11 @@ _TABLES: dict[str, type] = {
     "load": Load,
     "discretization": Discretization,
     "domain": Domain,
+    "shear_test": shear_scene.ShearTest,
 }
 _FIELDS = {t: {f.name: f for f in dataclasses.fields(c)} for t, c in _TABLES.items()}
-_OPTIONAL = {("load", "warp_factors"), ("load", "weft_factors"), ("weave", "pattern")}
+_OPTIONAL = ({("load", "warp_factors"), ("load", "weft_factors"), ("weave", "pattern")}
+             | shear_scene.OPTIONAL_KEYS | {("shear_test", k) for k in _FIELDS["shear_test"]})
 
 
 def _all_keys() -> list[str]:
@@ -264,6 +276,8 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     name = _coerce("name", data["name"], "str")
     parts: dict[str, Any] = {}
     for table, cls in _TABLES.items():
+        if table not in data and table in shear_scene.OPTIONAL_TABLES:
+            continue
         if table not in data:
             raise SceneError(f"missing table [{table}]")
         section = data[table]
@@ -304,8 +318,10 @@ def load_scene(path: str | Path) -> Scene:
 
 # --------------------------------------------------------------------------- validation
 _POSITIVE = {
-    "warp": [f.name for f in dataclasses.fields(Yarn) if f.name != "poisson_ratio"],
-    "weft": [f.name for f in dataclasses.fields(Yarn) if f.name != "poisson_ratio"],
+    "warp": [f.name for f in dataclasses.fields(Yarn)
+             if f.name != "poisson_ratio" and f.name not in shear_scene.YARN_KEYS],
+    "weft": [f.name for f in dataclasses.fields(Yarn)
+             if f.name != "poisson_ratio" and f.name not in shear_scene.YARN_KEYS],
     "weave": ["warp_spacing_m", "weft_spacing_m"],
 }
 
@@ -369,6 +385,7 @@ def _validate(scene: Scene) -> None:
             f"domain.kind must be one of {', '.join(DOMAIN_KINDS)} (got {scene.domain.kind!r})"
             f"{_suggest(scene.domain.kind, list(DOMAIN_KINDS))}"
         )
+    shear_scene.validate(scene)
     too_big = limit_problem(scene)
     if too_big:
         raise SceneError(too_big)
