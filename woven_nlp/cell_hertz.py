@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from . import shear_cell
 from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .nlp import Solution
 from .state import SweepError
@@ -24,7 +25,12 @@ log = logging.getLogger(__name__)
 class CellHertz:
     """The Hertz methods of the unit cell's :class:`~woven_nlp.cell_problem.Problem`."""
 
+    #: γ [rad] of the in-plane shear the Hertz map is taken at (woven_nlp.shear_cell)
+    shear_rad = 0.0
+
     def _ellipse(self, force, kappa):
+        if self.shear_rad:
+            return shear_cell.sheared_axes(self, force, kappa)
         sc = self.scene
         try:
             return np.array(crossed_yarn_ellipse(
@@ -35,7 +41,10 @@ class CellHertz:
             raise SweepError(f"at N = {force:.6g} N: {exc}") from None
 
     def _ellipse_jacobian(self, force, kappa):
-        """a_Hertz(N, κ) and its exact ∂a/∂κ (2 × 2), contact.hertz_jacobian."""
+        """a_Hertz(N, κ) and its exact ∂a/∂κ (2 × 2), contact.hertz_jacobian (under shear:
+        shear_cell.sheared_axes_jacobian)."""
+        if self.shear_rad:
+            return shear_cell.sheared_axes_jacobian(self, force, kappa)
         sc = self.scene
         try:
             h, jac = hertz_jacobian(np.array([

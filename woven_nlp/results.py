@@ -190,6 +190,8 @@ class SweepResult:
     failed_load_N: float | None = None
     #: the signal that interrupted the sweep ("SIGINT", "SIGTERM"), else None
     interrupted: str | None = None
+    #: columns after COLUMNS (a shear sweep's, woven_nlp.shear_sweep.SHEAR_COLUMNS)
+    extra_columns: tuple[str, ...] = ()
 
     # ----------------------------------------------------------------- filling
     def add(self, state, works: tuple[float, float], physics: dict | None = None) -> None:
@@ -284,7 +286,7 @@ class SweepResult:
         return len(self.rows)
 
     def column(self, name: str) -> np.ndarray:
-        if name not in COLUMNS:
+        if name not in COLUMNS and name not in self.extra_columns:
             raise KeyError(f"unknown column {name!r}")
         return np.array([r[name] for r in self.rows])
 
@@ -335,7 +337,7 @@ class SweepResult:
     def to_csv(self, path: str | Path, timings: bool = True) -> None:
         """Write the rows; ``timings=False`` leaves out the wall-clock columns
         (then two runs of the same scene write identical files)."""
-        cols = [c for c in COLUMNS if timings or c not in TIMING_COLUMNS]
+        cols = [c for c in COLUMNS + self.extra_columns if timings or c not in TIMING_COLUMNS]
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(cols)

@@ -38,6 +38,11 @@ OPTIONAL_KEYS = ({("warp", k) for k in YARN_KEYS} | {("weft", k) for k in YARN_K
                  | {("contact", k) for k in CONTACT_KEYS} | {("load", k) for k in LOAD_KEYS})
 #: Tables a scene may leave out.
 OPTIONAL_TABLES = ("shear_test",)
+#: Every shear key: read when the shear path runs, never when a problem is built.
+RUN_TIME_KEYS = (*sorted(f"{t}.{k}" for t, k in OPTIONAL_KEYS),
+                 *(f"shear_test.{k}" for k in ("thickness_m", "frame_side_m",
+                                               "frame_fabric_side_m", "bias_length_m",
+                                               "bias_width_m")))
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ in turn by :meth:`woven_nlp.loadpath.Problem.rebind`.
 
 from __future__ import annotations
 
+from . import shear_scene
 from .energy import YARN_KEYS
 from .scene import Scene
 
@@ -43,7 +44,8 @@ def topology_key(scene: Scene) -> tuple:
     data = scene.to_dict()
     flat = {"name": data.pop("name")}
     flat.update({f"{t}.{k}": v for t, values in data.items() for k, v in values.items()})
-    flat = {k: _frozen(v) for k, v in flat.items()}
+    # the shear keys are read by the shear path alone (woven_nlp.shear_sweep), never built in
+    flat = {k: _frozen(v) for k, v in flat.items() if k not in shear_scene.RUN_TIME_KEYS}
     uniform = scene.load.uniform and scene.domain.kind in ("auto", "unit-cell")
     blanked = RUN_TIME_KEYS if uniform else ("name",)
     key = {k: (None if k in blanked else v) for k, v in flat.items()}

@@ -1,0 +1,281 @@
+"""Shear sweeps on the unit cell: the tension path, then γ in steps at fixed tension
+(docs/model.md, In-plane shear, 12.5–12.6).
+
+Load path: the scene's tension path to P_wa,max (woven_nlp.sweep_loop.sweep, unchanged),
+then γ_n = n·γ_max/n_γ, n = 1..n_γ, at that tension, and with ``load.shear_return`` back
+to 0 in n_γ more steps. Each shear increment solves
+
+    x_{n+1} = argmin V(x; P, a),   a_f = a_f,Hertz(N, κ(a); γ_{n+1})   (woven_nlp.shear_cell)
+
+(below locking without a lateral law γ enters the equilibrium only through the patch's
+half-extents a_f): with punctual contact (NR = 1) the NLP does not move and only the
+reported ellipse changes; with NR > 1 the nested path (woven_nlp.nested_path) solves it.
+Friction is dissipated work with the normal forces of the two end states (12.16), so a row's
+shear torque per reference area is (12.17, 12.6)
+
+    C_s = s·M_f/A₀ + (lateral parts, 0 here),   M_f = (3/8)·μ·N·a·𝓔(e),   s = sign(Δγ),
+
+A₀ = s_wa·s_we the area of the cell's one crossing. The tension rows carry s = 0.
+
+Lateral contact is laterally rigid (δ ≡ 0): when a family's neighbours would touch,
+γ > γ_lock = min_f arccos(w_f/(s_f·λ_other)) (12.12), the sweep stops at the last row
+below it and says so. The in-plane Kawabata law (12.11) is not solved yet: a scene that
+sets it is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+
+import numpy as np
+
+from . import nested_path
+from . import shear_physics as sp
+from .errors import SceneError
+from .factory import build_problem
+from .nlp import DEFAULT_TOL
+from .results import SweepResult
+from .scene import Scene
+from .shear_cell import ellipse_at
+from .shear_scene import inputs, shear_asked
+from .state import Settings, State, SweepError
+from .sweep_loop import sweep
+
+log = logging.getLogger(__name__)
+
+#: The columns a shear sweep writes after results.COLUMNS (docs/guides/results.md).
+SHEAR_COLUMNS = (
+    "shear_angle_deg", "friction_torque_Nm", "shear_torque_area_N_per_m",
+    "shear_torque_friction_N_per_m", "shear_torque_lateral_N_per_m",
+    "shear_torque_lateral_friction_N_per_m", "shear_force_N_per_m", "pk2_xy_N_per_m",
+    "green_xy", "shear_stress_Pa", "lateral_force_warp_N_per_m", "lateral_force_weft_N_per_m",
+    "lateral_compaction_warp_m", "lateral_compaction_weft_m", "lock_angle_deg",
+    "contact_major_m", "contact_minor_m", "energy_lateral_J", "work_shear_J",
+    "work_shear_elastic_J", "work_friction_J", "picture_frame_displacement_m",
+    "picture_frame_force_N", "bias_displacement_m", "bias_force_N",
+)
+#: The validity column's words for a row beyond the bias test's three-zone kinematics.
+BIAS_BEYOND = "bias kinematics beyond 30°"
+BIAS_LIMIT_DEG = 30.0
+
+
+def check_shear_scene(scene: Scene) -> None:
+    """SceneError (naming the key) for a shear scene this module cannot sweep; checked
+    before any build. μ > 1 is accepted with one warning."""
+    from .domains import choose_domain
+
+    if not shear_asked(scene):
+        raise SceneError("load.shear_angle_max_deg is not set: this scene asks for no shear")
+    kind, _ = choose_domain(scene)
+    if kind != "unit-cell":
+        raise SceneError(
+            f"load.shear_angle_max_deg: shear sweeps are solved on the unit cell only (the "
+            f"plain weave under uniform load); this scene's domain is the {kind}")
+    for fam in ("warp", "weft"):
+        if getattr(scene, fam).lateral_C_m is not None:
+            raise SceneError(f"{fam}.lateral_C_m: the in-plane lateral law is not solved in "
+                             "shear sweeps yet; leave it out (laterally rigid sections: the "
+                             "sweep stops at the locking angle)")
+    if scene.contact.friction_coefficient > 1.0:
+        log.warning("%s: contact.friction_coefficient = %g is over 1", scene.name,
+                    scene.contact.friction_coefficient)
+
+
+def shear_path(shear_max_rad: float, steps: int, back: bool) -> list[tuple[float, int]]:
+    """(γ_n, s_n) of the shear increments: n·γ_max/n_γ for n = 1..n_γ, then back to 0 in
+    n_γ more steps when ``back``; s_n = sign(γ_n − γ_{n−1})."""
+    up = [(shear_max_rad * n / steps, int(math.copysign(1, shear_max_rad)))
+          for n in range(1, steps + 1)]
+    down = [(shear_max_rad * (steps - n) / steps, -up[0][1]) for n in range(1, steps + 1)]
+    return up + (down if back else [])
+
+
+def _stretches(problem, state: State) -> tuple[float, float]:
+    """Macro stretches (λ_wa, λ_we) = X/X⁰ of the unit cell's half-waves."""
+    x0 = problem.rest_projection
+    v = state.values
+    return 1.0 + v["du_warp_m"] / x0[0], 1.0 + v["du_weft_m"] / x0[1]
+
+
+def lock_angle_rad(scene: Scene, stretches) -> float:
+    """γ_lock = min_f arccos(w_f/(s_f·λ_other)) (12.12) at these stretches."""
+    w = inputs(scene).widths_m if shear_asked(scene) else (scene.warp.diameter_m,
+                                                            scene.weft.diameter_m)
+    return min(sp.lock_angle(w[0], scene.weave.warp_spacing_m, stretches[1]),
+               sp.lock_angle(w[1], scene.weave.weft_spacing_m, stretches[0]))
+
+
+def _ellipse_axes(problem, state: State, shear_rad: float) -> tuple[float, float]:
+    """Hertz semi-axes (a ≥ b) of a state's crossing at γ: the tensor form at its
+    converged half-extents' crimp curvatures."""
+    n = max(state.values["reaction_N"], 0.0)
+    axes = np.asarray(state.semi_axes, float)
+    if n == 0.0 or not np.all(np.isfinite(axes)):
+        return (0.0, 0.0) if n == 0.0 else (math.nan, math.nan)
+    if shear_rad == 0.0:
+        return float(axes.max()), float(axes.min())
+    p = problem.parameters(state.load_warp, state.load_weft, axes)
+    kappa = np.maximum(problem._crimp_curvatures(state.solution.x, p, axes), 0.0)
+    e = ellipse_at(problem, n, kappa, shear_rad)
+    return e.a, e.b
+
+
+def _shear_state(problem, prev: State, shear_rad: float) -> tuple[State | None, str]:
+    """The state at γ and the tension of ``prev`` (with ``problem.shear_rad`` = γ set by the
+    caller): punctual contact keeps ``prev``'s solution and reports its ellipse at γ;
+    distributed contact solves the nested path from ``prev``. (None, why) on failure."""
+    if not problem.distributed:
+        p = problem.parameters(prev.load_warp, prev.load_weft, prev.semi_axes)
+        try:
+            axes = problem.hertz_semi_axes(prev.values, prev.solution.x, p, prev.semi_axes)
+        except SweepError as exc:
+            return None, f"No_Hertz_Ellipse ({exc})"
+        return dataclasses.replace(prev, semi_axes=axes, iterations=0, patch_iterations=0,
+                                   seconds=0.0, newton_point=None), ""
+    t0 = time.perf_counter()
+    sol, state = nested_path.solve_consistent(
+        problem, prev.load_warp, prev.load_weft, prev.semi_axes, prev.solution.x,
+        prev.solution.lam_x, prev.solution.lam_g)
+    if state is not None:
+        state.seconds = time.perf_counter() - t0
+    return state, sol.status
+
+
+@dataclasses.dataclass
+class _Row:
+    """What the next row's trapezoid needs of the last one."""
+
+    shear_rad: float
+    friction_torque_Nm: float
+    elastic_moment_Nm: float = 0.0
+
+
+def shear_columns(problem, state: State, shear_rad: float, sign: int, works) -> dict:
+    """The shear columns of one row (12.6, per crossing and per reference area; energies and
+    works for the whole scene); ``works`` = (W_γ,el, W_dis) up to this row [J]."""
+    sc = problem.scene
+    inp = inputs(sc)
+    test = sc.shear_test
+    lam = _stretches(problem, state)
+    a, b = _ellipse_axes(problem, state, shear_rad)
+    m_f = sp.friction_torque(inp.mu, max(state.values["reaction_N"], 0.0), a, b)
+    area0 = sc.weave.warp_spacing_m * sc.weave.weft_spacing_m
+    c_friction = sign * m_f / area0
+    c_s = c_friction  # laterally rigid below locking: no lateral parts
+    s12 = sp.pk2_stress(c_s, shear_rad, state.load_warp, state.load_weft,
+                        sc.weave.warp_spacing_m, sc.weave.weft_spacing_m, *lam)[2]
+    if test.frame_side_m is not None:
+        u_pf, f_pf = sp.picture_frame(c_s, shear_rad, test.frame_side_m,
+                                      test.frame_fabric_side_m or test.frame_side_m)
+    else:
+        u_pf = f_pf = math.nan
+    return {
+        "shear_angle_deg": math.degrees(shear_rad), "friction_torque_Nm": m_f,
+        "shear_torque_area_N_per_m": c_s, "shear_torque_friction_N_per_m": c_friction,
+        "shear_torque_lateral_N_per_m": 0.0, "shear_torque_lateral_friction_N_per_m": 0.0,
+        "shear_force_N_per_m": float(sp.shear_force(c_s, shear_rad)), "pk2_xy_N_per_m": s12,
+        "green_xy": sp.green_strain(shear_rad, *lam)[2],
+        "shear_stress_Pa": s12 / test.thickness_m if test.thickness_m else math.nan,
+        "lateral_force_warp_N_per_m": 0.0, "lateral_force_weft_N_per_m": 0.0,
+        "lateral_compaction_warp_m": 0.0, "lateral_compaction_weft_m": 0.0,
+        "lock_angle_deg": math.degrees(lock_angle_rad(sc, lam)),
+        "contact_major_m": a, "contact_minor_m": b, "energy_lateral_J": 0.0,
+        "work_shear_J": works[0] + works[1], "work_shear_elastic_J": works[0],
+        "work_friction_J": works[1], "picture_frame_displacement_m": float(u_pf),
+        "picture_frame_force_N": float(f_pf), "bias_displacement_m": math.nan,
+        "bias_force_N": math.nan,
+    }
+
+
+def _bias_columns(result: SweepResult, branches: list[list[int]]) -> None:
+    """Fill bias_* on each branch of rows (γ monotone in it) by the forward form (12.22),
+    C_s(γ/2) interpolated on the branch; the tension rows get u = F = 0 (C_s = 0)."""
+    test = result.scene.shear_test
+    if test.bias_length_m is None:
+        return
+    for row in result.rows:
+        if row["shear_angle_deg"] == 0.0 and row["shear_torque_area_N_per_m"] == 0.0:
+            row["bias_displacement_m"] = row["bias_force_N"] = 0.0
+    for rows in branches:
+        if not rows:
+            continue
+        gam = np.array([abs(math.radians(result.rows[i]["shear_angle_deg"])) for i in rows])
+        sense = np.array([math.copysign(1.0, result.rows[i]["shear_angle_deg"]) for i in rows])
+        cs = np.array([result.rows[i]["shear_torque_area_N_per_m"] for i in rows]) * sense
+        order = np.argsort(gam, kind="stable")
+        u, f = sp.bias_extension(cs[order], gam[order], test.bias_length_m, test.bias_width_m)
+        for k, j in enumerate(order):
+            row = result.rows[rows[j]]
+            row["bias_displacement_m"], row["bias_force_N"] = float(u[k]), float(f[k] * sense[j])
+            if gam[j] > math.radians(BIAS_LIMIT_DEG) and BIAS_BEYOND not in row["validity"]:
+                row["validity"] = "; ".join(filter(None, (row["validity"], BIAS_BEYOND)))
+
+
+def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = None,
+                problem=None, settings: Settings | None = None) -> SweepResult:
+    """The tension path of ``scene`` then its shear path (module docstring); every row a
+    converged state, the columns results.COLUMNS + SHEAR_COLUMNS."""
+    check_shear_scene(scene)
+    inp = inputs(scene)
+    problem = problem or build_problem(scene, tol=tol, settings=settings)
+    result = sweep(scene, tol=tol, progress=progress, problem=problem)
+    t0 = time.perf_counter()
+    result.extra_columns = SHEAR_COLUMNS
+    for row, state in zip(result.rows, result.states):
+        row.update(shear_columns(problem, state, 0.0, 0, (0.0, 0.0)))
+    if not result.complete:
+        return result
+    cells = scene.weave.warp_count * scene.weave.weft_count
+    end = result.states[-1]
+    last = _Row(0.0, result.rows[-1]["friction_torque_Nm"])
+    w_ext, w_patch = result.rows[-1]["work_external_J"], result.rows[-1]["work_patch_J"]
+    w_el = w_dis = 0.0
+    branches: list[list[int]] = [[], []]
+    prev = end
+    try:
+        for gamma, sign in shear_path(inp.shear_max_rad, inp.steps, inp.back):
+            problem.shear_rad = gamma
+            state, why = _shear_state(problem, prev, gamma)
+            problem.shear_rad = 0.0
+            if state is None:
+                what = ("No_Hertz_Ellipse" if why.startswith("No_Hertz_Ellipse")
+                        else "no converged equilibrium")
+                result.stop(f"{what} at γ = {math.degrees(gamma):.6g}° ({why}); rows up to "
+                            f"γ = {math.degrees(last.shear_rad):.6g}° kept", end.load_warp)
+                break
+            lock = lock_angle_rad(scene, _stretches(problem, state))
+            if abs(gamma) > lock:
+                result.stop(f"laterally locked at γ = {math.degrees(lock):.6g}° (the neighbouring "
+                            f"yarns touch; with laterally rigid sections γ goes no further): "
+                            f"rows up to γ = {math.degrees(last.shear_rad):.6g}° kept",
+                            end.load_warp)
+                break
+            d_ext, d_patch = problem.work_increment(prev, state)
+            w_ext, w_patch = w_ext + d_ext, w_patch + d_patch
+            row_values = shear_columns(problem, state, gamma, sign, (0.0, 0.0))
+            m_f = row_values["friction_torque_Nm"]
+            w_dis += cells * 0.5 * (last.friction_torque_Nm + m_f) * abs(gamma - last.shear_rad)
+            result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
+            row_values.update(work_shear_J=w_el + w_dis, work_shear_elastic_J=w_el,
+                              work_friction_J=w_dis)
+            result.rows[-1].update(row_values)
+            # the ellipse's area: its half-extents along the yarns are not its semi-axes
+            result.rows[-1]["contact_area_m2"] = (math.pi * row_values["contact_major_m"]
+                                                  * row_values["contact_minor_m"])
+            branches[0 if sign == branches_sense(inp) else 1].append(len(result.rows) - 1)
+            last, prev = _Row(gamma, m_f), state
+    except KeyboardInterrupt as exc:
+        result.interrupt(exc, end.load_warp)
+    finally:
+        problem.shear_rad = 0.0
+    _bias_columns(result, branches)
+    result.wall_seconds += time.perf_counter() - t0
+    return result
+
+
+def branches_sense(inp) -> int:
+    """s of the loading branch: the sign of γ_max."""
+    return int(math.copysign(1, inp.shear_max_rad))
