@@ -77,7 +77,14 @@ def cmd_sweep(args) -> int:
     out = check_folder(args.out)
     from .plotting import plot_sweep
     from .loadpath import build_problem, sweep
+    from .shear_scene import shear_asked
 
+    shear = shear_asked(scene)  # a shear sweep (woven_nlp.shear_sweep): checked before the build
+    if shear:
+        from .shear_figure import plot_shear, tension_part
+        from .shear_sweep import check_shear_scene, shear_sweep as sweep
+
+        check_shear_scene(scene)
     t0 = time.perf_counter()
     problem = build_problem(scene)
     if args.explain:
@@ -85,7 +92,7 @@ def cmd_sweep(args) -> int:
 
         print(explain(problem), flush=True)
     result = sweep(scene, progress=None if not args.quiet else False, problem=problem)
-    names = ["scene.toml", "sweep.csv", "sweep.png", "geometry.png"]
+    names = ["scene.toml", "sweep.csv", "sweep.png", "geometry.png"] + (["shear.png"] if shear else [])
     if importlib.util.find_spec("meshio") is None:
         print("note: meshio is not installed (pip install 'woven_nlp[geometry]'): "
               "geometry.vtu not written", file=sys.stderr)
@@ -95,7 +102,9 @@ def cmd_sweep(args) -> int:
     with args.output_set as files:
         scene.write(files["scene.toml"])
         result.to_csv(files["sweep.csv"])
-        save_figure(plot_sweep(result), files["sweep.png"])
+        save_figure(plot_sweep(tension_part(result) if shear else result), files["sweep.png"])
+        if shear:
+            save_figure(plot_shear(result), files["shear.png"])
         _write_geometry(result, problem, files)
     if not args.quiet:
         print(result.table())

@@ -1,7 +1,7 @@
 """A run's output files as one set: all of them, or the earlier run's, never a mix.
 
 An output folder holds the files of one run (``scene.toml`` with ``sweep.csv``,
-``sweep.png``, ``geometry.png`` and ``geometry.vtu``, or with ``sensitivity.csv``
+``sweep.png``, ``geometry.png``, ``geometry.vtu`` and a shear sweep's ``shear.png``, or with ``sensitivity.csv``
 and ``sensitivity.png``; or a fit's ``fitted-scene.toml``, ``fit.csv``,
 ``correlation.csv``, ``singular_values.csv`` and ``fit.png``)::
 
@@ -34,7 +34,7 @@ import signal
 from pathlib import Path
 
 #: The files of every output set this module writes (the CLI's sweep, sensitivity and fit).
-SET_FILES = ("scene.toml", "sweep.csv", "sweep.png", "geometry.png", "geometry.vtu",
+SET_FILES = ("scene.toml", "sweep.csv", "sweep.png", "geometry.png", "geometry.vtu", "shear.png",
              "sensitivity.csv", "sensitivity.png",
              "fitted-scene.toml", "fit.csv", "correlation.csv", "singular_values.csv", "fit.png")
 _TMP_MARK = ".tmp-"

@@ -144,15 +144,6 @@ def _shear_state(problem, prev: State, shear_rad: float) -> tuple[State | None, 
     return state, sol.status
 
 
-@dataclasses.dataclass
-class _Row:
-    """What the next row's trapezoid needs of the last one."""
-
-    shear_rad: float
-    friction_torque_Nm: float
-    elastic_moment_Nm: float = 0.0
-
-
 def shear_columns(problem, state: State, shear_rad: float, sign: int, works) -> dict:
     """The shear columns of one row (12.6, per crossing and per reference area; energies and
     works for the whole scene); ``works`` = (W_γ,el, W_dis) up to this row [J]."""
@@ -214,6 +205,54 @@ def _bias_columns(result: SweepResult, branches: list[list[int]]) -> None:
                 row["validity"] = "; ".join(filter(None, (row["validity"], BIAS_BEYOND)))
 
 
+@dataclasses.dataclass
+class _Path:
+    """The shear path's converged end: its state, γ, M_f and the works so far (whole scene)."""
+
+    state: State
+    shear_rad: float
+    friction_torque_Nm: float
+    works: list  # [W_ext, W_patch, W_γ,el, W_dis]
+
+
+def _advance(problem, path: _Path, target: float, cells: int) -> str:
+    """Solve from ``path`` to γ = ``target`` at its tension, halving the step after a failure
+    (at most settings.max_cuts times) as the tension path does; every sub-step converged
+    is accepted into ``path`` (the works by the trapezoid over them). Returns "" at the
+    target, else why it stopped (a lock or a failure)."""
+    sc = problem.scene
+    step, cuts = target - path.shear_rad, 0
+    mu = inputs(sc).mu
+    while path.shear_rad != target:
+        trial = target if abs(step) >= abs(target - path.shear_rad) else path.shear_rad + step
+        problem.shear_rad = trial
+        try:
+            state, why = _shear_state(problem, path.state, trial)
+        finally:
+            problem.shear_rad = 0.0
+        if state is None:
+            if cuts >= problem.settings.max_cuts:
+                hertz = why.startswith("No_Hertz_Ellipse (") and why.endswith(")")
+                what, why = (("No_Hertz_Ellipse", why[len("No_Hertz_Ellipse ("):-1]) if hertz
+                             else ("no converged equilibrium", why))
+                return (f"{what} at γ = {math.degrees(trial):.6g}° after "
+                        f"{problem.settings.max_cuts} step halvings ({why})")
+            cuts, step = cuts + 1, 0.5 * step
+            continue
+        lock = lock_angle_rad(sc, _stretches(problem, state))
+        if abs(trial) > lock:
+            return (f"laterally locked at γ = {math.degrees(lock):.6g}° (the neighbouring yarns "
+                    "touch; with laterally rigid sections γ goes no further)")
+        d_ext, d_patch = problem.work_increment(path.state, state)
+        m_f = sp.friction_torque(mu, max(state.values["reaction_N"], 0.0),
+                                 *_ellipse_axes(problem, state, trial))
+        path.works[0] += d_ext
+        path.works[1] += d_patch
+        path.works[3] += cells * 0.5 * (path.friction_torque_Nm + m_f) * abs(trial - path.shear_rad)
+        path.state, path.shear_rad, path.friction_torque_Nm = state, trial, m_f
+    return ""
+
+
 def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None = None,
                 problem=None, settings: Settings | None = None) -> SweepResult:
     """The tension path of ``scene`` then its shear path (module docstring); every row a
@@ -228,47 +267,30 @@ def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None
         row.update(shear_columns(problem, state, 0.0, 0, (0.0, 0.0)))
     if not result.complete:
         return result
+    result.shear_started = True  # the tension path is complete (shear_figure.tension_part)
     cells = scene.weave.warp_count * scene.weave.weft_count
-    end = result.states[-1]
-    last = _Row(0.0, result.rows[-1]["friction_torque_Nm"])
-    w_ext, w_patch = result.rows[-1]["work_external_J"], result.rows[-1]["work_patch_J"]
-    w_el = w_dis = 0.0
+    end = result.rows[-1]
+    path = _Path(result.states[-1], 0.0, end["friction_torque_Nm"],
+                 [end["work_external_J"], end["work_patch_J"], 0.0, 0.0])
     branches: list[list[int]] = [[], []]
-    prev = end
     try:
         for gamma, sign in shear_path(inp.shear_max_rad, inp.steps, inp.back):
-            problem.shear_rad = gamma
-            state, why = _shear_state(problem, prev, gamma)
-            problem.shear_rad = 0.0
-            if state is None:
-                what = ("No_Hertz_Ellipse" if why.startswith("No_Hertz_Ellipse")
-                        else "no converged equilibrium")
-                result.stop(f"{what} at γ = {math.degrees(gamma):.6g}° ({why}); rows up to "
-                            f"γ = {math.degrees(last.shear_rad):.6g}° kept", end.load_warp)
+            last = path.shear_rad
+            why = _advance(problem, path, gamma, cells)
+            if why:
+                result.stop(f"{why}: rows up to γ = {math.degrees(last):.6g}° kept",
+                            path.state.load_warp)
                 break
-            lock = lock_angle_rad(scene, _stretches(problem, state))
-            if abs(gamma) > lock:
-                result.stop(f"laterally locked at γ = {math.degrees(lock):.6g}° (the neighbouring "
-                            f"yarns touch; with laterally rigid sections γ goes no further): "
-                            f"rows up to γ = {math.degrees(last.shear_rad):.6g}° kept",
-                            end.load_warp)
-                break
-            d_ext, d_patch = problem.work_increment(prev, state)
-            w_ext, w_patch = w_ext + d_ext, w_patch + d_patch
-            row_values = shear_columns(problem, state, gamma, sign, (0.0, 0.0))
-            m_f = row_values["friction_torque_Nm"]
-            w_dis += cells * 0.5 * (last.friction_torque_Nm + m_f) * abs(gamma - last.shear_rad)
+            state = path.state
+            w_ext, w_patch, w_el, w_dis = path.works
             result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
-            row_values.update(work_shear_J=w_el + w_dis, work_shear_elastic_J=w_el,
-                              work_friction_J=w_dis)
-            result.rows[-1].update(row_values)
+            row = result.rows[-1]
+            row.update(shear_columns(problem, state, gamma, sign, (w_el, w_dis)))
             # the ellipse's area: its half-extents along the yarns are not its semi-axes
-            result.rows[-1]["contact_area_m2"] = (math.pi * row_values["contact_major_m"]
-                                                  * row_values["contact_minor_m"])
+            row["contact_area_m2"] = math.pi * row["contact_major_m"] * row["contact_minor_m"]
             branches[0 if sign == branches_sense(inp) else 1].append(len(result.rows) - 1)
-            last, prev = _Row(gamma, m_f), state
     except KeyboardInterrupt as exc:
-        result.interrupt(exc, end.load_warp)
+        result.interrupt(exc, path.state.load_warp)
     finally:
         problem.shear_rad = 0.0
     _bias_columns(result, branches)

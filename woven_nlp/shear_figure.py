@@ -1,0 +1,74 @@
+"""shear.png of a shear sweep, and the tension rows its sweep.png is drawn from."""
+
+from __future__ import annotations
+
+import dataclasses
+import textwrap
+
+import numpy as np
+
+from .plotting import plt
+
+
+def tension_part(result):
+    """The rows of a shear sweep before its shear path (γ = 0 and no shear torque), as a
+    SweepResult of the tension columns: what sweep.png plots against the load."""
+    k = next((i for i, r in enumerate(result.rows)
+              if r["shear_angle_deg"] != 0.0 or r["shear_torque_area_N_per_m"] != 0.0),
+             len(result.rows))
+    ended = {}  # a stop or a signal on the shear path is not the tension path's
+    if getattr(result, "shear_started", False):
+        ended = dict(stopped=None, failed_load_N=None, interrupted=None)
+    return dataclasses.replace(result, rows=result.rows[:k], states=result.states[:k],
+                               extra_columns=(), **ended)
+
+
+def plot_shear(result):
+    """Two panels against γ: the normalised shear force F_sh = C_s/cos γ with its friction
+    and lateral parts, the locking angle marked; the shear path's works (W_shear, its
+    friction part W_dis) and the change of stored energy. Returns the Figure."""
+    r = result
+    gamma = r["shear_angle_deg"]
+    moving = (gamma != 0.0) | (r["shear_torque_area_N_per_m"] != 0.0)
+    start = int(np.argmax(moving)) - 1 if moving.any() else len(gamma) - 1
+    sel = slice(max(start, 0), None)
+    g = gamma[sel]
+    cos = np.cos(np.radians(g))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    ax = axes[0]
+    ax.plot(g, r["shear_force_N_per_m"][sel], "k-o", ms=3, lw=2, label="F_sh = C_s/cos γ")
+    ax.plot(g, r["shear_torque_friction_N_per_m"][sel] / cos, "C0--",
+            label="crossover friction")
+    lateral = (r["shear_torque_lateral_N_per_m"][sel]
+               + r["shear_torque_lateral_friction_N_per_m"][sel]) / cos
+    ax.plot(g, lateral, "C1:", label="lateral contact (elastic + friction)")
+    lock = r["lock_angle_deg"][-1]
+    ax.axvline(lock, color="C3", lw=1)
+    ax.axvline(-lock, color="C3", lw=1)
+    ax.text(lock, 0.0, f" γ_lock = {lock:.3g}°", color="C3", fontsize=8, rotation=90,
+            va="bottom")
+    ax.set_xlim(min(np.min(g), 0.0, -lock if np.min(g) < 0 else 0.0) - 1.0,
+                max(np.max(g), 0.0, lock if np.max(g) > 0 else 0.0) + 2.0)
+    ax.set_xlabel("shear angle γ [°]")
+    ax.set_ylabel("normalised shear force [N/m]")
+    ax.set_title(f"Shear at P_wa = {r['load_warp_N'][-1]:.4g} N, "
+                 f"μ = {r.scene.contact.friction_coefficient:g}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    u = r.total_energy_J[sel] + r["energy_lateral_J"][sel]
+    ax.plot(g, r["work_shear_J"][sel], "k-", lw=2, label="W_shear = ∫M_γ dγ")
+    ax.plot(g, r["work_friction_J"][sel], "C0--", label="W_dis (friction)")
+    ax.plot(g, u - u[0], "C2-.", label="ΔU (stored)")
+    inflow = r["work_external_J"][sel] + r["work_patch_J"][sel]
+    ax.plot(g, inflow - inflow[0], "C4:", lw=2, label="ΔW_ext + ΔW_patch")
+    ax.set_xlabel("shear angle γ [°]")
+    ax.set_ylabel("energy, whole scene [J]")
+    ax.set_title("Works of the shear path")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    title = f"{r.scene.name}  (NR = {r.scene.contact.points})"
+    if not r.complete:
+        title += f"  — STOPPED: {r.stopped}"
+    fig.suptitle("\n".join(textwrap.wrap(title, 140)), fontsize=8)
+    return fig
