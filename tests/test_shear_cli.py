@@ -42,7 +42,7 @@ def test_a_shear_sweep_writes_its_columns_and_figure(written):
     scene = tomllib.loads((written / "scene.toml").read_text())
     assert scene["load"]["shear_angle_max_deg"] == 15.0
     assert scene["shear_test"]["bias_width_m"] == 0.1
-    # the bias columns are the forward form of the written torques (12.22)
+    # the bias columns are the forward form of the written torques
     shear = rows[-3:]
     u, force = sp.bias_extension([r["shear_torque_area_N_per_m"] for r in shear],
                                  [math.radians(r["shear_angle_deg"]) for r in shear], 0.3, 0.1)
@@ -64,8 +64,8 @@ def test_every_shear_column_is_documented_with_its_unit():
      "load.shear_angle_max_deg"),
     ([*SHEAR[1::2], "warp.width_m=2e-3"], "warp.width_m"),
     ([*SHEAR[1::2], "weft.lateral_C_m=1e-4"], "weft.lateral_K_m_per_N"),
-    ([*SHEAR[1::2], "weave.pattern='twill-2/2'", "weave.warp_count=4", "weave.weft_count=4"],
-     "load.shear_angle_max_deg"),
+    ([*SHEAR[1::2], "load.shear_steps=0"], "load.shear_steps"),
+    ([*SHEAR[1::2], "warp.lateral_C_m=1e-4", "warp.lateral_K_m_per_N=2.0"], "warp.lateral_C_m"),
 ])
 def test_bad_shear_input_exits_2_with_one_line_and_writes_nothing(sets, key, tmp_path, capsys,
                                                                   monkeypatch):

@@ -133,7 +133,7 @@ def test_punctual_state_does_not_depend_on_the_shear_angle(punctual):
         assert np.array_equal(r.states[i].solution.x, r.states[k].solution.x)
         for c in ("reaction_N", "crimp_warp", "crimp_weft", "energy_bending_J"):
             assert r.rows[i][c] == r.rows[k][c]
-    # ... but its ellipse does: a_wa grows with γ (12.5–12.7)
+    # ... but its ellipse does: a_wa grows with γ
     assert r.rows[-1]["contact_a_m"] > r.rows[k]["contact_a_m"]
 
 

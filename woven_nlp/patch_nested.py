@@ -26,6 +26,7 @@ import logging
 import casadi as ca
 import numpy as np
 
+from . import shear_cell
 from .contact import crossed_yarn_ellipse
 from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
@@ -42,6 +43,9 @@ CHORD_RATE = 0.1
 
 class PatchNestedPath:
     """The nested path's pieces of :class:`woven_nlp.patch_problem.PatchProblem`."""
+
+    #: γ [rad] of the in-plane shear the Hertz map is taken at (woven_nlp.shear_cell)
+    shear_rad = 0.0
 
     # ----------------------------------------------------------------- the loop's hooks
     def solve_fixed(self, p, x0, lam_x, lam_g, first):
@@ -80,7 +84,10 @@ class PatchNestedPath:
 
     # ----------------------------------------------------------------- Hertz
     def _ellipses(self, force, kappa):
-        """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists)."""
+        """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists;
+        under shear the half-extents along the yarns, shear_cell.sheared_crossing_axes)."""
+        if self.shear_rad:
+            return shear_cell.sheared_crossing_axes(self, force, kappa)
         sc, n = self.scene, self.crossings
         out = np.empty(2 * n)
         for c in range(n):

@@ -1,4 +1,4 @@
-"""The unit cell's Hertz map under in-plane shear (docs/model.md, In-plane shear, 12.5–12.7).
+"""The unit cell's Hertz map under in-plane shear (docs/model.md §14).
 
 With the families at ψ = π/2 − γ the crossing's ellipse is the tensor form of
 :func:`woven_nlp.shear_physics.shear_ellipse`, and the patch points of yarn f sit at its
@@ -45,7 +45,7 @@ def sheared_ellipse(problem, force, kappa):
 
 
 def sheared_axes(problem, force, kappa) -> np.ndarray:
-    """(a_wa, a_we) [m], the half-extents along the yarns (12.7)."""
+    """(a_wa, a_we) [m], the half-extents along the yarns."""
     e = sheared_ellipse(problem, force, kappa)
     return np.array([e.along_warp, e.along_weft])
 
@@ -63,3 +63,13 @@ def sheared_axes_jacobian(problem, force, kappa) -> tuple[np.ndarray, np.ndarray
         down[j] -= h
         jac[:, j] = (sheared_axes(problem, force, up) - sheared_axes(problem, force, down)) / (2 * h)
     return axes, jac
+
+
+def sheared_crossing_axes(problem, force, kappa) -> np.ndarray:
+    """[vec a_wa; vec a_we] [m] of every crossing of a patch at the problem's shear angle
+    (``force`` per crossing, ``kappa`` = [vec κ_wa; vec κ_we])."""
+    n = len(force)
+    out = np.empty(2 * n)
+    for c in range(n):
+        out[c], out[n + c] = sheared_axes(problem, force[c], (kappa[c], kappa[n + c]))
+    return out

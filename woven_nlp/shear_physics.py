@@ -1,19 +1,19 @@
-"""In-plane shear of a woven cell: closed forms (docs/model.md, In-plane shear; SI, radians).
+"""In-plane shear of a woven cell: closed forms (docs/model.md §14; SI, radians).
 
 Pure trellising of pin-jointed crossings in the symmetric frame
 g_wa = (cos γ/2, sin γ/2), g_we = (sin γ/2, cos γ/2), γ the shear angle (π/2 minus the
 angle between the families), λ_f = X_f/X⁰_f the macro stretch of family f:
 
     ψ = π/2 − γ,   p_wa = s_wa·λ_we·cos γ,   p_we = s_we·λ_wa·cos γ,   A = A₀·λ_wa·λ_we·cos γ,
-    E₁₁ = (λ_wa² − 1)/2,   E₂₂ = (λ_we² − 1)/2,   E₁₂ = ½·λ_wa·λ_we·sin γ          (12.1–12.4)
+    E₁₁ = (λ_wa² − 1)/2,   E₂₂ = (λ_we² − 1)/2,   E₁₂ = ½·λ_wa·λ_we·sin γ
 
-The crossing's contact tensor 𝒦 = Σ_f (κ_f,∥ g_f⊗g_f + κ_f,⊥ n_f⊗n_f) (12.5) gives the
-Hertz ellipse (a ≥ b along its eigenvectors u_A, u_B; 12.6) and the half-extents along the
-yarns a_f = √(a²(u_A·g_f)² + b²(u_B·g_f)²) (12.7). The friction torque of the Hertz
-pressure turning about the contact normal is M_f = (3/8)·μ·N·a·𝓔(e), e² = 1 − b²/a² (12.8).
-Lateral contact of parallel yarns sets in at γ_c,f = arccos(w_f/(s_f·λ_other)) (12.12) and
-jams at γ_j,f = arccos((w_f − C_lat,f)/(s_f·λ_other)) (12.13). The test reductions are
-the picture frame (12.21) and the bias extension (12.22) with Cao et al. 2008's inverse
+The crossing's contact tensor 𝒦 = Σ_f (κ_f,∥ g_f⊗g_f + κ_f,⊥ n_f⊗n_f) gives the
+Hertz ellipse (a ≥ b along its eigenvectors u_A, u_B) and the half-extents along the
+yarns a_f = √(a²(u_A·g_f)² + b²(u_B·g_f)²). The friction torque of the Hertz
+pressure turning about the contact normal is M_f = (3/8)·μ·N·a·𝓔(e), e² = 1 − b²/a².
+Lateral contact of parallel yarns sets in at γ_c,f = arccos(w_f/(s_f·λ_other)) and
+jams at γ_j,f = arccos((w_f − C_lat,f)/(s_f·λ_other)). The test reductions are
+the picture frame and the bias extension with Cao et al. 2008's inverse
 forms (their Eqs. 1–2, 10, 13, 16).
 """
 
@@ -29,7 +29,7 @@ from .contact import complete_elliptic_integrals, hertz_ellipse
 
 # --------------------------------------------------------------------------- kinematics
 def yarn_directions(shear_rad: float) -> tuple[np.ndarray, np.ndarray]:
-    """In-plane unit vectors (g_wa, g_we) of the symmetric frame (12.1): g_wa·g_we = sin γ."""
+    """In-plane unit vectors (g_wa, g_we) of the symmetric frame: g_wa·g_we = sin γ."""
     c, s = math.cos(0.5 * shear_rad), math.sin(0.5 * shear_rad)
     return np.array([c, s]), np.array([s, c])
 
@@ -43,18 +43,18 @@ def yarn_normals(shear_rad: float) -> tuple[np.ndarray, np.ndarray]:
 def yarn_distances(shear_rad, warp_spacing_m, weft_spacing_m, stretch_warp=1.0,
                    stretch_weft=1.0) -> tuple[float, float]:
     """Perpendicular distances (p_wa, p_we) [m] between neighbouring warps and between
-    neighbouring wefts (12.2): p_wa = s_wa·λ_we·cos γ, p_we = s_we·λ_wa·cos γ."""
+    neighbouring wefts: p_wa = s_wa·λ_we·cos γ, p_we = s_we·λ_wa·cos γ."""
     c = math.cos(shear_rad)
     return warp_spacing_m * stretch_weft * c, weft_spacing_m * stretch_warp * c
 
 
 def cell_area(shear_rad, warp_spacing_m, weft_spacing_m, stretch_warp=1.0, stretch_weft=1.0):
-    """Current area per crossing A = A₀·λ_wa·λ_we·cos γ [m²], A₀ = s_wa·s_we (12.3)."""
+    """Current area per crossing A = A₀·λ_wa·λ_we·cos γ [m²], A₀ = s_wa·s_we."""
     return warp_spacing_m * weft_spacing_m * stretch_warp * stretch_weft * math.cos(shear_rad)
 
 
 def green_strain(shear_rad, stretch_warp=1.0, stretch_weft=1.0) -> tuple[float, float, float]:
-    """(E₁₁, E₂₂, E₁₂) in the reference fibre frame, E₁₂ the tensor component (12.4)."""
+    """(E₁₁, E₂₂, E₁₂) in the reference fibre frame, E₁₂ the tensor component."""
     return (0.5 * (stretch_warp**2 - 1.0), 0.5 * (stretch_weft**2 - 1.0),
             0.5 * stretch_warp * stretch_weft * math.sin(shear_rad))
 
@@ -74,7 +74,7 @@ class ShearEllipse(NamedTuple):
 
 def contact_tensor(shear_rad, diameter_warp_m, crimp_curvature_warp, diameter_weft_m,
                    crimp_curvature_weft) -> np.ndarray:
-    """Relative curvature tensor 𝒦 = Σ_f (κ_f,∥ g_f⊗g_f + κ_f,⊥ n_f⊗n_f) [1/m] (12.5).
+    """Relative curvature tensor 𝒦 = Σ_f (κ_f,∥ g_f⊗g_f + κ_f,⊥ n_f⊗n_f) [1/m].
 
     κ_f,∥ = −κ_f (the crimp curvature, κ_f ≥ 0 bending round the other yarn, is concave
     on the touching side) and κ_f,⊥ = 2/D_f; at γ = 0 this is diag(2/D_we − κ_wa,
@@ -90,7 +90,7 @@ def contact_tensor(shear_rad, diameter_warp_m, crimp_curvature_warp, diameter_we
 
 def principal_curvature_terms(shear_rad, diameter_warp_m, crimp_curvature_warp,
                               diameter_weft_m, crimp_curvature_weft) -> tuple[float, float]:
-    """(A + B, B − A) [1/m] of 𝒦 (12.6), its eigenvalues being 2A ≤ 2B:
+    """(A + B, B − A) [1/m] of 𝒦, its eigenvalues being 2A ≤ 2B:
 
         A + B = ½ tr 𝒦 = ½ Σ_f (κ_f,∥ + κ_f,⊥),
         B − A = ½ √(d_wa² + d_we² + 2 d_wa d_we cos 2ψ),  d_f = κ_f,∥ − κ_f,⊥,  cos 2ψ = −cos 2γ."""
@@ -105,7 +105,7 @@ def principal_curvature_terms(shear_rad, diameter_warp_m, crimp_curvature_warp,
 
 def shear_ellipse(force_N, shear_rad, diameter_warp_m, crimp_curvature_warp, diameter_weft_m,
                   crimp_curvature_weft, E_warp, nu_warp, E_weft, nu_weft) -> ShearEllipse:
-    """The Hertz ellipse of a crossing whose families meet at ψ = π/2 − γ (12.5–12.7).
+    """The Hertz ellipse of a crossing whose families meet at ψ = π/2 − γ.
 
     a, b are §3's (contact.hertz_ellipse with C1 = 2/D_wa, C1' = −κ_wa, C2 = 2/D_we,
     C2' = −κ_we and the angle ψ between the planes of C1 and C2); the major axis lies along
@@ -138,7 +138,7 @@ def elliptic_e(axis_ratio: float) -> float:
 
 
 def friction_torque(mu: float, force_N: float, a_m: float, b_m: float) -> float:
-    """Coulomb friction torque [N·m] of the Hertz pressure turning about its normal (12.8):
+    """Coulomb friction torque [N·m] of the Hertz pressure turning about its normal:
 
         M_f = μ ∫ p r dA = (3/8)·μ·N·a·𝓔(e),   e² = 1 − b²/a²,
 
@@ -151,7 +151,7 @@ def friction_torque(mu: float, force_N: float, a_m: float, b_m: float) -> float:
 
 
 def ring_friction_torque(mu: float, force_N: float, a_m: float, b_m: float, rings: int) -> float:
-    """The test-only ring form of (12.8) with exact load shares (12.9):
+    """The test-only ring form of :func:`friction_torque` with exact load shares:
 
         M_f⁽ᴺᴿ⁾ = μ N a (2𝓔/π) Σₚ ρ̄ₚ [W(ρₚ⁺) − W(ρₚ⁻)],   W(ρ) = 1 − (1 − ρ²)^{3/2},
 
@@ -168,14 +168,14 @@ def ring_friction_torque(mu: float, force_N: float, a_m: float, b_m: float, ring
 
 # --------------------------------------------------------------------------- locking
 def lock_angle(width_m: float, spacing_m: float, stretch_other: float = 1.0) -> float:
-    """Onset of lateral contact of family f, γ_c,f = arccos(w_f/(s_f·λ_other)) [rad] (12.12)."""
+    """Onset of lateral contact of family f, γ_c,f = arccos(w_f/(s_f·λ_other)) [rad]."""
     return math.acos(min(width_m / (spacing_m * stretch_other), 1.0))
 
 
 def jam_angle(width_m: float, lateral_C_m: float, spacing_m: float,
               stretch_other: float = 1.0) -> float:
     """Jamming of family f, where the in-plane Kawabata law's log makes q unbounded:
-    γ_j,f = arccos((w_f − C_lat,f)/(s_f·λ_other)) [rad] (12.13)."""
+    γ_j,f = arccos((w_f − C_lat,f)/(s_f·λ_other)) [rad]."""
     return math.acos(min((width_m - lateral_C_m) / (spacing_m * stretch_other), 1.0))
 
 
@@ -183,7 +183,7 @@ def jam_angle(width_m: float, lateral_C_m: float, spacing_m: float,
 def pk2_stress(torque_area_N_per_m, shear_rad, load_warp_N, load_weft_N, warp_spacing_m,
                weft_spacing_m, stretch_warp=1.0, stretch_weft=1.0) -> tuple[float, float, float]:
     """Second Piola–Kirchhoff membrane stress (S₁₁, S₂₂, S₁₂) [N/m] in the fibre frame, from
-    S:Ė = (P_wa/s_wa)λ̇_wa + (P_we/s_we)λ̇_we + C_s·γ̇ (12.19):
+    S:Ė = (P_wa/s_wa)λ̇_wa + (P_we/s_we)λ̇_we + C_s·γ̇:
 
         S₁₂ = C_s/(λ_wa λ_we cos γ),  S₁₁ = P_wa/(s_wa λ_wa) − S₁₂ (λ_we/λ_wa) sin γ,
         S₂₂ = P_we/(s_we λ_we) − S₁₂ (λ_wa/λ_we) sin γ."""
@@ -195,7 +195,7 @@ def pk2_stress(torque_area_N_per_m, shear_rad, load_warp_N, load_weft_N, warp_sp
 
 
 def shear_force(torque_area_N_per_m, shear_rad):
-    """Normalised shear force F_sh = C_s/cos γ [N/m] (12.18; Cao 2008 Eq. 17)."""
+    """Normalised shear force F_sh = C_s/cos γ [N/m] (Cao 2008 Eq. 17)."""
     return torque_area_N_per_m / np.cos(shear_rad)
 
 
@@ -203,7 +203,7 @@ def shear_force(torque_area_N_per_m, shear_rad):
 def picture_frame(torque_area_N_per_m, shear_rad, frame_side_m, fabric_side_m):
     """Picture frame of pin-to-pin side L_pf holding a fabric of side L_fab, θ = π/4 − γ/2:
     crosshead displacement u_pf = 2 L_pf (cos θ − cos π/4) [m] and force
-    F_pf = 2 cos θ · F_sh · L_fab²/L_pf [N] (12.21; Cao Eqs. 1–3, 10)."""
+    F_pf = 2 cos θ · F_sh · L_fab²/L_pf [N] (Cao Eqs. 1–3, 10)."""
     theta = 0.25 * np.pi - 0.5 * np.asarray(shear_rad, float)
     u = 2.0 * frame_side_m * (np.cos(theta) - math.cos(0.25 * math.pi))
     force = 2.0 * np.cos(theta) * shear_force(torque_area_N_per_m, shear_rad) \
@@ -232,7 +232,7 @@ def _half_angle_weights(gammas, i):
 
 
 def bias_extension(torque_area_N_per_m, shear_rad, length_m, width_m):
-    """Bias extension of a H_b × W_b sample in Cao's three zones (12.22), γ increasing:
+    """Bias extension of a H_b × W_b sample in Cao's three zones, γ increasing:
     u_be = (H_b − W_b)(√2 cos θ − 1) [m] and
 
         F_be = W_b [(2H_b − 3W_b)·C_s(γ) + W_b·C_s(γ/2)] / [(H_b − W_b)(cos γ/2 − sin γ/2)] [N],

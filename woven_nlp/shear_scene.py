@@ -1,4 +1,4 @@
-"""The scene keys of in-plane shear (docs/model.md, In-plane shear, Scene keys) and their rules.
+"""The scene keys of in-plane shear (docs/model.md §14) and their rules.
 
 All optional, so that a scene without them loads, runs and writes unchanged::
 
@@ -100,7 +100,7 @@ def _positive(key: str, value, strict: bool = True) -> None:
 
 
 def validate(scene) -> None:
-    """SceneError naming the key for a shear key out of its range (docs/model.md, Scene keys)."""
+    """SceneError naming the key for a shear key out of its range (the module docstring)."""
     contact, load, test = scene.contact, scene.load, scene.shear_test
     _positive("contact.friction_coefficient", contact.friction_coefficient, strict=False)
     _positive("contact.lateral_friction_coefficient", contact.lateral_friction_coefficient,

@@ -1,5 +1,5 @@
-"""Shear sweeps on the unit cell: the tension path, then γ in steps at fixed tension
-(docs/model.md, In-plane shear, 12.5–12.6).
+"""Shear sweeps on every domain of the tension sweep: the tension path, then γ in steps at
+fixed tension (docs/model.md §14).
 
 Load path: the scene's tension path to P_wa,max (woven_nlp.sweep_loop.sweep, unchanged),
 then γ_n = n·γ_max/n_γ, n = 1..n_γ, at that tension, and with ``load.shear_return`` back
@@ -9,17 +9,20 @@ to 0 in n_γ more steps. Each shear increment solves
 
 (below locking without a lateral law γ enters the equilibrium only through the patch's
 half-extents a_f): with punctual contact (NR = 1) the NLP does not move and only the
-reported ellipse changes; with NR > 1 the nested path (woven_nlp.nested_path) solves it.
-Friction is dissipated work with the normal forces of the two end states (12.16), so a row's
-shear torque per reference area is (12.17, 12.6)
+reported ellipse changes; with NR > 1 the nested path (woven_nlp.nested_path) solves it
+(the joint Newton's Hertz rows are those of orthogonal axes). A shear increment that
+fails is halved, as a tension increment is (at most settings.max_cuts times).
+Friction is dissipated work with the normal forces of the two end states, so a row's
+shear torque per reference area is
 
     C_s = s·M_f/A₀ + (lateral parts, 0 here),   M_f = (3/8)·μ·N·a·𝓔(e),   s = sign(Δγ),
 
-A₀ = s_wa·s_we the area of the cell's one crossing. The tension rows carry s = 0.
+A₀ = s_wa·s_we the reference area per crossing, M_f the mean over the domain's crossings
+(an open crossing counts 0). The tension rows carry s = 0.
 
 Lateral contact is laterally rigid (δ ≡ 0): when a family's neighbours would touch,
-γ > γ_lock = min_f arccos(w_f/(s_f·λ_other)) (12.12), the sweep stops at the last row
-below it and says so. The in-plane Kawabata law (12.11) is not solved yet: a scene that
+γ > γ_lock = min_f arccos(w_f/(s_f·λ_other)), the sweep stops at the last row
+below it and says so. The in-plane Kawabata law is not solved yet: a scene that
 sets it is refused.
 """
 
@@ -69,11 +72,7 @@ def check_shear_scene(scene: Scene) -> None:
 
     if not shear_asked(scene):
         raise SceneError("load.shear_angle_max_deg is not set: this scene asks for no shear")
-    kind, _ = choose_domain(scene)
-    if kind != "unit-cell":
-        raise SceneError(
-            f"load.shear_angle_max_deg: shear sweeps are solved on the unit cell only (the "
-            f"plain weave under uniform load); this scene's domain is the {kind}")
+    choose_domain(scene)  # the domain's own rules, before any build
     for fam in ("warp", "weft"):
         if getattr(scene, fam).lateral_C_m is not None:
             raise SceneError(f"{fam}.lateral_C_m: the in-plane lateral law is not solved in "
@@ -94,33 +93,57 @@ def shear_path(shear_max_rad: float, steps: int, back: bool) -> list[tuple[float
 
 
 def _stretches(problem, state: State) -> tuple[float, float]:
-    """Macro stretches (λ_wa, λ_we) = X/X⁰ of the unit cell's half-waves."""
-    x0 = problem.rest_projection
-    v = state.values
-    return 1.0 + v["du_warp_m"] / x0[0], 1.0 + v["du_weft_m"] / x0[1]
+    """Macro stretches (λ_wa, λ_we) = X/X⁰ (a patch: the means over its yarns)."""
+    row = problem.row_values(state)
+    return 1.0 + row["strain_warp"], 1.0 + row["strain_weft"]
 
 
 def lock_angle_rad(scene: Scene, stretches) -> float:
-    """γ_lock = min_f arccos(w_f/(s_f·λ_other)) (12.12) at these stretches."""
+    """γ_lock = min_f arccos(w_f/(s_f·λ_other)) at these stretches."""
     w = inputs(scene).widths_m if shear_asked(scene) else (scene.warp.diameter_m,
                                                             scene.weft.diameter_m)
     return min(sp.lock_angle(w[0], scene.weave.warp_spacing_m, stretches[1]),
                sp.lock_angle(w[1], scene.weave.weft_spacing_m, stretches[0]))
 
 
-def _ellipse_axes(problem, state: State, shear_rad: float) -> tuple[float, float]:
-    """Hertz semi-axes (a ≥ b) of a state's crossing at γ: the tensor form at its
-    converged half-extents' crimp curvatures."""
-    n = max(state.values["reaction_N"], 0.0)
-    axes = np.asarray(state.semi_axes, float)
-    if n == 0.0 or not np.all(np.isfinite(axes)):
-        return (0.0, 0.0) if n == 0.0 else (math.nan, math.nan)
-    if shear_rad == 0.0:
-        return float(axes.max()), float(axes.min())
-    p = problem.parameters(state.load_warp, state.load_weft, axes)
-    kappa = np.maximum(problem._crimp_curvatures(state.solution.x, p, axes), 0.0)
-    e = ellipse_at(problem, n, kappa, shear_rad)
-    return e.a, e.b
+def _curvatures(problem, state: State) -> np.ndarray:
+    """The crimp curvatures [vec κ_wa; vec κ_we] of a state's crossings over their patches
+    (the unit cell: one crossing; punctual contact: at the reported half-extents)."""
+    x = state.solution.x
+    a = np.asarray(state.semi_axes, float)
+    p = problem.parameters(state.load_warp, state.load_weft, a)
+    if hasattr(problem, "_crimp_curvatures"):  # the unit cell
+        return np.asarray(problem._crimp_curvatures(x, p, a), float)
+    if problem.distributed:
+        return np.asarray(problem.model.curvature(x, p)[0]).ravel()
+    return np.asarray(problem._punctual_curvatures(x, p, a), float)
+
+
+def _ellipse_axes(problem, state: State, shear_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hertz semi-axes (a ≥ b) of every crossing of a state at γ: the tensor form at the
+    crimp curvatures of its converged half-extents (0 at an open crossing, NaN where the
+    state has no ellipse)."""
+    force = np.maximum(np.atleast_1d(np.asarray(state.values["reaction_N"], float)), 0.0)
+    axes = np.asarray(state.semi_axes, float).ravel()
+    n = force.size
+    pairs = np.column_stack([axes[:n], axes[n:]])
+    major, minor = pairs.max(axis=1), pairs.min(axis=1)
+    if shear_rad != 0.0 and np.all(np.isfinite(axes)):
+        kappa = np.maximum(_curvatures(problem, state), 0.0)
+        for c in np.flatnonzero(force > 0.0):
+            e = ellipse_at(problem, force[c], (kappa[c], kappa[n + c]), shear_rad)
+            major[c], minor[c] = e.a, e.b
+    open_ = force == 0.0
+    major[open_], minor[open_] = 0.0, 0.0
+    return major, minor
+
+
+def mean_friction_torque(mu: float, problem, state: State, shear_rad: float) -> float:
+    """M_f = (3/8)·μ·N·a·𝓔(e) averaged over the crossings (an open one counts 0) [N·m]."""
+    force = np.atleast_1d(np.asarray(state.values["reaction_N"], float))
+    major, minor = _ellipse_axes(problem, state, shear_rad)
+    return float(np.mean([sp.friction_torque(mu, max(f, 0.0), a, b)
+                          for f, a, b in zip(force, major, minor)]))
 
 
 def _shear_state(problem, prev: State, shear_rad: float) -> tuple[State | None, str]:
@@ -129,8 +152,9 @@ def _shear_state(problem, prev: State, shear_rad: float) -> tuple[State | None, 
     distributed contact solves the nested path from ``prev``. (None, why) on failure."""
     if not problem.distributed:
         p = problem.parameters(prev.load_warp, prev.load_weft, prev.semi_axes)
+        report = getattr(problem, "hertz_semi_axes", None) or problem._reported_axes
         try:
-            axes = problem.hertz_semi_axes(prev.values, prev.solution.x, p, prev.semi_axes)
+            axes = report(prev.values, prev.solution.x, p, prev.semi_axes)
         except SweepError as exc:
             return None, f"No_Hertz_Ellipse ({exc})"
         return dataclasses.replace(prev, semi_axes=axes, iterations=0, patch_iterations=0,
@@ -145,14 +169,15 @@ def _shear_state(problem, prev: State, shear_rad: float) -> tuple[State | None, 
 
 
 def shear_columns(problem, state: State, shear_rad: float, sign: int, works) -> dict:
-    """The shear columns of one row (12.6, per crossing and per reference area; energies and
+    """The shear columns of one row (per crossing and per reference area; energies and
     works for the whole scene); ``works`` = (W_γ,el, W_dis) up to this row [J]."""
     sc = problem.scene
     inp = inputs(sc)
     test = sc.shear_test
     lam = _stretches(problem, state)
-    a, b = _ellipse_axes(problem, state, shear_rad)
-    m_f = sp.friction_torque(inp.mu, max(state.values["reaction_N"], 0.0), a, b)
+    major, minor = _ellipse_axes(problem, state, shear_rad)
+    a, b = float(np.mean(major)), float(np.mean(minor))
+    m_f = mean_friction_torque(inp.mu, problem, state, shear_rad)
     area0 = sc.weave.warp_spacing_m * sc.weave.weft_spacing_m
     c_friction = sign * m_f / area0
     c_s = c_friction  # laterally rigid below locking: no lateral parts
@@ -182,7 +207,7 @@ def shear_columns(problem, state: State, shear_rad: float, sign: int, works) -> 
 
 
 def _bias_columns(result: SweepResult, branches: list[list[int]]) -> None:
-    """Fill bias_* on each branch of rows (γ monotone in it) by the forward form (12.22),
+    """Fill bias_* on each branch of rows (γ monotone in it) by the forward form,
     C_s(γ/2) interpolated on the branch; the tension rows get u = F = 0 (C_s = 0)."""
     test = result.scene.shear_test
     if test.bias_length_m is None:
@@ -244,8 +269,7 @@ def _advance(problem, path: _Path, target: float, cells: int) -> str:
             return (f"laterally locked at γ = {math.degrees(lock):.6g}° (the neighbouring yarns "
                     "touch; with laterally rigid sections γ goes no further)")
         d_ext, d_patch = problem.work_increment(path.state, state)
-        m_f = sp.friction_torque(mu, max(state.values["reaction_N"], 0.0),
-                                 *_ellipse_axes(problem, state, trial))
+        m_f = mean_friction_torque(mu, problem, state, trial)
         path.works[0] += d_ext
         path.works[1] += d_patch
         path.works[3] += cells * 0.5 * (path.friction_torque_Nm + m_f) * abs(trial - path.shear_rad)
@@ -287,7 +311,8 @@ def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None
             row = result.rows[-1]
             row.update(shear_columns(problem, state, gamma, sign, (w_el, w_dis)))
             # the ellipse's area: its half-extents along the yarns are not its semi-axes
-            row["contact_area_m2"] = math.pi * row["contact_major_m"] * row["contact_minor_m"]
+            major, minor = _ellipse_axes(problem, state, gamma)
+            row["contact_area_m2"] = float(np.mean(math.pi * major * minor))
             branches[0 if sign == branches_sense(inp) else 1].append(len(result.rows) - 1)
     except KeyboardInterrupt as exc:
         result.interrupt(exc, path.state.load_warp)
