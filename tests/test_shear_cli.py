@@ -65,7 +65,9 @@ def test_every_shear_column_is_documented_with_its_unit():
     ([*SHEAR[1::2], "warp.width_m=2e-3"], "warp.width_m"),
     ([*SHEAR[1::2], "weft.lateral_C_m=1e-4"], "weft.lateral_K_m_per_N"),
     ([*SHEAR[1::2], "load.shear_steps=0"], "load.shear_steps"),
-    ([*SHEAR[1::2], "warp.lateral_C_m=1e-4", "warp.lateral_K_m_per_N=2.0"], "warp.lateral_C_m"),
+    ([*SHEAR[1::2], "warp.lateral_C_m=1e-4", "warp.lateral_K_m_per_N=2.0",
+      "domain.kind='periodic-patch'", "weave.warp_count=4", "weave.weft_count=4"],
+     "warp.lateral_C_m"),
 ])
 def test_bad_shear_input_exits_2_with_one_line_and_writes_nothing(sets, key, tmp_path, capsys,
                                                                   monkeypatch):

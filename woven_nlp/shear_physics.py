@@ -145,6 +145,8 @@ def friction_torque(mu: float, force_N: float, a_m: float, b_m: float) -> float:
     from ∫₀¹ ρ²√(1−ρ²) dρ = π/16 and ∫₀^{2π} √(a² cos² φ + b² sin² φ) dφ = 4a𝓔(e).
     Circle (3π/16)μNa; line (b → 0) (3/8)μNa. a, b in either order."""
     major, minor = max(a_m, b_m), min(a_m, b_m)
+    if not (math.isfinite(major) and math.isfinite(minor)):
+        return math.nan  # no Hertz ellipse
     if force_N <= 0.0 or major <= 0.0:
         return 0.0
     return 0.375 * mu * force_N * major * elliptic_e(minor / major)

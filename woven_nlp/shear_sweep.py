@@ -20,10 +20,12 @@ shear torque per reference area is
 A₀ = s_wa·s_we the reference area per crossing, M_f the mean over the domain's crossings
 (an open crossing counts 0). The tension rows carry s = 0.
 
-Lateral contact is laterally rigid (δ ≡ 0): when a family's neighbours would touch,
-γ > γ_lock = min_f arccos(w_f/(s_f·λ_other)), the sweep stops at the last row
-below it and says so. The in-plane Kawabata law is not solved yet: a scene that
-sets it is refused.
+Without a lateral law the sections are laterally rigid (δ ≡ 0): when a family's
+neighbours would touch, γ > γ_lock = min_f arccos(w_f/(s_f·λ_other)), the sweep stops at
+the last row below it and says so. With the in-plane Kawabata law (the unit cell) each
+increment makes the lateral contact consistent (woven_nlp.shear_lateral): the lateral
+parts of C_s are M_el/A₀ and s·(lateral friction)/A₀, W_γ,el = ∫M_el dγ, and the sweep
+stops before the yarns jam.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from .nlp import DEFAULT_TOL
 from .results import SweepResult
 from .scene import Scene
 from .shear_cell import ellipse_at
+from .shear_lateral import Lateral, jam_angle_rad, solve_lateral
 from .shear_scene import inputs, shear_asked
 from .state import Settings, State, SweepError
 from .sweep_loop import sweep
@@ -60,6 +63,8 @@ SHEAR_COLUMNS = (
     "work_shear_elastic_J", "work_friction_J", "picture_frame_displacement_m",
     "picture_frame_force_N", "bias_displacement_m", "bias_force_N",
 )
+#: The validity column's words for a row past the locking angle (lateral contact).
+LOCKED = "laterally locked"
 #: The validity column's words for a row beyond the bias test's three-zone kinematics.
 BIAS_BEYOND = "bias kinematics beyond 30°"
 BIAS_LIMIT_DEG = 30.0
@@ -72,15 +77,24 @@ def check_shear_scene(scene: Scene) -> None:
 
     if not shear_asked(scene):
         raise SceneError("load.shear_angle_max_deg is not set: this scene asks for no shear")
-    choose_domain(scene)  # the domain's own rules, before any build
-    for fam in ("warp", "weft"):
-        if getattr(scene, fam).lateral_C_m is not None:
-            raise SceneError(f"{fam}.lateral_C_m: the in-plane lateral law is not solved in "
-                             "shear sweeps yet; leave it out (laterally rigid sections: the "
-                             "sweep stops at the locking angle)")
+    kind, _ = choose_domain(scene)  # the domain's own rules, before any build
+    if inputs(scene).lateral_C_m is not None and kind != "unit-cell":
+        fam = "warp" if scene.warp.lateral_C_m is not None else "weft"
+        raise SceneError(f"{fam}.lateral_C_m: the in-plane lateral law is solved on the unit "
+                         f"cell only (this scene's domain is the {kind}); leave it out "
+                         "(laterally rigid sections: the sweep stops at the locking angle)")
     if scene.contact.friction_coefficient > 1.0:
         log.warning("%s: contact.friction_coefficient = %g is over 1", scene.name,
                     scene.contact.friction_coefficient)
+
+
+def build_shear_problem(scene: Scene, **options):
+    """build_problem for a shear sweep: with a lateral law at α = 0 the unit cell is built
+    with its weft load term (the lateral load of the warps acts on the wefts), solved at
+    P_we = 0 on the tension path all the same."""
+    if inputs(scene).lateral_C_m is not None and scene.load.biaxial_ratio == 0.0:
+        return build_problem(scene.with_values({"load.biaxial_ratio": 1.0}), **options)
+    return build_problem(scene, **options)
 
 
 def shear_path(shear_max_rad: float, steps: int, back: bool) -> list[tuple[float, int]]:
@@ -168,9 +182,11 @@ def _shear_state(problem, prev: State, shear_rad: float) -> tuple[State | None, 
     return state, sol.status
 
 
-def shear_columns(problem, state: State, shear_rad: float, sign: int, works) -> dict:
+def shear_columns(problem, state: State, shear_rad: float, sign: int, works,
+                  lateral: Lateral = Lateral()) -> dict:
     """The shear columns of one row (per crossing and per reference area; energies and
-    works for the whole scene); ``works`` = (W_γ,el, W_dis) up to this row [J]."""
+    works for the whole scene); ``works`` = (W_γ,el, W_dis) up to this row [J],
+    ``lateral`` its lateral contact (shear_lateral; none: laterally rigid below locking)."""
     sc = problem.scene
     inp = inputs(sc)
     test = sc.shear_test
@@ -180,7 +196,9 @@ def shear_columns(problem, state: State, shear_rad: float, sign: int, works) -> 
     m_f = mean_friction_torque(inp.mu, problem, state, shear_rad)
     area0 = sc.weave.warp_spacing_m * sc.weave.weft_spacing_m
     c_friction = sign * m_f / area0
-    c_s = c_friction  # laterally rigid below locking: no lateral parts
+    c_lateral = lateral.moment_Nm / area0
+    c_lateral_friction = sign * lateral.friction_moment_Nm / area0
+    c_s = c_friction + c_lateral + c_lateral_friction
     s12 = sp.pk2_stress(c_s, shear_rad, state.load_warp, state.load_weft,
                         sc.weave.warp_spacing_m, sc.weave.weft_spacing_m, *lam)[2]
     if test.frame_side_m is not None:
@@ -191,14 +209,18 @@ def shear_columns(problem, state: State, shear_rad: float, sign: int, works) -> 
     return {
         "shear_angle_deg": math.degrees(shear_rad), "friction_torque_Nm": m_f,
         "shear_torque_area_N_per_m": c_s, "shear_torque_friction_N_per_m": c_friction,
-        "shear_torque_lateral_N_per_m": 0.0, "shear_torque_lateral_friction_N_per_m": 0.0,
+        "shear_torque_lateral_N_per_m": c_lateral,
+        "shear_torque_lateral_friction_N_per_m": c_lateral_friction,
         "shear_force_N_per_m": float(sp.shear_force(c_s, shear_rad)), "pk2_xy_N_per_m": s12,
         "green_xy": sp.green_strain(shear_rad, *lam)[2],
         "shear_stress_Pa": s12 / test.thickness_m if test.thickness_m else math.nan,
-        "lateral_force_warp_N_per_m": 0.0, "lateral_force_weft_N_per_m": 0.0,
-        "lateral_compaction_warp_m": 0.0, "lateral_compaction_weft_m": 0.0,
+        "lateral_force_warp_N_per_m": lateral.line_load_N_per_m[0],
+        "lateral_force_weft_N_per_m": lateral.line_load_N_per_m[1],
+        "lateral_compaction_warp_m": lateral.compaction_m[0],
+        "lateral_compaction_weft_m": lateral.compaction_m[1],
         "lock_angle_deg": math.degrees(lock_angle_rad(sc, lam)),
-        "contact_major_m": a, "contact_minor_m": b, "energy_lateral_J": 0.0,
+        "contact_major_m": a, "contact_minor_m": b,
+        "energy_lateral_J": sc.weave.warp_count * sc.weave.weft_count * lateral.energy_J,
         "work_shear_J": works[0] + works[1], "work_shear_elastic_J": works[0],
         "work_friction_J": works[1], "picture_frame_displacement_m": float(u_pf),
         "picture_frame_force_N": float(f_pf), "bias_displacement_m": math.nan,
@@ -238,6 +260,7 @@ class _Path:
     shear_rad: float
     friction_torque_Nm: float
     works: list  # [W_ext, W_patch, W_γ,el, W_dis]
+    lateral: Lateral = Lateral()
 
 
 def _advance(problem, path: _Path, target: float, cells: int) -> str:
@@ -248,14 +271,25 @@ def _advance(problem, path: _Path, target: float, cells: int) -> str:
     sc = problem.scene
     step, cuts = target - path.shear_rad, 0
     mu = inputs(sc).mu
+    law = inputs(sc).lateral_C_m is not None
     while path.shear_rad != target:
         trial = target if abs(step) >= abs(target - path.shear_rad) else path.shear_rad + step
         problem.shear_rad = trial
+        lateral = Lateral()
         try:
-            state, why = _shear_state(problem, path.state, trial)
+            if law:
+                state, lateral, why = solve_lateral(problem, path.state, trial,
+                                                    path.lateral.compaction_m)
+            else:
+                state, why = _shear_state(problem, path.state, trial)
         finally:
             problem.shear_rad = 0.0
         if state is None:
+            if cuts >= problem.settings.max_cuts and why == "jammed":
+                jam = jam_angle_rad(sc, _stretches(problem, path.state))
+                return (f"jammed at γ = {math.degrees(jam):.6g}° (the lateral compaction of "
+                        f"the neighbouring yarns reaches C_lat; γ = {math.degrees(trial):.6g}° "
+                        f"not reached after {problem.settings.max_cuts} step halvings)")
             if cuts >= problem.settings.max_cuts:
                 hertz = why.startswith("No_Hertz_Ellipse (") and why.endswith(")")
                 what, why = (("No_Hertz_Ellipse", why[len("No_Hertz_Ellipse ("):-1]) if hertz
@@ -265,15 +299,20 @@ def _advance(problem, path: _Path, target: float, cells: int) -> str:
             cuts, step = cuts + 1, 0.5 * step
             continue
         lock = lock_angle_rad(sc, _stretches(problem, state))
-        if abs(trial) > lock:
+        if abs(trial) > lock and not law:
             return (f"laterally locked at γ = {math.degrees(lock):.6g}° (the neighbouring yarns "
                     "touch; with laterally rigid sections γ goes no further)")
         d_ext, d_patch = problem.work_increment(path.state, state)
         m_f = mean_friction_torque(mu, problem, state, trial)
         path.works[0] += d_ext
         path.works[1] += d_patch
-        path.works[3] += cells * 0.5 * (path.friction_torque_Nm + m_f) * abs(trial - path.shear_rad)
+        d_gamma = trial - path.shear_rad
+        path.works[2] += cells * 0.5 * (path.lateral.moment_Nm + lateral.moment_Nm) * d_gamma
+        path.works[3] += cells * 0.5 * (path.friction_torque_Nm + m_f
+                                        + path.lateral.friction_moment_Nm
+                                        + lateral.friction_moment_Nm) * abs(d_gamma)
         path.state, path.shear_rad, path.friction_torque_Nm = state, trial, m_f
+        path.lateral = lateral
     return ""
 
 
@@ -283,7 +322,10 @@ def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None
     converged state, the columns results.COLUMNS + SHEAR_COLUMNS."""
     check_shear_scene(scene)
     inp = inputs(scene)
-    problem = problem or build_problem(scene, tol=tol, settings=settings)
+    problem = problem or build_shear_problem(scene, tol=tol, settings=settings)
+    if inp.lateral_C_m is not None and problem.model.scene.load.biaxial_ratio == 0.0:
+        raise ValueError("a lateral law loads the other family: build the problem with "
+                         "build_shear_problem (a problem built at α = 0 has no weft load)")
     result = sweep(scene, tol=tol, progress=progress, problem=problem)
     t0 = time.perf_counter()
     result.extra_columns = SHEAR_COLUMNS
@@ -309,7 +351,9 @@ def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None
             w_ext, w_patch, w_el, w_dis = path.works
             result.add(state, works=(w_ext, w_patch), physics=problem.row_values(state))
             row = result.rows[-1]
-            row.update(shear_columns(problem, state, gamma, sign, (w_el, w_dis)))
+            row.update(shear_columns(problem, state, gamma, sign, (w_el, w_dis), path.lateral))
+            if abs(gamma) > math.radians(row["lock_angle_deg"]):
+                row["validity"] = "; ".join(filter(None, (row["validity"], LOCKED)))
             # the ellipse's area: its half-extents along the yarns are not its semi-axes
             major, minor = _ellipse_axes(problem, state, gamma)
             row["contact_area_m2"] = float(np.mean(math.pi * major * minor))
