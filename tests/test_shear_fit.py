@@ -7,6 +7,7 @@ import pytest
 
 from woven_nlp import presets
 from woven_nlp.factory import build_problem
+from woven_nlp.scene import SceneError
 from woven_nlp.shear_fit import fit_friction, friction_derivative
 from woven_nlp.shear_sweep import shear_sweep
 
@@ -72,3 +73,14 @@ def test_fit_interval_of_noisy_data_holds_the_true_mu(problems):
 def test_fit_refuses_angles_outside_the_sweep(problems):
     with pytest.raises(ValueError, match="within the sweep"):
         fit_friction(_scene(1, 0.3), [5.0, 30.0], [1.0, 2.0], problem=problems[1])
+
+
+def test_fit_refuses_a_path_past_locking():
+    scene = presets.get("glass-case1").with_values(BASE | {
+        "contact.points": 1, "contact.friction_coefficient": 0.3, "load.warp_max_N": 0.0,
+        "weave.warp_spacing_m": 3e-3, "weave.weft_spacing_m": 3e-3, "warp.width_m": 2.5e-3,
+        "weft.width_m": 2.5e-3, "warp.lateral_C_m": 0.3e-3, "warp.lateral_K_m_per_N": 0.05,
+        "weft.lateral_C_m": 0.3e-3, "weft.lateral_K_m_per_N": 0.05,
+        "load.shear_angle_max_deg": 36.0})  # locking at arccos(2.5/3) = 33.6°
+    with pytest.raises(SceneError, match="locking"):
+        fit_friction(scene, [10.0, 20.0], [1.0, 2.0])

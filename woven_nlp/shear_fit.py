@@ -63,6 +63,10 @@ def unit_curve(scene: Scene, problem=None) -> tuple[np.ndarray, np.ndarray]:
                          "fit on the range it reaches")
     sense = math.copysign(1.0, scene.load.shear_angle_max_deg)
     rows = [r for r in result.rows if r["shear_torque_friction_N_per_m"] * sense > 0.0]
+    if any(r["lateral_force_warp_N_per_m"] > 0.0 or r["lateral_force_weft_N_per_m"] > 0.0
+           for r in rows):
+        raise SceneError("load.shear_angle_max_deg: the shear path reaches lateral contact, "
+                         "where F_sh is no longer linear in μ; fit μ below the locking angle")
     gamma = np.radians([abs(r["shear_angle_deg"]) for r in rows])
     keep = np.concatenate([[True], np.diff(gamma) > 0.0])  # the loading branch
     return gamma[keep], np.array([abs(r["shear_force_N_per_m"]) for r in rows])[keep]
