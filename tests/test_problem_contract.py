@@ -204,3 +204,15 @@ def test_a_twill_study_on_two_processes_equals_direct_sweeps(tmp_path):
     run = run_study(study, tmp_path / "out", workers=2)
     assert max(run.builds.values()) == 1 and sum(run.builds.values()) <= 2
     _check_against_direct_sweeps(study, run)
+
+
+def test_a_problem_with_the_weft_load_term_serves_a_uniaxial_scene_but_not_back():
+    """α = 0 leaves the weft load term out of the unit cell: a problem built without it
+    cannot serve α ≠ 0, while one built with it serves α = 0 (the term times P_we = 0)."""
+    uniaxial = glass(1, **BASE)
+    biaxial = uniaxial.with_values({"load.biaxial_ratio": 0.5})
+    with pytest.raises(SceneError, match="load.biaxial_ratio"):
+        sweep(biaxial, problem=build_problem(uniaxial))
+    served, fresh = sweep(uniaxial, problem=build_problem(biaxial)), sweep(uniaxial)
+    for c in ("du_warp_m", "du_weft_m", "reaction_N", "strain_weft", "energy_bending_J"):
+        assert np.allclose(served[c], fresh[c], rtol=1e-9, atol=0.0), c

@@ -102,7 +102,9 @@ class Problem(CellHertz, CellRest):
         return self._topology
 
     def reset(self) -> None:
-        """Nothing of a solve outlives it on the unit cell (woven_nlp.problem_contract)."""
+        """The Hertz map back at γ = 0 (woven_nlp.shear_sweep sets it along a shear path):
+        nothing else of a solve outlives it on the unit cell (woven_nlp.problem_contract)."""
+        self.shear_rad = 0.0
 
     def rebind(self, scene: Scene, key: tuple | None = None) -> None:
         """Point this built problem at ``scene``, a variant of the same topology

@@ -26,6 +26,7 @@ import logging
 import casadi as ca
 import numpy as np
 
+from . import shear_cell
 from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
@@ -42,6 +43,9 @@ CHORD_RATE = 0.1
 
 class PatchNestedPath:
     """The nested path's pieces of :class:`woven_nlp.patch_problem.PatchProblem`."""
+
+    #: γ [rad] of the in-plane shear the Hertz map is taken at (woven_nlp.shear_cell)
+    shear_rad = 0.0
 
     # ----------------------------------------------------------------- the loop's hooks
     def solve_fixed(self, p, x0, lam_x, lam_g, first):
@@ -80,7 +84,10 @@ class PatchNestedPath:
 
     # ----------------------------------------------------------------- Hertz
     def _ellipses(self, force, kappa):
-        """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists)."""
+        """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists;
+        under shear the half-extents along the yarns, shear_cell.sheared_crossing_axes)."""
+        if self.shear_rad:
+            return shear_cell.sheared_crossing_axes(self, force, kappa)
         sc, n = self.scene, self.crossings
         out = np.empty(2 * n)
         for c in range(n):
@@ -172,20 +179,29 @@ class PatchNestedPath:
         dx, dlam = self._sensitivity(sol, p)
         dn = -dlam[m.g_slices["gap"]] * FORCE_UNIT_N                     # (n, 2)
         dkap = np.asarray(ca.mtimes(dk_dx, ca.DM(dx))) + np.asarray(dk_da)  # (2n, 2)
-        sc = self.scene
         blocks = np.empty((n, 2, 2))
         for c in range(n):
             rows = [c, n + c]
-            try:  # d(a_wa, a_we)/d(κ_wa, κ_we) of crossing c
-                _, jac = hertz_jacobian(np.array([
-                    force[c], sc.warp.diameter_m, kappa[c], sc.weft.diameter_m, kappa[n + c],
-                    sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
-                    sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
-            except ValueError as exc:
-                raise SweepError(f"at N = {force[c]:.6g} N (crossing {c}): {exc}") from None
-            blocks[c] = (np.outer(h[rows] / (3.0 * force[c]), dn[c]) + jac[:, [2, 4]] @ dkap[rows]
+            blocks[c] = (np.outer(h[rows] / (3.0 * force[c]), dn[c])
+                         + self._curvature_jacobian(force[c], kappa[rows], c) @ dkap[rows]
                          - np.eye(2))
         return blocks
+
+    def _curvature_jacobian(self, force, kappa, c) -> np.ndarray:
+        """∂(a_wa, a_we)/∂(κ_wa, κ_we) (2 × 2) of crossing ``c``'s Hertz map: exact
+        (contact.hertz_jacobian, as the unit cell's); under shear, the half-extents' of the
+        sheared ellipse (shear_cell.sheared_axes_jacobian)."""
+        if self.shear_rad:
+            return shear_cell.sheared_axes_jacobian(self, force, kappa)[1]
+        sc = self.scene
+        try:
+            _, jac = hertz_jacobian(np.array([
+                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
+                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
+        except ValueError as exc:
+            raise SweepError(f"at N = {force:.6g} N (crossing {c}): {exc}") from None
+        return jac[:, [2, 4]]
 
     def patch_newton_step(self, sol: Solution, p, values, a, blocks=None):
         """Block-diagonal (quasi-)Newton step on F_c(a) = a_Hertz(N_c, κ_c) − a_c.

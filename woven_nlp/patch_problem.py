@@ -99,7 +99,9 @@ class PatchProblem(PatchNestedPath):
 
     def reset(self) -> None:
         """Forget the kept factorisation of the joint Newton (its chord steps), so that
-        a sweep depends on its scene alone, not on what the problem solved before."""
+        a sweep depends on its scene alone, not on what the problem solved before; the
+        Hertz map back at γ = 0 (woven_nlp.shear_sweep sets it along a shear path)."""
+        self.shear_rad = 0.0
         if self.newton is not None:
             self.newton.lu.clear()
 

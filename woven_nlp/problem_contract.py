@@ -77,11 +77,23 @@ def checked_key(problem, scene: Scene, key: tuple | None = None) -> tuple:
     """``scene``'s topology key, after checking that ``problem`` was built for it: a
     :class:`SceneError` naming the first key that differs otherwise."""
     key = topology_key(scene) if key is None else key
-    if key != problem.topology:
+    if key != problem.topology and not _weft_term_serves(problem.topology, key):
         raise SceneError(f"scene {scene.name!r} has another topology than the built problem "
                          f"of {problem.full_scene.name!r} ({difference(problem.topology, key)}):"
                          " build a problem for it")
     return key
+
+
+def _weft_term_serves(built: tuple, wanted: tuple) -> bool:
+    """Whether a problem built with the weft load term (α ≠ 0) serves a scene at α = 0 of
+    otherwise the same topology: the term is then P_we = 0 times the weft's stretch (the
+    shear path with a lateral law builds so, woven_nlp.shear_sweep.build_shear_problem). A
+    problem built without it cannot serve α ≠ 0."""
+    a, b = dict(built), dict(wanted)
+    flag = "load.biaxial_ratio"
+    return (a.get(flag) is False and b.get(flag) is True
+            and {k: v for k, v in a.items() if k != flag} == {k: v for k, v in b.items()
+                                                             if k != flag})
 
 
 def bind(problem, scene: Scene) -> None:

@@ -32,6 +32,7 @@ domain: two scenes with equal keys are solved by one built problem.
 
 from __future__ import annotations
 
+from . import shear_scene
 from .energy import HERTZ_KEYS, YARN_KEYS
 from .scene import Scene
 
@@ -63,7 +64,8 @@ def flat_values(scene: Scene) -> dict:
     data = scene.to_dict()
     flat = {"name": data.pop("name")}
     flat.update({f"{t}.{k}": v for t, values in data.items() for k, v in values.items()})
-    return {k: _frozen(v) for k, v in flat.items()}
+    # the shear keys are read by the shear path alone (woven_nlp.shear_sweep), never built in
+    return {k: _frozen(v) for k, v in flat.items() if k not in shear_scene.RUN_TIME_KEYS}
 
 
 def domain_of(scene: Scene) -> str:
