@@ -12,7 +12,7 @@ state is :mod:`woven_nlp.cell_rest`, the sweep loop :mod:`woven_nlp.sweep_loop`.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -23,11 +23,13 @@ from . import nested_path
 from .cell_rows import path_rows
 from .energy import FORCE_UNIT_N, PARAMETERS, UnitCell
 from .increment import IncrementNewton
+from .joint_system import first_root
 from .kkt import KKT
 from .load_chain import LoadChain
 from .newton import ActiveSetNewton
 from .nlp import Solution, Solver
 from .predictor import predicted_start
+from .problem_contract import checked_key
 from .results import unit_cell_row
 from .scene import Scene
 from .state import Settings, State, SweepError, folded
@@ -87,20 +89,51 @@ class Problem(CellHertz, CellRest):
         self._topology = topology_key(self.scene)
 
     # ----------------------------------------------------------------- reuse
+    #: the unit cell solves runs of increments as one compiled call (solve_path)
+    solves_paths = True
+    #: one rest arc per family, the half-wave's S (woven_nlp.cell_rest)
+    piece_rest_arcs = False
+
+    @property
+    def full_scene(self) -> Scene:
+        """The scene solved (the unit cell stands for the whole scene)."""
+        return self.scene
+
+    @property
+    def topology(self) -> tuple:
+        return self._topology
+
+    def reset(self) -> None:
+        """The Hertz map back at γ = 0 (woven_nlp.shear_sweep sets it along a shear path):
+        nothing else of a solve outlives it on the unit cell (woven_nlp.problem_contract)."""
+        self.shear_rad = 0.0
+
     def rebind(self, scene: Scene, key: tuple | None = None) -> None:
         """Point this built problem at ``scene``, a variant of the same topology
         (:func:`woven_nlp.topology.topology_key` equal: only values read at solve time
-        differ), so that one build serves every variant of a study. Resets the scene
-        (also the model's, which fills p), the constant part of p and the rest state;
-        the next ``sweep(scene, problem=self)`` solves the rest state afresh (the
-        rest-length midpoints are cached by the values of p, so need no reset)."""
-        key = topology_key(scene) if key is None else key  # ``key``: the caller's, if known
-        if key != self._topology:
-            raise ValueError(f"scene {scene.name!r} has another topology than the built "
-                             f"problem of {self.scene.name!r}: build a problem for it")
+        differ), so that one build serves every variant of a study; a scene of another
+        topology is refused naming the key (:func:`woven_nlp.problem_contract.checked_key`).
+        Resets the scene (also the model's, which fills p), the constant part of p and the
+        rest state; the next ``sweep(scene, problem=self)`` solves the rest state afresh
+        (the rest-length midpoints are cached by the values of p, so need no reset)."""
+        checked_key(self, scene, key)  # ``key``: the caller's, if known
         self.scene = self.model.scene = scene
         self._p_constants = self.model.parameter_vector(**{k: 0.0 for k in SWEEP_PARAMETERS})
         self.arc_lengths, self.rest_projection = np.zeros(2), np.zeros(2)
+
+    def use_compiled_code(self) -> None:
+        """From now on the joint Newton's functions as C code (Settings.compiled_code,
+        woven_nlp.compiled_code), in every increment built so far and any built later,
+        and the compiled load paths built again on them: the same rows to the last bit
+        (woven_nlp.compiled_code.CompilePolicy switches a study's problem so)."""
+        if self.increment is None:
+            return
+        for inc in (self.increment, *self._held_increments.values()):
+            inc.use_compiled_code()
+        self.settings = replace(self.settings, compiled_code=True)
+        self._load_chains.clear()
+        if self.settings.compiled_path:
+            self.load_chain()
 
     def _patch_function(self) -> ca.Function:
         """(x, p, λ_g, free, active) ↦ (κ, dκ/da, dN/da, dx/da, dλ_g/da): the patch Newton's derivatives
@@ -163,18 +196,18 @@ class Problem(CellHertz, CellRest):
         :meth:`solve_consistent` from the same extrapolation. Returns (sol, state or None)."""
         inc = self.increment
         if inc is not None:
-            z0 = inc.predicted(history, load_warp)
-            # compressions held at the Kawabata limit: those the last state's bound pushed
-            last = inc.held_guess(history[-1].solution)
-            state = self._joint_newton(load_warp, load_weft, z0,
-                                       increment=self._increment_holding(last))
-            if state is None and z0 is not None:
-                # failing that: none (a saturated one let go), or those predicted at the
-                # limit (a compression saturating)
-                second = () if last else inc.near_limit(z0)
-                if second != last:
-                    state = self._joint_newton(load_warp, load_weft, z0,
-                                               increment=self._increment_holding(second))
+            # from the extrapolated path, with the compressions held at the Kawabata limit
+            # that the last state's bound pushed; failing that, with them released or with
+            # those the start has at the limit (joint_system.held_candidates)
+            unknowns = inc.unknowns
+
+            def solve(z0, held):
+                increment = self._increment_holding(
+                    tuple(int(i) for i in unknowns.compressions[held.at_limit]))
+                return self._joint_newton(load_warp, load_weft, z0, increment=increment)
+
+            state = first_root(solve, (inc.predicted(history, load_warp),),
+                               unknowns.active_set(history[-1].solution), unknowns.near_limit)
             if state is not None:
                 return state.solution, state
         start_state, start_axes = predicted_start(history, load_warp)

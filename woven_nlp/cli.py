@@ -38,10 +38,11 @@ import traceback
 from concurrent.futures import BrokenExecutor
 from pathlib import Path
 
-from . import presets
+from . import blas_threads, presets
 from .outputs import OutputError, OutputSet, check_folder
 from .results import Interrupted, signal_name
 from .scene import SceneError
+from .state import Settings
 
 from .cli_scene import (EXIT_BAD_INPUT, EXIT_BUG, EXIT_OK, EXIT_SIGNAL,  # noqa: F401
                         EXIT_STOPPED, InputError, add_scene_options, resolve_scene,
@@ -77,7 +78,15 @@ def cmd_sweep(args) -> int:
     out = check_folder(args.out)
     from .plotting import plot_sweep
     from .loadpath import build_problem, sweep
+    from .shear_scene import shear_asked
 
+    shear = shear_asked(scene)  # a shear sweep (woven_nlp.shear_sweep): checked before the build
+    if shear:
+        from .shear_figure import plot_shear, tension_part
+        from .shear_sweep import build_shear_problem as build_problem
+        from .shear_sweep import check_shear_scene, shear_sweep as sweep
+
+        check_shear_scene(scene)
     t0 = time.perf_counter()
     problem = build_problem(scene)
     if args.explain:
@@ -85,7 +94,7 @@ def cmd_sweep(args) -> int:
 
         print(explain(problem), flush=True)
     result = sweep(scene, progress=None if not args.quiet else False, problem=problem)
-    names = ["scene.toml", "sweep.csv", "sweep.png", "geometry.png"]
+    names = ["scene.toml", "sweep.csv", "sweep.png", "geometry.png"] + (["shear.png"] if shear else [])
     if importlib.util.find_spec("meshio") is None:
         print("note: meshio is not installed (pip install 'woven_nlp[geometry]'): "
               "geometry.vtu not written", file=sys.stderr)
@@ -95,7 +104,9 @@ def cmd_sweep(args) -> int:
     with args.output_set as files:
         scene.write(files["scene.toml"])
         result.to_csv(files["sweep.csv"])
-        save_figure(plot_sweep(result), files["sweep.png"])
+        save_figure(plot_sweep(tension_part(result) if shear else result), files["sweep.png"])
+        if shear:
+            save_figure(plot_shear(result), files["shear.png"])
         _write_geometry(result, problem, files)
     if not args.quiet:
         print(result.table())
@@ -124,7 +135,9 @@ def cmd_sensitivity(args) -> int:
     from .sensitivities import sensitivity
 
     t0 = time.perf_counter()
-    sens = sensitivity(scene, args.param, args.output or None)
+    # a patch's sensitivities share the states among the cores: BLAS beside them
+    with blas_threads.beside(Settings().thread_count()):
+        sens = sensitivity(scene, args.param, args.output or None)
     args.output_set = OutputSet(out, ("scene.toml", "sensitivity.csv", "sensitivity.png"))
     with args.output_set as files:
         scene.write(files["scene.toml"])

@@ -26,7 +26,8 @@ import logging
 import casadi as ca
 import numpy as np
 
-from .contact import crossed_yarn_ellipse
+from . import shear_cell
+from .contact import crossed_yarn_ellipse, hertz_jacobian
 from .energy import FORCE_UNIT_N
 from .kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
 from .nlp import Solution
@@ -42,6 +43,9 @@ CHORD_RATE = 0.1
 
 class PatchNestedPath:
     """The nested path's pieces of :class:`woven_nlp.patch_problem.PatchProblem`."""
+
+    #: γ [rad] of the in-plane shear the Hertz map is taken at (woven_nlp.shear_cell)
+    shear_rad = 0.0
 
     # ----------------------------------------------------------------- the loop's hooks
     def solve_fixed(self, p, x0, lam_x, lam_g, first):
@@ -80,7 +84,10 @@ class PatchNestedPath:
 
     # ----------------------------------------------------------------- Hertz
     def _ellipses(self, force, kappa):
-        """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists)."""
+        """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists;
+        under shear the half-extents along the yarns, shear_cell.sheared_crossing_axes)."""
+        if self.shear_rad:
+            return shear_cell.sheared_crossing_axes(self, force, kappa)
         sc, n = self.scene, self.crossings
         out = np.empty(2 * n)
         for c in range(n):
@@ -165,28 +172,36 @@ class PatchNestedPath:
     def patch_jacobian(self, sol: Solution, p, values, kappa, h) -> np.ndarray:
         """(n, 2, 2) blocks ∂F_c/∂(ā_wa, ā_we) along the uniform directions (module docstring):
         dN/dā and dθ/dā by the exact KKT sensitivity, ∂a_Hertz/∂N = a/(3N) exactly,
-        ∂a_Hertz/∂κ by central differences of the closed form."""
+        ∂a_Hertz/∂κ exactly (contact.hertz_jacobian, as the unit cell's)."""
         m, n = self.model, self.crossings
         force = values["reaction_N"]
         _, dk_dx, dk_da = m.curvature(sol.x, p)
         dx, dlam = self._sensitivity(sol, p)
         dn = -dlam[m.g_slices["gap"]] * FORCE_UNIT_N                     # (n, 2)
         dkap = np.asarray(ca.mtimes(dk_dx, ca.DM(dx))) + np.asarray(dk_da)  # (2n, 2)
-        dh_dk = np.zeros((2 * n, 2))  # column i: d(a_wa, a_we)/d κ_i at each crossing
-        floor = 2.0 / self.scene.warp.diameter_m
-        for i in range(2):
-            step = 1e-6 * np.maximum(np.abs(kappa[i * n:(i + 1) * n]), floor)
-            kp, km = kappa.copy(), kappa.copy()
-            kp[i * n:(i + 1) * n] += step
-            km[i * n:(i + 1) * n] -= step
-            dh_dk[:, i] = (self._ellipses(force, kp) - self._ellipses(force, km)) / np.tile(
-                2 * step, 2)
         blocks = np.empty((n, 2, 2))
         for c in range(n):
             rows = [c, n + c]
-            blocks[c] = (np.outer(h[rows] / (3.0 * force[c]), dn[c]) + dh_dk[rows] @ dkap[rows]
+            blocks[c] = (np.outer(h[rows] / (3.0 * force[c]), dn[c])
+                         + self._curvature_jacobian(force[c], kappa[rows], c) @ dkap[rows]
                          - np.eye(2))
         return blocks
+
+    def _curvature_jacobian(self, force, kappa, c) -> np.ndarray:
+        """∂(a_wa, a_we)/∂(κ_wa, κ_we) (2 × 2) of crossing ``c``'s Hertz map: exact
+        (contact.hertz_jacobian, as the unit cell's); under shear, the half-extents' of the
+        sheared ellipse (shear_cell.sheared_axes_jacobian)."""
+        if self.shear_rad:
+            return shear_cell.sheared_axes_jacobian(self, force, kappa)[1]
+        sc = self.scene
+        try:
+            _, jac = hertz_jacobian(np.array([
+                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
+                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
+                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
+        except ValueError as exc:
+            raise SweepError(f"at N = {force:.6g} N (crossing {c}): {exc}") from None
+        return jac[:, [2, 4]]
 
     def patch_newton_step(self, sol: Solution, p, values, a, blocks=None):
         """Block-diagonal (quasi-)Newton step on F_c(a) = a_Hertz(N_c, κ_c) − a_c.

@@ -25,14 +25,14 @@ import time
 from . import cell_sensitivity, weave_rest_derivative
 from .domains import choose_domain
 from .limits import sweep_loads
-from .loadpath import Problem, build_problem, sweep
+from .loadpath import build_problem, sweep
 from .nlp import DEFAULT_TOL
+from .problem_contract import SolveProblem, bind
 from .patch_sensitivity import patch_columns, patch_parameter_keys
 from .results import SweepResult
 from .scene import Scene, SceneError
 from .sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
 from .state import Settings
-from .weave_patch import WeavePatchProblem
 
 __all__ = ["OUTPUTS", "SensitivityResult", "parameter_keys", "sensitivity"]
 
@@ -40,7 +40,7 @@ log = logging.getLogger(__name__)
 
 
 def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
-                result: SweepResult | None = None, problem: Problem | None = None,
+                result: SweepResult | None = None, problem: SolveProblem | None = None,
                 settings: Settings | None = None) -> SensitivityResult:
     """d(output)/d(param) at every converged increment of the scene's sweep.
 
@@ -68,10 +68,12 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
             raise SceneError(f"{o!r} is not a differentiable result column; choose from "
                              f"{', '.join(OUTPUTS)}")
     t0 = time.perf_counter()
-    if problem is None:
-        kind, _ = choose_domain(scene)  # refused before any build
-    else:
-        kind = "unit-cell" if isinstance(problem, Problem) else problem.kind
+    if problem is not None:
+        if result is not None and result.scene != scene:
+            raise SceneError(f"the given result is of scene {result.scene.name!r}, not of "
+                             f"{scene.name!r}: sweep this scene, or give no result")
+        bind(problem, scene)  # another topology is refused, naming the key
+    kind = choose_domain(scene)[0] if problem is None else problem.kind  # before any build
     weave_rest_derivative.check_params(scene, params)
     allowed = parameter_keys(scene) + (patch_parameter_keys(scene) if kind != "unit-cell"
                                        else [])
@@ -91,7 +93,7 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
     t1 = time.perf_counter()
     if cell:
         out = cell_sensitivity.differentiate(problem, result, seeds, outputs)
-    elif isinstance(problem, WeavePatchProblem):
+    elif problem.piece_rest_arcs:  # any weave: its rest arcs calibrated per piece
         out = weave_rest_derivative.weave_columns(problem, result, params, outputs)
     else:
         out = patch_columns(problem, result, params, outputs)

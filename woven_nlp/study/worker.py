@@ -1,9 +1,9 @@
 """One worker's part of a study: a chunk of variants, solved on cached built problems.
 
 Each worker thread keeps the problems it built, keyed by topology
-(:func:`woven_nlp.topology.topology_key`), and points a cached one at each new
-variant (:meth:`woven_nlp.loadpath.Problem.rebind`) instead of building again:
-a study of one topology builds once per worker. The cache is per thread, since
+(:func:`woven_nlp.topology.topology_key`, on every domain), and points a cached one
+at each new variant (its ``rebind``, :mod:`woven_nlp.problem_contract`) instead of
+building again: a study of one topology builds once per worker. The cache is per thread, since
 a built problem holds preallocated buffers (a Dask worker may run several
 threads), and keeps the last ``CACHE_SIZE`` topologies.
 
@@ -22,7 +22,9 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
-from ..loadpath import Problem, build_problem, sweep
+from ..blas_threads import limited
+from ..compiled_code import CompilePolicy
+from ..loadpath import build_problem, sweep
 from ..nlp import DEFAULT_TOL
 from ..scene import Scene
 from ..state import Settings
@@ -59,6 +61,7 @@ class _Cache(threading.local):
     def __init__(self):
         self.problems: OrderedDict = OrderedDict()
         self.builds = 0
+        self.policy = CompilePolicy()
 
 
 _CACHE = _Cache()
@@ -74,19 +77,19 @@ def cached_problem(scene: Scene, tol: float):
     problems = _CACHE.problems
     problem = problems.get(key)
     if problem is None:
-        # the joint Newton as C code (Settings.compiled_code): a compile once per topology
-        # and machine for some 2× the variants per second, the same rows to the last bit;
+        # in CasADi's virtual machine until the policy compiles it (compiled_code.
+        # CompilePolicy: the same rows to the last bit, never a compile per variant);
         # one thread (Settings.threads): the study's workers already share the cores
-        problem = build_problem(scene, settings=Settings(tol=tol, compiled_code=True,
-                                                         threads=1))
+        problem = build_problem(scene, settings=Settings(tol=tol, threads=1))
         _CACHE.builds += 1
         problems[key] = problem
         while len(problems) > CACHE_SIZE:
             problems.popitem(last=False)
+        _CACHE.policy.serve(problem)
         return problem, True
     problems.move_to_end(key)
-    if isinstance(problem, Problem):
-        problem.rebind(scene, key[0])
+    problem.rebind(scene, key[0])
+    _CACHE.policy.serve(problem)
     return problem, False
 
 
@@ -134,10 +137,11 @@ def run_chunk(task: Task) -> ChunkResult:
     """Solve a chunk of variants in this worker (the function sent to an executor)."""
     out = ChunkResult(rows=[], worker=worker_name())
     cpu = time.thread_time()
-    for index, overrides in task.variants:
-        row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
-        out.rows.append(row)
-        out.curves.extend(curves)
-        out.builds += built
+    with limited(1):  # a worker per core: BLAS one thread (woven_nlp.blas_threads)
+        for index, overrides in task.variants:
+            row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
+            out.rows.append(row)
+            out.curves.extend(curves)
+            out.builds += built
     out.cpu_seconds = time.thread_time() - cpu
     return out
