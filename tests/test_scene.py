@@ -92,3 +92,15 @@ def test_unknown_preset():
 def test_missing_file(tmp_path):
     with pytest.raises(SceneError, match="cannot read scene file"):
         load_scene(tmp_path / "none.toml")
+
+
+def test_none_unsets_an_optional_key_and_names_a_required_one():
+    from woven_nlp import presets
+    from woven_nlp.scene import SceneError
+
+    g = presets.get("glass-case1")
+    wide = g.with_values({"warp.width_m": 0.7e-3})
+    assert wide.warp.width_m == 0.7e-3
+    assert wide.with_values({"warp.width_m": None}) == g
+    with pytest.raises(SceneError, match="warp.diameter_m"):
+        g.with_values({"warp.diameter_m": None})

@@ -24,6 +24,7 @@ TWILL = {"weave.pattern": "twill-2/2", "weave.warp_count": 8, "weave.weft_count"
 SIGMA = {"du_warp_m": 2e-6, "du_weft_m": 1e-6}
 
 
+@pytest.mark.conformance("fit", "2/2 twill")
 def test_twill_fit_recovers_a_hidden_constant_with_its_interval(tmp_path):
     truth = pet_scene(**TWILL)
     path = tensile_csv(truth, tmp_path / "twill.csv")

@@ -132,6 +132,7 @@ def test_values_are_the_sweeps_columns(case):
                                    atol=1e-12 * np.max(np.abs(column(result, o))), err_msg=o)
 
 
+@pytest.mark.conformance("sensitivity", "2/1 twill", "5-harness satin", "2/2 basket", "finite patch")
 def test_weave_derivatives_agree_with_central_differences_of_sweeps(case):
     sc, _, base, sens = case
     for key in sens.params:

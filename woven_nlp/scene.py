@@ -188,7 +188,8 @@ class Scene:
         Path(path).write_text(self.to_toml(), encoding="utf-8")
 
     def with_values(self, overrides: Mapping[str, Any]) -> "Scene":
-        """A copy with values replaced by dotted key: ``{"warp.tensile_modulus_Pa": 2e9}``."""
+        """A copy with values replaced by dotted key: ``{"warp.tensile_modulus_Pa": 2e9}``;
+        None unsets an optional key (a required one is then named as missing)."""
         data = self.to_dict()
         for key, value in overrides.items():
             parts = key.split(".")
@@ -202,7 +203,10 @@ class Scene:
             table, field = parts
             if field not in _FIELDS[table]:
                 raise SceneError(f"unknown key {key!r}{_suggest(key, _all_keys())}")
-            data.setdefault(table, {})[field] = value
+            if value is None:
+                data.setdefault(table, {}).pop(field, None)
+            else:
+                data.setdefault(table, {})[field] = value
         return scene_from_dict(data)
 
 
