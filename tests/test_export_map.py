@@ -1,0 +1,125 @@
+"""The biaxial response map (woven_nlp.export.biaxial): its points reach their target
+strains, its uniaxial edges are the uniaxial sweeps of the same scene, and its loads
+reproduce the strains in a sweep of their own, on another path from rest."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from woven_nlp import SceneError, presets, sweep
+from woven_nlp.export import biaxial_map
+from woven_nlp.export.biaxial import _newton
+from woven_nlp.export.response import Biaxial, exchanged, yarn_scale_N
+
+#: a sweep to the same load on another path reaches the same equilibrium to the
+#: solver's tolerance (1e-10 on the KKT residual); strains agree to well within this
+SAME_STATE = 1e-8
+STRAIN_TOL = 1e-10  # the map's Newton tolerance on the strains (the solver's)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return presets.get("glass-case1").with_values({"contact.points": 1})
+
+
+@pytest.fixture(scope="module")
+def fabric_map(scene):
+    return biaxial_map(scene, thickness_m=0.5e-3, strain_max=0.04, grid=3)
+
+
+def test_every_grid_point_reaches_its_target_strains(fabric_map):
+    grid = [r for r in fabric_map.rows if r["point"] == "grid"]
+    assert len(grid) == 9 and all(r["status"] in ("converged", "rest") for r in grid)
+    for r in grid:
+        target = fabric_map.strains[r["i"]], fabric_map.strains[r["j"]]
+        assert abs(r["strain_warp"] - target[0]) <= STRAIN_TOL
+        assert abs(r["strain_weft"] - target[1]) <= STRAIN_TOL
+        if r["status"] == "converged":
+            assert r["load_warp_N"] > 0 and r["load_weft_N"] > 0
+
+
+def test_the_uniaxial_warp_edge_is_the_uniaxial_sweep_of_the_scene(scene, fabric_map):
+    edge = fabric_map.edge("warp")
+    assert len(edge) == 2
+    loads = [r["load_warp_N"] for r in edge]
+    uni = scene.with_values({"load.biaxial_ratio": 0.0})
+    result = sweep(uni, loads=[0.0, 0.3 * loads[0], loads[0], 0.5 * (loads[0] + loads[1]),
+                               loads[1]], progress=False)
+    assert result.complete
+    rows = [result.rows[2], result.rows[4]]
+    for mine, theirs, target in zip(edge, rows, fabric_map.strains[1:]):
+        assert mine["load_weft_N"] == 0.0
+        assert abs(mine["strain_warp"] - target) <= STRAIN_TOL
+        assert abs(mine["strain_warp"] - theirs["strain_warp"]) <= SAME_STATE
+        assert abs(mine["strain_weft"] - theirs["strain_weft"]) <= SAME_STATE
+        assert theirs["strain_weft"] < 0  # the crimp interchange: the unloaded weft shortens
+
+
+def test_the_uniaxial_weft_edge_is_the_exchanged_scenes_warp_edge(scene, fabric_map):
+    edge = fabric_map.edge("weft")
+    swapped = exchanged(scene).with_values({"load.biaxial_ratio": 0.0})
+    result = sweep(swapped, loads=[0.0] + [r["load_weft_N"] for r in edge], progress=False)
+    for mine, theirs in zip(edge, result.rows[1:]):
+        assert mine["load_warp_N"] == 0.0
+        assert abs(mine["strain_weft"] - theirs["strain_warp"]) <= SAME_STATE
+        assert abs(mine["strain_warp"] - theirs["strain_weft"]) <= SAME_STATE
+
+
+def test_exchanged_swaps_the_families():
+    sc = presets.get("glass-case1").with_values({"weft.tensile_modulus_Pa": 2.5e9,
+                                                 "weave.weft_spacing_m": 1.5e-3,
+                                                 "weave.weft_count": 12})
+    sw = exchanged(sc)
+    assert sw.warp == sc.weft and sw.weft == sc.warp
+    assert (sw.weave.warp_spacing_m, sw.weave.weft_spacing_m) == (1.5e-3, 1.375e-3)
+    assert (sw.weave.warp_count, sw.weave.weft_count) == (12, 16)
+    assert exchanged(sw) == sc
+
+
+def test_a_biaxial_point_is_the_sweep_of_its_own_ray(scene, fabric_map):
+    """The map's loads, swept from rest on their ray in other steps, give its strains."""
+    r = next(r for r in fabric_map.rows if (r["i"], r["j"]) == (2, 1) and r["point"] == "grid"
+             if "i" in r)
+    ray = scene.with_values({"load.biaxial_ratio": r["load_weft_N"] / r["load_warp_N"]})
+    res = sweep(ray, loads=list(np.linspace(0.0, r["load_warp_N"], 8)), progress=False)
+    assert abs(res.rows[-1]["strain_warp"] - r["strain_warp"]) <= SAME_STATE
+    assert abs(res.rows[-1]["strain_weft"] - r["strain_weft"]) <= SAME_STATE
+
+
+def test_forces_per_width_and_stresses_follow_the_spacings_and_thickness(scene, fabric_map):
+    for r in fabric_map.rows:
+        if r["status"] != "converged":
+            continue
+        assert r["force_warp_N_per_m"] == pytest.approx(r["load_warp_N"] / 1.375e-3, rel=1e-15)
+        assert r["stress_weft_Pa"] == pytest.approx(r["load_weft_N"] / 1.375e-3 / 0.5e-3,
+                                                    rel=1e-15)
+
+
+def test_a_point_beyond_the_uniaxial_edge_is_a_compression_row_not_a_solution(scene, fabric_map):
+    """Under a warp strain of 4 % the weft shortens by more than 4 % with no weft load
+    (the uniaxial edge): holding it at -1 % more would need a weft compression."""
+    edge = fabric_map.edge("warp")[-1]
+    target = np.array([edge["strain_warp"], edge["strain_weft"] - 0.01])
+    bi = Biaxial(scene, 3, 1e-10)
+    ev, jac = bi.jacobian(np.array([edge["load_warp_N"], 0.05]))
+    found, _, status = _newton(bi, target, ev.loads_N, jac, STRAIN_TOL, yarn_scale_N(scene))
+    assert found is None and status == "compression: the weft would need a negative load"
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"thickness_m": 0.0}, "--thickness-m"), ({"thickness_m": -1e-3}, "--thickness-m"),
+    ({"thickness_m": math.nan}, "--thickness-m"), ({"strain_max": 0.0}, "--strain-max"),
+    ({"strain_max": 1.5}, "--strain-max"), ({"grid": 1}, "--grid"), ({"grid": 2.5}, "--grid")])
+def test_bad_arguments_are_named(scene, kwargs, field):
+    args = {"thickness_m": 1e-3, "strain_max": 0.05, "grid": 3} | kwargs
+    with pytest.raises(SceneError, match=field):
+        biaxial_map(scene, **args)
+
+
+def test_a_patch_only_scene_is_refused_before_any_build():
+    sc = presets.get("glass-case1").with_values({"weave.pattern": "twill-2/2"})
+    with pytest.raises(SceneError, match="plain weave"):
+        biaxial_map(sc, 1e-3)
