@@ -210,6 +210,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default ./study-out); a study stopped there resumes")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd_study)
+    from .cli_export import add_export_parser
+
+    add_export_parser(sub)
     return parser
 
 

@@ -47,8 +47,8 @@ log = logging.getLogger(__name__)
 
 COLUMNS = ("point", "strain_warp", "strain_weft", "load_warp_N", "load_weft_N",
            "force_warp_N_per_m", "force_weft_N_per_m", "stress_warp_Pa", "stress_weft_Pa",
-           "status")
-TEXT = ("point", "status")
+           "status", "validity")
+TEXT = ("point", "status", "validity")
 MAX_NEWTON = 40
 MAX_GRID = 41
 #: a load kept from falling below this fraction of itself in one Newton step
@@ -67,7 +67,8 @@ class BiaxialMap:
     seconds: float = 0.0
     exact_jacobians: int = 0
     difference_jacobians: int = 0
-    evaluations: int = 0
+    #: crimps of warp and weft at rest, (l − p)/p (the sweep's crimp_warp, crimp_weft)
+    rest_crimp: tuple[float, float] = (math.nan, math.nan)
 
     def grid(self, column: str) -> np.ndarray:
         """A column on the grid as an (n, n) array, [i, j] at (strains[i], strains[j]) =
@@ -78,6 +79,10 @@ class BiaxialMap:
             if r["point"] == "grid" and reached(r):
                 out[r["i"], r["j"]] = r[column]
         return out
+
+    def invalid(self) -> list[str]:
+        """The reasons of the reached rows that the model's validity flags, once each."""
+        return sorted({r["validity"] for r in self.rows if reached(r) and r["validity"]})
 
     def edge(self, family: str) -> list[dict]:
         """The reached rows of the uniaxial edge of ``family`` ("warp" or "weft")."""
@@ -95,7 +100,7 @@ def reached(row: dict) -> bool:
     return row["status"] in ("converged", "rest")
 
 
-def _check(strain_max, grid, thickness_m) -> None:
+def check_arguments(strain_max, grid, thickness_m) -> None:
     if isinstance(thickness_m, bool) or not isinstance(thickness_m, (int, float)) or not (
             math.isfinite(thickness_m) and thickness_m > 0):
         raise SceneError(f"--thickness-m must be a positive length in metres (got {thickness_m!r})")
@@ -116,7 +121,7 @@ def _row(scene, thickness_m, point, target, ev: Evaluation | None, status) -> di
             "load_warp_N": loads[0], "load_weft_N": loads[1],
             "force_warp_N_per_m": force[0], "force_weft_N_per_m": force[1],
             "stress_warp_Pa": force[0] / thickness_m, "stress_weft_Pa": force[1] / thickness_m,
-            "status": status}
+            "status": status, "validity": ev.row.get("validity", "") if ev is not None else ""}
 
 
 def _newton(model: Biaxial, target, u, jac, strain_tol, scale_N):
@@ -207,8 +212,20 @@ def biaxial_map(scene: Scene, thickness_m: float, strain_max: float = 0.05, grid
 
     ``steps``: load increments of each sweep from rest; ``strain_tol``: the Newton
     solve's tolerance on the strains (default the solver's ``tol``)."""
-    _check(strain_max, grid, thickness_m)
+    check_arguments(strain_max, grid, thickness_m)
     check_scene(scene)
+    # each point sweeps from rest: the sweeps' advisories would repeat at every point;
+    # the rows' validity column says them once per row instead
+    results_log = logging.getLogger("woven_nlp.results")
+    level = results_log.level
+    results_log.setLevel(logging.ERROR)
+    try:
+        return _map(scene, thickness_m, strain_max, grid, steps, tol, strain_tol)
+    finally:
+        results_log.setLevel(level)
+
+
+def _map(scene, thickness_m, strain_max, grid, steps, tol, strain_tol) -> BiaxialMap:
     strain_tol = tol if strain_tol is None else strain_tol
     t0 = time.perf_counter()
     strains = np.linspace(0.0, strain_max, grid)
@@ -245,6 +262,7 @@ def biaxial_map(scene: Scene, thickness_m: float, strain_max: float = 0.05, grid
             point = np.full(2, math.nan)
             point[0 if family == "warp" else 1] = target
             out.rows.append(_row(scene, thickness_m, f"uniaxial_{family}", point, ev, status))
+    out.rest_crimp = uni.rest_crimp
     models = {id(m): m for m in (bi, edges[0][1], edges[1][1])}.values()
     out.exact_jacobians = sum(m.exact_jacobians for m in models)
     out.difference_jacobians = sum(m.difference_jacobians for m in models)

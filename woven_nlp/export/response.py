@@ -135,6 +135,7 @@ class Uniaxial:
         self.problem = build_problem(self.base, tol=tol)
         self.exact_jacobians = 0
         self.difference_jacobians = 0
+        self.rest_crimp = (float("nan"), float("nan"))
 
     def evaluate(self, load_N: float):
         if not load_N > 0.0:
@@ -148,6 +149,8 @@ class Uniaxial:
             raise Unreached(str(exc)) from exc
         if not result.complete:
             raise Unreached(result.stopped)
+        rest = result.rows[0]
+        self.rest_crimp = (rest["crimp_warp"], rest["crimp_weft"])
         row = result.rows[-1]
         return Evaluation(np.array([row["load_warp_N"], 0.0]),
                           np.array([row[s] for s in STRAINS]), row), result, scene
