@@ -22,7 +22,8 @@ STRAIN_TOL = 1e-10  # the map's Newton tolerance on the strains (the solver's)
 
 @pytest.fixture(scope="module")
 def scene():
-    return presets.get("glass-case1").with_values({"contact.points": 1})
+    return presets.get("glass-case1").with_values({"contact.points": 1,
+                                                 "discretization.segments_per_half_wave": 24})
 
 
 @pytest.fixture(scope="module")
