@@ -35,7 +35,10 @@ def real20(x: float) -> str:
     x = float(x)
     if not np.isfinite(x):
         raise ValueError(f"{x!r} cannot be written to a deck")
-    return f"{x:20.13g}" if len(f"{x:.13g}") <= 20 else f"{x:20.12e}"
+    text = f"{x:.13g}"
+    if not set(text) & set(".e"):
+        text += "."  # a real field reads as a real
+    return f"{text:>20}"
 
 
 def _funct(fid: int, title: str, x, y) -> list[str]:
