@@ -124,3 +124,22 @@ def test_a_patch_only_scene_is_refused_before_any_build():
     sc = presets.get("glass-case1").with_values({"weave.pattern": "twill-2/2"})
     with pytest.raises(SceneError, match="plain weave"):
         biaxial_map(sc, 1e-3)
+
+
+def test_the_weft_edge_of_an_unlike_fabric_is_the_limit_of_a_vanishing_warp_load():
+    """Warp and weft unlike (weft stiffer, wider spaced): the weft edge, solved on the
+    exchanged scene, agrees with the biaxial state of the same weft load and a warp load
+    a millionth of it, solved on the scene itself (strains continuous in the loads)."""
+    sc = presets.get("glass-case1").with_values({
+        "contact.points": 1, "discretization.segments_per_half_wave": 24,
+        "weft.tensile_modulus_Pa": 2.6e9, "weft.bending_stiffness_Nm2": 0.45e-6,
+        "weave.weft_spacing_m": 1.5e-3})
+    fabric = biaxial_map(sc, 1e-3, strain_max=0.03, grid=2)
+    edge = fabric.edge("weft")[0]
+    assert abs(edge["strain_weft"] - 0.03) <= STRAIN_TOL and edge["strain_warp"] < 0
+    p_we = edge["load_weft_N"]
+    near = Biaxial(sc, 3, 1e-10).evaluate([1e-6 * p_we, p_we])[0]
+    # dε/dP_wa·P_wa with P_wa = 1e-6·P_we: of order 1e-6 of the strains
+    assert abs(near.strains[1] - edge["strain_weft"]) <= 1e-6
+    assert abs(near.strains[0] - edge["strain_warp"]) <= 1e-6
+    assert abs(edge["strain_warp"] - fabric.edge("warp")[0]["strain_weft"]) > 1e-3  # unlike
