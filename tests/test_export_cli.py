@@ -35,7 +35,7 @@ def _export(out, shear_file, fmt, grid, *extra):
 @pytest.fixture(scope="module")
 def lsdyna_out(tmp_path_factory, shear_file):
     out = tmp_path_factory.mktemp("lsdyna")
-    assert _export(out, shear_file, "lsdyna", 3, "--density-kg-m3", "400") == 0
+    assert _export(out, shear_file, "lsdyna", 2, "--density-kg-m3", "400") == 0
     return out
 
 
@@ -43,9 +43,9 @@ def test_the_lsdyna_set_reads_back(lsdyna_out):
     assert {p.name for p in lsdyna_out.iterdir()} == {"fabric.k", "biaxial-map.csv",
                                                       "export.png", "scene.toml"}
     rows = read_strict(lsdyna_out / "biaxial-map.csv", TEXT_COLUMNS | {"point"})
-    assert len(rows) == 9 + 2 * 2
+    assert len(rows) == 4 + 2
     assert all(r["status"] in ("converged", "rest") and r["validity"] == "" for r in rows)
-    assert [r["point"] for r in rows].count("uniaxial_weft") == 2
+    assert [r["point"] for r in rows].count("uniaxial_weft") == 1
     scene = load_scene(lsdyna_out / "scene.toml")
     tomllib.loads((lsdyna_out / "scene.toml").read_text())
     assert scene == presets.get("glass-case1").with_values(

@@ -10,15 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from woven_nlp import presets, sweep
-from woven_nlp.export import biaxial_map
+from test_export_map import STRAIN_MAX, THICKNESS_M, glass_map, glass_scene
+from woven_nlp import sweep
 from woven_nlp.export.lsdyna import deck_text, map_curves
 from woven_nlp.export.shear import read_shear
 
 Deck = pytest.importorskip("ansys.dyna.core.lib.deck").Deck
 
-THICKNESS_M = 1e-3
-STRAIN_MAX = 0.04
 SPACING_M = 1.375e-3  # glass-case1's warp and weft spacing
 #: a value written with 13 significant digits reads back to this
 WRITTEN = 1e-12
@@ -27,13 +25,12 @@ SHEAR_CSV = "shear_angle_deg,shear_stress_Pa\n0,0\n5,1800\n10,4100\n20,9800\n35,
 
 @pytest.fixture(scope="module")
 def scene():
-    return presets.get("glass-case1").with_values({"contact.points": 1,
-                                                 "discretization.segments_per_half_wave": 24})
+    return glass_scene()
 
 
 @pytest.fixture(scope="module")
-def maps(scene):
-    return {n: biaxial_map(scene, THICKNESS_M, STRAIN_MAX, n) for n in (2, 3, 5)}
+def maps():
+    return {n: glass_map(n) for n in (2, 3, 5)}
 
 
 @pytest.fixture(scope="module")

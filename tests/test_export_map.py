@@ -4,6 +4,7 @@ reproduce the strains in a sweep of their own, on another path from rest."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -20,15 +21,30 @@ SAME_STATE = 1e-8
 STRAIN_TOL = 1e-10  # the map's Newton tolerance on the strains (the solver's)
 
 
-@pytest.fixture(scope="module")
-def scene():
+THICKNESS_M = 1e-3
+STRAIN_MAX = 0.04
+
+
+def glass_scene():
     return presets.get("glass-case1").with_values({"contact.points": 1,
                                                  "discretization.segments_per_half_wave": 24})
 
 
+@functools.lru_cache(maxsize=None)
+def glass_map(grid: int):
+    """The map of glass-case1 (NR = 1, 24 segments) to 4 %, t = 1 mm: computed once per
+    session for every test file of the export."""
+    return biaxial_map(glass_scene(), thickness_m=THICKNESS_M, strain_max=STRAIN_MAX, grid=grid)
+
+
 @pytest.fixture(scope="module")
-def fabric_map(scene):
-    return biaxial_map(scene, thickness_m=0.5e-3, strain_max=0.04, grid=3)
+def scene():
+    return glass_scene()
+
+
+@pytest.fixture(scope="module")
+def fabric_map():
+    return glass_map(3)
 
 
 def test_every_grid_point_reaches_its_target_strains(fabric_map):
@@ -95,7 +111,7 @@ def test_forces_per_width_and_stresses_follow_the_spacings_and_thickness(scene, 
         if r["status"] != "converged":
             continue
         assert r["force_warp_N_per_m"] == pytest.approx(r["load_warp_N"] / 1.375e-3, rel=1e-15)
-        assert r["stress_weft_Pa"] == pytest.approx(r["load_weft_N"] / 1.375e-3 / 0.5e-3,
+        assert r["stress_weft_Pa"] == pytest.approx(r["load_weft_N"] / 1.375e-3 / THICKNESS_M,
                                                     rel=1e-15)
 
 

@@ -11,8 +11,7 @@ import re
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.export import biaxial_map
+from test_export_map import glass_map
 from woven_nlp.export.biaxial import reached
 from woven_nlp.export.law158 import Law158
 from woven_nlp.export.law158_fit import calibrate
@@ -70,9 +69,7 @@ def test_the_solved_flex_strains_satisfy_the_routines_two_equations():
 
 @pytest.fixture(scope="module")
 def fabric():
-    scene = presets.get("glass-case1").with_values({"contact.points": 1,
-                                                    "discretization.segments_per_half_wave": 24})
-    return biaxial_map(scene, 1e-3, 0.04, 3)
+    return glass_map(3)
 
 
 @pytest.fixture(scope="module")
