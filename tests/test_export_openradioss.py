@@ -21,7 +21,8 @@ from woven_nlp.export.shear import read_shear
 NUMBER = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*")
 INTEGER = re.compile(r"\s*[+-]?\d+\s*")
 WRITTEN = 1e-12  # 13 significant digits
-SHEAR_CSV = "shear_angle_deg,shear_stress_Pa\n0,0\n5,1800\n10,4100\n20,9800\n35,31000\n"
+SHEAR_CSV = ("shear_angle_deg,shear_stress_Pa\n"
+             "0,0\n5,1800\n10,4100\n20,9800\n35,31000\n")
 
 
 def _linear(slope):

@@ -240,8 +240,9 @@ def _map(scene, thickness_m, strain_max, grid, steps, tol, strain_tol) -> Biaxia
         for j in range(grid):
             target = np.array([strains[i], strains[j]])
             if i == 0 and j == 0:
-                out.rows.append(_row(scene, thickness_m, "grid", target,
-                                     Evaluation(np.zeros(2), np.zeros(2), {}), "rest") | {"i": 0, "j": 0})
+                rest = Evaluation(np.zeros(2), np.zeros(2), {})
+                out.rows.append(_row(scene, thickness_m, "grid", target, rest, "rest")
+                                | {"i": 0, "j": 0})
                 continue
             nb = solved.get((i, j - 1)) or solved.get((i - 1, j)) or \
                 (solved[min(solved, key=lambda k: abs(k[0] - i) + abs(k[1] - j))]
