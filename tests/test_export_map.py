@@ -159,3 +159,40 @@ def test_the_weft_edge_of_an_unlike_fabric_is_the_limit_of_a_vanishing_warp_load
     assert abs(near.strains[1] - edge["strain_weft"]) <= 1e-6
     assert abs(near.strains[0] - edge["strain_warp"]) <= 1e-6
     assert abs(edge["strain_warp"] - fabric.edge("warp")[0]["strain_weft"]) > 1e-3  # unlike
+
+
+class _Linear:
+    """ε = A·P, no equilibrium above a warp load (a stand-in for the fabric's sweeps)."""
+
+    A = np.array([[0.004, -0.003], [-0.002, 0.005]])
+
+    def __init__(self, limit_N):
+        self.limit_N, self.calls = limit_N, 0
+
+    def evaluate(self, loads):
+        from woven_nlp.export.response import Evaluation, Unreached
+
+        self.calls += 1
+        loads = np.asarray(loads, float)
+        if loads[0] > self.limit_N:
+            raise Unreached(f"no converged equilibrium at P_warp = {loads[0]:g} N")
+        return Evaluation(loads, self.A @ loads, {}), None, None
+
+    def jacobian(self, loads):
+        return self.evaluate(loads)[0], self.A.copy()
+
+
+def test_newton_halves_back_from_a_load_without_equilibrium_and_names_compression():
+    target = np.array([0.01, 0.02])
+    exact = np.linalg.solve(_Linear.A, target)
+    model = _Linear(limit_N=1.2 * exact[0])
+    ev, _, status = _newton(model, target, 4.0 * exact, None, 1e-12, 1.0, anchor=0.5 * exact)
+    assert status == "converged" and np.allclose(ev.loads_N, exact, rtol=1e-12)
+    # without a solved state to return to, the first failure is the point's status
+    ev, _, status = _newton(_Linear(0.0), target, exact, None, 1e-12, 1.0)
+    assert ev is None and status.startswith("unreached: no converged equilibrium")
+    # a target that needs a negative weft load: the weft load falls to the floor
+    ev, _, status = _newton(_Linear(1e9), np.array([0.02, -0.02]), np.array([1.0, 1.0]), None,
+                            1e-12, 1.0)
+    assert np.linalg.solve(_Linear.A, [0.02, -0.02])[1] < 0
+    assert ev is None and status == "compression: the weft would need a negative load"

@@ -124,8 +124,10 @@ def _row(scene, thickness_m, point, target, ev: Evaluation | None, status) -> di
             "status": status, "validity": ev.row.get("validity", "") if ev is not None else ""}
 
 
-def _newton(model: Biaxial, target, u, jac, strain_tol, scale_N):
-    """Loads giving ``target`` from ``u`` with the Jacobian estimate ``jac`` (None: exact).
+def _newton(model: Biaxial, target, u, jac, strain_tol, scale_N, anchor=None):
+    """Loads giving ``target`` from ``u`` with the Jacobian estimate ``jac`` (None: exact);
+    where no equilibrium is found at an iterate, the step is halved back towards the last
+    iterate (or, at the first, towards the loads ``anchor`` of a solved neighbour).
     Returns (evaluation or None, jacobian, status)."""
     prev = None  # (u, r) of the last iterate
     floor = 1e-9 * scale_N
@@ -136,16 +138,17 @@ def _newton(model: Biaxial, target, u, jac, strain_tol, scale_N):
             else:
                 ev = model.evaluate(u)[0]
         except Unreached as exc:
-            if prev is None:
+            back = prev[0] if prev is not None else anchor
+            if back is None or it == MAX_NEWTON - 1:
                 return None, jac, f"unreached: {exc}"
-            u = 0.5 * (u + prev[0])  # halve the step back towards the last state
+            u = 0.5 * (u + back)  # halve the step back towards a state that was solved
             continue
         r = ev.strains - target
         if np.max(np.abs(r)) <= strain_tol:
             return ev, jac, "converged"
         if prev is not None:
             du, dr = u - prev[0], r - prev[1]
-            if np.linalg.norm(r) > 0.5 * np.linalg.norm(prev[1]):
+            if np.linalg.norm(r) > 0.5 * np.linalg.norm(prev[1]) or not du @ du > 0:
                 ev, jac = model.jacobian(u)
             else:
                 jac = jac + np.outer(dr - jac @ du, du) / (du @ du)
@@ -179,7 +182,7 @@ def _newton_1d(model: Uniaxial, target, load, slope, strain_tol):
         if abs(r) <= strain_tol:
             return ev, slope, "converged"
         if prev is not None:
-            if abs(r) > 0.5 * abs(prev[1]):
+            if abs(r) > 0.5 * abs(prev[1]) or load == prev[0]:
                 slope = model.derivative(load)[1][0]
             else:
                 slope = (r - prev[1]) / (load - prev[0])
@@ -250,7 +253,7 @@ def _map(scene, thickness_m, strain_max, grid, steps, tol, strain_tol) -> Biaxia
             u_nb, e_nb, j_nb = nb
             u = u_nb + np.linalg.solve(j_nb, target - e_nb)
             u = np.maximum(u, STEP_FLOOR * u_nb)
-            ev, jac, status = _newton(bi, target, u, j_nb, strain_tol, scale)
+            ev, jac, status = _newton(bi, target, u, j_nb, strain_tol, scale, anchor=u_nb)
             if ev is not None:
                 solved[(i, j)] = (ev.loads_N, ev.strains, jac)
             out.rows.append(_row(scene, thickness_m, "grid", target, ev, status) | {"i": i, "j": j})
