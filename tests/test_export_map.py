@@ -136,6 +136,13 @@ def test_bad_arguments_are_named(scene, kwargs, field):
         biaxial_map(scene, **args)
 
 
+@pytest.mark.parametrize("kwargs, word", [({"steps": 0}, "steps"), ({"steps": 1.5}, "steps"),
+                                          ({"strain_tol": 0.0}, "strain_tol")])
+def test_bad_solver_arguments_are_named(scene, kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        biaxial_map(scene, 1e-3, **kwargs)
+
+
 def test_a_patch_only_scene_is_refused_before_any_build():
     sc = presets.get("glass-case1").with_values({"weave.pattern": "twill-2/2"})
     with pytest.raises(SceneError, match="plain weave"):

@@ -216,6 +216,11 @@ def biaxial_map(scene: Scene, thickness_m: float, strain_max: float = 0.05, grid
     ``steps``: load increments of each sweep from rest; ``strain_tol``: the Newton
     solve's tolerance on the strains (default the solver's ``tol``)."""
     check_arguments(strain_max, grid, thickness_m)
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+        raise ValueError(f"steps must be a whole number of increments >= 1 (got {steps!r})")
+    if strain_tol is not None and not (isinstance(strain_tol, (int, float))
+                                       and math.isfinite(strain_tol) and strain_tol > 0):
+        raise ValueError(f"strain_tol must be a positive number (got {strain_tol!r})")
     check_scene(scene)
     # each point sweeps from rest: the sweeps' advisories would repeat at every point;
     # the rows' validity column says them once per row instead
