@@ -10,6 +10,7 @@ import math
 from statistics import NormalDist
 
 import numpy as np
+import pytest
 
 from woven_nlp import fit, sweep
 
