@@ -59,12 +59,19 @@ def check_folder(folder: str | Path) -> Path:
     if not probe_in.is_dir():
         raise OutputError(f"--out {str(folder)!r}: {str(probe_in)!r} is a file, not a folder")
     probe = probe_in / f".woven-probe{_TMP_MARK}{secrets.token_hex(4)}"
+    # SIGINT / SIGTERM held while the probe exists, so that a signal never leaves it behind
+    masking = hasattr(signal, "pthread_sigmask")
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM}) \
+        if masking else None
     try:
         os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
         probe.unlink()
     except OSError as exc:
         raise OutputError(f"--out {str(folder)!r} cannot be written: "
                           f"{exc.strerror} ({str(probe_in)!r})") from None
+    finally:
+        if masking:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
     return folder
 
 
