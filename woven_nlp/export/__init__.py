@@ -2,7 +2,8 @@
 
 - :mod:`.response`: the strains as a function of the two yarn loads, with their exact Jacobian.
 - :mod:`.biaxial`: the biaxial response map (loads for prescribed strains) and its CSV.
-- :mod:`.shear`: the user's measured shear curve (``--shear-data``), never a made-up one.
+- :mod:`.shear`: the user's measured shear curve (``--shear-data``), and the measures the codes take.
+- :mod:`.shear_model`: the shear curve from the model's shear sweep; none is ever made up.
 - :mod:`.lsdyna`: ``*MAT_FABRIC_MAP`` and ``*MAT_FABRIC`` (FORM = 14) cards of the map.
 - :mod:`.law158`: OpenRadioss's LAW158 crossing balance, evaluated as its routine does.
 - :mod:`.law158_fit`: LAW158's parameters fitted to the map, the misfit per curve.

@@ -17,8 +17,9 @@ the same fabric, warp along the material a-axis (local XX), weft along b (YY):
   moduli LS-DYNA uses for the time step and contact), PRBA = PRAB = 0: no coupling.
 
 Both need the shear curve: ``SXY`` is the only shear input of MAT_FABRIC_MAP, and
-MAT_FABRIC without ``LCAB`` takes a constant modulus GAB that the model does not
-give; without a shear curve the deck is refused (:func:`woven_nlp.export.shear.require`).
+MAT_FABRIC without ``LCAB`` takes a constant modulus GAB; the curve is the model's shear
+sweep (:mod:`woven_nlp.export.shear_model`) or a measured one, and without either the deck
+is refused (:func:`woven_nlp.export.shear.require`).
 
 The curves are written as the table's fixed columns (10 characters a field, 20 for
 a curve's abscissa and ordinate, 13 significant digits), the grid strains as the
@@ -109,7 +110,7 @@ def deck_text(fabric: BiaxialMap, shear: ShearCurve | None, density_kg_m3: float
     """The text of ``fabric.k`` (module docstring); ``note`` a comment line to add."""
     shear = require(shear, "LS-DYNA's *MAT_FABRIC_MAP and *MAT_FABRIC", "SXY, LCAB")
     sc, t = fabric.scene, fabric.thickness_m
-    g_strain, g_stress = shear.green_strain(), shear.pk2_stress_Pa()
+    g_strain, g_stress = shear.green_strain, shear.pk2_stress_Pa
     lca, lcb = _edge(fabric, "warp"), _edge(fabric, "weft")
     slope = lambda xy: (xy[1][1] - xy[1][0]) / (xy[0][1] - xy[0][0])  # noqa: E731
     head = [
@@ -122,7 +123,8 @@ def deck_text(fabric: BiaxialMap, shear: ShearCurve | None, density_kg_m3: float
         f"weft {sc.weave.weft_spacing_m!r} m",
         f"$ biaxial map: {len(fabric.strains)} x {len(fabric.strains)} engineering strains "
         f"over [0, {fabric.strain_max!r}] (biaxial-map.csv)",
-        f"$ shear curve: {shear.source} (S_ab = tau / cos(gamma) against 2E_ab = sin(gamma))",
+        f"$ shear curve: {shear.source} ({shear.pk2_from})",
+    ] + [f"$ {line}" for line in shear.notes] + [
         f"$ density RO = {density_kg_m3!r} kg/m^3" + (
             "" if density_kg_m3 > 0 else ": not given (--density-kg-m3); set it before a run"),
         f"$ ids: material {MID_MAP} *MAT_FABRIC_MAP (tables {TABLE_XX}, {TABLE_YY}, shear "

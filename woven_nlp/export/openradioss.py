@@ -8,8 +8,9 @@ parameters (:mod:`woven_nlp.export.law158_fit`) and three functions:
   elongation D − D⁰ (:mod:`woven_nlp.export.law158`), the fitted piecewise-linear
   function, every slope strictly positive;
 - :data:`FUNCT_WEFT` (fct_ID2): the same for the weft;
-- :data:`FUNCT_SHEAR` (fct_ID3): the shear stress [Pa] against the shear angle
-  [deg], the user's measured curve (``--shear-data``), as LAW158 requires it.
+- :data:`FUNCT_SHEAR` (fct_ID3): the shear stress τ [Pa] against the shear angle
+  [deg], the model's shear sweep (:mod:`woven_nlp.export.shear_model`) or the user's
+  measured curve (``--shear-data``), as LAW158 requires it.
 
 Fixed columns as the starter reads them (the radioss2023 format of the material):
 real fields of 20 characters, integer fields of 10, a function's points two
@@ -65,7 +66,9 @@ def rad_text(fabric: BiaxialMap, cal: Calibration, shear: ShearCurve | None,
         f"# warp = direction 1, weft = direction 2; map {len(fabric.strains)} x "
         f"{len(fabric.strains)} strains over [0, {fabric.strain_max!r}] (biaxial-map.csv)",
         f"# ids: /MAT/LAW158/{MAT_ID}; /FUNCT/{FUNCT_WARP} warp fibre, /FUNCT/{FUNCT_WEFT} "
-        f"weft fibre, /FUNCT/{FUNCT_SHEAR} shear ({shear.source})",
+        f"weft fibre, /FUNCT/{FUNCT_SHEAR} shear",
+        f"# shear curve: {shear.source} ({shear.tau_from})",
+    ] + [f"# {line}" for line in shear.notes] + [
         f"# density RHO_I = {density_kg_m3!r} kg/m^3" + (
             "" if density_kg_m3 > 0 else ": not given (--density-kg-m3); the starter needs "
             "RHO_I > 0: set it before a run"),

@@ -1,10 +1,11 @@
-r"""The in-plane shear curve of a fabric, as the user measured it (``--shear-data CSV``).
+r"""The in-plane shear curve of a fabric as the user measured it (``--shear-data CSV``),
+and the measures the crash codes take it in (the model's own curve: :mod:`.shear_model`).
 
 The file has exactly two columns, ``shear_angle_deg`` (γ, the change of the angle
 between warp and weft from 90°, in degrees) and ``shear_stress_Pa`` (τ, the
 shear stress work-conjugate to γ per unit reference volume: a picture-frame or
-bias-extension test's normalised shear force per unit length divided by the
-thickness), one header line, plain numbers; γ strictly increasing from 0 ≤ γ < 90°
+bias-extension test's shear torque per unit area C_s = F_sh·cos γ, F_sh its normalised
+shear force, divided by the thickness), one header line, plain numbers; γ strictly increasing from 0 ≤ γ < 90°
 and τ strictly increasing (OpenRadioss's LAW158 takes a curve of strictly
 positive slope only). No shear curve is ever made up: a law that needs one and
 has none is refused (:func:`require`).
@@ -35,17 +36,27 @@ COLUMNS = ("shear_angle_deg", "shear_stress_Pa")
 
 @dataclass(frozen=True)
 class ShearCurve:
+    """A shear curve in both the measures the codes take: γ [deg] and τ [Pa] (LAW158),
+    the engineering Green shear strain 2E_ab and the 2nd Piola–Kirchhoff shear stress
+    S_ab [Pa] (LS-DYNA); ``source`` says where it comes from, ``tau_from`` and ``pk2_from``
+    how each pair was obtained, ``notes`` are further comment lines for the deck."""
+
     angle_deg: np.ndarray
     stress_Pa: np.ndarray
+    green_strain: np.ndarray
+    pk2_stress_Pa: np.ndarray
     source: str
+    tau_from: str
+    pk2_from: str
+    notes: tuple[str, ...] = ()
 
-    def green_strain(self) -> np.ndarray:
-        """2E_ab = sin γ (engineering Green shear strain)."""
-        return np.sin(np.radians(self.angle_deg))
 
-    def pk2_stress_Pa(self) -> np.ndarray:
-        """S_ab = τ / cos γ."""
-        return self.stress_Pa / np.cos(np.radians(self.angle_deg))
+def measured(angle_deg, stress_Pa, source: str, notes: tuple[str, ...] = ()) -> ShearCurve:
+    """A curve given as (γ, τ) at unit fibre stretches: 2E_ab = sin γ, S_ab = τ / cos γ."""
+    angle, tau = np.asarray(angle_deg, float), np.asarray(stress_Pa, float)
+    gamma = np.radians(angle)
+    return ShearCurve(angle, tau, np.sin(gamma), tau / np.cos(gamma), source, "as given",
+                      "S_ab = tau / cos(gamma) against 2E_ab = sin(gamma)", notes)
 
 
 def read_shear(path: str | Path) -> ShearCurve:
@@ -82,13 +93,13 @@ def read_shear(path: str | Path) -> ShearCurve:
         if bad.size:
             raise DataError(f"{name}:{bad[0] + 3}: {what} must increase strictly from row to "
                             f"row (LAW158 takes a shear curve of positive slope only)")
-    return ShearCurve(angle, stress, str(path))
+    return measured(angle, stress, str(path))
 
 
 def require(shear: ShearCurve | None, law: str, field: str) -> ShearCurve:
     """The shear curve, or the one-line refusal of a law that needs it."""
     if shear is None:
-        raise DataError(f"{law} needs a shear curve ({field}) and woven_nlp does not compute "
-                        "the in-plane shear response: give a measured one with --shear-data "
-                        f"CSV (columns {','.join(COLUMNS)})")
+        raise DataError(f"{law} needs a shear curve ({field}) and none is made up: give "
+                        "contact.friction_coefficient (μ) for the model's shear sweep, or a "
+                        f"measured curve with --shear-data CSV (columns {','.join(COLUMNS)})")
     return shear
