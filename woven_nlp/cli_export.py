@@ -53,7 +53,7 @@ def add_export_parser(sub) -> None:
                         "model's shear sweep, which needs contact.friction_coefficient)")
     p.add_argument("--shear-angle-max-deg", type=float, metavar="G",
                    help="the model's shear curve up to G degrees (default: "
-                        "|load.shear_angle_max_deg|, else 30)")
+                        "|load.shear_angle_max_deg|, else 25)")
     p.add_argument("--shear-steps", type=int, metavar="K",
                    help="in K steps (default: load.shear_steps with the scene's angle, "
                         "else steps of 2.5 degrees)")
@@ -112,7 +112,9 @@ def _shear_curve(args, scene):
         require(None, law_name, "SXY, LCAB" if args.format == "lsdyna" else "fct_ID3")
     shear, seconds = model_curve(scene, args.thickness_m, **path)
     check_increasing(shear, args.format)
-    return shear, seconds, [f"the shear curve is the model's: {shear.notes[0]}"]
+    flagged = [f"warning: a row of the model's shear curve is {n}" for n in shear.notes
+               if n.startswith("flagged ")]
+    return shear, seconds, [f"the shear curve is the model's: {shear.notes[0]}", *flagged]
 
 
 def cmd_export(args) -> int:
@@ -158,7 +160,7 @@ def cmd_export(args) -> int:
           + (f"the model's shear curve in {shear_seconds:.2f} s; " if shear_seconds else "")
           + f"wall {time.perf_counter() - t0:.2f} s; wrote {out}/{', '.join(names)}")
     for note in notes:
-        print(f"note: {note}")
+        print(note if note.startswith("warning: ") else f"note: {note}")
     for why in fabric.invalid():
         print(f"warning: points of the map are flagged (validity column of biaxial-map.csv): "
               f"{why}")

@@ -33,6 +33,7 @@ elastic one, so what the model dissipates they return on unloading (said in the 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -40,7 +41,7 @@ from ..errors import SceneError
 from ..scene import Scene
 from .shear import ShearCurve
 
-DEFAULT_ANGLE_MAX_DEG = 30.0
+DEFAULT_ANGLE_MAX_DEG = 25.0
 DEFAULT_STEP_DEG = 2.5
 #: The options that set the export's shear path (for the messages).
 ANGLE_OPTION, STEPS_OPTION, TENSION_OPTION = ("--shear-angle-max-deg", "--shear-steps",
@@ -125,18 +126,20 @@ def curve_from_rows(rows: list[dict], scene: Scene, thickness_m: float) -> Shear
 
 
 def model_curve(scene: Scene, thickness_m: float, **path) -> tuple[ShearCurve, float]:
-    """(the model's shear curve, the sweep's seconds) of ``scene`` at the export's state
-    (:func:`shear_scene` with ``path``); SceneError if the path stops before γ_max."""
+    """(the model's shear curve, the seconds its sweep took with the build) of ``scene`` at
+    the export's state (:func:`shear_scene` with ``path``); SceneError if the path stops
+    before γ_max."""
     from ..shear_sweep import shear_sweep
 
     sc = shear_scene(scene, **path)
+    t0 = time.perf_counter()
     result = shear_sweep(sc, progress=False)
     result.raise_if_interrupted()
     if not result.complete:
         raise SceneError(f"the model's shear path of {sc.name!r} stops before γ = "
                          f"{sc.load.shear_angle_max_deg:g}°: {result.stopped}; lower "
                          f"{ANGLE_OPTION} or give a measured curve with --shear-data")
-    return curve_from_rows(result.rows, sc, thickness_m), result.wall_seconds
+    return curve_from_rows(result.rows, sc, thickness_m), time.perf_counter() - t0
 
 
 def check_increasing(curve: ShearCurve, fmt: str) -> None:
