@@ -27,7 +27,8 @@ CHEAP = ["--preset", "glass-case1", "--contact-points", "1", "--segments", "24",
 MEASURED = "shear_angle_deg,shear_stress_Pa\n0,0\n5,1800\n10,4100\n20,9800\n35,31000\n"
 
 
-def _expected(tension_N: float, angle_max_deg: float, steps: int) -> dict[str, np.ndarray]:
+def _expected(tension_N: float, angle_max_deg: float, steps: int,
+              extra: dict | None = None) -> dict[str, np.ndarray]:
     """The shear sweep of glass-case1 (NR = 1, 24 segments) at ``tension_N`` per yarn in
     both families, γ to ``angle_max_deg`` in ``steps``; from its last tension row on,
     converted from the base columns: λ_f = 1 + ε_f, 2E_ab = λ_wa λ_we sin γ,
@@ -35,7 +36,7 @@ def _expected(tension_N: float, angle_max_deg: float, steps: int) -> dict[str, n
     scene = glass_scene().with_values({
         "load.warp_max_N": tension_N, "load.biaxial_ratio": 1.0 if tension_N else 0.0,
         "load.steps": 4, "contact.friction_coefficient": MU,
-        "load.shear_angle_max_deg": angle_max_deg, "load.shear_steps": steps})
+        "load.shear_angle_max_deg": angle_max_deg, "load.shear_steps": steps, **(extra or {})})
     result = shear_sweep(scene, progress=False)
     assert result.complete
     rows = result.rows[-steps - 1:]
@@ -45,7 +46,7 @@ def _expected(tension_N: float, angle_max_deg: float, steps: int) -> dict[str, n
     gamma = np.radians(col["shear_angle_deg"])
     stretch = (1 + col["strain_warp"]) * (1 + col["strain_weft"])
     c_s = col["shear_torque_area_N_per_m"]
-    return {"angle": col["shear_angle_deg"], "tau": c_s / THICKNESS_M,
+    return {"angle": col["shear_angle_deg"], "tau": c_s / THICKNESS_M, "rows": rows,
             "green": stretch * np.sin(gamma), "pk2": c_s / (stretch * np.cos(gamma)) / THICKNESS_M}
 
 
@@ -153,6 +154,35 @@ def test_a_bad_shear_path_exits_2_one_line_nothing_written(tmp_path, capsys, arg
     err = _one_line(capsys)
     assert code == 2 and message in err, err
     assert not out.exists()
+
+
+LATERAL = {"warp.width_m": 1.3e-3, "weft.width_m": 1.3e-3, "warp.lateral_C_m": 0.1e-3,
+           "warp.lateral_K_m_per_N": 0.05, "weft.lateral_C_m": 0.1e-3,
+           "weft.lateral_K_m_per_N": 0.05}
+
+
+def test_rows_past_locking_under_the_lateral_law_are_exported_flagged_and_said(tmp_path,
+                                                                              capsys):
+    """Wide yarns (1.3 mm at a 1.375 mm spacing) lock at arccos(1.3/1.375) ≈ 19°; under
+    the in-plane Kawabata law the sweep goes on, its rows past locking flagged: the deck
+    names the law and each flagged row, the command warns, the points are the sweep's."""
+    sets = [a for k, v in LATERAL.items() for a in ("--set", f"{k}={v}")]
+    assert cli.main(["export", *CHEAP, "--format", "lsdyna", *sets, "--shear-angle-max-deg",
+                     "22.5", "--shear-steps", "3", "--out", str(tmp_path)]) == 0
+    want = _expected(0.0, 22.5, 3, LATERAL)
+    locked = [r["shear_angle_deg"] for r in want["rows"] if "laterally locked" in r["validity"]]
+    assert locked == pytest.approx([22.5])
+    assert want["rows"][-1]["shear_torque_lateral_N_per_m"] > 0
+    out = capsys.readouterr().out
+    assert "warning: a row of the model's shear curve is flagged at gamma = 22.5 deg: " \
+           "laterally locked" in out
+    text = (tmp_path / "fabric.k").read_text()
+    assert "$ lateral law: warp C_lat = 0.0001 m, K_lat = 0.05 m/N; weft C_lat = 0.0001 m" in text
+    assert "$ flagged at gamma = 22.5 deg: laterally locked" in text
+    curve = next(k for k in _deck(tmp_path / "fabric.k")
+                 if type(k).__name__ == "DefineCurve" and k.lcid == 301)
+    np.testing.assert_allclose(curve.curves["a1"].to_numpy(float), want["green"], rtol=WRITTEN)
+    np.testing.assert_allclose(curve.curves["o1"].to_numpy(float), want["pk2"], rtol=WRITTEN)
 
 
 def _curve(angle_deg, tau, pk2):
