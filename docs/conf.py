@@ -33,7 +33,7 @@ autodoc_default_options = {"members": True, "undoc-members": False}
 html_theme = "alabaster"
 html_title = "woven_nlp documentation"
 html_static_path = []
-html_theme_options = {"description": "plain-weave fabric mechanics as one exact NLP",
+html_theme_options = {"description": "woven-fabric mechanics, any single-layer weave, as one exact NLP",
                       "fixed_sidebar": True, "sidebar_width": "250px",
                       "show_powered_by": False, "page_width": "1140px"}
 html_sidebars = {"**": ["about.html", "navigation.html", "searchbox.html"]}
