@@ -26,8 +26,10 @@ TESTS = ROOT / "tests"
 PAGE = ROOT / "docs" / "conformance.md"
 
 #: The verbs, as the command line names them (the compression branch: a sweep under a
-#: negative load to the end of its branch; geometry: the yarns' centre lines and files).
-VERBS = ("sweep", "sensitivity", "fit", "study", "compression branch", "geometry")
+#: negative load to the end of its branch; geometry: the yarns' centre lines and files;
+#: shear: the in-plane shear path; export: the biaxial map and the crash-code cards).
+VERBS = ("sweep", "sensitivity", "fit", "study", "compression branch", "geometry", "shear",
+         "export")
 #: The kinds of scene.
 SCENES = ("unit cell", "periodic patch", "finite patch", "per-yarn loads", "2/1 twill",
           "2/2 twill", "2/2 basket", "5-harness satin")

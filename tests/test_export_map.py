@@ -96,6 +96,7 @@ def test_exchanged_swaps_the_families():
     assert exchanged(sw) == sc
 
 
+@pytest.mark.conformance("export", "unit cell")
 def test_a_biaxial_point_is_the_sweep_of_its_own_ray(scene, fabric_map):
     """The map's loads, swept from rest on their ray in other steps, give its strains."""
     r = next(r for r in fabric_map.rows if (r["i"], r["j"]) == (2, 1) and r["point"] == "grid"

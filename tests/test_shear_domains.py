@@ -34,6 +34,7 @@ def runs():
             "twill": _sweep(**{"weave.pattern": "twill-2/2"})}
 
 
+@pytest.mark.conformance("shear", "periodic patch")
 def test_periodic_plain_patch_shears_as_the_unit_cell(runs):
     cell, patch = runs["cell"], runs["plain"]
     assert patch.domain == "periodic-patch" and len(patch.rows) == len(cell.rows)
@@ -44,6 +45,7 @@ def test_periodic_plain_patch_shears_as_the_unit_cell(runs):
             assert b[c] == pytest.approx(a[c], rel=1e-8, abs=1e-15), c
 
 
+@pytest.mark.conformance("shear", "2/2 twill")
 def test_twill_friction_follows_its_crossings_not_the_plain_cell(runs):
     twill, plain = runs["twill"], runs["plain"]
     assert twill.domain == "periodic-patch"

@@ -77,6 +77,7 @@ def test_no_friction_no_shear_torque_below_locking(punctual):
         assert r["work_friction_J"][-1] == 0.0 and r["work_shear_J"][-1] == 0.0
 
 
+@pytest.mark.conformance("shear", "unit cell")
 def test_friction_torque_column_is_the_hertz_torque_of_the_reported_ellipse(punctual):
     r = _run(punctual, load__warp_max_N=20.0)
     for row in r.rows:
