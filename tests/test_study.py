@@ -202,7 +202,7 @@ def test_to_pandas(serial):
 def test_a_curve_written_twice_is_kept_once():
     """A chunk whose curves reached the journal but not its rows is solved again: the
     last curve of the variant is kept, even one of the rest state alone."""
-    from woven_nlp.study.run import _last_block
+    from woven_nlp.study.folder import last_block as _last_block
 
     first = [["3", "0.0", "0.0", "0.0"], ["3", "5.0", "0.0", "1e-3"]]
     assert _last_block(first + first) == first

@@ -9,7 +9,8 @@ Exit status:
   written, its last row and the message say so and name the load that failed),
   the fit stopped without convergence (the best point so far written, named
   as such), or a study finished with variants that failed or stopped (each a
-  row with its reason) or lost a worker process.
+  row with its reason), lost a worker process or could not write its folder
+  (a full disk: the variants journalled before are kept).
 - 130 / 143 interrupted by SIGINT / SIGTERM (128 + the signal number; one line
   on stderr): a sweep or sensitivity run writes the converged increments so
   far as a partial set, marked in the same way; a fit writes nothing; a study
@@ -255,6 +256,11 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except OSError as exc:  # writing the output set: a full disk, a read-only filesystem
         where = f" ({exc.filename})" if exc.filename else ""
+        if args.command == "study":  # its folder is appended to: what finished is kept
+            print(f"error: cannot write the study's files: {exc.strerror or exc}{where}; "
+                  f"every variant journalled before is kept in {args.out}: run the same "
+                  "command again once it can be written", file=sys.stderr)
+            return EXIT_STOPPED
         print(f"error: cannot write the output files: {exc.strerror or exc}{where}; the "
               f"earlier files of --out are unchanged", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -26,18 +26,20 @@ from pathlib import Path
 from typing import Callable
 
 from ..scene import load_scene
-from .outputs import CURVE_HEAD, scalar_names
+from .folder import (CURVES, CURVES_JOURNAL, JOURNAL, LOCK, TABLE, curve_header, finished,
+                     last_block, lock)
+from .outputs import scalar_names
 from .sampling import variants
 from .study_file import Study, StudyError
-from .table import Journal, StudyTable, cell, read_rows, write_table
-from .worker import Task, ignore_interrupts, run_chunk
+from .table import Journal, StudyTable, cell, write_table
+from .worker import Task, run_chunk, start_worker
 
 log = logging.getLogger(__name__)
 
-TABLE, CURVES = "study.csv", "curves.csv"
-JOURNAL, CURVES_JOURNAL = "study.journal.csv", "curves.journal.csv"
 #: Largest chunk by default (a stop loses at most the chunks in flight).
 MAX_CHUNK = 32
+#: The most worker processes per core (check_workers).
+MAX_WORKERS_PER_CORE = 4
 
 
 @dataclass
@@ -79,12 +81,23 @@ class StudyRun:
 
 
 def header(study: Study) -> list[str]:
-    return ["variant", *study.keys, "status", "reason", *scalar_names(study.outputs), "seconds"]
+    return ["variant", *study.keys, "status", "reason", "validity",
+            *scalar_names(study.outputs), "seconds"]
+
+
+def check_workers(workers: int | None, name: str = "workers") -> None:
+    """1 <= workers <= MAX_WORKERS_PER_CORE × the cores, else a StudyError (more
+    processes than that only share the cores, each with its own built problems)."""
+    most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if workers is not None and not 1 <= workers <= most:
+        raise StudyError(f"{name} must be from 1 to {most} ({MAX_WORKERS_PER_CORE} × the "
+                         f"{os.cpu_count() or 1} cores of this machine; got {workers})")
 
 
 def default_executor(workers: int | None = None, scheduler: str | None = None):
     """(executor or None for in-process, a closer): Dask at ``scheduler``, else a
-    forkserver process pool of ``workers`` (default: the cores); one worker: None."""
+    forkserver process pool of ``workers`` (default: the cores); one worker: None.
+    Pool workers log at the level of this process's woven_nlp.results logger."""
     if scheduler is not None:
         try:
             from distributed import Client
@@ -95,36 +108,16 @@ def default_executor(workers: int | None = None, scheduler: str | None = None):
         except (OSError, TimeoutError, ValueError) as exc:
             raise StudyError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         return client.get_executor(), client.close
+    check_workers(workers)
     workers = workers or os.cpu_count() or 1
     if workers == 1:
         return None, lambda: None
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["woven_nlp.study.worker"])
+    level = logging.getLogger("woven_nlp.results").getEffectiveLevel()
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                               initializer=ignore_interrupts)
+                               initializer=start_worker, initargs=(level,))
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _finished(study: Study, out: Path, cols: list[str], todo: list[dict]):
-    """Rows (variant -> cells) and curve rows already in ``out``, checked against
-    the study: a row whose varied values differ means another study's results."""
-    rows, curves = {}, {}
-    for name in (TABLE, JOURNAL):
-        head, body = read_rows(out / name)
-        if head and head != cols:
-            raise StudyError(f"{out / name} holds another study's results (its columns "
-                             "differ): choose another --out or remove it")
-        for r in body:
-            i = int(r[0])
-            expected = [cell(todo[i].get(k)) for k in study.keys] if i < len(todo) else None
-            if len(r) != len(cols) or r[1:1 + len(study.keys)] != expected:
-                raise StudyError(f"{out / name}: variant {i} has other values than this "
-                                 "study's: choose another --out or remove it")
-            rows[i] = r
-    for name in (CURVES, CURVES_JOURNAL):
-        for r in read_rows(out / name)[1]:  # in file order: _last_block picks the last
-            curves.setdefault(int(r[0]), []).append(r)
-    return rows, curves
 
 
 def _worker_count(executor) -> int:
@@ -155,9 +148,26 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
     kept)."""
     t0 = time.perf_counter()
     out = Path(out)
+    check_workers(workers)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    held = lock(out)
+    try:
+        return _run(study, out, executor, workers, scheduler, progress, t0)
+    except BaseException:
+        if created:  # nothing of this run's is kept: leave no folder behind
+            (out / LOCK).unlink(missing_ok=True)
+            if not any(out.iterdir()):
+                out.rmdir()
+        raise
+    finally:
+        os.close(held)
+
+
+def _run(study, out, executor, workers, scheduler, progress, t0) -> StudyRun:
     todo = variants(study)
     cols = header(study)
-    rows, curves = _finished(study, out, cols, todo)
+    rows, curves = finished(study, out, cols, todo)
     if rows and (out / "scene.toml").exists() and load_scene(out / "scene.toml") != study.scene:
         raise StudyError(f"{out} holds the results of another base scene ([set] or "
                          "study.scene changed): choose another --out or remove it")
@@ -168,14 +178,13 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
         executor = executor.get_executor()
     if executor is None and missing:  # before anything is written: it may fail
         executor, close = default_executor(workers, scheduler)
-    out.mkdir(parents=True, exist_ok=True)
     study.scene.write(out / "scene.toml")
     n_workers = 1 if executor is None else workers or _worker_count(executor)
     size = study.chunk or max(1, min(MAX_CHUNK, math.ceil(len(missing) / (4 * n_workers))))
     tasks = [Task(study.scene, [(i, todo[i]) for i in chunk], study.outputs)
              for chunk in _chunks(missing, size)]
     journal = Journal(out / JOURNAL, cols)
-    curve_journal = (Journal(out / CURVES_JOURNAL, list(CURVE_HEAD) + list(study.outputs.columns))
+    curve_journal = (Journal(out / CURVES_JOURNAL, curve_header(study))
                      if study.outputs.curves else None)
     builds: dict[str, int] = {}
     failed = sum(r[cols.index("status")] != "ok" for r in rows.values())
@@ -216,16 +225,10 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
     ordered = [rows[i] for i in range(len(todo))]
     write_table(out / TABLE, cols, ordered)
     if study.outputs.curves:
-        write_table(out / CURVES, list(CURVE_HEAD) + list(study.outputs.columns),
-                    [c for i in range(len(todo)) for c in _last_block(curves.get(i, []))])
+        write_table(out / CURVES, curve_header(study),
+                    [c for i in range(len(todo)) for c in last_block(curves.get(i, []))])
     for name in (JOURNAL, CURVES_JOURNAL):
         (out / name).unlink(missing_ok=True)
     return StudyRun(StudyTable(cols, ordered), out, computed, kept, builds,
                     time.perf_counter() - t0, cpu)
 
-
-def _last_block(group: list[list[str]]) -> list[list[str]]:
-    """The rows of a variant's last curve: a curve starts at its one row at zero load
-    (the rest state), and a variant solved again appends its curve again."""
-    starts = [k for k, row in enumerate(group) if float(row[1]) == 0.0]
-    return group[starts[-1]:] if starts else []

@@ -16,6 +16,7 @@ compacted into the two tables in variant order (written whole, then renamed).
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import math
 import os
@@ -23,6 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .study_file import StudyError
 
 TIMING_COLUMNS = ("seconds",)
 
@@ -49,7 +52,8 @@ def csv_text(rows: list[list]) -> str:
 
 def read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
     """(header, rows) of a table or journal; a last line cut short by a stop is dropped
-    (and cut from the file, so that appends continue on a whole line)."""
+    (and cut from the file, so that appends continue on a whole line). A file that is
+    not such a CSV is a StudyError naming it and the line."""
     if not path.exists():
         return [], []
     data = path.read_bytes()
@@ -57,8 +61,28 @@ def read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
     if len(whole) != len(data):
         with open(path, "r+b") as fh:
             fh.truncate(len(whole))
-    rows = list(csv.reader(io.StringIO(whole.decode()), strict=True))
+    reader = None
+    try:
+        reader = csv.reader(io.StringIO(whole.decode(), newline=""), strict=True)
+        rows = list(reader)
+    except UnicodeDecodeError as exc:
+        raise StudyError(f"{path}: not a table woven-nlp wrote (not UTF-8 at byte "
+                         f"{exc.start}): remove it or choose another --out") from None
+    except csv.Error as exc:
+        raise StudyError(f"{path}: line {reader.line_num}: not a table woven-nlp wrote "
+                         f"({exc}): remove it or choose another --out") from None
     return (rows[0], rows[1:]) if rows else ([], [])
+
+
+def _write_all(fd: int, data: bytes, path: Path) -> None:
+    """os.write until every byte is written (a short write is continued); an OSError
+    (ENOSPC where the disk takes no more bytes) names ``path``."""
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view)
+        if written <= 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        view = view[written:]
 
 
 class Journal:
@@ -68,15 +92,24 @@ class Journal:
         self.path = path
         old_header, _ = read_rows(path)
         if old_header and old_header != header:
-            raise ValueError(f"{path} holds another study's journal (columns differ)")
+            raise StudyError(f"{path} holds another study's journal (its columns differ): "
+                             "choose another --out or remove it")
         self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         if not old_header:
             self.append([header])
 
     def append(self, rows: list[list]) -> None:
-        if rows:
-            os.write(self._fd, csv_text(rows).encode())
+        """Append ``rows`` whole and fsync, or raise OSError with the journal as it was
+        (a write that fails part way, e.g. on a full disk, is cut off again)."""
+        if not rows:
+            return
+        start = os.lseek(self._fd, 0, os.SEEK_END)
+        try:
+            _write_all(self._fd, csv_text(rows).encode(), self.path)
             os.fsync(self._fd)
+        except OSError as exc:
+            os.ftruncate(self._fd, start)
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
 
     def close(self) -> None:
         os.close(self._fd)
@@ -85,11 +118,15 @@ class Journal:
 def write_table(path: Path, header: list[str], rows: list[list]) -> None:
     """Write a whole table atomically (a temporary file renamed over ``path``)."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        fh.write(csv_text([header, *rows]))
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", newline="") as fh:
+            fh.write(csv_text([header, *rows]))
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _number(text: str) -> float:

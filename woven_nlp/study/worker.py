@@ -9,7 +9,10 @@ threads), and keeps the last ``CACHE_SIZE`` topologies.
 
 A variant that cannot be made (a SceneError, e.g. a spacing below the
 diameter) or solved (a SweepError, any other exception) is a row with status
-``failed`` and the reason; a sweep that stopped early is ``stopped``.
+``failed`` and the reason; a sweep that stopped early is ``stopped``. A
+signal (SIGINT, SIGTERM) that arrives while a variant is solved stops the
+study (Interrupted) and the variant leaves no row, whatever exception the
+solver turned it into, so that it is solved again on resume.
 """
 
 from __future__ import annotations
@@ -20,10 +23,12 @@ import signal
 import threading
 import time
 from collections import OrderedDict
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from ..loadpath import Problem, build_problem, sweep
 from ..nlp import DEFAULT_TOL
+from ..results import ELLIPSES_OVERLAP, STRAIN_OVER, Interrupted
 from ..scene import Scene
 from ..state import Settings
 from ..topology import topology_key
@@ -90,10 +95,40 @@ def cached_problem(scene: Scene, tol: float):
     return problem, False
 
 
-def ignore_interrupts() -> None:
+def start_worker(log_level: int = logging.WARNING) -> None:
     """A pool worker's initializer: SIGINT (a Ctrl-C sent to the whole process group)
-    is for the process that runs the study, which stops it and keeps the finished."""
+    is for the process that runs the study, which stops it and keeps the finished;
+    the sweeps' advisories are logged at the study process's level (the command line
+    says them once, in the validity column, not once per worker)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("woven_nlp.results").setLevel(log_level)
+
+
+@contextmanager
+def _signals_seen():
+    """The signals (SIGINT, SIGTERM) that arrive in the block, whose handler is a Python
+    function (the command line's raises Interrupted): each is recorded, then handed to
+    that handler. A handler's exception raised inside a CasADi or IPOPT call may come
+    back as another exception, or not at all: the record says the signal came."""
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def record(signum, frame):
+        seen.append(signum)
+        before[signum](signum, frame)
+
+    for sig, handler in before.items():
+        if callable(handler):
+            signal.signal(sig, record)
+    try:
+        yield seen
+    finally:
+        for sig, handler in before.items():
+            if callable(handler):
+                signal.signal(sig, handler)
 
 
 def clear_cache() -> None:
@@ -109,25 +144,36 @@ def builds_so_far() -> int:
 def run_variant(base: Scene, index: int, overrides: dict, spec: Outputs, tol: float):
     """(row, curve rows, built?) of one variant; never raises for a bad variant."""
     t0 = time.perf_counter()
-    row = {"variant": index, "status": "ok", "reason": ""}
+    row = {"variant": index, "status": "ok", "reason": "", "validity": ""}
     curves, built = [], False
-    try:
-        scene = base.with_values(overrides)
-        problem, built = cached_problem(scene, tol)
-        result = sweep(scene, tol=tol, progress=False, problem=problem,
-                       loads=sweep_loads(scene, spec))
-        result.raise_if_interrupted()  # a signal stops the study, not only this variant
-        row.update(scalars(result, spec))
-        if spec.curves:
-            curves = curve_rows(index, result, spec)
-        if not result.complete:
-            row["status"], row["reason"] = "stopped", result.stopped
-    except Exception as exc:  # a failed variant is a row, never the end of the study
-        log.info("variant %d failed: %s", index, exc)
-        row["status"] = "failed"
-        row["reason"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    with _signals_seen() as seen:
+        try:
+            scene = base.with_values(overrides)
+            problem, built = cached_problem(scene, tol)
+            result = sweep(scene, tol=tol, progress=False, problem=problem,
+                           loads=sweep_loads(scene, spec))
+            result.raise_if_interrupted()  # a signal stops the study, not only this variant
+            row.update(scalars(result, spec))
+            row["validity"] = row_validity(result)
+            if spec.curves:
+                curves = curve_rows(index, result, spec)
+            if not result.complete:
+                row["status"], row["reason"] = "stopped", result.stopped
+        except Exception as exc:  # a failed variant is a row, never the end of the study
+            log.info("variant %d failed: %s", index, exc)
+            row["status"] = "failed"
+            row["reason"] = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+    if seen:  # stopped by a signal, whatever the solver made of it: never a row
+        raise Interrupted(seen[0])
     row["seconds"] = time.perf_counter() - t0
     return row, curves, built
+
+
+def row_validity(result) -> str:
+    """The validity of a variant: the reasons (results.validity) of any row of its sweep,
+    each once, in the order of results.validity, joined by "; "."""
+    return "; ".join(reason for reason in (STRAIN_OVER, ELLIPSES_OVERLAP)
+                     if any(reason in r["validity"] for r in result.rows))
 
 
 def run_chunk(task: Task) -> ChunkResult:
