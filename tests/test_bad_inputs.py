@@ -126,7 +126,7 @@ CLI_CASES = [
     ("study-malformed", ["study", "{tmp}/malformed.toml"], "malformed.toml"),
     ("study-binary", ["study", "{tmp}/binary.toml"], "binary.toml"),
     ("study-missing", ["study", "{tmp}/absent.toml"], "cannot read study file"),
-    ("study-workers-0", ["study", "{tmp}/study.toml", "--workers", "0"], "--workers must be >= 1"),
+    ("study-workers-0", ["study", "{tmp}/study.toml", "--workers", "0"], "--workers must be from 1 to"),
 ]
 
 #: a measured compression curve (README: Fitting to measurements) and a study file

@@ -33,6 +33,8 @@ def cmd_fit(args) -> int:
     from .plotting import plot_fit
     from .toml_text import dumps_toml
 
+    if args.max_evaluations < 1:
+        raise InputError(f"--max-evaluations must be >= 1 (got {args.max_evaluations})")
     scene = resolve_scene(args)
     params = check_parameters(scene, args.param)
     noise = _noise_options(args.noise)
@@ -74,11 +76,11 @@ def cmd_study(args) -> int:
     from .study import load_study, run_study
     from .study.figures import plot_scatter_matrix, plot_tornado
     from .study.outputs import scalar_names
+    from .study.run import check_workers
     from .scene import key_types
 
+    check_workers(args.workers, "--workers")
     study = load_study(args.study)
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be >= 1 (got {args.workers})")
     out = check_folder(args.out)
     last = [0.0]
 

@@ -48,6 +48,10 @@ KNOWN_COLUMNS = tuple(dict.fromkeys((*COLUMNS, *_OWN)))
 
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+#: A plain decimal number, or nan/inf (refused as not finite where read): what Python's
+#: float() accepts less the underscores a measured table never means ("1_0e1" is not 100).
+_DECIMAL = re.compile(r"[+-]?((\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?|nan|inf|infinity)",
+                      re.IGNORECASE)
 
 
 class DataError(ValueError):
@@ -113,7 +117,7 @@ class Curve:
 
 def _positive_header(key: str, text: str, source: str) -> float:
     try:
-        value = float(text)
+        value = _decimal(text)
     except ValueError:
         raise DataError(f"{source}: header {key} = {text!r} is not a number") from None
     if not (math.isfinite(value) and value > 0.0):
@@ -148,9 +152,16 @@ def _header(lines: list[str], source: str) -> tuple[dict, dict, int]:
     return meta, noise, len(lines)
 
 
+def _decimal(text: str) -> float:
+    """float(text) of a plain decimal number (_DECIMAL), else ValueError."""
+    if not _DECIMAL.fullmatch(text.strip()):
+        raise ValueError(text)
+    return float(text)
+
+
 def _number(text: str, source: str, row: int, column: str) -> float:
     try:
-        value = float(text)
+        value = _decimal(text)
     except ValueError:
         raise DataError(f"{source}: row {row}, column {column}: {text!r} is not a number") \
             from None
@@ -163,7 +174,7 @@ def parse_curve(text: str, source: str = "<data>", *, sample_width_m: float | No
                 gauge_length_m: float | None = None,
                 noise: dict[str, float] | None = None) -> Curve:
     """Read one measured table (module docstring); keyword values override the header's."""
-    lines = text.splitlines()
+    lines = text.removeprefix("\ufeff").splitlines()  # a byte-order mark (Excel's CSV UTF-8)
     meta, header_noise, start = _header(lines, source)
     rows = [r for r in csv.reader(io.StringIO("\n".join(lines[start:]))) if any(c.strip() for c in r)]
     if not rows:

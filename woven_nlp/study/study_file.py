@@ -36,21 +36,25 @@ from __future__ import annotations
 
 import csv
 import difflib
+import io
 import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import presets
+from .. import presets, weaves
 from ..results import COLUMNS
 from ..errors import read_text
-from ..scene import Scene, SceneError, key_types, load_scene
+from ..scene import DOMAIN_KINDS, Scene, SceneError, key_types, load_scene
 
 METHODS = ("grid", "lhs", "monte-carlo", "table")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
                  "lognormal": ("mean", "std")}
 STIFFNESSES = ("secant", "tangent")
+#: The most variants a study makes (a grid's product of levels, samples, a table's rows):
+#: some days of one core at the fastest variants, and the memory of their rows bounded.
+MAX_VARIANTS = 1_000_000
 #: Result columns a study can keep (the numbers of SweepResult, not its status).
 OUTPUT_COLUMNS = tuple(c for c in COLUMNS if c != "status")
 _TABLES = {
@@ -134,15 +138,26 @@ def _scene_key(field: str, key: str, types: dict[str, str]) -> str:
     return key
 
 
-def _check_type(field: str, value: Any, kind: str) -> None:
+def _check_type(field: str, value: Any, kind: str, key: str = "") -> None:
     """A value of the key's type (a bad value, e.g. a spacing below the diameter, is a
-    failed variant; a value of the wrong type is a bad study file)."""
+    failed variant; a value of the wrong type, NaN or infinity, or a word the key does
+    not know, e.g. a misspelt domain.kind, is a bad study file)."""
     checks = {"float": isinstance(value, (int, float)) and not isinstance(value, bool),
               "int": isinstance(value, int) and not isinstance(value, bool),
               "bool": isinstance(value, bool), "str": isinstance(value, str)}
     if not checks.get(kind, True):  # a key of another type: the scene checks its value
         raise StudyError(f"{field} must be {'a number' if kind == 'float' else f'of type {kind}'} "
                          f"(got {value!r})")
+    if kind == "float" and not math.isfinite(value):
+        raise StudyError(f"{field} must be a finite number (got {value!r})")
+    if key == "domain.kind" and value not in DOMAIN_KINDS:
+        raise StudyError(f"{field}: unknown domain.kind {value!r}; known: "
+                         f"{', '.join(DOMAIN_KINDS)}{_suggest(str(value), DOMAIN_KINDS)}")
+    if key == "weave.pattern" and isinstance(value, str):
+        try:
+            weaves.pattern_matrix(value)
+        except SceneError as exc:
+            raise StudyError(f"{field}: {exc}") from None
 
 
 def _variation(key: str, spec: Any, types: dict[str, str]) -> Variation:
@@ -161,7 +176,7 @@ def _variation(key: str, spec: Any, types: dict[str, str]) -> Variation:
         if not values:
             raise StudyError(f"{field}.values is empty: a grid needs at least one value")
         for i, v in enumerate(values):
-            _check_type(f"{field}.values[{i}]", v, types[key])
+            _check_type(f"{field}.values[{i}]", v, types[key], key)
         return Variation(key, values=tuple(values))
     if "distribution" not in spec:
         raise StudyError(f"{field} needs 'values' or 'distribution'")
@@ -192,6 +207,13 @@ def _variation(key: str, spec: Any, types: dict[str, str]) -> Variation:
     return Variation(key, distribution=dist, mean=a, std=b)
 
 
+def _unique(field: str, names: list) -> None:
+    """No name twice (a table's header names each column once)."""
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise StudyError(f"{field} names {twice[0]!r} twice (each output once)")
+
+
 def _outputs(spec: Any) -> Outputs:
     if not isinstance(spec, dict):
         raise StudyError(f"[outputs] must be a table (got {spec!r})")
@@ -201,6 +223,7 @@ def _outputs(spec: Any) -> Outputs:
     for c in columns:
         if c not in OUTPUT_COLUMNS:
             raise StudyError(f"outputs.columns: unknown column {c!r}{_suggest(str(c), OUTPUT_COLUMNS)}")
+    _unique("outputs.columns", columns)
     loads = spec.get("at_load_N", [])
     if not isinstance(loads, list):
         raise StudyError(f"outputs.at_load_N must be a list of loads in N (got {loads!r})")
@@ -218,6 +241,7 @@ def _outputs(spec: Any) -> Outputs:
     for s in stiffness:
         if s not in STIFFNESSES:
             raise StudyError(f"outputs.stiffness: unknown stiffness {s!r}; known: secant, tangent")
+    _unique("outputs.stiffness", stiffness)
     if stiffness and not loads:
         raise StudyError("outputs.stiffness needs outputs.at_load_N (the loads to take it at)")
     flags = {}
@@ -248,11 +272,14 @@ def _read_table(name: Any, folder: Path, types: dict[str, str]) -> tuple[dict, .
     each cell a TOML value (a number, true/false, or a quoted string)."""
     if not isinstance(name, str):
         raise StudyError(f"study.table must be a CSV file name (got {name!r})")
+    text = read_text(folder / name, "study.table", StudyError, "CSV")
+    rows = []
     try:
-        with open(folder / name, newline="") as fh:
-            rows = list(csv.reader(fh, strict=True))
-    except OSError as exc:
-        raise StudyError(f"study.table: cannot read {name!r}: {exc.strerror}") from None
+        for row in csv.reader(io.StringIO(text, newline=""), strict=True):
+            rows.append(row)
+            if len(rows) > MAX_VARIANTS + 1:
+                raise StudyError(f"study.table: {name!r} has over {MAX_VARIANTS:_} variants, "
+                                 "the most a study makes")
     except csv.Error as exc:
         raise StudyError(f"study.table: {name!r} is not a valid CSV file: {exc}") from None
     if len(rows) < 2:
@@ -269,11 +296,13 @@ def _read_table(name: Any, folder: Path, types: dict[str, str]) -> tuple[dict, .
         for key, cell in zip(header, row):
             field = f"study.table {name!r} line {line}, {key}"
             try:
+                if "_" in cell and not cell.strip().startswith(('"', "'")):
+                    raise tomllib.TOMLDecodeError  # 1_0e1: a digit lost, not 100
                 values[key] = tomllib.loads(f"v = {cell.strip()}")["v"]
             except tomllib.TOMLDecodeError:
                 raise StudyError(f"{field}: {cell!r} is not a number, true/false or a "
                                  "quoted string") from None
-            _check_type(field, values[key], types[key])
+            _check_type(field, values[key], types[key], key)
         variants.append(values)
     return tuple(variants)
 
@@ -321,8 +350,10 @@ def loads_study(text: str, source: str = "<string>", folder: str | Path = ".") -
     if method in ("lhs", "monte-carlo"):
         if samples is None:
             raise StudyError(f"study.samples is missing: method {method!r} needs a sample count")
-        if isinstance(samples, bool) or not isinstance(samples, int) or samples <= 0:
-            raise StudyError(f"study.samples must be an integer > 0 (got {samples!r})")
+        if (isinstance(samples, bool) or not isinstance(samples, int)
+                or not 0 < samples <= MAX_VARIANTS):
+            raise StudyError(f"study.samples must be an integer from 1 to {MAX_VARIANTS:_} "
+                             f"(got {samples!r})")
     chunk = head.get("chunk")
     if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk <= 0):
         raise StudyError(f"study.chunk must be an integer > 0 (got {chunk!r})")
@@ -347,6 +378,11 @@ def loads_study(text: str, source: str = "<string>", folder: str | Path = ".") -
         raise StudyError(f"study.table is only read with method 'table' (method is {method!r})")
     elif not vary:
         raise StudyError("[vary] is empty: a study needs at least one varied key")
+    elif method == "grid":
+        size = math.prod(len(v.grid_levels()) for v in vary)
+        if size > MAX_VARIANTS:
+            raise StudyError(f"[vary]: the grid has {size:_} variants (the product of the keys' "
+                             f"levels), over the {MAX_VARIANTS:_} a study makes")
     outputs = _outputs(data.get("outputs", {}))
     return Study(scene=base, method=method, vary=vary, outputs=outputs,
                  samples=samples if method in ("lhs", "monte-carlo") else None, seed=seed,
