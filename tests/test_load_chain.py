@@ -30,6 +30,8 @@ SCENES = {
     "punctual-biaxial": {"contact.points": 1, "load.steps": 10, "load.biaxial_ratio": 0.3},
     "punctual-saturated": {"contact.points": 1, "load.steps": 10, "load.biaxial_ratio": 1.0},
     "punctual-branch-end": {"contact.points": 1, "load.steps": 10, "load.warp_max_N": -2.5},
+    # three chunks of the chain (load_chain.CHUNK = 25), each started from the last's history
+    "punctual-three-chunks": {"contact.points": 1, "load.steps": 60},
 }
 
 

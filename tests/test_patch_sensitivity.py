@@ -34,7 +34,8 @@ UNEVEN = {"weave.warp_count": 4, "weave.weft_count": 6, "contact.points": 7,
           "load.biaxial_ratio": 0.3, "load.steps": 3,
           "discretization.segments_per_half_wave": 16, "domain.kind": "periodic-patch"}
 PARAMS = ["load.warp_factors[1]", "warp.tensile_modulus_Pa", "weft.transverse_modulus_Pa",
-          "weave.weft_spacing_m", "load.biaxial_ratio", "warp.kawabata_K_m_per_N"]
+          "weave.weft_spacing_m", "weave.warp_spacing_m", "load.biaxial_ratio",
+          "warp.kawabata_K_m_per_N"]
 
 
 def perturbed(scene, key, value):
