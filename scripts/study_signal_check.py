@@ -1,0 +1,126 @@
+"""SIGINT and SIGTERM at random moments of a study's solves: every run must stop with
+exit 130 / 143 and one line, journal only finished (ok) variants, and resume to the
+table of an uninterrupted run.
+
+    python scripts/study_signal_check.py --moments 20 --seed 1
+
+The study: variants of the unit cell of about half a second each (6000 increments
+of the compiled load path, NR = 1), solved in the study's own process (--workers 1,
+so that the signal arrives inside the solver's calls). For each moment the study
+runs in a fresh folder and is signalled a uniform random time after its first
+journalled variant (SIGINT and SIGTERM in turn), then the same command is run
+again. A line per moment, then "N passed, M failed"; exit status 1 if any failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from woven_nlp.study import StudyTable, loads_study, run_study  # noqa: E402
+from woven_nlp.study.folder import JOURNAL, TABLE  # noqa: E402
+from woven_nlp.study.table import read_rows  # noqa: E402
+
+VARIANTS = 12
+STUDY = f"""
+[study]
+scene = "glass-case1"
+method = "grid"
+chunk = 1
+
+[set]
+"contact.points" = 1
+"load.steps" = 6000
+"discretization.segments_per_half_wave" = 12
+
+[vary]
+"warp.bending_stiffness_Nm2" = {{ values = {[2.5e-7 + 1e-9 * k for k in range(VARIANTS)]} }}
+
+[outputs]
+columns = ["du_warp_m", "reaction_N"]
+at_load_N = [10.0]
+stiffness = ["secant"]
+curves = false
+"""
+EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def study_command(study: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "woven_nlp", "study", str(study), "--workers", "1",
+            "--out", str(out), "--quiet"]
+
+
+def one_moment(folder: Path, study: Path, sig, delay_s: float, reference) -> tuple[bool, str]:
+    out = folder / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(study_command(study, out), env=env, stderr=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, text=True)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None and not read_rows(out / JOURNAL)[1]:
+        time.sleep(0.005)
+    time.sleep(delay_s)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=300)
+    header, rows = read_rows(out / JOURNAL)
+    statuses = sorted({r[header.index("status")] for r in rows})
+    lines = err.strip().splitlines()
+    problems = []
+    if proc.returncode != EXIT[sig]:
+        problems.append(f"exit {proc.returncode}, not {EXIT[sig]}")
+    if len(lines) != 1 or f"interrupted by {sig.name}" not in lines[0]:
+        problems.append(f"stderr {lines!r}")
+    if statuses not in ([], ["ok"]):
+        problems.append(f"journalled statuses {statuses}")
+    kept = len(rows)
+    again = subprocess.run(study_command(study, out), env=env, capture_output=True, text=True)
+    if again.returncode != 0:
+        problems.append(f"resume exit {again.returncode}: {again.stderr.strip()}")
+    elif StudyTable.read(out / TABLE).without_timing() != reference:
+        problems.append("the resumed table differs from the uninterrupted one")
+    what = f"{sig.name} {delay_s:.2f} s after the first variant: exit {proc.returncode}, " \
+           f"{kept} of {VARIANTS} variants kept"
+    return not problems, what + ("" if not problems else "; " + "; ".join(problems))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--moments", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--most-s", type=float, default=4.0,
+                        help="latest moment after the first journalled variant (s)")
+    args = parser.parse_args(argv)
+    rng = random.Random(args.seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        study = tmp / "study.toml"
+        study.write_text(STUDY)
+        t0 = time.perf_counter()
+        reference = run_study(loads_study(STUDY), tmp / "reference", workers=1)
+        per_variant = (time.perf_counter() - t0) / VARIANTS
+        print(f"uninterrupted: {VARIANTS} variants, {per_variant:.2f} s a variant "
+              "(first build included)", flush=True)
+        ok = 0
+        for k in range(args.moments):
+            sig = (signal.SIGINT, signal.SIGTERM)[k % 2]
+            folder = tmp / f"m{k}"
+            folder.mkdir()
+            passed, line = one_moment(folder, study, sig, rng.uniform(0.0, args.most_s),
+                                      reference.table.without_timing())
+            ok += passed
+            print(f"{'ok  ' if passed else 'FAIL'} {k + 1:2d}: {line}", flush=True)
+    print(f"{ok} passed, {args.moments - ok} failed")
+    return 0 if ok == args.moments else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
