@@ -7,7 +7,9 @@
 :mod:`.study_file` reads and checks the study file, :mod:`.sampling` makes the
 variants, :mod:`.worker` solves chunks of them on cached built problems,
 :mod:`.outputs` says what is kept, :mod:`.table` writes the tables,
-:mod:`.run` drives an executor, :mod:`.figures` draws the summaries.
+:mod:`.folder` checks what an earlier run left in the output folder and locks it,
+:mod:`.run` drives an executor (:mod:`.dask_executor` a Dask cluster's),
+:mod:`.figures` draws the summaries.
 """
 
 from .run import Progress, StudyRun, default_executor, run_study

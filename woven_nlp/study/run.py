@@ -20,12 +20,14 @@ import math
 import multiprocessing
 import os
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 from ..scene import load_scene
+from . import dask_executor
+from .dask_executor import completed, workers_of
 from .folder import (CURVES, CURVES_JOURNAL, JOURNAL, LOCK, TABLE, curve_header, finished,
                      last_block, lock)
 from .outputs import scalar_names
@@ -98,16 +100,8 @@ def default_executor(workers: int | None = None, scheduler: str | None = None):
     """(executor or None for in-process, a closer): Dask at ``scheduler``, else a
     forkserver process pool of ``workers`` (default: the cores); one worker: None.
     Pool workers log at the level of this process's woven_nlp.results logger."""
-    if scheduler is not None:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise StudyError("--scheduler needs Dask: pip install 'woven_nlp[dask]'") from None
-        try:
-            client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise StudyError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
-        return client.get_executor(), client.close
+    if scheduler is not None:  # its handshake and a worker checked (dask_executor)
+        return dask_executor.connect(scheduler)
     check_workers(workers)
     workers = workers or os.cpu_count() or 1
     if workers == 1:
@@ -195,7 +189,7 @@ def _run(study, out, executor, workers, scheduler, progress, t0) -> StudyRun:
             results = (run_chunk(t) for t in tasks)
         else:
             futures = [executor.submit(run_chunk, t) for t in tasks]
-            results = (f.result() for f in as_completed(futures))
+            results = (f.result() for f in completed(futures, workers_of(executor)))
         for chunk in results:
             cells = [[cell(r["variant"]), *(cell(todo[r["variant"]].get(k)) for k in study.keys),
                       *(cell(r.get(c)) for c in cols[1 + len(study.keys):])] for r in chunk.rows]
