@@ -193,7 +193,7 @@ def main(argv=None) -> dict:
         # the smoke run: threads in this process (starting worker processes is slow)
         with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
                                       processes=not args.smoke,
-                                      dashboard_address=None) as cluster, \
+                                      dashboard_address="127.0.0.1:0") as cluster, \
                 distributed.Client(cluster) as client:
             executor = client.get_executor()
             timed_run(make_study(2, args.smoke), executor=executor)  # import and build

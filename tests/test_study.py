@@ -69,7 +69,7 @@ def test_serial_process_pool_and_dask_give_identical_tables(study, serial, tmp_p
     _same(serial, pool)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster, \
+                                  dashboard_address="127.0.0.1:0") as cluster, \
             distributed.Client(cluster) as client:
         dask = run_study(study, tmp_path / "dask", executor=client)  # the client itself
     _same(serial, dask)

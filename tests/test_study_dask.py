@@ -19,6 +19,8 @@ from woven_nlp.study.folder import JOURNAL
 from woven_nlp.study.table import read_rows
 
 distributed = pytest.importorskip("distributed")
+#: a dashboard on the loopback address (dashboard_address=None binds every interface)
+LOOPBACK = "127.0.0.1:0"
 
 STUDY = """
 [study]
@@ -87,7 +89,7 @@ def test_something_else_than_a_scheduler_is_refused_in_one_line(tmp_path, capsys
 @pytest.fixture(scope="module")
 def scheduler_alone():
     with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp://",
-                                  host="127.0.0.1", dashboard_address=None) as cluster:
+                                  host="127.0.0.1", dashboard_address=LOOPBACK) as cluster:
         yield cluster.scheduler_address
 
 
@@ -123,8 +125,7 @@ def test_a_study_whose_workers_are_all_lost_stops_keeping_the_finished(tmp_path,
     monkeypatch.setattr(dask_executor, "WORKER_WAIT_S", 0.5)
     monkeypatch.setattr(dask_executor, "POLL_S", 0.05)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  dashboard_address=None,
-                                  worker_dashboard_address=None) as cluster, \
+                                  dashboard_address=LOOPBACK) as cluster, \
             distributed.Client(cluster) as client:
         def lose_the_workers(progress):  # as a machine lost: the scheduler drops it
             if progress.computed == 1:
