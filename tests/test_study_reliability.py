@@ -214,3 +214,15 @@ def test_a_corrupt_journal_is_named_with_its_line_and_field(tmp_path, capsys, na
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1, err
     assert str(out / name) in err[0] and needle in err[0]
+
+
+def test_pool_workers_say_nothing_with_quiet(tmp_path, capfd, reference):
+    """The soft variants leave the model's validity: the table says so (validity), the
+    pool's workers print nothing of it, as the study's own process does not."""
+    (tmp_path / "study.toml").write_text(STUDY)
+    out = tmp_path / "o"
+    assert cli.main(["study", str(tmp_path / "study.toml"), "--workers", "2", "--out",
+                     str(out), "--quiet"]) == 0
+    captured = capfd.readouterr()
+    assert captured.err == ""
+    assert _tables(out) == _tables(reference)
