@@ -43,8 +43,8 @@ curves = false
 
 
 class _Quiet(socketserver.BaseRequestHandler):
-    def handle(self):  # an HTTP server's manner: wait for the request, say nothing first
-        self.request.recv(1024)
+    def handle(self):  # a silent socket: it accepts, then neither reads nor writes
+        self.server.closing.wait(30)
 
 
 class _Talker(socketserver.BaseRequestHandler):
@@ -55,10 +55,11 @@ class _Talker(socketserver.BaseRequestHandler):
 @pytest.fixture
 def server(request):
     srv = socketserver.ThreadingTCPServer(("127.0.0.1", 0), request.param)
-    srv.daemon_threads = True
+    srv.daemon_threads, srv.closing = True, threading.Event()
     thread = threading.Thread(target=srv.serve_forever, daemon=True)
     thread.start()
     yield f"tcp://127.0.0.1:{srv.server_address[1]}"
+    srv.closing.set()
     srv.shutdown()
     srv.server_close()
 
