@@ -139,6 +139,34 @@ def test_short_writes_are_continued(tmp_path, reference, monkeypatch):
     assert _tables(out) == _tables(reference)
 
 
+def test_a_signal_between_two_writes_leaves_whole_chunks(tmp_path, reference, monkeypatch):
+    """SIGTERM's handler raises after a short write of a chunk: the journal is cut back to
+    its chunks before, and the resumed study writes the uninterrupted tables."""
+    from woven_nlp.results import Interrupted
+
+    cut, short, whole = [], Disk(short=True), Disk()
+
+    def write(fd, data):
+        if cut:  # the signal before the rest of the chunk
+            raise Interrupted(15)
+        if bytes(data[:6]) == b"2,0.0,":  # variant 2's curve (chunk 3): half of it written
+            cut.append(fd)
+            return short.write(fd, data)
+        return whole.write(fd, data)
+
+    out = tmp_path / "o"
+    monkeypatch.setattr(os, "write", write)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(_study(), out, workers=1)
+    monkeypatch.undo()
+    kept = {r[0] for r in _journal(out / JOURNAL, read_strict_rows)}
+    curves = _journal(out / CURVES_JOURNAL, read_strict)
+    assert kept and all(sum(int(r["variant"]) == int(v) for r in curves) == 5 for v in kept)
+    assert len(curves) == 5 * len(kept)  # no rows of a chunk cut short
+    run_study(_study(), out, workers=1)
+    assert _tables(out) == _tables(reference)
+
+
 def read_strict_rows(path):
     return [list(r.values()) for r in read_strict(path, text_columns={"variant", "status",
                                                                         "reason", "validity"})]

@@ -99,8 +99,9 @@ class Journal:
             self.append([header])
 
     def append(self, rows: list[list]) -> None:
-        """Append ``rows`` whole and fsync, or raise OSError with the journal as it was
-        (a write that fails part way, e.g. on a full disk, is cut off again)."""
+        """Append ``rows`` whole and fsync, or raise with the journal as it was (a write
+        that fails part way, on a full disk or by a signal, is cut off again; an
+        OSError names the journal)."""
         if not rows:
             return
         start = os.lseek(self._fd, 0, os.SEEK_END)
@@ -110,6 +111,9 @@ class Journal:
         except OSError as exc:
             os.ftruncate(self._fd, start)
             raise OSError(exc.errno, exc.strerror, str(self.path)) from None
+        except BaseException:  # a signal between two writes: no half chunk either
+            os.ftruncate(self._fd, start)
+            raise
 
     def close(self) -> None:
         os.close(self._fd)
