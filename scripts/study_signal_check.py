@@ -4,12 +4,14 @@ table of an uninterrupted run.
 
     python scripts/study_signal_check.py --moments 20 --seed 1
 
-The study: variants of the unit cell of about half a second each (6000 increments
-of the compiled load path, NR = 1), solved in the study's own process (--workers 1,
-so that the signal arrives inside the solver's calls). For each moment the study
-runs in a fresh folder and is signalled a uniform random time after its first
-journalled variant (SIGINT and SIGTERM in turn), then the same command is run
-again. A line per moment, then "N passed, M failed"; exit status 1 if any failed.
+The study: variants of the unit cell of about half a second each (15000
+increments of the compiled load path, NR = 1, on an idle core), solved in the
+study's own process (--workers 1, so that the signal arrives inside the solver's
+calls). For each moment the study runs in a fresh folder and is signalled a
+uniform random time after its first journalled variant (SIGINT and SIGTERM in
+turn), within the time of VARIANTS − 3 variants as the uninterrupted run took
+them (so that the signal comes while variants are solved, not after the last),
+then the same command is run again. A line per moment, then "N passed, M failed"; exit status 1 if any failed.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -40,7 +44,7 @@ chunk = 1
 
 [set]
 "contact.points" = 1
-"load.steps" = 6000
+"load.steps" = 15000
 "discretization.segments_per_half_wave" = 12
 
 [vary]
@@ -96,25 +100,26 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--moments", type=int, default=20)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--most-s", type=float, default=4.0,
-                        help="latest moment after the first journalled variant (s)")
+    parser.add_argument("--most-s", type=float, default=6.0,
+                        help="latest moment after the first journalled variant (s), at most "
+                             "the time of VARIANTS - 3 variants")
     args = parser.parse_args(argv)
     rng = random.Random(args.seed)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         study = tmp / "study.toml"
         study.write_text(STUDY)
-        t0 = time.perf_counter()
         reference = run_study(loads_study(STUDY), tmp / "reference", workers=1)
-        per_variant = (time.perf_counter() - t0) / VARIANTS
-        print(f"uninterrupted: {VARIANTS} variants, {per_variant:.2f} s a variant "
-              "(first build included)", flush=True)
+        per_variant = float(np.median(reference.table["seconds"]))
+        window = min(args.most_s, (VARIANTS - 3) * per_variant)
+        print(f"uninterrupted: {VARIANTS} variants, median {per_variant:.2f} s a variant; "
+              f"signals 0 to {window:.2f} s after the first variant", flush=True)
         ok = 0
         for k in range(args.moments):
             sig = (signal.SIGINT, signal.SIGTERM)[k % 2]
             folder = tmp / f"m{k}"
             folder.mkdir()
-            passed, line = one_moment(folder, study, sig, rng.uniform(0.0, args.most_s),
+            passed, line = one_moment(folder, study, sig, rng.uniform(0.0, window),
                                       reference.table.without_timing())
             ok += passed
             print(f"{'ok  ' if passed else 'FAIL'} {k + 1:2d}: {line}", flush=True)
