@@ -56,6 +56,8 @@ class PatchProblem(PatchNestedPath):
 
     #: every increment is the sweep loop's (no compiled path, woven_nlp.problem_contract)
     solves_paths = False
+    #: the plain weave's rest arc per family, the unit cell's S
+    piece_rest_arcs = False
 
     def __init__(self, scene: Scene, kind: str, cell, settings: Settings = Settings(),
                  reason: str = "", newton: bool = True, full_scene: Scene | None = None,
@@ -99,7 +101,9 @@ class PatchProblem(PatchNestedPath):
 
     def reset(self) -> None:
         """Forget the kept factorisation of the joint Newton (its chord steps), so that
-        a sweep depends on its scene alone, not on what the problem solved before."""
+        a sweep depends on its scene alone, not on what the problem solved before; the
+        Hertz map back at γ = 0 (woven_nlp.shear_sweep sets it along a shear path)."""
+        self.shear_rad = 0.0
         if self.newton is not None:
             self.newton.lu.clear()
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import time
 
-from . import cell_sensitivity
+from . import cell_sensitivity, weave_rest_derivative
 from .domains import choose_domain
 from .limits import sweep_loads
 from .loadpath import build_problem, sweep
@@ -33,7 +33,6 @@ from .results import SweepResult
 from .scene import Scene, SceneError
 from .sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
 from .state import Settings
-from .weaves import describe, is_plain
 
 __all__ = ["OUTPUTS", "SensitivityResult", "parameter_keys", "sensitivity"]
 
@@ -74,11 +73,8 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
             raise SceneError(f"the given result is of scene {result.scene.name!r}, not of "
                              f"{scene.name!r}: sweep this scene, or give no result")
         bind(problem, scene)  # another topology is refused, naming the key
-    if not is_plain(scene.weave.pattern):
-        raise SceneError(f"weave.pattern = {describe(scene.weave.pattern)}: sensitivities are "
-                         "computed for the plain weave (a weave's rest arcs per interval are "
-                         "calibrated at rest, and their derivatives are not part of them yet)")
     kind = choose_domain(scene)[0] if problem is None else problem.kind  # before any build
+    weave_rest_derivative.check_params(scene, params)
     allowed = parameter_keys(scene) + (patch_parameter_keys(scene) if kind != "unit-cell"
                                        else [])
     for k in params:
@@ -97,6 +93,8 @@ def sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAULT_TOL,
     t1 = time.perf_counter()
     if cell:
         out = cell_sensitivity.differentiate(problem, result, seeds, outputs)
+    elif problem.piece_rest_arcs:  # any weave: its rest arcs calibrated per piece
+        out = weave_rest_derivative.weave_columns(problem, result, params, outputs)
     else:
         out = patch_columns(problem, result, params, outputs)
     t2 = time.perf_counter()

@@ -6,18 +6,21 @@ scene that differs only there, pointed at each in turn by the problem's
 ``rebind`` (the contract of :mod:`woven_nlp.problem_contract`).
 
 * Every domain bakes in its domain (:func:`woven_nlp.domains.choose_domain`'s
-  kind, and whether a weave is solved on one repeat), the structure (contact
-  points, compression on or off, segments per half-wave, the pattern) and the
-  length unit of the scaled NLP (the weft spacing).
-* The unit cell also bakes in the Hertz constants of its joint Newton (E_T and
-  ν of both yarns, :mod:`woven_nlp.increment`) and whether α = 0 leaves out the
-  weft load term (:func:`woven_nlp.energy.build_unit_cell`). It reads at solve
-  time the yarn constants of :data:`woven_nlp.energy.YARN_KEYS`, the warp
-  spacing, the yarn counts (which scale a cell to the scene) and the load path.
-* A patch (periodic or finite, any weave) reads at solve time every yarn
-  constant (:data:`woven_nlp.patch.MATERIALS`, E_T and ν included: p's
-  "materials"), the warp spacing, the load path and the per-yarn load factors
-  (p's "load_factors"); its yarn counts are its size. One repeat of a weave
+  kind, and whether a weave is solved on one repeat; ``domain.kind`` itself
+  only chooses it) and the structure (contact points, compression on or off,
+  segments per half-wave, the pattern).
+* The unit cell also bakes in whether α = 0 leaves out the weft load term
+  (:func:`woven_nlp.energy.build_unit_cell`). It reads at solve time the NLP
+  parameters (:data:`woven_nlp.energy.PARAMETERS`: the yarn constants of
+  :data:`woven_nlp.energy.YARN_KEYS` and the Hertz law's of
+  :data:`woven_nlp.energy.HERTZ_KEYS`, the weft spacing, the NLP's length
+  unit), the warp spacing, the yarn counts (which scale a cell to the scene)
+  and the load path.
+* A patch (periodic or finite, any weave) bakes in the weft spacing, its
+  length unit. It reads at solve time every yarn constant
+  (:data:`woven_nlp.patch.MATERIALS`, E_T and ν included: p's "materials"),
+  the warp spacing, the load path and the per-yarn load factors (p's
+  "load_factors"); its yarn counts are its size. One repeat of a weave
   (:func:`woven_nlp.weaves.one_repeat`) has the repeat's size whatever the
   scene's counts, which only scale its results, so they are read at solve time
   too.
@@ -29,7 +32,8 @@ domain: two scenes with equal keys are solved by one built problem.
 
 from __future__ import annotations
 
-from .energy import YARN_KEYS
+from . import shear_scene
+from .energy import HERTZ_KEYS, YARN_KEYS
 from .scene import Scene
 
 #: Scene keys every domain reads at solve time, not when the problem is built.
@@ -37,14 +41,15 @@ RUN_TIME_KEYS = (
     "name",
     *(f"{table}.{k}" for table in ("warp", "weft") for k in YARN_KEYS),
     "weave.warp_spacing_m", "load.warp_max_N", "load.steps", "load.biaxial_ratio",
+    "domain.kind",
 )
-#: The unit cell reads these at solve time too (they scale a cell to the scene).
-CELL_RUN_TIME_KEYS = RUN_TIME_KEYS + ("weave.warp_count", "weave.weft_count")
+_HERTZ = tuple(f"{table}.{k}" for table in ("warp", "weft") for k in HERTZ_KEYS)
+#: The unit cell reads these at solve time too: its Hertz constants and weft spacing are
+#: NLP parameters, its yarn counts scale a cell to the scene.
+CELL_RUN_TIME_KEYS = RUN_TIME_KEYS + _HERTZ + (
+    "weave.weft_spacing_m", "weave.warp_count", "weave.weft_count")
 #: A patch reads these at solve time too (p's "materials" and "load_factors").
-PATCH_RUN_TIME_KEYS = RUN_TIME_KEYS + tuple(
-    f"{table}.{k}" for table in ("warp", "weft")
-    for k in ("transverse_modulus_Pa", "poisson_ratio")) + (
-    "load.warp_factors", "load.weft_factors")
+PATCH_RUN_TIME_KEYS = RUN_TIME_KEYS + _HERTZ + ("load.warp_factors", "load.weft_factors")
 #: One repeat of a weave reads the scene's yarn counts at solve time as well.
 REPEAT_RUN_TIME_KEYS = PATCH_RUN_TIME_KEYS + ("weave.warp_count", "weave.weft_count")
 
@@ -59,7 +64,8 @@ def flat_values(scene: Scene) -> dict:
     data = scene.to_dict()
     flat = {"name": data.pop("name")}
     flat.update({f"{t}.{k}": v for t, values in data.items() for k, v in values.items()})
-    return {k: _frozen(v) for k, v in flat.items()}
+    # the shear keys are read by the shear path alone (woven_nlp.shear_sweep), never built in
+    return {k: _frozen(v) for k, v in flat.items() if k not in shear_scene.RUN_TIME_KEYS}
 
 
 def domain_of(scene: Scene) -> str:

@@ -56,6 +56,9 @@ class WeavePatchProblem(PatchProblem):
     rest arc per crossing (a half-wave's S for the plain weave); every yarn's own rest arc
     is in each state's values (``rest_arc_warp_m``, ``rest_arc_weft_m``)."""
 
+    #: the rest arcs calibrated per piece between crossings (woven_nlp.weave_rest)
+    piece_rest_arcs = True
+
     def __init__(self, scene: Scene, kind: str, settings: Settings = Settings(),
                  reason: str = "", newton: bool = True, repeat: bool = False, **ipopt_extra):
         self._repeat = repeat

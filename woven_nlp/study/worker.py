@@ -26,6 +26,8 @@ from collections import OrderedDict
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+from ..blas_threads import limited
+from ..compiled_code import CompilePolicy
 from ..loadpath import build_problem, sweep
 from ..nlp import DEFAULT_TOL
 from ..results import ELLIPSES_OVERLAP, STRAIN_OVER, Interrupted
@@ -64,6 +66,7 @@ class _Cache(threading.local):
     def __init__(self):
         self.problems: OrderedDict = OrderedDict()
         self.builds = 0
+        self.policy = CompilePolicy()
 
 
 _CACHE = _Cache()
@@ -79,18 +82,19 @@ def cached_problem(scene: Scene, tol: float):
     problems = _CACHE.problems
     problem = problems.get(key)
     if problem is None:
-        # the joint Newton as C code (Settings.compiled_code): a compile once per topology
-        # and machine for some 2× the variants per second, the same rows to the last bit;
+        # in CasADi's virtual machine until the policy compiles it (compiled_code.
+        # CompilePolicy: the same rows to the last bit, never a compile per variant);
         # one thread (Settings.threads): the study's workers already share the cores
-        problem = build_problem(scene, settings=Settings(tol=tol, compiled_code=True,
-                                                         threads=1))
+        problem = build_problem(scene, settings=Settings(tol=tol, threads=1))
         _CACHE.builds += 1
         problems[key] = problem
         while len(problems) > CACHE_SIZE:
             problems.popitem(last=False)
+        _CACHE.policy.serve(problem)
         return problem, True
     problems.move_to_end(key)
     problem.rebind(scene, key[0])
+    _CACHE.policy.serve(problem)
     return problem, False
 
 
@@ -179,10 +183,11 @@ def run_chunk(task: Task) -> ChunkResult:
     """Solve a chunk of variants in this worker (the function sent to an executor)."""
     out = ChunkResult(rows=[], worker=worker_name())
     cpu = time.thread_time()
-    for index, overrides in task.variants:
-        row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
-        out.rows.append(row)
-        out.curves.extend(curves)
-        out.builds += built
+    with limited(1):  # a worker per core: BLAS one thread (woven_nlp.blas_threads)
+        for index, overrides in task.variants:
+            row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
+            out.rows.append(row)
+            out.curves.extend(curves)
+            out.builds += built
     out.cpu_seconds = time.thread_time() - cpu
     return out
