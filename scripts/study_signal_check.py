@@ -3,6 +3,7 @@ exit 130 / 143 and one line, journal only finished (ok) variants, and resume to 
 table of an uninterrupted run.
 
     python scripts/study_signal_check.py --moments 20 --seed 1
+    python scripts/study_signal_check.py --points 15 --steps 20 --segments 48   # IPOPT's calls
 
 The study: variants of the unit cell of about half a second each (15000
 increments of the compiled load path, NR = 1, on an idle core), solved in the
@@ -36,19 +37,19 @@ from woven_nlp.study.folder import JOURNAL, TABLE  # noqa: E402
 from woven_nlp.study.table import read_rows  # noqa: E402
 
 VARIANTS = 12
-STUDY = f"""
+STUDY = """
 [study]
 scene = "glass-case1"
 method = "grid"
 chunk = 1
 
 [set]
-"contact.points" = 1
-"load.steps" = 15000
-"discretization.segments_per_half_wave" = 12
+"contact.points" = {points}
+"load.steps" = {steps}
+"discretization.segments_per_half_wave" = {segments}
 
 [vary]
-"warp.bending_stiffness_Nm2" = {{ values = {[2.5e-7 + 1e-9 * k for k in range(VARIANTS)]} }}
+"warp.bending_stiffness_Nm2" = {{ values = {values} }}
 
 [outputs]
 columns = ["du_warp_m", "reaction_N"]
@@ -103,13 +104,19 @@ def main(argv=None) -> int:
     parser.add_argument("--most-s", type=float, default=6.0,
                         help="latest moment after the first journalled variant (s), at most "
                              "the time of VARIANTS - 3 variants")
+    parser.add_argument("--points", type=int, default=1, help="contact.points (NR)")
+    parser.add_argument("--steps", type=int, default=15000, help="load.steps")
+    parser.add_argument("--segments", type=int, default=12,
+                        help="discretization.segments_per_half_wave")
     args = parser.parse_args(argv)
     rng = random.Random(args.seed)
+    text = STUDY.format(points=args.points, steps=args.steps, segments=args.segments,
+                        values=[2.5e-7 + 1e-9 * k for k in range(VARIANTS)])
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         study = tmp / "study.toml"
-        study.write_text(STUDY)
-        reference = run_study(loads_study(STUDY), tmp / "reference", workers=1)
+        study.write_text(text)
+        reference = run_study(loads_study(text), tmp / "reference", workers=1)
         per_variant = float(np.median(reference.table["seconds"]))
         window = min(args.most_s, (VARIANTS - 3) * per_variant)
         print(f"uninterrupted: {VARIANTS} variants, median {per_variant:.2f} s a variant; "
