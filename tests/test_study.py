@@ -69,7 +69,7 @@ def test_serial_process_pool_and_dask_give_identical_tables(study, serial, tmp_p
     _same(serial, pool)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster, \
+                                  dashboard_address="127.0.0.1:0") as cluster, \
             distributed.Client(cluster) as client:
         dask = run_study(study, tmp_path / "dask", executor=client)  # the client itself
     _same(serial, dask)
@@ -202,7 +202,7 @@ def test_to_pandas(serial):
 def test_a_curve_written_twice_is_kept_once():
     """A chunk whose curves reached the journal but not its rows is solved again: the
     last curve of the variant is kept, even one of the rest state alone."""
-    from woven_nlp.study.run import _last_block
+    from woven_nlp.study.folder import last_block as _last_block
 
     first = [["3", "0.0", "0.0", "0.0"], ["3", "5.0", "0.0", "1e-3"]]
     assert _last_block(first + first) == first
