@@ -175,7 +175,7 @@ def _study(scene, folder, moduli=(1.0e9, 4.0e9)):
 def _check_against_direct_sweeps(study, run):
     table = StudyTable.read(run.out / "study.csv")
     assert len(table.rows) == len(study_variants(study)) and set(table["status"]) == {"ok"}
-    values = {c: table[c] for c in table.header if c not in ("status", "reason")}
+    values = {c: table[c] for c in table.header if c not in ("status", "reason", "validity")}
     for i in range(len(table.rows)):
         scene = study.scene.with_values({k: float(values[k][i]) for k in
                                          ("warp.tensile_modulus_Pa", "weave.warp_spacing_m")})
