@@ -256,9 +256,9 @@ class _Local:
                 "flags": flags, "reasons": reasons}
 
 
-def differentiate(problem: Problem, result: SweepResult, seeds, outputs) -> dict:
+def differentiate(problem: Problem, result: SweepResult, seeds, outputs, local=None) -> dict:
     sc = problem.scene
-    local = _Local(problem)
+    local = local or _Local(problem)  # a caller's, to differentiate more from its states
     n_p, n_t = len(PARAMETERS), len(seeds)
     distributed = problem.distributed
     seed_p = np.stack([s.p for s in seeds], axis=1)

@@ -1,0 +1,166 @@
+"""Sensitivities of the shear path (woven_nlp.shear_sensitivity) against central differences
+of whole shear sweeps, on a cell of unequal warp and weft yarns and spacings; the ranking of
+d ln F_sh / d ln p against the differences' ranking; the sheared ellipse's Jacobian against
+differences of shear_physics.shear_ellipse; the refusals (docs/model.md §14)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.special import ellipe
+
+from woven_nlp import presets
+from woven_nlp import shear_physics as sp
+from woven_nlp.scene import SceneError
+from woven_nlp.shear_hertz_derivative import (sheared_ellipse_jacobian, torque_integral)
+from woven_nlp.shear_sensitivity import SHEAR_OUTPUTS, shear_sensitivity
+from woven_nlp.shear_sweep import build_shear_problem, shear_sweep
+
+#: Relative step of the central differences (truncation O(h²) ~ 1e-8 of the derivative).
+FD_STEP = 1e-4
+#: Agreement asked for, relative to the size of the derivative along the path.
+AGREEMENT = 1e-6
+
+PARAMS = ["contact.friction_coefficient", "warp.diameter_m", "weft.transverse_modulus_Pa",
+          "weave.weft_spacing_m", "weave.warp_spacing_m", "load.warp_max_N",
+          "warp.bending_stiffness_Nm2", "weft.width_m"]
+CHECKED = ["shear_force_N_per_m", "shear_torque_area_N_per_m", "friction_torque_Nm",
+           "pk2_xy_N_per_m", "green_xy", "lock_angle_deg", "contact_major_m", "contact_minor_m",
+           "contact_a_m", "contact_area_m2", "work_friction_J", "picture_frame_force_N",
+           "bias_force_N", "reaction_N", "strain_warp"]
+
+
+def unequal(**values):
+    """glass-case1 at NR = 1 with a thinner, softer, sparser weft under α = 0.5."""
+    base = {"contact.points": 1, "load.steps": 3, "discretization.segments_per_half_wave": 10,
+            "contact.friction_coefficient": 0.3, "load.shear_angle_max_deg": 15.0,
+            "load.shear_steps": 3, "load.biaxial_ratio": 0.5, "load.warp_max_N": 12.0,
+            "weft.diameter_m": 0.5e-3, "weft.bending_stiffness_Nm2": 0.25e-6,
+            "weft.transverse_modulus_Pa": 1.5e9, "weft.poisson_ratio": 0.6,
+            "weave.weft_spacing_m": 1.5e-3, "weft.width_m": 0.7e-3,
+            "shear_test.frame_side_m": 0.2, "shear_test.bias_length_m": 0.3,
+            "shear_test.bias_width_m": 0.1, "shear_test.thickness_m": 1.2e-3}
+    base.update(values)
+    return presets.get("glass-case1").with_values(base)
+
+
+def _value(scene, key):
+    table, name = key.split(".")
+    return float(getattr(getattr(scene, table), name))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """The exact derivatives and central differences of whole shear sweeps (one build,
+    rebound to every perturbed scene)."""
+    scene = unequal()
+    problem = build_shear_problem(scene)
+    sens = shear_sensitivity(scene, PARAMS, problem=problem)
+    fd = {}
+    for key in PARAMS:
+        h = FD_STEP * _value(scene, key)
+        swept = []
+        for v in (_value(scene, key) + h, _value(scene, key) - h):
+            s = scene.with_values({key: v})
+            problem.rebind(s)
+            swept.append(shear_sweep(s, problem=problem))
+        assert all(r.complete for r in swept)
+        fd[key] = {o: (swept[0][o] - swept[1][o]) / (2 * h) for o in CHECKED}
+    return scene, sens, fd
+
+
+@pytest.mark.parametrize("key", PARAMS)
+def test_shear_derivatives_agree_with_central_differences_of_shear_sweeps(runs, key):
+    _, sens, fd = runs
+    gamma = sens.result["shear_angle_deg"]
+    assert np.count_nonzero(gamma) == 3 and not any(sens.reasons)
+    for o in CHECKED:
+        exact, diff = sens.d(o, key), fd[key][o]
+        scale = np.max(np.abs(diff))
+        if scale < 1e-12 * max(np.max(np.abs(sens.result[o])), 1e-300):  # no dependence
+            assert np.all(np.abs(exact) <= 1e-9 * np.max(np.abs(sens.result[o]))), (key, o)
+            continue
+        assert np.all(np.abs(exact - diff) <= AGREEMENT * scale), (key, o, exact, diff)
+
+
+def test_ranking_of_the_shear_force_follows_the_differences(runs):
+    scene, sens, fd = runs
+    last = len(sens.result.rows) - 1
+    f_sh = sens.result["shear_force_N_per_m"][last]
+    exact = {k: sens.normalised("shear_force_N_per_m", k)[last] for k in PARAMS}
+    diff = {k: fd[k]["shear_force_N_per_m"][last] * _value(scene, k) / f_sh for k in PARAMS}
+    order = sorted(PARAMS, key=lambda k: -abs(exact[k]))
+    assert order == sorted(PARAMS, key=lambda k: -abs(diff[k]))
+    gaps = [abs(exact[a]) - abs(exact[b]) for a, b in zip(order, order[1:])]
+    assert all(g > 0 for g in gaps[:4])  # the leading places are not ties
+    assert abs(exact["contact.friction_coefficient"] - 1.0) <= 1e-12  # F_sh = μ·F₁(γ)
+    assert exact["weft.width_m"] == 0.0  # a width enters only the locking angle below it
+    assert exact["load.warp_max_N"] > 0.0  # the tension–shear coupling
+
+
+def test_lock_angle_derivative_in_the_width_is_the_closed_form(runs):
+    scene, sens, _ = runs
+    lam_we, lam_wa = 1.0 + sens.result["strain_weft"], 1.0 + sens.result["strain_warp"]
+    x_wa = scene.warp.diameter_m / (scene.weave.warp_spacing_m * lam_we)
+    x_we = scene.weft.width_m / (scene.weave.weft_spacing_m * lam_wa)
+    weft_first = np.arccos(x_we) < np.arccos(x_wa)
+    expected = np.where(weft_first, -np.degrees(1.0 / (scene.weave.weft_spacing_m * lam_wa)
+                                                / np.sqrt(1.0 - x_we**2)), 0.0)
+    assert np.allclose(sens.d("lock_angle_deg", "weft.width_m"), expected, rtol=1e-12, atol=0)
+    assert weft_first.all()
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.3, 0.6])
+def test_sheared_ellipse_jacobian_against_differences(gamma):
+    z = np.array([3.0, 0.58e-3, 300.0, 0.5e-3, 500.0, 1.82e9, 0.8, 1.5e9, 0.6])
+
+    def f(zz):
+        e = sp.shear_ellipse(zz[0], gamma, *zz[1:])
+        return np.array([e.a, e.b, e.along_warp, e.along_weft])
+
+    values, jac = sheared_ellipse_jacobian(z, gamma)
+    assert np.allclose(values, f(z), rtol=1e-15)
+    for j in range(z.size):
+        h = 1e-5 * z[j]
+        up, down = z.copy(), z.copy()
+        up[j] += h
+        down[j] -= h
+        diff = (f(up) - f(down)) / (2 * h)
+        assert np.allclose(jac[:, j], diff, rtol=1e-8, atol=1e-8 * np.max(np.abs(diff))), j
+
+
+def test_torque_integral_partials_against_scipy():
+    a, b = 1.3e-4, 0.7e-4
+
+    def big_i(a_, b_):
+        return a_ * ellipe(1.0 - (b_ / a_) ** 2)
+
+    i, i_a, i_b = torque_integral(a, b)
+    assert i == pytest.approx(big_i(a, b), rel=1e-14)
+    h = 1e-7 * a
+    assert i_a == pytest.approx((big_i(a + h, b) - big_i(a - h, b)) / (2 * h), rel=1e-8)
+    assert i_b == pytest.approx((big_i(a, b + h) - big_i(a, b - h)) / (2 * h), rel=1e-8)
+    assert math.isclose(a * i_a + b * i_b, i, rel_tol=1e-14)  # homogeneous of degree 1
+
+
+@pytest.mark.parametrize("values, param, words", [
+    ({"contact.points": 3}, "contact.friction_coefficient", "contact.points"),
+    ({"warp.lateral_C_m": 1e-4, "warp.lateral_K_m_per_N": 5.0}, "warp.diameter_m",
+     "warp.lateral_C_m"),
+    ({"weave.warp_count": 4, "weave.weft_count": 4, "domain.kind": "periodic-patch"},
+     "warp.diameter_m", "domain.kind"),
+    ({}, "warp.width_m", "'warp.width_m' is not a shear sensitivity parameter"),
+    ({"load.shear_angle_max_deg": None}, "warp.diameter_m", "load.shear_angle_max_deg"),
+])
+def test_refused_before_any_build_with_one_line(values, param, words):
+    with pytest.raises(SceneError) as exc:
+        shear_sensitivity(unequal(**values), [param])
+    assert words in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_unknown_output_is_refused():
+    with pytest.raises(SceneError, match="shear_angle_deg"):
+        shear_sensitivity(unequal(), ["warp.diameter_m"], ["shear_angle_deg"])
+    assert "shear_angle_deg" not in SHEAR_OUTPUTS
