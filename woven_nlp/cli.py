@@ -87,14 +87,22 @@ def cmd_sweep(args) -> int:
         from .shear_sweep import check_shear_scene, shear_sweep as sweep
 
         check_shear_scene(scene)
+    tensions = _pretensions(args, shear)
     t0 = time.perf_counter()
     problem = build_problem(scene)
     if args.explain:
         from .domains import explain
 
         print(explain(problem), flush=True)
+    pre = None
+    if tensions is not None:  # first: the scene's own sweep is the problem's last
+        from .shear_pretension import pretension_sweeps
+
+        pre = pretension_sweeps(scene, tensions, problem=problem)
+        problem.rebind(scene)
     result = sweep(scene, progress=None if not args.quiet else False, problem=problem)
     names = ["scene.toml", "sweep.csv", "sweep.png", "geometry.png"] + (["shear.png"] if shear else [])
+    names += ["shear-pretensions.csv"] if pre else []
     if importlib.util.find_spec("meshio") is None:
         print("note: meshio is not installed (pip install 'woven_nlp[geometry]'): "
               "geometry.vtu not written", file=sys.stderr)
@@ -106,14 +114,34 @@ def cmd_sweep(args) -> int:
         result.to_csv(files["sweep.csv"])
         save_figure(plot_sweep(tension_part(result) if shear else result), files["sweep.png"])
         if shear:
-            save_figure(plot_shear(result), files["shear.png"])
+            save_figure(plot_shear(result, pre), files["shear.png"])
+        if pre:
+            pre.to_csv(files["shear-pretensions.csv"])
         _write_geometry(result, problem, files)
     if not args.quiet:
         print(result.table())
     wall = time.perf_counter() - t0
     print(f"{result.summary()}; wall {wall:.2f} s; wrote {out}/{', '.join(names[1:] + names[:1])}")
+    for why in pre.stopped if pre else []:
+        print(f"warning: the shear sweep at {why}", file=sys.stderr)
     _advice(result)
     return _finish(result, out, "sweep.csv")
+
+
+def _pretensions(args, shear: bool):
+    """The warp tensions of --shear-pretensions (InputError: not numbers, or no shear)."""
+    if args.shear_pretensions is None:
+        return None
+    if not shear:
+        raise InputError("--shear-pretensions needs a shear sweep (set load.shear_angle_max_deg)")
+    try:
+        values = [float(v) for v in args.shear_pretensions.split(",")]
+    except ValueError:
+        raise InputError(f"--shear-pretensions: {args.shear_pretensions!r} is not a "
+                         "comma-separated list of tensions in N") from None
+    from .shear_pretension import check_tensions
+
+    return check_tensions(values)
 
 
 def _write_geometry(result, problem, files: OutputSet) -> None:
@@ -181,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="only the summary line")
     p.add_argument("--explain", action="store_true",
                    help="print the chosen domain, why, and the NLP size before solving")
+    p.add_argument("--shear-pretensions", metavar="P1,P2,...",
+                   help="a shear sweep also at these warp tensions [N] (and at rest): "
+                        "shear-pretensions.csv, and one curve per tension in shear.png")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("sensitivity", help="derivatives of the sweep's results in scene "
                                            "parameters; write CSV, figure and resolved scene")

@@ -35,6 +35,7 @@ from pathlib import Path
 
 #: The files of every output set this module writes (the CLI's sweep, sensitivity and fit).
 SET_FILES = ("scene.toml", "sweep.csv", "sweep.png", "geometry.png", "geometry.vtu", "shear.png",
+             "shear-pretensions.csv",
              "sensitivity.csv", "sensitivity.png",
              "fitted-scene.toml", "fit.csv", "correlation.csv", "singular_values.csv", "fit.png")
 _TMP_MARK = ".tmp-"
