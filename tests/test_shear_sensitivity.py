@@ -164,3 +164,32 @@ def test_unknown_output_is_refused():
     with pytest.raises(SceneError, match="shear_angle_deg"):
         shear_sensitivity(unequal(), ["warp.diameter_m"], ["shear_angle_deg"])
     assert "shear_angle_deg" not in SHEAR_OUTPUTS
+
+
+def test_cli_writes_the_shear_rows_with_their_angle(tmp_path, runs, capsys):
+    from strict_csv import read_strict
+    from woven_nlp import cli
+
+    _, sens, _ = runs
+    scene_file = tmp_path / "scene.toml"
+    unequal().write(scene_file)
+    out = tmp_path / "run"
+    argv = ["sensitivity", str(scene_file), "--param", "contact.friction_coefficient",
+            "--param", "load.warp_max_N", "--output", "shear_force_N_per_m", "--out", str(out)]
+    assert cli.main(argv) == 0
+    # d ln F_sh is nan on the tension rows, where F_sh = 0
+    rows = read_strict(out / "sensitivity.csv",
+                       allow_nan=[f"dln_shear_force_N_per_m__dln_{k}"
+                                  for k in ("contact.friction_coefficient", "load.warp_max_N")])
+    assert list(rows[0])[:5] == ["load_warp_N", "load_weft_N", "shear_angle_deg", "flags",
+                                 "reason"]
+    assert [r["shear_angle_deg"] for r in rows] == list(sens.result["shear_angle_deg"])
+    for key in ("contact.friction_coefficient", "load.warp_max_N"):
+        got = [r[f"d_shear_force_N_per_m__d_{key}"] for r in rows]
+        assert np.allclose(got, sens.d("shear_force_N_per_m", key), rtol=1e-9, atol=0)
+    bad = ["sensitivity", str(scene_file), "--set", "contact.points=3", "--param",
+           "warp.diameter_m", "--out", str(tmp_path / "bad")]
+    capsys.readouterr()
+    assert cli.main(bad) == 2
+    err = capsys.readouterr().err.strip()
+    assert "contact.points" in err and "\n" not in err and not (tmp_path / "bad").exists()

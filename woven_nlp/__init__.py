@@ -17,6 +17,7 @@ from .loadpath import SweepError, build_problem, sweep
 from .results import SweepResult
 from .scene import Scene, SceneError, load_scene, loads_scene
 from .sensitivities import SensitivityResult, sensitivity
+from .shear_sensitivity import shear_sensitivity
 
 __version__ = "0.1.0"
 
@@ -24,4 +25,4 @@ __version__ = "0.1.0"
 __all__ = ["Curve", "DataError", "FitError", "FitResult", "Scene", "SceneError",
            "SensitivityResult", "SweepError", "SweepResult", "build_problem", "contact", "fit",
            "fourier", "kawabata", "load_scene", "loads_scene", "parse_curve", "presets",
-           "read_curve", "sensitivity", "sweep"]
+           "read_curve", "sensitivity", "shear_sensitivity", "sweep"]

@@ -161,7 +161,10 @@ def cmd_sensitivity(args) -> int:
     out = check_folder(args.out)
     from .plotting import plot_sensitivity
     from .sensitivities import sensitivity
+    from .shear_scene import shear_asked
 
+    if shear_asked(scene):  # the shear path's derivatives (checked before the build)
+        from .shear_sensitivity import shear_sensitivity as sensitivity
     t0 = time.perf_counter()
     # a patch's sensitivities share the states among the cores: BLAS beside them
     with blas_threads.beside(Settings().thread_count()):

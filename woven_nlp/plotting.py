@@ -67,13 +67,21 @@ def plot_sensitivity(sens, outputs=None, max_panels: int = 6):
     """Normalised sensitivities d ln y / d ln p against the warp load, one panel per output
     (default: the first ``max_panels`` of the result's outputs that respond, leaving out
     the load inputs themselves and outputs whose derivatives are all zero or NaN), one
-    line per parameter; rows with a degenerate point are marked. Returns the Figure."""
+    line per parameter; rows with a degenerate point are marked. A shear sweep's: its
+    shear rows against γ, the shear columns first. Returns the Figure."""
+    shear = "shear_angle_deg" in sens.result.extra_columns
+    keep = slice(None)
+    if shear:  # the shear rows: from the first with γ ≠ 0 or a shear torque (tension_part)
+        moving = ((sens.result["shear_angle_deg"] != 0.0)
+                  | (sens.result["shear_torque_area_N_per_m"] != 0.0))
+        keep = slice(int(np.argmax(moving)) if moving.any() else len(moving), None)
     if outputs is None:
         def responds(out):
             d = np.stack([sens.d(out, p) for p in sens.params])
             return bool(np.any(np.isfinite(d) & (d != 0.0)))
 
-        outputs = [o for o in sens.outputs
+        order = sorted(sens.outputs, key=lambda o: o not in sens.result.extra_columns)
+        outputs = [o for o in (order if shear else sens.outputs)
                    if o not in ("load_warp_N", "load_weft_N") and responds(o)][:max_panels]
         outputs = outputs or list(sens.outputs[:1])
     outputs = list(outputs)
@@ -82,17 +90,18 @@ def plot_sensitivity(sens, outputs=None, max_panels: int = 6):
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.8 * rows), squeeze=False,
                              constrained_layout=True)
-    load = sens.loads
-    flagged = np.array([bool(f) for f in sens.flags])
+    load = (sens.result["shear_angle_deg"] if shear else sens.loads)[keep]
+    flagged = np.array([bool(f) for f in sens.flags])[keep]
     for ax, out in zip(axes.ravel(), outputs):
         for k, param in enumerate(sens.params):
-            ax.plot(load, sens.normalised(out, param), f"C{k % 10}-", marker=".", lw=1.2,
-                    label=param)
+            ax.plot(load, sens.normalised(out, param)[keep], f"C{k % 10}-", marker=".",
+                    lw=1.2, label=param)
         if np.any(flagged):
             for x in load[flagged]:
                 ax.axvline(x, color="0.8", lw=0.8, zorder=0)
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_xlabel("warp tension P_wa [N]")
+        ax.set_xlabel(f"shear angle γ [°] at P_wa = {sens.loads[-1]:.4g} N" if shear
+                      else "warp tension P_wa [N]")
         ax.set_ylabel("d ln y / d ln p")
         ax.set_title(out)
         ax.grid(alpha=0.3)

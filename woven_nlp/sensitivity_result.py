@@ -158,17 +158,21 @@ class SensitivityResult:
         return [f"{pre[0]}{o}{pre[1]}{p}" for o in self.outputs for p in self.params]
 
     def to_csv(self, path: str | Path) -> None:
-        """A row per increment: load, flags, reason, then d_<output>__d_<param> for every
-        pair, then the normalised dln_<output>__dln_<param>."""
+        """A row per increment: loads (a shear sweep: and the shear angle), flags, reason,
+        then d_<output>__d_<param> for every pair, then the normalised
+        dln_<output>__dln_<param>."""
         n_rows = len(self.flags)
         raw = self.jacobian.reshape(n_rows, -1)
         norm = self.normalised().reshape(n_rows, -1)
+        # a shear sweep's rows: the shear angle after the loads (the loads stay on its path)
+        lead = ["load_warp_N", "load_weft_N"] + (
+            ["shear_angle_deg"] if "shear_angle_deg" in self.result.extra_columns else [])
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["load_warp_N", "load_weft_N", "flags", "reason",
+            w.writerow([*lead, "flags", "reason",
                         *self.column_names(), *self.column_names(normalised=True)])
-            lw, lf = self.result["load_warp_N"], self.result["load_weft_N"]
+            cols = [self.result[c] for c in lead]
             for i in range(n_rows):
-                w.writerow([repr(float(lw[i])), repr(float(lf[i])), ";".join(self.flags[i]),
+                w.writerow([*(repr(float(c[i])) for c in cols), ";".join(self.flags[i]),
                             "; ".join(self.reasons[i] + self.nan_reasons(i) + self._end_note(i)),
                             *(repr(float(v)) for v in raw[i]), *(repr(float(v)) for v in norm[i])])

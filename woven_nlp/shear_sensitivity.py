@@ -166,8 +166,11 @@ class _Columns:
              np.full(n_rows - k, out["values"][k - 1, list(OUTPUTS).index("potential_J")]
                      if k else np.nan)])
         self.deriv = {o: np.full((n_rows, n_t), np.nan) for o in ALL_OUTPUTS}
-        self.flags = [list(f) for f in out["flags"]] + [[] for _ in range(n_rows - k)]
-        self.reasons = [list(r) for r in out["reasons"]] + [[] for _ in range(n_rows - k)]
+        # a shear row holds the tension end state: its flags and reasons too
+        self.flags = [list(f) for f in out["flags"]] + [list(out["flags"][k - 1])
+                                                        for _ in range(n_rows - k)]
+        self.reasons = [list(r) for r in out["reasons"]] + [list(out["reasons"][k - 1])
+                                                            for _ in range(n_rows - k)]
         self.refused = [False] * n_rows
         self.notes = []
         self.dp = np.concatenate([out["dp_dparam"]] + [out["dp_dparam"][-1:]] * (n_rows - k))
