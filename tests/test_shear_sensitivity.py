@@ -17,6 +17,7 @@ from woven_nlp.scene import SceneError
 from woven_nlp.shear_hertz_derivative import (sheared_ellipse_jacobian, torque_integral)
 from woven_nlp.shear_sensitivity import SHEAR_OUTPUTS, shear_sensitivity
 from woven_nlp.shear_sweep import build_shear_problem, shear_sweep
+from woven_nlp.state import Settings
 
 #: Relative step of the central differences (truncation O(h²) ~ 1e-8 of the derivative).
 FD_STEP = 1e-4
@@ -51,15 +52,10 @@ def _value(scene, key):
     return float(getattr(getattr(scene, table), name))
 
 
-@pytest.fixture(scope="module")
-def runs():
-    """The exact derivatives and central differences of whole shear sweeps (one build,
-    rebound to every perturbed scene)."""
-    scene = unequal()
-    problem = build_shear_problem(scene)
-    sens = shear_sensitivity(scene, PARAMS, problem=problem)
+def central_differences(scene, problem, keys, outputs):
+    """(d output/d key) by central differences of whole shear sweeps, one build rebound."""
     fd = {}
-    for key in PARAMS:
+    for key in keys:
         h = FD_STEP * _value(scene, key)
         swept = []
         for v in (_value(scene, key) + h, _value(scene, key) - h):
@@ -67,8 +63,28 @@ def runs():
             problem.rebind(s)
             swept.append(shear_sweep(s, problem=problem))
         assert all(r.complete for r in swept)
-        fd[key] = {o: (swept[0][o] - swept[1][o]) / (2 * h) for o in CHECKED}
-    return scene, sens, fd
+        fd[key] = {o: (swept[0][o] - swept[1][o]) / (2 * h) for o in outputs}
+    return fd
+
+
+def assert_agrees(sens, fd, key, outputs):
+    for o in outputs:
+        exact, diff = sens.d(o, key), fd[key][o]
+        scale = np.max(np.abs(diff))
+        if scale < 1e-12 * max(np.max(np.abs(sens.result[o])), 1e-300):  # no dependence
+            assert np.all(np.abs(exact) <= 1e-9 * np.max(np.abs(sens.result[o]))), (key, o)
+            continue
+        assert np.all(np.abs(exact - diff) <= AGREEMENT * scale), (key, o, exact, diff)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """The exact derivatives and central differences of whole shear sweeps (one build,
+    rebound to every perturbed scene)."""
+    scene = unequal()
+    problem = build_shear_problem(scene)
+    sens = shear_sensitivity(scene, PARAMS, problem=problem)
+    return scene, sens, central_differences(scene, problem, PARAMS, CHECKED)
 
 
 @pytest.mark.parametrize("key", PARAMS)
@@ -76,13 +92,32 @@ def test_shear_derivatives_agree_with_central_differences_of_shear_sweeps(runs, 
     _, sens, fd = runs
     gamma = sens.result["shear_angle_deg"]
     assert np.count_nonzero(gamma) == 3 and not any(sens.reasons)
-    for o in CHECKED:
-        exact, diff = sens.d(o, key), fd[key][o]
-        scale = np.max(np.abs(diff))
-        if scale < 1e-12 * max(np.max(np.abs(sens.result[o])), 1e-300):  # no dependence
-            assert np.all(np.abs(exact) <= 1e-9 * np.max(np.abs(sens.result[o]))), (key, o)
-            continue
-        assert np.all(np.abs(exact - diff) <= AGREEMENT * scale), (key, o, exact, diff)
+    assert_agrees(sens, fd, key, CHECKED)
+
+
+#: NR = 3: every shear increment moves the state (the nested path), the works with it
+DISTRIBUTED_PARAMS = ["contact.friction_coefficient", "warp.diameter_m", "weave.weft_spacing_m",
+                      "load.warp_max_N", "weft.bending_stiffness_Nm2"]
+DISTRIBUTED_CHECKED = CHECKED + ["du_warp_m", "energy_bending_J", "work_external_J",
+                                 "work_patch_J"]
+
+
+@pytest.fixture(scope="module")
+def distributed():
+    scene = unequal(**{"contact.points": 3})
+    # the patch and rest fixed points to 1e-13: their residuals over the step would show
+    problem = build_shear_problem(scene, settings=Settings(patch_tol=1e-13, rest_tol=1e-13))
+    sens = shear_sensitivity(scene, DISTRIBUTED_PARAMS, problem=problem)
+    return sens, central_differences(scene, problem, DISTRIBUTED_PARAMS, DISTRIBUTED_CHECKED)
+
+
+@pytest.mark.parametrize("key", DISTRIBUTED_PARAMS)
+def test_distributed_shear_derivatives_agree_with_central_differences(distributed, key):
+    sens, fd = distributed
+    rows = [r for r in sens.result.rows if r["shear_angle_deg"] != 0.0]
+    assert len(rows) == 3 and not any(sens.reasons)
+    assert rows[-1]["reaction_N"] != sens.result.rows[-4]["reaction_N"]  # the state moves
+    assert_agrees(sens, fd, key, DISTRIBUTED_CHECKED)
 
 
 def test_ranking_of_the_shear_force_follows_the_differences(runs):
@@ -146,7 +181,6 @@ def test_torque_integral_partials_against_scipy():
 
 
 @pytest.mark.parametrize("values, param, words", [
-    ({"contact.points": 3}, "contact.friction_coefficient", "contact.points"),
     ({"warp.lateral_C_m": 1e-4, "warp.lateral_K_m_per_N": 5.0}, "warp.diameter_m",
      "warp.lateral_C_m"),
     ({"weave.warp_count": 4, "weave.weft_count": 4, "domain.kind": "periodic-patch"},
@@ -187,9 +221,10 @@ def test_cli_writes_the_shear_rows_with_their_angle(tmp_path, runs, capsys):
     for key in ("contact.friction_coefficient", "load.warp_max_N"):
         got = [r[f"d_shear_force_N_per_m__d_{key}"] for r in rows]
         assert np.allclose(got, sens.d("shear_force_N_per_m", key), rtol=1e-9, atol=0)
-    bad = ["sensitivity", str(scene_file), "--set", "contact.points=3", "--param",
-           "warp.diameter_m", "--out", str(tmp_path / "bad")]
+    bad = ["sensitivity", str(scene_file), "--set", "weft.lateral_C_m=1e-4", "--set",
+           "weft.lateral_K_m_per_N=5.0", "--param", "warp.diameter_m", "--out",
+           str(tmp_path / "bad")]
     capsys.readouterr()
     assert cli.main(bad) == 2
     err = capsys.readouterr().err.strip()
-    assert "contact.points" in err and "\n" not in err and not (tmp_path / "bad").exists()
+    assert "weft.lateral_C_m" in err and "\n" not in err and not (tmp_path / "bad").exists()

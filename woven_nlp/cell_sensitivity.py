@@ -256,7 +256,9 @@ class _Local:
                 "flags": flags, "reasons": reasons}
 
 
-def differentiate(problem: Problem, result: SweepResult, seeds, outputs, local=None) -> dict:
+def differentiate(problem: Problem, result: SweepResult, seeds, outputs, local=None,
+                  hertz=None) -> dict:
+    """``hertz(i, args)``: row i's patch map and Jacobian (default contact.hertz_jacobian)."""
     sc = problem.scene
     local = local or _Local(problem)  # a caller's, to differentiate more from its states
     n_p, n_t = len(PARAMETERS), len(seeds)
@@ -305,7 +307,7 @@ def differentiate(problem: Problem, result: SweepResult, seeds, outputs, local=N
             if np.any(kappa <= 0):
                 flags[i].append("crimp_curvature_clamped")
             hargs[[2, 4]] = np.maximum(kappa, 0.0)
-            _, jh = hertz_jacobian(hargs)
+            _, jh = hertz(i, hargs) if hertz else hertz_jacobian(hargs)
             g = np.outer(jh[:, 0], yp[n_idx]) + (jh[:, [2, 4]] * clamp) @ yp[k_idx]
             rhs_h = jh @ seed_h
             lhs_aa = np.eye(2) - g @ e["a"]
@@ -338,6 +340,7 @@ def differentiate(problem: Problem, result: SweepResult, seeds, outputs, local=N
         dp_all[i] = dp
         dvals[i] = yp @ dp
         daxes[i] = da
+    local.rows = (vals, dvals)  # per cell, in _LOCAL's order (shear_sensitivity reads them)
     return _columns(problem, result, outputs, vals, dvals, axes, daxes, dp_all, dl_dp,
                     flags, reasons)
 

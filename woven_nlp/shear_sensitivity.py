@@ -6,26 +6,31 @@ for the tension columns and the shear columns (:data:`SHEAR_OUTPUTS`), in the ya
 constants, the spacings, the loads, μ (``contact.friction_coefficient``) and the yarn
 widths (``warp.width_m``, ``weft.width_m``, where set).
 
-Scope: the unit cell with punctual contact (NR = 1) and laterally rigid sections, below
-the locking angle (a rigid sweep stops there). Then the NLP does not depend on γ, so
-every shear row holds the tension end state (x, N, λ) and only its ellipse changes: the
-shear columns are closed forms of that state and of the sheared ellipse. The tension
-rows' derivatives, and dp/dθ, dx/dθ of the end state, are the unit cell's own
-(:mod:`woven_nlp.cell_sensitivity`: the implicit function theorem on its KKT conditions
-and the rest state); at each shear angle the reported half-extents a = (a_wa, a_we) are
-the fixed point a = H(N, κ(x, p, a); γ), so
+Scope: the unit cell with laterally rigid sections, below the locking angle (a rigid
+sweep stops there). The tension rows' derivatives, and dp/dθ, dx/dθ of each state, are the
+unit cell's own (:mod:`woven_nlp.cell_sensitivity`: the implicit function theorem on its
+KKT conditions, the patch consistency and the rest state), with the patch map of a shear
+row sheared, a = H(N, κ(a); γ), H and the semi-axes (a ≥ b) differentiated exactly
+(:mod:`woven_nlp.shear_hertz_derivative`):
 
-    (I − H_κ·diag(∂κ/∂a)) da/dθ = H_N dN/dθ + H_κ (κ_x dx/dθ + κ_p dp/dθ) + H_θ,
+* punctual contact (NR = 1): the NLP does not depend on γ, so every shear row holds the
+  tension end state (x, N, λ) and only its reported ellipse changes, the fixed point
+  a = H(N, κ(x, p, a); γ) of the punctual crimp curvature:
 
-H and the semi-axes (a ≥ b) differentiated exactly (:mod:`woven_nlp.shear_hertz_derivative`),
-and then, with A₀ = s_wa·s_we, s = sign(Δγ), λ_f = 1 + strain_f,
+      (I − H_κ·diag(∂κ/∂a)) da/dθ = H_N dN/dθ + H_κ (κ_x dx/dθ + κ_p dp/dθ) + H_θ;
+
+* distributed contact (NR > 1): every shear row is its own state (the nested path),
+  differentiated as a tension increment is, with the sheared H in the consistency
+  (I − G E_a) da/dθ = G (dp/dθ)|_a + H_θ; the works W_ext, W_patch over the shear path are
+  the trapezoid sums of its rows.
+
+Then, with A₀ = s_wa·s_we, s = sign(Δγ), λ_f = 1 + strain_f,
 
     M_f = (3/8)μN·a𝓔(e),  C_s = s·M_f/A₀,  F_sh = C_s/cos γ,  S₁₂ = C_s/(λ_wa λ_we cos γ),
     γ_lock = min_f arccos(w_f/(s_f λ_other)),  W_dis = Σ cells·½(M_f,i−1 + M_f,i)|Δγ|,
 
 the picture frame's force linear in F_sh and the bias extension's in C_s (its rows).
-NR > 1 (each shear increment moves the state by the nested path, not differentiated
-here), a patch and a lateral law are refused, each with one line naming why.
+A patch and a lateral law are refused, each with one line naming why.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from .results import SweepResult
 from .scene import Scene, SceneError
 from .sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
 from .shear_figure import tension_part
+from .contact import hertz_jacobian
 from .shear_hertz_derivative import (friction_torque_derivative, lock_angle_derivative,
                                      sheared_ellipse_jacobian)
 from .shear_scene import inputs, shear_asked
@@ -76,10 +82,6 @@ def check(scene: Scene, params, outputs) -> None:
     if kind != "unit-cell":
         raise SceneError(f"domain.kind: shear sensitivities are the unit cell's (this scene's "
                          f"domain is the {kind}; its shear path is not differentiated)")
-    if scene.contact.points != 1:
-        raise SceneError("contact.points: shear sensitivities need punctual contact (NR = 1), "
-                         "whose state does not depend on γ; with NR > 1 every shear increment "
-                         "moves the state by the nested path, which is not differentiated")
     if inputs(scene).lateral_C_m is not None:
         fam = "warp" if scene.warp.lateral_C_m is not None else "weft"
         raise SceneError(f"{fam}.lateral_C_m: shear sensitivities are for laterally rigid "
@@ -136,9 +138,22 @@ def shear_sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAUL
     t1 = time.perf_counter()
     seeds = _seeds(scene, params)
     local = cs._Local(problem)
-    tension = tension_part(result)
-    out = cs.differentiate(problem, tension, seeds, list(OUTPUTS), local=local)
-    cols = _Columns(scene, problem, result, params, seeds, local, out, len(tension.rows))
+    k = len(tension_part(result).rows)
+    inp = inputs(scene)
+    path = shear_path(inp.shear_max_rad, inp.steps, inp.back)
+    if problem.distributed:  # every row's own state, a shear row's patch map sheared
+        def hertz(i, args):
+            if i < k:
+                return hertz_jacobian(args)
+            values, jac = sheared_ellipse_jacobian(args, path[i - k][0])
+            return values[2:], jac[2:]
+
+        out = cs.differentiate(problem, result, seeds, list(OUTPUTS), local=local,
+                               hertz=hertz)
+    else:  # the shear rows hold the tension end state
+        out = cs.differentiate(problem, tension_part(result), seeds, list(OUTPUTS),
+                               local=local)
+    cols = _Columns(scene, problem, result, params, seeds, local, out, k, path)
     values = np.stack([cols.value[o] for o in outputs], axis=1)
     jac = np.stack([cols.deriv[o] for o in outputs], axis=1)
     for i, why in enumerate(cols.reasons):
@@ -152,33 +167,35 @@ def shear_sensitivity(scene: Scene, params, outputs=None, *, tol: float = DEFAUL
                              notes=list(out["notes"]) + cols.notes)
 
 
+def _extend(rows, n_rows):
+    """Per-row entries of the tension path, the last repeated on the shear rows it holds."""
+    rows = list(rows)
+    return rows + [rows[-1]] * (n_rows - len(rows))
+
+
 class _Columns:
     """Values (the rows') and derivatives of every column at every row."""
 
-    def __init__(self, scene, problem, result, params, seeds, local, out, k):
+    def __init__(self, scene, problem, result, params, seeds, local, out, k, path):
         self.sc, self.params, self.rows = scene, params, result.rows
         n_rows, n_t = len(result.rows), len(params)
-        self.n_t = n_t
+        self.n_t, self.path = n_t, path
         self.value = {o: np.array([float(r[o]) for r in result.rows]) for o in ALL_OUTPUTS
                       if o != "potential_J"}
-        self.value["potential_J"] = np.concatenate(
-            [out["values"][:, list(OUTPUTS).index("potential_J")],
-             np.full(n_rows - k, out["values"][k - 1, list(OUTPUTS).index("potential_J")]
-                     if k else np.nan)])
+        potential = out["values"][:, list(OUTPUTS).index("potential_J")]
+        self.value["potential_J"] = np.array(_extend(potential, n_rows), float)
         self.deriv = {o: np.full((n_rows, n_t), np.nan) for o in ALL_OUTPUTS}
-        # a shear row holds the tension end state: its flags and reasons too
-        self.flags = [list(f) for f in out["flags"]] + [list(out["flags"][k - 1])
-                                                        for _ in range(n_rows - k)]
-        self.reasons = [list(r) for r in out["reasons"]] + [list(out["reasons"][k - 1])
-                                                            for _ in range(n_rows - k)]
+        # a shear row of punctual contact holds the tension end state: its flags and reasons
+        self.flags = [list(f) for f in _extend(out["flags"], n_rows)]
+        self.reasons = [list(r) for r in _extend(out["reasons"], n_rows)]
         self.refused = [False] * n_rows
         self.notes = []
-        self.dp = np.concatenate([out["dp_dparam"]] + [out["dp_dparam"][-1:]] * (n_rows - k))
-        self.dl = np.concatenate([out["lagrangian_dp"]] + [out["lagrangian_dp"][-1:]] * (n_rows - k))
+        self.dp = np.array(_extend(out["dp_dparam"], n_rows))
+        self.dl = np.array(_extend(out["lagrangian_dp"], n_rows))
         tj = out["jacobian"]
-        for j, o in enumerate(OUTPUTS):  # the shear rows hold the tension end state
-            self.deriv[o][:k] = tj[:, j]
-            self.deriv[o][k:] = tj[k - 1, j] if k else np.nan
+        for j, o in enumerate(OUTPUTS):
+            self.deriv[o][:] = np.array(_extend(tj[:, j], n_rows))
+        self.local = local.rows
         self.mu_seed = _unit(params, "contact.friction_coefficient")
         self.spacing = [np.array([float(s.targets[1]) for s in seeds]),   # d s_wa
                         np.array([float(s.targets[0]) for s in seeds])]   # d s_we
@@ -260,48 +277,69 @@ class _Columns:
         for name in ("work_shear_J", "work_friction_J", "bias_force_N"):
             self.deriv[name][i] = 0.0 if np.isfinite(self.value[name][i]) else np.nan
 
-    def _shear_rows(self, problem, result, local, k):
-        sc, n_t = self.sc, self.n_t
+    def _hertz_args(self, force, kappa):
+        sc = self.sc
+        return np.array([force, sc.warp.diameter_m, max(kappa[0], 0.0), sc.weft.diameter_m,
+                         max(kappa[1], 0.0), sc.warp.transverse_modulus_Pa,
+                         sc.warp.poisson_ratio, sc.weft.transverse_modulus_Pa,
+                         sc.weft.poisson_ratio])
+
+    def _punctual_axes(self, problem, result, local, k):
+        """Per shear row i: (N, dN, the sheared (a, b, a_wa, a_we), d(a, b)), the reported
+        half-extents' derivative written: their fixed point at the tension end state."""
         end = result.states[k - 1]
-        p_end = problem.parameters(end.load_warp, end.load_weft, end.semi_axes)
-        loc = local.state(end, p_end)
+        loc = local.state(end, problem.parameters(end.load_warp, end.load_weft,
+                                                  end.semi_axes))
         dp = self.dp[k - 1]
         dx = loc["dx_dp"] @ dp
         n = max(float(self.value["reaction_N"][k - 1]), 0.0)
         dn = self._d("reaction_N", k - 1)
-        inp = inputs(sc)
-        path = shear_path(inp.shear_max_rad, inp.steps, inp.back)
-        cells = sc.weave.warp_count * sc.weave.weft_count
-        prev_gamma, prev_m, prev_dm = 0.0, self.value["friction_torque_Nm"][k - 1], \
-            self.deriv["friction_torque_Nm"][k - 1]
-        w_dis, dw_dis, cs_rows = 0.0, np.zeros(n_t), []
         for i in range(k, len(result.rows)):
-            gamma, sign = path[i - k]
             st = result.states[i]
             a_sh = np.asarray(st.semi_axes, float)
             p = problem.parameters(st.load_warp, st.load_weft, a_sh)
             kap, kx, kp, ka = local.punctual_curvature(st.solution.x, p, a_sh)
-            dkap = kx @ dx + kp @ dp
             clamp = (kap > 0).astype(float)
             if np.any(kap <= 0):
                 self.flags[i].append("crimp_curvature_clamped")
-            hargs = np.array([n, sc.warp.diameter_m, max(kap[0], 0.0), sc.weft.diameter_m,
-                              max(kap[1], 0.0), sc.warp.transverse_modulus_Pa,
-                              sc.warp.poisson_ratio, sc.weft.transverse_modulus_Pa,
-                              sc.weft.poisson_ratio])
-            vals, jac = sheared_ellipse_jacobian(hargs, gamma)
+            vals, jac = sheared_ellipse_jacobian(self._hertz_args(n, kap), self.path[i - k][0])
             jk = jac[:, [2, 4]] * clamp
-            base = np.outer(jac[:, 0], dn) + jk @ dkap + jac @ self.hertz_seed
+            base = np.outer(jac[:, 0], dn) + jk @ (kx @ dx + kp @ dp) + jac @ self.hertz_seed
             da = np.linalg.solve(np.eye(2) - jk[2:] * ka[None, :], base[2:])
-            dab = base[:2] + jk[:2] @ (ka[:, None] * da)
-            m_f, dm_f = friction_torque_derivative(inp.mu, n, vals[0], vals[1], self.mu_seed,
+            self.deriv["contact_a_m"][i], self.deriv["contact_b_m"][i] = da
+            yield i, n, dn, vals, base[:2] + jk[:2] @ (ka[:, None] * da)
+
+    def _distributed_axes(self, result, k):
+        """Per shear row i: (N, dN, the sheared ellipse, d(a, b)) of the row's own state,
+        the crimp curvature and N differentiated through it (cell_sensitivity with the
+        sheared patch map)."""
+        vals_l, dvals_l = self.local
+        n_idx, k_idx = cs._L["reaction_N"], [cs._L["kappa_warp"], cs._L["kappa_weft"]]
+        for i in range(k, len(result.rows)):
+            n, dn = max(float(vals_l[i, n_idx]), 0.0), dvals_l[i, n_idx]
+            kap = vals_l[i, k_idx]
+            vals, jac = sheared_ellipse_jacobian(self._hertz_args(n, kap), self.path[i - k][0])
+            jk = jac[:2, [2, 4]] * (kap > 0).astype(float)
+            yield i, n, dn, vals, (np.outer(jac[:2, 0], dn) + jk @ dvals_l[i, k_idx]
+                                   + jac[:2] @ self.hertz_seed)
+
+    def _shear_rows(self, problem, result, local, k):
+        sc, n_t, mu = self.sc, self.n_t, inputs(self.sc).mu
+        cells = sc.weave.warp_count * sc.weave.weft_count
+        prev_gamma, prev_m, prev_dm = 0.0, self.value["friction_torque_Nm"][k - 1], \
+            self.deriv["friction_torque_Nm"][k - 1]
+        w_dis, dw_dis, cs_rows = 0.0, np.zeros(n_t), []
+        rows = (self._distributed_axes(result, k) if problem.distributed
+                else self._punctual_axes(problem, result, local, k))
+        for i, n, dn, vals, dab in rows:
+            gamma, sign = self.path[i - k]
+            m_f, dm_f = friction_torque_derivative(mu, n, vals[0], vals[1], self.mu_seed,
                                                    dn, dab[0], dab[1])
             if abs(m_f - self.value["friction_torque_Nm"][i]) > CONSISTENCY * max(abs(m_f), 1e-300):
                 self.refused[i] = True
                 self.reasons[i].append("the row's ellipse is not the fixed point of its state "
                                        "at γ (its derivative is not this module's)")
             d = self.deriv
-            d["contact_a_m"][i], d["contact_b_m"][i] = da
             d["contact_area_m2"][i] = math.pi * (dab[0] * vals[1] + vals[0] * dab[1])
             d["contact_major_m"][i], d["contact_minor_m"][i] = dab
             d["friction_torque_Nm"][i] = dm_f
