@@ -57,10 +57,12 @@ VERBS = {
 if (Path(cli.__file__).parent / "study").is_dir():  # the study module of this checkout
     VERBS["study"] = _study_argv
 #: files a verb writes only sometimes: without meshio, while a study runs or stopped, or
-#: a shear sweep's figure (tests/test_shear_cli.py reads it back)
-SOMETIMES = {"geometry.vtu", "study.journal.csv", "curves.journal.csv", "shear.png"}
+#: a shear sweep's figure (tests/test_shear_cli.py reads it back) and pretension curves
+SOMETIMES = {"geometry.vtu", "study.journal.csv", "curves.journal.csv", "shear.png",
+             "shear-pretensions.csv"}  # --shear-pretensions (tests/test_shear_pretension.py)
 #: unit suffixes of column names and the unit they mean
-SUFFIX_UNITS = {"_N": "N", "_m": "m", "_m2": "m²", "_J": "J", "_s": "s", "_Pa": "Pa"}
+SUFFIX_UNITS = {"_N": "N", "_m": "m", "_m2": "m²", "_J": "J", "_s": "s", "_Pa": "Pa",
+                "_N_per_m": "N/m"}
 
 
 def _tables(text: str) -> dict[str, list[list[str]]]:

@@ -6,7 +6,7 @@ tension–shear coupling (docs/model.md §14)
 
 row by row on the shear path (every tension has the same γ_n = n·γ_max/n_γ); the rest curve
 P = 0 is always swept, the reference of the ratio. Below locking the ratio is
-[N·a·𝓔](P)/[N·a·𝓔](0) of the crossing. One built problem serves every tension
+(N·a·𝓔 at P)/(N·a·𝓔 at rest) of the crossing. One built problem serves every tension
 (``rebind``): the tension changes no topology.
 """
 
