@@ -194,6 +194,21 @@ def test_refused_before_any_build_with_one_line(values, param, words):
     assert words in str(exc.value) and "\n" not in str(exc.value)
 
 
+def test_a_circular_ellipse_has_no_major_axis_derivative_but_a_friction_torque_one():
+    # glass-case1's warp and weft are alike: at rest the ellipse is a circle
+    scene = presets.get("glass-case1").with_values(
+        {"contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 8,
+         "contact.friction_coefficient": 0.3, "load.shear_angle_max_deg": 5.0,
+         "load.shear_steps": 1})
+    s = shear_sensitivity(scene, ["warp.diameter_m"], ["contact_major_m", "friction_torque_Nm"])
+    rest = s.result.rows[0]
+    assert rest["contact_a_m"] == pytest.approx(rest["contact_b_m"], rel=1e-12)
+    assert np.isnan(s.d("contact_major_m", "warp.diameter_m")[0])
+    assert any("circle" in r for r in s.reasons[0])
+    assert np.all(np.isfinite(s.d("friction_torque_Nm", "warp.diameter_m")))
+    assert np.all(np.isfinite(s.d("contact_major_m", "warp.diameter_m")[1:]))
+
+
 def test_unknown_output_is_refused():
     with pytest.raises(SceneError, match="shear_angle_deg"):
         shear_sensitivity(unequal(), ["warp.diameter_m"], ["shear_angle_deg"])

@@ -65,6 +65,8 @@ SHEAR_OUTPUTS = ("friction_torque_Nm", "shear_torque_area_N_per_m",
 ALL_OUTPUTS = tuple(OUTPUTS) + SHEAR_OUTPUTS
 #: Relative miss of the recomputed M_f against the row's beyond which a row is refused.
 CONSISTENCY = 1e-8
+#: (a − b)/a below which a row's ellipse is a circle: its major and minor have no derivative.
+CIRCLE = 1e-9
 
 
 def shear_parameter_keys(scene: Scene) -> list[str]:
@@ -269,6 +271,11 @@ class _Columns:
         da, db = self._d("contact_a_m", i), self._d("contact_b_m", i)
         (a, da), (b, db) = sorted(((a, da), (b, db)), key=lambda t: -t[0])
         self.deriv["contact_major_m"][i], self.deriv["contact_minor_m"][i] = da, db
+        if a - b <= CIRCLE * a and a > 0.0:  # M_f = (3/8)μN·I(a, b) is symmetric: smooth
+            self.deriv["contact_major_m"][i] = self.deriv["contact_minor_m"][i] = np.nan
+            self.reasons[i].append("contact_major_m, contact_minor_m: the ellipse is a circle "
+                                   "(a = b), where the larger semi-axis has one-sided "
+                                   "derivatives; left out")
         n, dn = self.value["reaction_N"][i], self._d("reaction_N", i)
         _, dm = friction_torque_derivative(inputs(self.sc).mu, max(n, 0.0), a, b,
                                            self.mu_seed, dn, da, db)
