@@ -105,10 +105,12 @@ def check(scene: Scene, params, outputs) -> None:
 
 
 def _seeds(scene: Scene, params):
+    """cell_sensitivity's seed of each tension key; μ and the widths do not enter the
+    tension path (a zero seed)."""
     keys = parameter_keys(scene)
-    zero = lambda: cs._Seed(np.zeros(len(PARAMETERS)), np.zeros(len(cs._HERTZ_ARGS)),  # noqa
-                            np.zeros(2))
-    return [cs.seed(scene, k) if k in keys else zero() for k in params]
+    return [cs.seed(scene, k) if k in keys else
+            cs._Seed(np.zeros(len(PARAMETERS)), np.zeros(len(cs._HERTZ_ARGS)), np.zeros(2))
+            for k in params]
 
 
 def _unit(params, key) -> np.ndarray:
@@ -179,7 +181,7 @@ class _Columns:
     """Values (the rows') and derivatives of every column at every row."""
 
     def __init__(self, scene, problem, result, params, seeds, local, out, k, path):
-        self.sc, self.params, self.rows = scene, params, result.rows
+        self.sc, self.params = scene, params
         n_rows, n_t = len(result.rows), len(params)
         self.n_t, self.path = n_t, path
         self.value = {o: np.array([float(r[o]) for r in result.rows]) for o in ALL_OUTPUTS
