@@ -83,7 +83,8 @@ def cmd_sweep(args) -> int:
 
     shear = shear_asked(scene)  # a shear sweep (woven_nlp.shear_sweep): checked before the build
     if shear:
-        from .shear_figure import plot_shear, tension_part
+        from .shear_figure import plot_shear
+        from .shear_sweep import tension_part
         from .shear_sweep import build_shear_problem as build_problem
         from .shear_sweep import check_shear_scene, shear_sweep as sweep
 

@@ -2,26 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import textwrap
 
 import numpy as np
 
 from .plotting import plt
-
-
-def tension_part(result):
-    """The rows of a shear sweep before its shear path (γ = 0 and no shear torque), as a
-    SweepResult of the tension columns: what sweep.png plots against the load."""
-    k = next((i for i, r in enumerate(result.rows)
-              if r["shear_angle_deg"] != 0.0 or r["shear_torque_area_N_per_m"] != 0.0),
-             len(result.rows))
-    ended = {}  # a stop or a signal on the shear path is not the tension path's
-    if getattr(result, "shear_started", False):
-        ended = dict(stopped=None, failed_load_N=None, interrupted=None)
-    return dataclasses.replace(result, rows=result.rows[:k], states=result.states[:k],
-                               extra_columns=(), **ended)
+from .shear_sweep import tension_part
 
 
 def plot_shear(result, pretensions=None):

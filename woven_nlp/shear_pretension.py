@@ -22,8 +22,7 @@ import numpy as np
 from .errors import SceneError
 from .results import SweepResult
 from .scene import Scene
-from .shear_figure import tension_part
-from .shear_sweep import build_shear_problem, check_shear_scene, shear_sweep
+from .shear_sweep import build_shear_problem, check_shear_scene, shear_sweep, tension_part
 
 #: The columns of shear-pretensions.csv (docs/guides/results.md), one row per shear row.
 PRETENSION_COLUMNS = ("load_warp_N", "load_weft_N", "shear_angle_deg", "shear_force_N_per_m",

@@ -48,12 +48,11 @@ from .nlp import DEFAULT_TOL
 from .results import SweepResult
 from .scene import Scene, SceneError
 from .sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
-from .shear_figure import tension_part
 from .contact import hertz_jacobian
 from .shear_hertz_derivative import (friction_torque_derivative, lock_angle_derivative,
                                      sheared_ellipse_jacobian)
 from .shear_scene import inputs, shear_asked
-from .shear_sweep import build_shear_problem, shear_path, shear_sweep
+from .shear_sweep import build_shear_problem, shear_path, shear_sweep, tension_part
 
 #: The shear columns with derivatives (below locking the lateral ones are 0).
 SHEAR_OUTPUTS = ("friction_torque_Nm", "shear_torque_area_N_per_m",

@@ -333,7 +333,7 @@ def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None
         row.update(shear_columns(problem, state, 0.0, 0, (0.0, 0.0)))
     if not result.complete:
         return result
-    result.shear_started = True  # the tension path is complete (shear_figure.tension_part)
+    result.shear_started = True  # the tension path is complete (tension_part)
     cells = scene.weave.warp_count * scene.weave.weft_count
     end = result.rows[-1]
     path = _Path(result.states[-1], 0.0, end["friction_torque_Nm"],
@@ -370,3 +370,16 @@ def shear_sweep(scene: Scene, *, tol: float = DEFAULT_TOL, progress: bool | None
 def branches_sense(inp) -> int:
     """s of the loading branch: the sign of γ_max."""
     return int(math.copysign(1, inp.shear_max_rad))
+
+
+def tension_part(result):
+    """The rows of a shear sweep before its shear path (γ = 0 and no shear torque), as a
+    SweepResult of the tension columns: what sweep.png plots against the load."""
+    k = next((i for i, r in enumerate(result.rows)
+              if r["shear_angle_deg"] != 0.0 or r["shear_torque_area_N_per_m"] != 0.0),
+             len(result.rows))
+    ended = {}  # a stop or a signal on the shear path is not the tension path's
+    if getattr(result, "shear_started", False):
+        ended = dict(stopped=None, failed_load_N=None, interrupted=None)
+    return dataclasses.replace(result, rows=result.rows[:k], states=result.states[:k],
+                               extra_columns=(), **ended)
