@@ -3,7 +3,7 @@
     python scripts/baseline_scipy.py [--points 15] [--segments 12] [--steps 100]
 
 What a researcher would otherwise write: the same discretised energy as
-:mod:`woven_nlp.energy` (half-wave chains, Kawabata compression in ξ = d/C,
+:mod:`woven_nlp.model.energy` (half-wave chains, Kawabata compression in ξ = d/C,
 the Hertz-weighted contact gap), in numpy, handed to
 ``scipy.optimize.minimize(method="SLSQP")`` with finite-difference
 gradients, the same scaled unknowns as woven_nlp (θ in rad, u/L, ξ), the
@@ -32,11 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from woven_nlp import presets
-from woven_nlp.chain import HalfWaveLayout
-from woven_nlp.contact import crossed_yarn_ellipse
-from woven_nlp.energy import XI_MARGIN
-from woven_nlp.loadpath import build_problem
+from woven_nlp.scene import presets
+from woven_nlp.model.chain import HalfWaveLayout
+from woven_nlp.physics.contact import crossed_yarn_ellipse
+from woven_nlp.model.energy import XI_MARGIN
+from woven_nlp.sweep.loadpath import build_problem
 
 #: Relative tolerance of the baseline's patch-size fixed point (SLSQP's multiplier
 #: is accurate to ~1e-7 relative at ftol 1e-12: a tighter test would never pass).

@@ -1,4 +1,4 @@
-"""Per-call cost of the joint Newton's compiled functions (woven_nlp.increment), and the floor.
+"""Per-call cost of the joint Newton's compiled functions (woven_nlp.solve.cell.increment), and the floor.
 
     OPENBLAS_NUM_THREADS=1 python scripts/bench_increment_calls.py [--calls 2000]
 
@@ -21,9 +21,9 @@ import time
 import casadi as ca
 import numpy as np
 
-from woven_nlp import presets
-from woven_nlp.newton_steps import bound
-from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.scene import presets
+from woven_nlp.numerics.newton_steps import bound
+from woven_nlp.sweep.loadpath import build_problem, sweep
 
 
 def per_call_us(function: ca.Function, inputs: list[np.ndarray], calls: int) -> float:

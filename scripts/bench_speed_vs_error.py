@@ -22,8 +22,8 @@ discretisation the formulation choices: SX or MX graph, exact Hessian or
 limited-memory quasi-Newton, C code generation (JIT, if a C compiler
 works), IPOPT's mu strategy, warm start on/off and IPOPT's warm-start
 options (these IPOPT rows with IPOPT alone), the active-set Newton fast path
-on or off (woven_nlp.newton), the joint Newton solve of each increment
-(woven_nlp.increment) against the nested NLP-then-patch path, Newton or
+on or off (woven_nlp.solve.cell.newton), the joint Newton solve of each increment
+(woven_nlp.solve.cell.increment) against the nested NLP-then-patch path, Newton or
 fixed-point patch consistency, and the compression
 unknown (ξ = d/C bounded, or ξ = 1 − e^(−η)). The peer baseline
 (scripts/baseline_scipy.py: numpy energy + scipy SLSQP, finite-difference
@@ -59,8 +59,8 @@ from pathlib import Path  # noqa: E402
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
-from woven_nlp import presets  # noqa: E402
-from woven_nlp.loadpath import Problem, build_problem, sweep  # noqa: E402
+from woven_nlp.scene import presets  # noqa: E402
+from woven_nlp.sweep.loadpath import Problem, build_problem, sweep  # noqa: E402
 
 PRESET = "glass-case1"
 STEPS = 100
@@ -340,7 +340,7 @@ def write_docs(path: Path, rows, baseline_rows, ratios, command: str, default_se
         f"against NR = {REFERENCE_POINTS_FOR_NR_LADDER}). The default discretisation is "
         f"{default_segments} segments per half-wave. *solves/incr.* counts the solves "
         "per increment (1 for the joint Newton solve of equilibrium and patch, "
-        "woven_nlp.increment; the patch-size iterations on the nested path), *solver "
+        "woven_nlp.solve.cell.increment; the patch-size iterations on the nested path), *solver "
         "it./incr.* their iterations (Newton steps, or IPOPT's where IPOPT solved; the row "
         "*IPOPT only* turns both Newton paths off, the row *nested patch path* the joint "
         "Newton only).",

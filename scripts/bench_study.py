@@ -44,8 +44,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.state import Settings
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.state import Settings
 from woven_nlp.study import default_executor, loads_study, run_study
 from woven_nlp.study.outputs import sweep_loads
 from woven_nlp.study.sampling import variants
@@ -140,7 +140,7 @@ def cold_studies(samples: int, repeat: int) -> dict:
 
 
 def compile_cost(segments: int, repeat: int) -> dict:
-    """The compile policy's figures (woven_nlp.compiled_code.COMPILE_AFTER_VARIANTS): C,
+    """The compile policy's figures (woven_nlp.numerics.compiled_code.COMPILE_AFTER_VARIANTS): C,
     the seconds Problem.use_compiled_code takes on an empty cache, the median sweep in the
     virtual machine and as C code (glass-case1, NR = 1, 100 increments), and the
     break-even count n* = C / (t_vm - t_c)."""

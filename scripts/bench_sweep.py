@@ -6,7 +6,7 @@
 Prints the median of N runs (build: model, IPOPT solver and the joint Newton
 functions; sweep: rest state and 100 increments) and solver iterations per
 increment (Newton steps or IPOPT iterations), with the Newton paths (the
-default: woven_nlp.increment per increment, the active-set Newton and IPOPT
+default: woven_nlp.solve.cell.increment per increment, the active-set Newton and IPOPT
 as its fallbacks), without them (``--no-newton``: IPOPT only), or both.
 Targets: sweep ≤ 25 ms punctual and with NR = 15, build ≤ 0.5 s.
 
@@ -29,10 +29,10 @@ import argparse
 import statistics
 import time
 
-from woven_nlp import presets
-from woven_nlp.increment import STATUS
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.state import Settings
+from woven_nlp.scene import presets
+from woven_nlp.solve.cell.increment import STATUS
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.state import Settings
 
 
 def measure(points: int, repeat: int, newton: bool = True, compiled_code: bool = False,

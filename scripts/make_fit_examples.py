@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from woven_nlp import kawabata, presets, sweep
+from woven_nlp.physics import kawabata
+from woven_nlp.scene import presets
+from woven_nlp import sweep
 
 SEED = 2014
 NOISE_FRACTION = 0.01

@@ -40,28 +40,28 @@ class Slip:
 
 SLIPS = (
     Slip("weave-rest-targets", "the weave rest targets with the warp and weft spacings swapped",
-         "woven_nlp/weave_rest.py",
+         "woven_nlp/solve/patch/weave_rest.py",
          "np.repeat([w.weft_spacing_m, w.warp_spacing_m], [n_wa, n_we])",
          "np.repeat([w.warp_spacing_m, w.weft_spacing_m], [n_wa, n_we])",
          ("tests/test_weave_spacings.py",)),
     Slip("repeat-w-patch", "W_patch of a repeat not scaled by its copies",
-         "woven_nlp/weave_patch.py",
+         "woven_nlp/solve/patch/weave_patch.py",
          "wp = self.copies * float(np.dot(", "wp = float(np.dot(",
          ("tests/test_weave_spacings.py::test_a_distributed_contact_repeat_counts_its_copies",)),
     Slip("patch-sens-warp-spacing", "the warp spacing's target derivative read from the "
-         "wrong dimension of the patch", "woven_nlp/patch_sensitivity.py",
+         "wrong dimension of the patch", "woven_nlp/sensitivity/patch_sensitivity.py",
          "targets[1, c] = k", "targets[1, c] = j",
          ("tests/test_patch_sensitivity.py::test_patch_derivatives_agree_with_central_"
           "differences_of_sweeps[weave.warp_spacing_m]",)),
     Slip("fit-dof", "the fit's t quantile with n - p - 1 degrees of freedom",
-         "woven_nlp/fitting.py", "    dof = n - n_p\n", "    dof = n - n_p - 1\n",
+         "woven_nlp/fit/fitting.py", "    dof = n - n_p\n", "    dof = n - n_p - 1\n",
          ("tests/test_formulas.py::test_estimated_noise_takes_t_with_n_minus_p_degrees_"
           "of_freedom",)),
     Slip("fit-one-sided", "a one-sided normal quantile for given noise",
-         "woven_nlp/fit_stats.py", "stats.norm.ppf(0.975)", "stats.norm.ppf(0.95)",
+         "woven_nlp/fit/fit_stats.py", "stats.norm.ppf(0.975)", "stats.norm.ppf(0.95)",
          ("tests/test_formulas.py::test_given_noise_takes_the_two_sided_normal_quantile",)),
     Slip("fit-sigma-ddof", "the estimated sigma with ddof 0 (RSS / n)",
-         "woven_nlp/fitting.py", "dof = len(b.data) * (1.0 - n_p / n)", "dof = len(b.data)",
+         "woven_nlp/fit/fitting.py", "dof = len(b.data) * (1.0 - n_p / n)", "dof = len(b.data)",
          ("tests/test_formulas.py::test_estimated_noise_takes_t_with_n_minus_p_degrees_"
           "of_freedom",)),
     Slip("lhs", "Latin-hypercube strata not permuted (every key in the same order)",
@@ -70,12 +70,12 @@ SLIPS = (
          ("tests/test_formulas.py::test_latin_hypercube_strata_are_paired_by_a_random_"
           "permutation",)),
     Slip("strain-max-mean", "a patch's yarn_strain_max as the mean over its yarns",
-         "woven_nlp/results.py", "strains.append(float(np.max(arc / rest - 1.0)))",
+         "woven_nlp/results/sweep_result.py", "strains.append(float(np.max(arc / rest - 1.0)))",
          "strains.append(float(np.mean(arc / rest - 1.0)))",
          ("tests/test_formulas.py::test_yarn_strain_max_is_the_largest_yarn_strain_not_"
           "the_mean",)),
     Slip("chain-history", "the compiled load chain's next chunk started from the wrong "
-         "history (one increment back)", "woven_nlp/load_chain.py",
+         "history (one increment back)", "woven_nlp/solve/cell/load_chain.py",
          "h_in[:] = h_out[(m - 1) * nz * self.points:m * nz * self.points]",
          "h_in[:] = h_out[(m - 2) * nz * self.points:(m - 1) * nz * self.points]",
          ("tests/test_load_chain.py::test_compiled_path_gives_the_rows_and_states_of_the_"

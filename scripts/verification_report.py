@@ -103,7 +103,7 @@ def render(outcomes: list[Outcome], seconds: float) -> str:
         "half-wave of each yarn. Its point symmetry is built into the unknowns; it is",
         "checked against an unreduced half-wave (punctual, rigid sections, the crossing",
         "force as a dead load), not for distributed contact. The stability test",
-        "(`woven_nlp/stability.py`: smallest eigenvalue of the Hessian of the Lagrangian",
+        "(`woven_nlp/solve/stability.py`: smallest eigenvalue of the Hessian of the Lagrangian",
         "on the null space of the active constraints) sees only the modes that repeat",
         "from cell to cell with that symmetry; long-wave buckling of a whole yarn or",
         "wrinkling of the fabric is not in the model. Under in-plane compression the",

@@ -1,5 +1,5 @@
 """Fixtures shared by the tests: the docs built once per test session, and a folder of
-this session for compiled code (woven_nlp.compiled_code), never the user's cache."""
+this session for compiled code (woven_nlp.numerics.compiled_code), never the user's cache."""
 
 import os
 

@@ -1,6 +1,6 @@
 """The small glass-case1 scenes the Newton-path tests share (12 segments, 5 steps)."""
 
-from woven_nlp import presets
+from woven_nlp.scene import presets
 
 GLASS = presets.get("glass-case1")
 

@@ -17,12 +17,12 @@ from pathlib import Path
 import pytest
 
 import woven_nlp
-import woven_nlp.factory
-import woven_nlp.loadpath
-import woven_nlp.patch_problem
-from woven_nlp import presets
-from woven_nlp.cli import main
-from woven_nlp.scene import SceneError
+import woven_nlp.solve.factory
+import woven_nlp.sweep.loadpath
+import woven_nlp.solve.patch.patch_problem
+from woven_nlp.scene import presets
+from woven_nlp.cli.main import main
+from woven_nlp.scene.schema import SceneError
 
 GLASS = ["--preset", "glass-case1"]
 SMALL = ["--set", "weave.warp_count=2", "--set", "weave.weft_count=2"]
@@ -35,8 +35,8 @@ def _no_build(*args, **kwargs):
 
 @pytest.fixture
 def no_build(monkeypatch):
-    monkeypatch.setattr(woven_nlp.factory, "build_unit_cell", _no_build)
-    monkeypatch.setattr(woven_nlp.patch_problem, "PatchProblem", _no_build)
+    monkeypatch.setattr(woven_nlp.solve.factory, "build_unit_cell", _no_build)
+    monkeypatch.setattr(woven_nlp.solve.patch.patch_problem, "PatchProblem", _no_build)
 
 
 @pytest.fixture(scope="module")
@@ -257,8 +257,8 @@ API_CASES = [
 @pytest.mark.parametrize("call, kind, needle", [c[1:] for c in API_CASES],
                          ids=[c[0] for c in API_CASES])
 def test_api_bad_input(monkeypatch, call, kind, needle):
-    monkeypatch.setattr(woven_nlp.factory, "build_unit_cell", _no_build)
-    monkeypatch.setattr(woven_nlp.patch_problem, "PatchProblem", _no_build)
+    monkeypatch.setattr(woven_nlp.solve.factory, "build_unit_cell", _no_build)
+    monkeypatch.setattr(woven_nlp.solve.patch.patch_problem, "PatchProblem", _no_build)
     with pytest.raises(kind) as info:
         call()
     message = str(info.value)
@@ -269,7 +269,7 @@ def test_a_bug_is_exit_1_with_how_to_report_it(tmp_path, capsys, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("an impossible state\nover two lines")
 
-    monkeypatch.setattr(woven_nlp.loadpath, "build_problem", broken)
+    monkeypatch.setattr(woven_nlp.sweep.loadpath, "build_problem", broken)
     rc = main(["sweep", *GLASS, "--out", str(tmp_path / "o")])
     assert rc == 1
     _one_line_error(capsys.readouterr().err, "this is a bug")

@@ -1,4 +1,4 @@
-"""BLAS's threads beside the package's own (woven_nlp.blas_threads): inside a solve the
+"""BLAS's threads beside the package's own (woven_nlp.numerics.blas_threads): inside a solve the
 BLAS libraries run max(1, cores // k) threads with k threads of the package's own, a
 study's worker one, and the caller's setting comes back afterwards.
 
@@ -12,9 +12,10 @@ import pytest
 import scipy.sparse.linalg  # noqa: F401  (SciPy's BLAS loaded before the fixture sets it)
 import threadpoolctl
 
-from woven_nlp import blas_threads, presets
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.state import Settings
+from woven_nlp.numerics import blas_threads
+from woven_nlp.scene import presets
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.state import Settings
 from woven_nlp.study import loads_study, worker
 
 CELL = presets.get("glass-case1").with_values({

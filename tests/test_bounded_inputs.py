@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 from test_bad_inputs import _one_line_error, digest, earlier_set, no_build  # noqa: F401
 
-from woven_nlp.cli import main
-from woven_nlp.fit_data import read_curve
-from woven_nlp.scene import load_scene
+from woven_nlp.cli.main import main
+from woven_nlp.fit.fit_data import read_curve
+from woven_nlp.scene.schema import load_scene
 from woven_nlp.study import load_study, variants
 from woven_nlp.study.study_file import MAX_VARIANTS
 
@@ -148,7 +148,7 @@ def test_a_byte_order_mark_is_read_as_if_absent(tmp_path):
 
 
 def load_scene_text() -> str:
-    from woven_nlp import presets
+    from woven_nlp.scene import presets
 
     return presets.get("pet").to_toml()
 

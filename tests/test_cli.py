@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from woven_nlp.cli import main
+from woven_nlp.cli.main import main
 
 
 def run(*args):

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from woven_nlp.cli import main
-from woven_nlp.fit_data import read_curve
-from woven_nlp.scene import load_scene
+from woven_nlp.cli.main import main
+from woven_nlp.fit.fit_data import read_curve
+from woven_nlp.scene.schema import load_scene
 
 from fit_curves import pet_scene, tensile_csv
 

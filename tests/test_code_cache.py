@@ -1,4 +1,4 @@
-"""The compiled-code cache (woven_nlp.code_cache): bounded by least-recent use, safe when
+"""The compiled-code cache (woven_nlp.numerics.code_cache): bounded by least-recent use, safe when
 processes fill it at once, and a corrupted library compiled again, not crashed on.
 
 Reference: each library's Function evaluated against the same expression in CasADi's
@@ -11,8 +11,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from woven_nlp import code_cache
-from woven_nlp.compiled_code import CompilePolicy, compiled, compiler, should_compile
+from woven_nlp.numerics import code_cache
+from woven_nlp.numerics.compiled_code import CompilePolicy, compiled, compiler, should_compile
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 

@@ -1,4 +1,4 @@
-"""A study's compile policy (woven_nlp.compiled_code.CompilePolicy in the study worker):
+"""A study's compile policy (woven_nlp.numerics.compiled_code.CompilePolicy in the study worker):
 a topology runs in CasADi's virtual machine until it has served the policy's count of
 variants, is compiled once then, and every row is the virtual machine's to the last bit.
 
@@ -6,11 +6,11 @@ Reference: the same variants swept on a problem that never compiles."""
 
 import pytest
 
-import woven_nlp.compiled_code
-from woven_nlp import presets
-from woven_nlp.compiled_code import CompilePolicy, compiler
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.results import COLUMNS, TIMING_COLUMNS
+import woven_nlp.numerics.compiled_code
+from woven_nlp.scene import presets
+from woven_nlp.numerics.compiled_code import CompilePolicy, compiler
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
 from woven_nlp.study import worker
 
 BASE = presets.get("glass-case1").with_values({
@@ -53,8 +53,8 @@ def test_a_topology_compiles_once_at_the_policys_count_with_the_same_rows(
         reference, fresh_worker, monkeypatch):
     worker._CACHE.policy = CompilePolicy(after=3)
     compiles = []
-    real = woven_nlp.compiled_code.compiled
-    monkeypatch.setattr("woven_nlp.increment.compiled",
+    real = woven_nlp.numerics.compiled_code.compiled
+    monkeypatch.setattr("woven_nlp.solve.cell.increment.compiled",
                         lambda f: compiles.append(f.name()) or real(f))
     for k, scene in enumerate(SCENES, start=1):
         problem, built = worker.cached_problem(scene, TOL)
@@ -70,9 +70,9 @@ def test_a_short_study_never_compiles(reference, fresh_worker, monkeypatch):
     def no_compile(*args, **kwargs):
         raise AssertionError("compiled")
 
-    monkeypatch.setattr(woven_nlp.compiled_code.subprocess, "run", no_compile)
-    monkeypatch.setattr("woven_nlp.increment.compiled", no_compile)
-    assert len(SCENES) < woven_nlp.compiled_code.COMPILE_AFTER_VARIANTS
+    monkeypatch.setattr(woven_nlp.numerics.compiled_code.subprocess, "run", no_compile)
+    monkeypatch.setattr("woven_nlp.solve.cell.increment.compiled", no_compile)
+    assert len(SCENES) < woven_nlp.numerics.compiled_code.COMPILE_AFTER_VARIANTS
     for k, scene in enumerate(SCENES):
         problem, _ = worker.cached_problem(scene, TOL)
         assert not is_c_code(problem)

@@ -1,4 +1,4 @@
-"""Settings.compiled_code: the joint Newton's functions as C code (woven_nlp.compiled_code).
+"""Settings.compiled_code: the joint Newton's functions as C code (woven_nlp.numerics.compiled_code).
 
 Reference: the same sweep in CasADi's virtual machine. The C code performs the
 same floating-point operations in the same order (-O2 without -ffast-math and
@@ -10,12 +10,12 @@ import logging
 
 import pytest
 
-import woven_nlp.compiled_code
-from woven_nlp import presets
-from woven_nlp.compiled_code import compiler
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.results import COLUMNS, TIMING_COLUMNS
-from woven_nlp.state import Settings
+import woven_nlp.numerics.compiled_code
+from woven_nlp.scene import presets
+from woven_nlp.numerics.compiled_code import compiler
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
+from woven_nlp.numerics.state import Settings
 
 SCENE = presets.get("glass-case1").with_values({
     "contact.points": 1, "load.steps": 6, "discretization.segments_per_half_wave": 12})
@@ -50,7 +50,7 @@ def test_compiled_code_gives_the_virtual_machines_rows_and_is_built_once(tmp_pat
     def no_compile(*args, **kwargs):
         raise AssertionError("compiled again")
 
-    monkeypatch.setattr(woven_nlp.compiled_code.subprocess, "run", no_compile)
+    monkeypatch.setattr(woven_nlp.numerics.compiled_code.subprocess, "run", no_compile)
     again = build_problem(SCENE, settings=Settings(compiled_code=True))
     assert is_c_code(again)
     assert [p.stat().st_ino for p in sorted(cache.glob("*.so"))] == files
@@ -61,7 +61,7 @@ def test_a_failing_compiler_leaves_the_virtual_machine(tmp_path, monkeypatch, ca
     cache = tmp_path / "cache"
     monkeypatch.setenv("WOVEN_NLP_CACHE", str(cache))
     monkeypatch.setenv("CC", "false")  # exits 1 without writing anything
-    with caplog.at_level(logging.WARNING, logger="woven_nlp.compiled_code"):
+    with caplog.at_level(logging.WARNING, logger="woven_nlp.numerics.compiled_code"):
         problem = build_problem(SCENE, settings=Settings(compiled_code=True))
     assert not is_c_code(problem)
     assert all(f"compiling increment_{n} failed" in caplog.text for n in NAMES)

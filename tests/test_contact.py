@@ -1,6 +1,6 @@
 """Hertz contact: elliptic integrals, m(tau), n(tau), the ellipse, strip weights.
 
-Every expected value is computed here independently of woven_nlp.contact:
+Every expected value is computed here independently of woven_nlp.physics.contact:
 numerical quadrature, the Legendre relation, asymptotic series, Johnson's
 closed forms, or a printed table.
 """
@@ -10,15 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from woven_nlp.contact import (
-    carlson_rd,
-    complete_elliptic_integrals,
-    crossed_yarn_ellipse,
-    hertz_coefficients,
-    hertz_ellipse,
-    hertz_relative_curvatures,
-)
-from woven_nlp.contact_points import patch_offsets, strip_weights
+from woven_nlp.physics.contact import (carlson_rd, complete_elliptic_integrals,
+    crossed_yarn_ellipse, hertz_coefficients, hertz_ellipse, hertz_relative_curvatures)
+from woven_nlp.physics.contact_points import patch_offsets, strip_weights
 
 EPS = np.finfo(float).eps
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from docs_build import DOCS, ROOT
-from woven_nlp import cli
+from woven_nlp.cli import main as cli
 
 RESULTS = DOCS / "guides" / "results.md"
 CHEAP = ["--contact-points", "1", "--steps", "3", "--segments", "12"]

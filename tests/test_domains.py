@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.cli import main
-from woven_nlp.domains import choose_domain, nlp_size
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.nlp import DEFAULT_TOL
-from woven_nlp.results import COLUMNS, ELLIPSES_OVERLAP
-from woven_nlp.scene import SceneError
+from woven_nlp.scene import presets
+from woven_nlp.cli.main import main
+from woven_nlp.solve.domains import choose_domain, nlp_size
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.nlp import DEFAULT_TOL
+from woven_nlp.results.sweep_result import COLUMNS, ELLIPSES_OVERLAP
+from woven_nlp.scene.schema import SceneError
 
 GLASS = presets.get("glass-case1")
 #: solver bookkeeping, not physics: these columns differ between two different NLPs
@@ -33,7 +33,7 @@ def scene(warps=4, wefts=4, **values):
 
 def newton_cell(sc):
     """The unit cell on its joint Newton path, the exact KKT point of its NLP, as the
-    patches' joint Newton (woven_nlp.patch_newton) gives theirs: near the Kawabata limit
+    patches' joint Newton (woven_nlp.solve.patch.patch_newton) gives theirs: near the Kawabata limit
     (glass at rest, 1 − ξ ≈ 3e-3) IPOPT's barrier share would move d by ~2e-7 relative
     at tol 1e-10, more than the 1e-8 compared here."""
     return build_problem(sc)

@@ -12,7 +12,9 @@ import woven_nlp.export
 from strict_csv import TEXT_COLUMNS, read_strict
 from test_docs_columns import documented_columns, documented_files, match
 from test_export_openradioss import read_rad
-from woven_nlp import cli, load_scene, presets
+from woven_nlp.cli import main as cli
+from woven_nlp import load_scene
+from woven_nlp.scene import presets
 
 CHEAP = ["--preset", "glass-case1", "--contact-points", "1", "--segments", "24",
          "--strain-max", "0.04"]

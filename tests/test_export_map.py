@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from woven_nlp import SceneError, presets, sweep
+from woven_nlp import SceneError, sweep
+from woven_nlp.scene import presets
 from woven_nlp.export import biaxial_map
 from woven_nlp.export.biaxial import _newton
 from woven_nlp.export.response import Biaxial, exchanged, yarn_scale_N

@@ -13,10 +13,10 @@ import pytest
 
 from test_export_map import glass_scene
 from test_export_openradioss import read_rad
-from woven_nlp import cli
+from woven_nlp.cli import main as cli
 from woven_nlp.export.shear import ShearCurve
 from woven_nlp.export.shear_model import check_increasing
-from woven_nlp.shear_sweep import shear_sweep
+from woven_nlp.sweep.shear_sweep import shear_sweep
 
 WRITTEN = 1e-12  # 13 significant digits
 THICKNESS_M = 0.5e-3

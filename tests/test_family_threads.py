@@ -1,4 +1,4 @@
-"""The sweep's two-stage check (woven_nlp.family_threads) against the one-Function check.
+"""The sweep's two-stage check (woven_nlp.numerics.family_threads) against the one-Function check.
 
 Reference: PatchNewton.checker, the residual as one CasADi Function of (z, p, held),
 evaluated on arrays of its own; the two-stage check evaluates the warps and the
@@ -14,10 +14,10 @@ import time
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.family_threads import norms_into
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.state import Settings
+from woven_nlp.scene import presets
+from woven_nlp.numerics.family_threads import norms_into
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.state import Settings
 
 
 @pytest.fixture(scope="module")

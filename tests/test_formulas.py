@@ -19,8 +19,10 @@ import numpy as np
 import pytest
 from fit_curves import compression_curve
 
-from woven_nlp import fit, kawabata, presets
-from woven_nlp.results import crimp_columns
+from woven_nlp import fit
+from woven_nlp.physics import kawabata
+from woven_nlp.scene import presets
+from woven_nlp.results.sweep_result import crimp_columns
 from woven_nlp.study import loads_study, variants
 
 PET = presets.get("pet")

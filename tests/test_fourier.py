@@ -5,13 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from woven_nlp.contact_points import strip_weights
-from woven_nlp.fourier import (
-    alternating_crossing_loads,
-    deflection,
-    sine_series_coefficients,
-    yarn_deflection,
-)
+from woven_nlp.physics.contact_points import strip_weights
+from woven_nlp.physics.fourier import (alternating_crossing_loads, deflection,
+    sine_series_coefficients, yarn_deflection)
 
 LENGTH = 22e-3  # m, the paper's L_wa
 BENDING = 0.31e-6  # N m^2, glass (0.31 N mm^2)

@@ -7,8 +7,9 @@ import pytest
 from matplotlib import pyplot as plt
 
 import woven_nlp
-from woven_nlp import geometry, presets
-from woven_nlp.cli import main
+from woven_nlp.present import geometry
+from woven_nlp.scene import presets
+from woven_nlp.cli.main import main
 
 # a few fast steps (punctual contact, 12 segments) of the glass fabric
 FAST = {"contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 12}

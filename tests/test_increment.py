@@ -1,4 +1,4 @@
-"""The joint Newton solve of a load increment (woven_nlp.increment).
+"""The joint Newton solve of a load increment (woven_nlp.solve.cell.increment).
 
 References independent of the code under test: the nested IPOPT/patch path of
 the same problem (``problem.increment = None``), the AGM route of the Hertz
@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 
 from glass_scenes import glass
-from woven_nlp.contact import crossed_yarn_ellipse
-from woven_nlp.increment import STATUS, IncrementNewton
-from woven_nlp.kkt import lagrangian_gradient
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.state import Settings
+from woven_nlp.physics.contact import crossed_yarn_ellipse
+from woven_nlp.solve.cell.increment import STATUS, IncrementNewton
+from woven_nlp.numerics.kkt import lagrangian_gradient
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.state import Settings
 
 PATCH_TOL = Settings().patch_tol
-from woven_nlp.nlp import DEFAULT_TOL
+from woven_nlp.numerics.nlp import DEFAULT_TOL
 
 COLUMNS = ("du_warp_m", "du_weft_m", "reaction_N", "contact_a_m", "contact_b_m",
            "crimp_warp", "compression_warp_m")

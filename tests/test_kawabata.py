@@ -6,13 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from woven_nlp.kawabata import (
-    compression_energy,
-    compression_energy_scaled,
-    compression_from_force,
-    force_from_compression,
-    force_from_scaled,
-)
+from woven_nlp.physics.kawabata import (compression_energy, compression_energy_scaled,
+    compression_from_force, force_from_compression, force_from_scaled)
 
 EPS = np.finfo(float).eps
 

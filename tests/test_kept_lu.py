@@ -1,11 +1,11 @@
-"""The kept sparse LU of a Newton system (woven_nlp.kept_lu) against dense solves."""
+"""The kept sparse LU of a Newton system (woven_nlp.numerics.kept_lu) against dense solves."""
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from woven_nlp.kept_lu import KeptLU
-from woven_nlp.sparse_order import BlockSystem
+from woven_nlp.numerics.kept_lu import KeptLU
+from woven_nlp.numerics.sparse_order import BlockSystem
 
 N_O, N_S = 7, 4
 N = N_O + N_S
@@ -34,7 +34,7 @@ def dense(fn, z):
 
 def kept(blocks, rows, places, z, z_in, size):
     """KeptLU of the blocks [A] or [A, D, C] of J = [[A, 0], [C, D]], gathered from J's
-    block system as a patch's are (woven_nlp.patch_newton)."""
+    block system as a patch's are (woven_nlp.solve.patch.patch_newton)."""
     a = blocks[0]
     n_o = a.shape[0]
     if len(blocks) == 1:

@@ -8,11 +8,11 @@ symmetry of the physics, a second load path, or a discretisation order.
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.kawabata import force_from_compression
-from woven_nlp.kkt import lagrangian_gradient
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.nlp import DEFAULT_TOL
+from woven_nlp.scene import presets
+from woven_nlp.physics.kawabata import force_from_compression
+from woven_nlp.numerics.kkt import lagrangian_gradient
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.nlp import DEFAULT_TOL
 
 GLASS = presets.get("glass-case1")
 CARBON = presets.get("carbon-case1")

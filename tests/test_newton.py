@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from glass_scenes import glass
-from woven_nlp.kawabata import force_from_compression
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.newton import ActiveSetNewton
-from woven_nlp.nlp import DEFAULT_TOL, Solver
+from woven_nlp.physics.kawabata import force_from_compression
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.solve.cell.newton import ActiveSetNewton
+from woven_nlp.numerics.nlp import DEFAULT_TOL, Solver
 
 
 @pytest.fixture(scope="module", params=[1, 15], ids=["1R", "15R"])

@@ -1,9 +1,9 @@
 """The shared Newton iteration's chord steps and their Anderson mixing
-(woven_nlp.newton_steps), on small systems whose roots are known independently."""
+(woven_nlp.numerics.newton_steps), on small systems whose roots are known independently."""
 
 import numpy as np
 
-from woven_nlp.newton_steps import Anderson, newton_iterations
+from woven_nlp.numerics.newton_steps import Anderson, newton_iterations
 
 N = 6
 RNG = np.random.default_rng(7)

@@ -9,14 +9,14 @@ import tomllib
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.cli import main
-from woven_nlp.loadpath import sweep
-from woven_nlp.outputs import OutputSet
-from woven_nlp.plotting import plot_sensitivity
-from woven_nlp.results import COLUMNS, ELLIPSES_OVERLAP, STRAIN_OVER, validity
-from woven_nlp.scene import load_scene, loads_scene
-from woven_nlp.sensitivities import sensitivity
+from woven_nlp.scene import presets
+from woven_nlp.cli.main import main
+from woven_nlp.sweep.loadpath import sweep
+from woven_nlp.results.outputs import OutputSet
+from woven_nlp.present.plotting import plot_sensitivity
+from woven_nlp.results.sweep_result import COLUMNS, ELLIPSES_OVERLAP, STRAIN_OVER, validity
+from woven_nlp.scene.schema import load_scene, loads_scene
+from woven_nlp.sensitivity.sensitivities import sensitivity
 
 from strict_csv import TEXT_COLUMNS, read_strict
 
@@ -149,7 +149,7 @@ def test_yarn_strain_flagged_beyond_the_limit_and_said_once(caplog):
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 4, "load.warp_max_N": 300.0,
         "discretization.segments_per_half_wave": 12})
-    with caplog.at_level(logging.WARNING, logger="woven_nlp.results"):
+    with caplog.at_level(logging.WARNING, logger="woven_nlp.results.sweep_result"):
         r = sweep(sc, progress=False)
     ea = sc.warp.axial_stiffness_N
     last = r.rows[-1]
@@ -188,7 +188,7 @@ def test_overlapping_ellipses_flagged_and_said_once(caplog):
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 4, "contact.compression": False,
         "warp.transverse_modulus_Pa": soft, "weft.transverse_modulus_Pa": soft})
-    with caplog.at_level(logging.WARNING, logger="woven_nlp.results"):
+    with caplog.at_level(logging.WARNING, logger="woven_nlp.results.sweep_result"):
         r = sweep(sc, progress=False)
     over = np.asarray(r["contact_b_m"]) > 0.5 * r.arc_lengths_m[1]
     assert over.tolist() == [False, True, True, True, True]
@@ -268,8 +268,8 @@ def test_a_stopped_sweep_names_the_last_row_it_kept():
     """Increment 2 (10 → 20 N) converges only up to 12 N in cut steps, then fails: the
     sub-steps are not rows, so the message names the last row (10 N), not the last
     converged sub-step (11.875 N)."""
-    from woven_nlp.loadpath import build_problem
-    from woven_nlp.state import Settings
+    from woven_nlp.sweep.loadpath import build_problem
+    from woven_nlp.numerics.state import Settings
 
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 2, "discretization.segments_per_half_wave": 12})

@@ -1,15 +1,15 @@
-"""The patch model's functions built on first use (woven_nlp.patch.PatchModel).
+"""The patch model's functions built on first use (woven_nlp.model.patch.PatchModel).
 
 References: central differences of the crimp curvature κ(x, p) for its derivatives
 ∂κ/∂x and ∂κ/∂a along the uniform changes of all a_wa and of all a_we; the joint
-Newton (woven_nlp.patch_newton) is built without either lazy function.
+Newton (woven_nlp.solve.patch.patch_newton) is built without either lazy function.
 """
 
 import numpy as np
 
-from woven_nlp import presets
-from woven_nlp.patch import build_patch
-from woven_nlp.patch_newton import PatchNewton
+from woven_nlp.scene import presets
+from woven_nlp.model.patch import build_patch
+from woven_nlp.solve.patch.patch_newton import PatchNewton
 
 LAZY = {"curvature", "patch_derivative"}
 

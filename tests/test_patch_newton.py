@@ -1,4 +1,4 @@
-"""The joint Newton of a patch (woven_nlp.patch_newton) against independent computations.
+"""The joint Newton of a patch (woven_nlp.solve.patch.patch_newton) against independent computations.
 
 References: the nested path of the same NLP (IPOPT at fixed patch sizes, then
 the patch-size iteration; no joint Newton), the residual's exact Jacobian
@@ -9,10 +9,10 @@ against central differences, and the trapezoid ledger's convergence rate
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.patch_newton import STATUS
-from woven_nlp.results import COLUMNS
+from woven_nlp.scene import presets
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.solve.patch.patch_newton import STATUS
+from woven_nlp.results.sweep_result import COLUMNS
 
 #: solver bookkeeping and flags, not compared
 BOOKKEEPING = ("iterations", "patch_iterations", "solve_time_s", "status")

@@ -1,4 +1,4 @@
-"""A patch's border rows (woven_nlp.patch_rows.border_function): one crossing's rows
+"""A patch's border rows (woven_nlp.solve.patch.patch_rows.border_function): one crossing's rows
 mapped over the crossings and placed in the patch's rows.
 
 References: the gap rows recomputed from their formula with NumPy (docs/model.md §7:
@@ -9,10 +9,10 @@ the placed Jacobians ∂r_B/∂e, ∂r_B/∂z_B against central differences of r
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.energy import FORCE_UNIT_N, XI_MARGIN
-from woven_nlp.loadpath import build_problem
-from woven_nlp.patch import MATERIALS
+from woven_nlp.scene import presets
+from woven_nlp.model.energy import FORCE_UNIT_N, XI_MARGIN
+from woven_nlp.sweep.loadpath import build_problem
+from woven_nlp.model.patch import MATERIALS
 
 
 def border_case(kind, points):

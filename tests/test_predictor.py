@@ -1,4 +1,4 @@
-"""The increment start (woven_nlp.predictor) and the punctual Hertz fixed point
+"""The increment start (woven_nlp.numerics.predictor) and the punctual Hertz fixed point
 (loadpath.Problem.hertz_semi_axes). References: polynomials the extrapolation
 must reproduce exactly, its convergence order, and the Hertz closed form and
 chain interpolation evaluated here."""
@@ -8,14 +8,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.chain import angle_at_arc
-from woven_nlp.contact import crossed_yarn_ellipse
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.state import Settings
+from woven_nlp.scene import presets
+from woven_nlp.model.chain import angle_at_arc
+from woven_nlp.physics.contact import crossed_yarn_ellipse
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.state import Settings
 
 PATCH_TOL = Settings().patch_tol
-from woven_nlp.predictor import extrapolation_weights
+from woven_nlp.numerics.predictor import extrapolation_weights
 
 
 def _states(loads):

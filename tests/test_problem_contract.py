@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 
 from glass_scenes import glass
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.problem_contract import SolveProblem
-from woven_nlp.results import COLUMNS, TIMING_COLUMNS
-from woven_nlp.scene import SceneError
-from woven_nlp.sensitivities import sensitivity
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.solve.problem_contract import SolveProblem
+from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
+from woven_nlp.scene.schema import SceneError
+from woven_nlp.sensitivity.sensitivities import sensitivity
 from woven_nlp.study import loads_study, run_study
 from woven_nlp.study import variants as study_variants
 from woven_nlp.study.table import StudyTable
 from woven_nlp.study.worker import clear_cache
-from woven_nlp.topology import run_time_keys, topology_key, domain_of
+from woven_nlp.solve.topology import run_time_keys, topology_key, domain_of
 
 KEPT = [c for c in COLUMNS if c not in TIMING_COLUMNS]
 #: unequal spacings and yarns in every scene

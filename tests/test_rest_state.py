@@ -9,8 +9,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.loadpath import build_problem, sweep
+from woven_nlp.scene import presets
+from woven_nlp.sweep.loadpath import build_problem, sweep
 
 
 @pytest.mark.parametrize("name", ["glass-case1", "carbon-case2", "pet"])

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.scene import SceneError, load_scene, loads_scene
+from woven_nlp.scene import presets
+from woven_nlp.scene.schema import SceneError, load_scene, loads_scene
 
 GOOD = presets.get("glass-case1").to_toml()
 
@@ -95,8 +95,8 @@ def test_missing_file(tmp_path):
 
 
 def test_none_unsets_an_optional_key_and_names_a_required_one():
-    from woven_nlp import presets
-    from woven_nlp.scene import SceneError
+    from woven_nlp.scene import presets
+    from woven_nlp.scene.schema import SceneError
 
     g = presets.get("glass-case1")
     wide = g.with_values({"warp.width_m": 0.7e-3})

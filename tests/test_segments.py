@@ -1,4 +1,4 @@
-"""The chain energy stated once (woven_nlp.segments): against closed forms, and the unit
+"""The chain energy stated once (woven_nlp.physics.segments): against closed forms, and the unit
 cell's reduced half-wave (built by the patches' yarn Function on its own layout) against
 the whole period it stands for and against its reference lengths, patch weights, mean
 patch depth and crimp curvature written out here."""
@@ -7,9 +7,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from woven_nlp.chain import HalfWaveLayout, angle_at_arc, half_wave
-from woven_nlp.contact_points import strip_weights
-from woven_nlp.segments import chain_terms
+from woven_nlp.model.chain import HalfWaveLayout, angle_at_arc, half_wave
+from woven_nlp.physics.contact_points import strip_weights
+from woven_nlp.physics.segments import chain_terms
 
 B, EA = 0.31e-6, 5.0e2
 

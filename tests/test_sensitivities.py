@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import woven_nlp
-from woven_nlp import presets
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.scene import SceneError
-from woven_nlp.sensitivities import OUTPUTS, sensitivity
-from woven_nlp.state import Settings
+from woven_nlp.scene import presets
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.scene.schema import SceneError
+from woven_nlp.sensitivity.sensitivities import OUTPUTS, sensitivity
+from woven_nlp.numerics.state import Settings
 
 #: IPOPT tolerance of the differenced sweeps (tight: their noise is divided by the step).
 FD_TOL = 1e-12
@@ -220,7 +220,7 @@ def test_csv_columns(pet_sens, tmp_path):
 def test_cli_writes_csv_figure_and_scene(tmp_path, capsys):
     import csv
 
-    from woven_nlp.cli import main
+    from woven_nlp.cli.main import main
 
     out = tmp_path / "s"
     rc = main(["sensitivity", "--preset", "pet", "--steps", "2", "--segments", "6",
@@ -240,7 +240,7 @@ def test_cli_writes_csv_figure_and_scene(tmp_path, capsys):
                                   ["--param", "warp.tensile_modulus_Pa", "--output", "status"],
                                   []])
 def test_cli_bad_input_exit_2_nothing_written(tmp_path, args):
-    from woven_nlp.cli import main
+    from woven_nlp.cli.main import main
 
     out = tmp_path / "s"
     assert main(["sensitivity", "--preset", "pet", "--steps", "2", *args, "--out", str(out)]) == 2
@@ -289,8 +289,8 @@ def test_work_derivatives_withheld_where_the_trapezoid_sum_has_unkept_sub_steps(
 @pytest.mark.parametrize("kappa", [(800.0, 300.0), (300.0, 800.0), (500.0, 500.0 + 1e-3),
                                    (0.0, 1500.0), (3000.0, 10.0)])
 def test_hertz_jacobian_against_differences_of_the_closed_form(kappa):
-    from woven_nlp.contact import crossed_yarn_ellipse
-    from woven_nlp.contact import hertz_jacobian
+    from woven_nlp.physics.contact import crossed_yarn_ellipse
+    from woven_nlp.physics.contact import hertz_jacobian
 
     args = np.array([2.5, 0.58e-3, kappa[0], 0.45e-3, kappa[1], 1.8e9, 0.8, 2.5e9, 0.4])
     a, jac = hertz_jacobian(args)

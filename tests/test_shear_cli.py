@@ -7,13 +7,13 @@ import tomllib
 
 import pytest
 
-import woven_nlp.factory
+import woven_nlp.solve.factory
 from strict_csv import read_strict
 from test_docs_columns import RESULTS, _names, _tables
-from woven_nlp import shear_physics as sp
-from woven_nlp.cli import main
-from woven_nlp.results import COLUMNS
-from woven_nlp.shear_sweep import SHEAR_COLUMNS
+from woven_nlp.physics import shear_physics as sp
+from woven_nlp.cli.main import main
+from woven_nlp.results.sweep_result import COLUMNS
+from woven_nlp.sweep.shear_sweep import SHEAR_COLUMNS
 
 FAST = ["--preset", "glass-case1", "--contact-points", "1", "--steps", "2", "--segments", "12"]
 SHEAR = ["--set", "contact.friction_coefficient=0.3", "--set", "load.shear_angle_max_deg=15",
@@ -74,7 +74,7 @@ def test_bad_shear_input_exits_2_with_one_line_and_writes_nothing(sets, key, tmp
     def no_build(*args, **kwargs):
         raise AssertionError("a model was built for a bad input")
 
-    monkeypatch.setattr(woven_nlp.factory, "build_unit_cell", no_build)
+    monkeypatch.setattr(woven_nlp.solve.factory, "build_unit_cell", no_build)
     out = tmp_path / "o"
     argv = ["sweep", *FAST, *sum((["--set", s] for s in sets), []), "--out", str(out), "--quiet"]
     assert main(argv) == 2

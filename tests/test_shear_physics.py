@@ -1,4 +1,4 @@
-"""The closed forms of in-plane shear (woven_nlp.shear_physics) against independent
+"""The closed forms of in-plane shear (woven_nlp.physics.shear_physics) against independent
 computations: 2-D quadrature, eigen-decompositions, the deformation gradient, the power
 identity and round trips of the test reductions (docs/model.md, In-plane shear, V1, V8, V11)."""
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from woven_nlp import shear_physics as sp
-from woven_nlp.contact import crossed_yarn_ellipse
-from woven_nlp.contact_points import strip_weights
+from woven_nlp.physics import shear_physics as sp
+from woven_nlp.physics.contact import crossed_yarn_ellipse
+from woven_nlp.physics.contact_points import strip_weights
 
 GLASS = dict(diameter_warp_m=0.58e-3, diameter_weft_m=0.58e-3, E_warp=1.82e9, nu_warp=0.8,
              E_weft=1.82e9, nu_weft=0.8)

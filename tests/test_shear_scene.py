@@ -1,4 +1,4 @@
-"""The shear keys of a scene (woven_nlp.shear_scene): optional, round-tripped, checked."""
+"""The shear keys of a scene (woven_nlp.scene.shear_scene): optional, round-tripped, checked."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import tomllib
 
 import pytest
 
-from woven_nlp import presets, shear_scene
-from woven_nlp.scene import SceneError, loads_scene
+from woven_nlp.scene import presets, shear_scene
+from woven_nlp.scene.schema import SceneError, loads_scene
 
 SHEAR = {"contact.friction_coefficient": 0.3, "load.shear_angle_max_deg": 30.0,
          "load.shear_steps": 6}

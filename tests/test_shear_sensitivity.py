@@ -1,4 +1,4 @@
-"""Sensitivities of the shear path (woven_nlp.shear_sensitivity) against central differences
+"""Sensitivities of the shear path (woven_nlp.sensitivity.shear_sensitivity) against central differences
 of whole shear sweeps, on a cell of unequal warp and weft yarns and spacings; the ranking of
 d ln F_sh / d ln p against the differences' ranking; the sheared ellipse's Jacobian against
 differences of shear_physics.shear_ellipse; the refusals (docs/model.md §14)."""
@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from scipy.special import ellipe
 
-from woven_nlp import presets
-from woven_nlp import shear_physics as sp
-from woven_nlp.scene import SceneError
-from woven_nlp.shear_hertz_derivative import (sheared_ellipse_jacobian, torque_integral)
-from woven_nlp.shear_sensitivity import SHEAR_OUTPUTS, shear_sensitivity
-from woven_nlp.shear_sweep import build_shear_problem, shear_sweep
-from woven_nlp.state import Settings
+from woven_nlp.scene import presets
+from woven_nlp.physics import shear_physics as sp
+from woven_nlp.scene.schema import SceneError
+from woven_nlp.physics.shear_hertz_derivative import sheared_ellipse_jacobian, torque_integral
+from woven_nlp.sensitivity.shear_sensitivity import SHEAR_OUTPUTS, shear_sensitivity
+from woven_nlp.sweep.shear_sweep import build_shear_problem, shear_sweep
+from woven_nlp.numerics.state import Settings
 
 #: Relative step of the central differences (truncation O(h²) ~ 1e-8 of the derivative).
 FD_STEP = 1e-4
@@ -217,7 +217,7 @@ def test_unknown_output_is_refused():
 
 def test_cli_writes_the_shear_rows_with_their_angle(tmp_path, runs, capsys):
     from strict_csv import read_strict
-    from woven_nlp import cli
+    from woven_nlp.cli import main as cli
 
     _, sens, _ = runs
     scene_file = tmp_path / "scene.toml"

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from woven_nlp.cli import main
+from woven_nlp.cli.main import main
 
 from strict_csv import read_strict
 
@@ -137,10 +137,10 @@ def test_signal_leaves_earlier_set_or_marked_partial_set(tmp_path, earlier_set, 
 
 def test_api_sweep_interrupted_keeps_the_converged_rows(tmp_path):
     """Ctrl-C in the third increment's solve: the rest state and two increments are kept."""
-    from woven_nlp import presets
-    from woven_nlp.loadpath import build_problem, sweep
-    from woven_nlp.results import Interrupted
-    from woven_nlp.state import Settings
+    from woven_nlp.scene import presets
+    from woven_nlp.sweep.loadpath import build_problem, sweep
+    from woven_nlp.results.sweep_result import Interrupted
+    from woven_nlp.numerics.state import Settings
 
     sc = presets.get("glass-case1").with_values({
         "contact.points": 1, "load.steps": 5, "discretization.segments_per_half_wave": 12})

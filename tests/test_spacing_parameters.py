@@ -11,10 +11,10 @@ import math
 
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.loadpath import Problem, build_problem, sweep
+from woven_nlp.scene import presets
+from woven_nlp.sweep.loadpath import Problem, build_problem, sweep
 from woven_nlp.study import loads_study, worker
-from woven_nlp.topology import topology_key
+from woven_nlp.solve.topology import topology_key
 
 BASE = presets.get("glass-case1").with_values({
     "contact.points": 1, "load.steps": 4, "discretization.segments_per_half_wave": 8})

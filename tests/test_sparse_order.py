@@ -1,4 +1,4 @@
-"""The nested-dissection order and the block system (woven_nlp.sparse_order).
+"""The nested-dissection order and the block system (woven_nlp.numerics.sparse_order).
 
 References: on a saddle-point system of a grid, the fill of the natural (row-by-row)
 order of the same matrix, and an elimination without pivoting in the computed order
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from scipy.sparse import csc_matrix
 
-from woven_nlp.sparse_order import BlockSystem, nested_dissection, triplet
+from woven_nlp.numerics.sparse_order import BlockSystem, nested_dissection, triplet
 
 
 def grid_kkt(n):
@@ -274,7 +274,7 @@ def test_a_zero_diagonal_waits_for_a_neighbour_pivot(monkeypatch):
     args = (triplet(a.sparsity()), np.arange(a.shape[0]), xy, np.vstack([xy.T[::-1], -rank]), rank)
     order = nested_dissection(*args)
     assert first_without_pivot(a.sparsity(), order) == []
-    monkeypatch.setattr("woven_nlp.sparse_order.PIVOT_PASSES", 1)
+    monkeypatch.setattr("woven_nlp.numerics.sparse_order.PIVOT_PASSES", 1)
     assert first_without_pivot(a.sparsity(), nested_dissection(*args)) != []
 
 

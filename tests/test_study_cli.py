@@ -13,8 +13,8 @@ import matplotlib.image
 import pytest
 from test_study import FAILED, N_VARIANTS, STUDY
 
-from woven_nlp import cli
-from woven_nlp.scene import load_scene
+from woven_nlp.cli import main as cli
+from woven_nlp.scene.schema import load_scene
 from woven_nlp.study import StudyTable
 from woven_nlp.study.run import JOURNAL
 from woven_nlp.study.table import read_rows

@@ -13,7 +13,7 @@ from concurrent.futures import BrokenExecutor, Future
 
 import pytest
 
-from woven_nlp import cli
+from woven_nlp.cli import main as cli
 from woven_nlp.study import dask_executor, loads_study, run_study
 from woven_nlp.study.folder import JOURNAL
 from woven_nlp.study.table import read_rows

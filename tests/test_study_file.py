@@ -9,7 +9,7 @@ from statistics import NormalDist
 import numpy as np
 import pytest
 
-from woven_nlp import cli
+from woven_nlp.cli import main as cli
 from woven_nlp.study import StudyError, load_study, loads_study, variants
 
 BASE = """

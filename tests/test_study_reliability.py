@@ -20,8 +20,8 @@ import os
 import pytest
 from strict_csv import read_strict
 
-from woven_nlp import cli
-from woven_nlp.loadpath import sweep
+from woven_nlp.cli import main as cli
+from woven_nlp.sweep.loadpath import sweep
 from woven_nlp.study import StudyError, StudyTable, loads_study, run_study, variants
 from woven_nlp.study.folder import CURVES, CURVES_JOURNAL, JOURNAL, TABLE, lock
 
@@ -142,7 +142,7 @@ def test_short_writes_are_continued(tmp_path, reference, monkeypatch):
 def test_a_signal_between_two_writes_leaves_whole_chunks(tmp_path, reference, monkeypatch):
     """SIGTERM's handler raises after a short write of a chunk: the journal is cut back to
     its chunks before, and the resumed study writes the uninterrupted tables."""
-    from woven_nlp.results import Interrupted
+    from woven_nlp.results.sweep_result import Interrupted
 
     cut, short, whole = [], Disk(short=True), Disk()
 

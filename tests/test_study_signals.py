@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from woven_nlp import cli
+from woven_nlp.cli import main as cli
 from woven_nlp.study import StudyTable, loads_study, run_study
 from woven_nlp.study import worker
 from woven_nlp.study.folder import JOURNAL, TABLE

@@ -8,9 +8,9 @@ lengths, a cached rest-length midpoint) would give other rows.
 import pytest
 
 from glass_scenes import glass
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.results import COLUMNS, TIMING_COLUMNS
-from woven_nlp.topology import topology_key
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
+from woven_nlp.solve.topology import topology_key
 
 KEPT = [c for c in COLUMNS if c not in TIMING_COLUMNS]
 

@@ -4,9 +4,9 @@ import tomllib
 
 import numpy as np
 
-from woven_nlp.cli import main
-from woven_nlp.scene import load_scene
-from woven_nlp.sensitivities import sensitivity
+from woven_nlp.cli.main import main
+from woven_nlp.scene.schema import load_scene
+from woven_nlp.sensitivity.sensitivities import sensitivity
 
 from fit_curves import pet_scene, tensile_csv
 from strict_csv import read_strict

@@ -12,14 +12,15 @@ import meshio
 import numpy as np
 import pytest
 
-from woven_nlp import geometry, presets
-from woven_nlp.cli import main
-from woven_nlp.domains import choose_domain, explain
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.results import COLUMNS
-from woven_nlp.scene import SceneError
-from woven_nlp.weave_patch import WeavePatchProblem
-from woven_nlp.weaves import twill
+from woven_nlp.present import geometry
+from woven_nlp.scene import presets
+from woven_nlp.cli.main import main
+from woven_nlp.solve.domains import choose_domain, explain
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.results.sweep_result import COLUMNS
+from woven_nlp.scene.schema import SceneError
+from woven_nlp.solve.patch.weave_patch import WeavePatchProblem
+from woven_nlp.scene.weaves import twill
 
 GLASS = presets.get("glass-case1")
 #: solver bookkeeping, not physics

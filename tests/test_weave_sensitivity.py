@@ -1,4 +1,4 @@
-"""Sensitivities on patches of weaves other than plain (woven_nlp.weave_rest_derivative).
+"""Sensitivities on patches of weaves other than plain (woven_nlp.sensitivity.weave_rest_derivative).
 
 Reference: central differences of whole sweeps of perturbed scenes (each sweep
 calibrates its own rest arcs per interval; nothing of the derivative machinery is
@@ -12,13 +12,13 @@ different number of yarns along each family, so that a swapped index cannot hide
 import numpy as np
 import pytest
 
-from woven_nlp import presets
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.scene import SceneError
-from woven_nlp.sensitivities import sensitivity
-from woven_nlp.sensitivity_result import scene_value
-from woven_nlp.state import Settings
-from woven_nlp.weave_patch import WeavePatchProblem
+from woven_nlp.scene import presets
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.scene.schema import SceneError
+from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.sensitivity.sensitivity_result import scene_value
+from woven_nlp.numerics.state import Settings
+from woven_nlp.solve.patch.weave_patch import WeavePatchProblem
 
 #: tight KKT, patch and rest tolerances: their residuals, over the step, would swamp the
 #: differences
@@ -39,7 +39,7 @@ SMALL = {"contact.points": 1, "load.steps": 3, "discretization.segments_per_half
 #: a finite patch, whose end pieces run half a spacing from the mid-plane. The satin's
 #: floats lift off: ten crossings of its repeat are open from rest, and on the repeat
 #: (NR = 3, distributed contact) their held patches place mesh nodes, held at the rest
-#: state's start (woven_nlp.weave_rest), which moves with the weft's diameter and the
+#: state's start (woven_nlp.solve.patch.weave_rest), which moves with the weft's diameter and the
 #: spacing
 CASES = {
     "twill-2/1-repeat": ("twill-2/1", {"weave.warp_count": 6, "weave.weft_count": 3},

@@ -3,7 +3,7 @@
 With equal spacings a slip that swaps the warp's and the weft's targets, or that
 reads one family's spacing for the other's, gives the same numbers; here the
 weft spacing is 1.2 × the warp's. The references are independent computations:
-the unit cell (its own rest state and NLP, woven_nlp.cell_rest) for a plain
+the unit cell (its own rest state and NLP, woven_nlp.solve.cell.cell_rest) for a plain
 matrix through the general repeat; for one repeat of a twill standing for a scene
 that holds it twice, with distributed contact (NR = 3) so that W_patch (the
 repeat's ∂𝓛/∂a·Δa times its copies) takes part, the same twill holding it once
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from test_weave_mechanics import max_relative, weave
 
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.weave_patch import WeavePatchProblem
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.solve.patch.weave_patch import WeavePatchProblem
 
 #: warp spacing of glass-case1 (1.375 mm) and a weft spacing 1.2 × it
 UNEQUAL = {"weave.warp_spacing_m": 1.375e-3, "weave.weft_spacing_m": 1.65e-3}

@@ -8,11 +8,11 @@ import tomllib
 import numpy as np
 import pytest
 
-from woven_nlp import presets, weaves
-from woven_nlp.cli import main
-from woven_nlp.domains import choose_domain
-from woven_nlp.patch import build_patch
-from woven_nlp.scene import loads_scene
+from woven_nlp.scene import presets, weaves
+from woven_nlp.cli.main import main
+from woven_nlp.solve.domains import choose_domain
+from woven_nlp.model.patch import build_patch
+from woven_nlp.scene.schema import loads_scene
 
 # Written out by hand from docs/model.md §11 (rows = warps, columns = wefts, 1 = warp on top).
 HAND = {

@@ -1,6 +1,6 @@
-"""The punctual crimp curvature in a yarn's joint Newton Function (woven_nlp.yarn_newton).
+"""The punctual crimp curvature in a yarn's joint Newton Function (woven_nlp.model.yarn_newton).
 
-Reference: the float κ of woven_nlp.patch.turning_at (np.interp between the segment
+Reference: the float κ of woven_nlp.model.patch.turning_at (np.interp between the segment
 midpoints), on periodic and finite yarns with rest arcs of their own per piece; beyond
 the reach of both (yarn_layout.punctual_reach: half a half-wave on either side of a
 crossing, as the unit cell's reduced half-wave) the symbolic κ is NaN, so that the
@@ -11,9 +11,9 @@ at the last midpoint's.
 import numpy as np
 import pytest
 
-from woven_nlp.patch import turning_at, yarn_layout
-from woven_nlp.yarn_layout import punctual_reach
-from woven_nlp.yarn_newton import yarn_newton_function
+from woven_nlp.model.patch import turning_at, yarn_layout
+from woven_nlp.model.yarn_layout import punctual_reach
+from woven_nlp.model.yarn_newton import yarn_newton_function
 
 SEGMENTS = 12
 UNIT_M = 1e-3

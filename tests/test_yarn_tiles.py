@@ -1,15 +1,16 @@
 """A long periodic yarn's second derivatives from a short yarn's regions
-(woven_nlp.yarn_tiles) against the whole yarn differentiated (woven_nlp.yarn_newton)."""
+(woven_nlp.model.yarn_tiles) against the whole yarn differentiated (woven_nlp.model.yarn_newton)."""
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from woven_nlp import presets, yarn_newton
-from woven_nlp.loadpath import build_problem, sweep
-from woven_nlp.yarn_layout import half_wave_layout, yarn_layout
-from woven_nlp.yarn_tiles import (INTERIOR, SEAM, SHORT_CROSSINGS, Entries, _reads_near,
-                                  repeat_spacing, tiled_function)
+from woven_nlp.scene import presets
+from woven_nlp.model import yarn_newton
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.model.yarn_layout import half_wave_layout, yarn_layout
+from woven_nlp.model.yarn_tiles import (INTERIOR, SEAM, SHORT_CROSSINGS, Entries, _reads_near,
+    repeat_spacing, tiled_function)
 
 LENGTH_UNIT_M = 1e-3
 SECOND = ("e", "H", "Hc", "Eb", "Ec")

@@ -9,15 +9,16 @@ throughout the code as docs/model.md §n).
 >>> result = woven_nlp.sweep(scene)          # doctest: +SKIP
 """
 
-from . import contact, fourier, kawabata, presets
-from .fit_data import Curve, DataError, parse_curve, read_curve
-from .fitting import FitError, fit
-from .fit_stats import FitResult
-from .loadpath import SweepError, build_problem, sweep
-from .results import SweepResult
-from .scene import Scene, SceneError, load_scene, loads_scene
-from .sensitivities import SensitivityResult, sensitivity
-from .shear_sensitivity import shear_sensitivity
+from woven_nlp.physics import contact, fourier, kawabata
+from woven_nlp.scene import presets
+from woven_nlp.fit.fit_data import Curve, DataError, parse_curve, read_curve
+from woven_nlp.fit.fitting import FitError, fit
+from woven_nlp.fit.fit_stats import FitResult
+from woven_nlp.sweep.loadpath import SweepError, build_problem, sweep
+from woven_nlp.results.sweep_result import SweepResult
+from woven_nlp.scene.schema import Scene, SceneError, load_scene, loads_scene
+from woven_nlp.sensitivity.sensitivities import SensitivityResult, sensitivity
+from woven_nlp.sensitivity.shear_sensitivity import shear_sensitivity
 
 __version__ = "0.1.0"
 

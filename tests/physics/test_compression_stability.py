@@ -1,7 +1,7 @@
 """In-plane compression (P < 0): right before the branch ends, a clear stop where it ends.
 
 Before the end the unit cell is compared with the beam-column sine series of
-Appendix B (woven_nlp.fourier), an independent linear theory valid for small
+Appendix B (woven_nlp.physics.fourier), an independent linear theory valid for small
 crimp. Where it ends, the critical load is compared with the closed-form
 elastica of the warp once the contact has unloaded.
 """
@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from physics_support import GLASS, run, scene
-from woven_nlp import fourier, stability
-from woven_nlp.contact import complete_elliptic_integrals
+from woven_nlp.physics import fourier
+from woven_nlp.solve import stability
+from woven_nlp.physics.contact import complete_elliptic_integrals
 
 B = GLASS.warp.bending_stiffness_Nm2
 SPACING = GLASS.weave.weft_spacing_m
@@ -138,9 +139,9 @@ def test_unstable_at_the_euler_load_of_a_straight_half_wave(check):
     the guided half-wave, π²B/S² (mode θ ∝ sin(πs/S), point-symmetric), and a
     saddle above it. μ_min is bisected for its sign change.
     """
-    from woven_nlp.kkt import lagrangian_gradient
-    from woven_nlp.loadpath import State
-    from woven_nlp.nlp import Solution
+    from woven_nlp.numerics.kkt import lagrangian_gradient
+    from woven_nlp.sweep.loadpath import State
+    from woven_nlp.numerics.nlp import Solution
 
     sc = scene(contact__points=1, contact__compression=False, load__steps=1,
                discretization__segments_per_half_wave=24)

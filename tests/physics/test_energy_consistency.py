@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from physics_support import LEDGER_CASES, LEDGER_STEPS, run, scene
-from woven_nlp.energy import FORCE_UNIT_N, PARAMETERS
-from woven_nlp.kkt import lagrangian_gradient
-from woven_nlp.nlp import DEFAULT_TOL
+from woven_nlp.model.energy import FORCE_UNIT_N, PARAMETERS
+from woven_nlp.numerics.kkt import lagrangian_gradient
+from woven_nlp.numerics.nlp import DEFAULT_TOL
 
 
 def case_id(case):
@@ -205,7 +205,7 @@ def test_rigid_vertical_translation_changes_nothing(punctual_and_distributed, ch
     chains' drops) and compared with the model's gap expression for several c:
     a second evaluation of the contact condition, in which c cancels.
     """
-    from woven_nlp.stability import reduced_hessian_eigenvalues
+    from woven_nlp.solve.stability import reduced_hessian_eigenvalues
 
     problem, r = punctual_and_distributed[15]
     m, st = problem.model, r.states[-1]
@@ -237,7 +237,7 @@ def test_rigid_vertical_translation_changes_nothing(punctual_and_distributed, ch
 def full_half_wave_under_dead_loads(arc, segments, ea, bending, load, force, rest_projection, x0):
     """Minimise an unreduced half-wave (crown to trough, no point symmetry imposed).
 
-    Written here independently of woven_nlp.chain: ``segments`` equal segments
+    Written here independently of woven_nlp.model.chain: ``segments`` equal segments
     of S/n, angles θ₁..θₙ and nodal displacements u₁..uₙ (u₀ = 0 on the crown),
     mirror planes at both crossings (the neighbour segments are −θ₁ and −θₙ, the
     kink 2θ shared by two half-waves), the end load P and the crossing force N

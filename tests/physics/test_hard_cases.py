@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from physics_support import GLASS, EvaluationLog, run, scene
-from woven_nlp.loadpath import SweepError, build_problem, sweep
-from woven_nlp.nlp import ipopt_options
-from woven_nlp.scene import SceneError
+from woven_nlp.sweep.loadpath import SweepError, build_problem, sweep
+from woven_nlp.numerics.nlp import ipopt_options
+from woven_nlp.scene.schema import SceneError
 
 
 def test_evaluation_error_counter_sees_nan(tmp_path):
@@ -164,7 +164,7 @@ def test_contact_that_would_pull_opens(check):
     m = problem.model
     p = problem.parameters(2.0, 0.0, np.zeros(2))
     for name in ("warp.diameter_m", "weft.diameter_m"):
-        from woven_nlp.energy import PARAMETERS
+        from woven_nlp.model.energy import PARAMETERS
         p[PARAMETERS.index(name)] *= -1
     x0 = problem.initial_guess()
     uni = problem.solver.solve(p, x0)

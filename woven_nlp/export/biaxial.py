@@ -24,7 +24,7 @@ Forces per unit width and stresses (the crash codes' input):
 
 s_wa = ``weave.warp_spacing_m`` (the distance between neighbouring warp yarns),
 s_we = ``weave.weft_spacing_m``, t the stated thickness. Strains are engineering
-strains of the cell, ``strain_warp`` = Δu_wa / X⁰_wa of :mod:`woven_nlp.cell_rows`.
+strains of the cell, ``strain_warp`` = Δu_wa / X⁰_wa of :mod:`woven_nlp.solve.cell.cell_rows`.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..nlp import DEFAULT_TOL
-from ..scene import Scene, SceneError
+from woven_nlp.numerics.nlp import DEFAULT_TOL
+from woven_nlp.scene.schema import Scene, SceneError
 from .response import (Biaxial, Evaluation, Uniaxial, Unreached, check_scene, exchanged,
                        yarn_scale_N)
 
@@ -224,7 +224,7 @@ def biaxial_map(scene: Scene, thickness_m: float, strain_max: float = 0.05, grid
     check_scene(scene)
     # each point sweeps from rest: the sweeps' advisories would repeat at every point;
     # the rows' validity column says them once per row instead
-    results_log = logging.getLogger("woven_nlp.results")
+    results_log = logging.getLogger("woven_nlp.results.sweep_result")
     level = results_log.level
     results_log.setLevel(logging.ERROR)
     try:

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scene import SceneError
+from woven_nlp.scene.schema import SceneError
 from .biaxial import BiaxialMap
 from .shear import ShearCurve, require
 

@@ -14,7 +14,7 @@ dP_wa/dθ = 1, dP_we/dθ = α, dP_we/dα = P_wa). Where the sensitivities are no
 of relative step :data:`FD_STEP` replaces them, and the evaluation says so.
 
 A uniaxial load (P_we = 0) is a scene of its own (``load.biaxial_ratio = 0`` drops
-the weft's load from the energy, another topology, :mod:`woven_nlp.topology`);
+the weft's load from the energy, another topology, :mod:`woven_nlp.solve.topology`);
 a uniaxial weft load is the uniaxial warp load of the scene with its two
 families exchanged (:func:`exchanged`), the plain weave being the same under
 that exchange.
@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..loadpath import build_problem, sweep
-from ..scene import Scene, SceneError, scene_from_dict
-from ..sensitivities import sensitivity
-from ..weaves import describe, is_plain
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.scene.schema import Scene, SceneError, scene_from_dict
+from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.scene.weaves import describe, is_plain
 
 #: relative step of the forward-difference Jacobian used where the exact one is not given
 FD_STEP = 1e-6
@@ -96,7 +96,7 @@ class Biaxial:
         try:
             result = sweep(scene, tol=self.tol, problem=self.problem, progress=False,
                            loads=list(np.linspace(0.0, scene.load.warp_max_N, self.steps + 1)))
-        except ValueError as exc:  # over the load limits of woven_nlp.limits
+        except ValueError as exc:  # over the load limits of woven_nlp.scene.limits
             raise Unreached(str(exc)) from exc
         if not result.complete:
             raise Unreached(result.stopped)

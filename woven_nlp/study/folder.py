@@ -27,7 +27,7 @@ import fcntl
 import os
 from pathlib import Path
 
-from ..scene import SceneError
+from woven_nlp.scene.schema import SceneError
 from .outputs import CURVE_HEAD, sweep_loads
 from .study_file import Study, StudyError
 from .table import cell, read_rows

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 
-from ..results import SweepResult
-from ..scene import Scene
+from woven_nlp.results.sweep_result import SweepResult
+from woven_nlp.scene.schema import Scene
 from .study_file import Outputs
 
 #: Relative half-width of the tangent's central difference.

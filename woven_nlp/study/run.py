@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from ..scene import load_scene
+from woven_nlp.scene.schema import load_scene
 from . import dask_executor
 from .dask_executor import completed, workers_of
 from .folder import (CURVES, CURVES_JOURNAL, JOURNAL, LOCK, TABLE, curve_header, finished,
@@ -99,7 +99,7 @@ def check_workers(workers: int | None, name: str = "workers") -> None:
 def default_executor(workers: int | None = None, scheduler: str | None = None):
     """(executor or None for in-process, a closer): Dask at ``scheduler``, else a
     forkserver process pool of ``workers`` (default: the cores); one worker: None.
-    Pool workers log at the level of this process's woven_nlp.results logger."""
+    Pool workers log at the level of this process's woven_nlp.results.sweep_result logger."""
     if scheduler is not None:  # its handshake and a worker checked (dask_executor)
         return dask_executor.connect(scheduler)
     check_workers(workers)
@@ -108,7 +108,7 @@ def default_executor(workers: int | None = None, scheduler: str | None = None):
         return None, lambda: None
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["woven_nlp.study.worker"])
-    level = logging.getLogger("woven_nlp.results").getEffectiveLevel()
+    level = logging.getLogger("woven_nlp.results.sweep_result").getEffectiveLevel()
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
                                initializer=start_worker, initargs=(level,))
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)

@@ -43,10 +43,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import presets, weaves
-from ..results import COLUMNS
-from ..errors import read_text
-from ..scene import DOMAIN_KINDS, Scene, SceneError, key_types, load_scene
+from woven_nlp.scene import presets, weaves
+from woven_nlp.results.sweep_result import COLUMNS
+from woven_nlp.scene.errors import read_text
+from woven_nlp.scene.schema import DOMAIN_KINDS, Scene, SceneError, key_types, load_scene
 
 METHODS = ("grid", "lhs", "monte-carlo", "table")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"),

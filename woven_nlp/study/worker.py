@@ -1,8 +1,8 @@
 """One worker's part of a study: a chunk of variants, solved on cached built problems.
 
 Each worker thread keeps the problems it built, keyed by topology
-(:func:`woven_nlp.topology.topology_key`, on every domain), and points a cached one
-at each new variant (its ``rebind``, :mod:`woven_nlp.problem_contract`) instead of
+(:func:`woven_nlp.solve.topology.topology_key`, on every domain), and points a cached one
+at each new variant (its ``rebind``, :mod:`woven_nlp.solve.problem_contract`) instead of
 building again: a study of one topology builds once per worker. The cache is per thread, since
 a built problem holds preallocated buffers (a Dask worker may run several
 threads), and keeps the last ``CACHE_SIZE`` topologies.
@@ -26,14 +26,14 @@ from collections import OrderedDict
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
-from ..blas_threads import limited
-from ..compiled_code import CompilePolicy
-from ..loadpath import build_problem, sweep
-from ..nlp import DEFAULT_TOL
-from ..results import ELLIPSES_OVERLAP, STRAIN_OVER, Interrupted
-from ..scene import Scene
-from ..state import Settings
-from ..topology import topology_key
+from woven_nlp.numerics.blas_threads import limited
+from woven_nlp.numerics.compiled_code import CompilePolicy
+from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.numerics.nlp import DEFAULT_TOL
+from woven_nlp.results.sweep_result import ELLIPSES_OVERLAP, STRAIN_OVER, Interrupted
+from woven_nlp.scene.schema import Scene
+from woven_nlp.numerics.state import Settings
+from woven_nlp.solve.topology import topology_key
 from .outputs import curve_rows, scalars, sweep_loads
 from .study_file import Outputs
 
@@ -104,7 +104,7 @@ def start_worker(log_level: int = logging.WARNING) -> None:
     the sweeps' advisories are logged at the study process's level (the command line
     says them once, in the validity column, not once per worker)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    logging.getLogger("woven_nlp.results").setLevel(log_level)
+    logging.getLogger("woven_nlp.results.sweep_result").setLevel(log_level)
 
 
 @contextmanager
@@ -183,7 +183,7 @@ def run_chunk(task: Task) -> ChunkResult:
     """Solve a chunk of variants in this worker (the function sent to an executor)."""
     out = ChunkResult(rows=[], worker=worker_name())
     cpu = time.thread_time()
-    with limited(1):  # a worker per core: BLAS one thread (woven_nlp.blas_threads)
+    with limited(1):  # a worker per core: BLAS one thread (woven_nlp.numerics.blas_threads)
         for index, overrides in task.variants:
             row, curves, built = run_variant(task.base, index, overrides, task.outputs, task.tol)
             out.rows.append(row)

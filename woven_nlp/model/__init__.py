@@ -1,0 +1,1 @@
+"""The symbolic energy: one yarn Function mapped over a domain, the unit cell's chain and the patch."""

@@ -1,0 +1,1 @@
+"""What a person reads: figures and the yarns' geometry."""

@@ -1,0 +1,1 @@
+"""Frozen, validated input: the scene schema, weaves, load limits, TOML, errors, presets."""

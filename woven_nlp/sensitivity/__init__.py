@@ -1,0 +1,1 @@
+"""Exact derivatives of every result by the implicit function theorem, on every domain."""

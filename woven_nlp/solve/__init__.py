@@ -1,0 +1,1 @@
+"""The problem contract, the joint system, the nested path, stability, topology, the domains and the factory; the unit cell's and the patch's solvers in cell/ and patch/, which never import each other."""

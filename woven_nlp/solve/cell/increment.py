@@ -1,0 +1,349 @@
+"""One load increment as one Newton solve: the equilibrium and its Hertz patch together.
+
+Along a load path the active set rarely changes (the contact closed, N > 0; the
+compression bounds inactive, :mod:`woven_nlp.solve.cell.newton`). On it the equilibrium
+and the semi-axes a = (a_warp, a_weft) of the Hertz patch are the roots of one
+square system in z = (η, λ, a):
+
+    ∇ₓ𝓛(x, λ; p(a)) = 0,    g(x; p(a)) = 0,                     𝓛 = f + λ g,
+    ln u_i − ln(N Σk R_D(0, a_j², a_i²)) = 0,    i = warp, weft (j the other),
+
+with N = −λ (newtons), the relative curvatures along each yarn
+u_warp = 2/D_weft − max(κ_warp, 0), u_weft = 2/D_warp − max(κ_weft, 0), and Hertz's
+conditions in Carlson's symmetric form (contact.hertz_relative_curvatures; the
+same ellipse as contact.crossed_yarn_ellipse, smooth through the circle). κ is
+the mean crimp curvature over the patch, θ(a)/a: for distributed contact the
+model's own expression (a enters the energy through the patch layout); for
+punctual contact θ interpolated linearly between segment midpoints
+(chain.angle_at_arc), a being only reported (the system is then block
+triangular). The compression unknowns are η = −ln(1 − ξ) as in newton.py, so no
+Newton step crosses the Kawabata log limit.
+
+Newton's method (:func:`woven_nlp.numerics.newton_steps.newton_iterations`, shared with the
+patches) runs from the load-path predictor (Lagrange extrapolation of the last four
+converged z, :func:`woven_nlp.numerics.predictor.predicted_point`). Each step is one
+compiled call: the Hessian H = ∇²ₓ𝓛 and the border blocks of the Jacobian,
+one sparse LDLᵀ of H with four right-hand sides, and a 3 × 3 Schur complement
+for (λ, a) (:func:`_schur_step`); where H is singular, the sparse LU of the
+whole Jacobian in AMD order. The residual check and the outputs are one call
+each. Calls go through CasADi function buffers on preallocated arrays
+(~0.3 µs a call instead of ~20 µs with argument conversion), so an increment
+costs one or two factorisations of a ~200 × 200 banded matrix and little else.
+
+A root is accepted only if it is a KKT point of the NLP at a consistent patch:
+‖(∇ₓ𝓛, g)‖_∞ ≤ tol (IPOPT's tolerance, the same scaled NLP), |Hertz residual|
+≤ patch_tol (a relative error of a below ~patch_tol, state.Settings), N > 0, every bounded
+unknown strictly inside its bounds, a > 0 (punctual: a inside the reduced
+half-wave), no folded segment, every entry finite. Otherwise
+:meth:`Problem.solve_consistent` (IPOPT and the nested patch iteration) solves
+the increment.
+
+Where a compression saturates (glass under biaxial tension: the Kawabata law
+would put ξ beyond 1 − ε), its bound is active. A variant built with that
+compression ``held`` fixes ξ = 1 − ε and reports the bound multiplier
+μ = −∂𝓛/∂ξ (λ_x), accepted only if μ > kkt.MULTIPLIER_ACTIVE_TOL: the exact
+KKT point of the bound-constrained NLP, where IPOPT's barrier stops ~1e-8 short
+of the limit. :meth:`IncrementNewton.held_guess` guesses the set from the last state.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from woven_nlp.numerics.compiled_code import compiled
+from woven_nlp.physics.contact import elastic_constant, hertz_relative_curvatures
+from woven_nlp.model.energy import FORCE_UNIT_N, PARAMETERS
+from woven_nlp.numerics.kkt import MULTIPLIER_ACTIVE_TOL
+from woven_nlp.numerics.newton_steps import bound, newton_iterations
+from woven_nlp.numerics.nlp import Solution
+from woven_nlp.solve.joint_system import NEAR_LIMIT, PREDICTOR_POINTS, STATUS, JointUnknowns
+
+__all__ = ["COMPILED", "IncrementNewton", "NEAR_LIMIT", "PREDICTOR_POINTS", "STATUS"]
+
+#: The functions IncrementNewton.use_compiled_code compiles (the ones a sweep calls).
+COMPILED = ("check", "schur_step", "outputs")
+
+
+def _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz, pin, pinned) -> ca.Function:
+    """The Newton step −J⁻¹r through the Schur complement of the Hessian block.
+
+    With D = diag(dx/dy) (x = 1 − e^{−y} for the compressions, else x = y), Ĥ = D H D,
+    Ĝ = D ∇g, K̂ = D ∂(∇ₓ𝓛)/∂s, r̂₁ = D ∇ₓ𝓛, and the Hertz rows' derivatives
+    C = ∂h/∂y, c = ∂h/∂λ, E = ∂h/∂s, the Newton system in (dy, dλ, ds) is
+
+        Ĥ dy + Ĝ dλ + K̂ ds = −r̂₁,   Ĝᵀ dy + q ds = −g,   C dy + c dλ + E ds = −h,
+
+    (q = ∂g/∂s; the first block equation is D times that of J dz = −r). With
+    W = Ĥ⁻¹ [r̂₁, Ĝ, K̂] (one sparse LDLᵀ, four right-hand sides) the 3 × 3 system
+
+        [ĜᵀW_G, ĜᵀW_K − q; c − C W_G, E − C W_K] (dλ, ds) = (g − ĜᵀW_r, C W_r − h)
+
+    gives dλ, ds, and dy = −W_r − W_G dλ − W_K ds. Ĥ is symmetric and, at a strict
+    minimum with the bounds inactive, positive definite, so a sparse LDLᵀ without
+    pivoting serves (glass-case1, 96 segments: 8 µs against 37 µs for CSparse's LU
+    of J; the whole step 42 µs against 58 µs). Where Ĥ is singular the step is not
+    finite and IncrementNewton.solve takes the LU step.
+
+    A held compression (``pin`` = 1 at its slot, d = 0 there) has the row and column
+    of the identity in Ĥ and the residual y_i − η in r̂₁ (``pinned``): its step puts
+    y_i at η and nothing else couples to it.
+    """
+    dmat = ca.diag(d)
+    h_hat = ca.mtimes(ca.mtimes(dmat, hess), dmat) + ca.diag(pin)
+    rhs = ca.horzcat(d * grad + pinned, d * dg, ca.jacobian(d * grad, s))
+    blocks = ca.Function("increment_schur_blocks", [z, p], [
+        h_hat, rhs, ca.jacobian(g, s), ca.jacobian(hertz, y), ca.jacobian(hertz, lam),
+        ca.jacobian(hertz, s), g, hertz])
+    zm, pm = ca.MX.sym("z", z.numel()), ca.MX.sym("p", p.numel())
+    h_m, rhs_m, q, c_y, c_l, e, g_m, h_r = blocks(zm, pm)
+    w = ca.solve(h_m, rhs_m, "ldl")
+    w_r, w_g, w_k = w[:, 0], w[:, 1], w[:, 2:]
+    g_hat = rhs_m[:, 1]
+    schur = ca.vertcat(ca.horzcat(ca.mtimes(g_hat.T, w_g), ca.mtimes(g_hat.T, w_k) - q),
+                       ca.horzcat(c_l - ca.mtimes(c_y, w_g), e - ca.mtimes(c_y, w_k)))
+    right = ca.vertcat(g_m - ca.mtimes(g_hat.T, w_r), ca.mtimes(c_y, w_r) - h_r)
+    border = ca.solve(schur, right, "qr")
+    dy = -w_r - w_g * border[0] - ca.mtimes(w_k, border[1:])
+    return ca.Function("increment_schur_step", [zm, pm], [ca.vertcat(dy, border)])
+
+
+class IncrementNewton:
+    """Joint Newton solve of (x, λ, a) at one load (module docstring)."""
+
+    def __init__(self, problem, tol: float, patch_tol: float, held: tuple[int, ...] = ()):
+        """``held``: compression unknowns held at their Kawabata limit ξ = 1 − ε (the
+        bound active, its multiplier μ = −∂𝓛/∂ξ > 0 an output), see :meth:`held_guess`."""
+        m = problem.model
+        self.model, self.tol, self.patch_tol = m, tol, patch_tol
+        self.held = tuple(int(i) for i in held)
+        self.distributed = problem.distributed
+        x, p = m.x, m.p
+        nx, unit = x.numel(), p[PARAMETERS.index("weave.weft_spacing_m")]  # L, from p
+        lam = ca.SX.sym("lam_g", 1)
+        s = ca.SX.sym("a_scaled", 2)  # a / L
+        a = unit * s
+        ia = PARAMETERS.index("semi_axis_warp_m")
+        p_a = ca.vertcat(p[:ia], a, p[ia + 2:]) if self.distributed else p
+        lbx, ubx = np.asarray(m.lbx, float), np.asarray(m.ubx, float)
+        self.log_limited = np.flatnonzero((lbx == 0.0) & (ubx < 1.0))
+        self._limited = [int(i) for i in self.log_limited]
+        if not set(self.held) <= set(self._limited):
+            raise ValueError(f"held {self.held}: only compression unknowns can be held")
+        y = ca.SX.sym("y", nx)
+        # a held ξ is the constant 1 − ε; its slot y_i is pinned to η = −ln ε by the
+        # residual y_i − η (so that the system stays square and z keeps its layout)
+        held_y = {i: -np.log1p(-ubx[i]) for i in self.held}
+        x_of_y = ca.vertcat(*(ubx[i] if i in held_y else
+                              -ca.expm1(-y[i]) if i in self.log_limited else y[i]
+                              for i in range(nx)))
+
+        hess_x, grad_x = ca.hessian(m.f + lam * m.g, x)
+        # x = x(y), p = p(a) in one substitution, so that the expressions keep their
+        # shared parts (one at a time copies them: glass-case1 punctual, the Schur blocks
+        # take 10436 operations instead of 12011; ca.cse merges more, to 8452, but adds
+        # ~150 ms to the build for ~1 ms of sweep)
+        hess, grad, dg, g, kappa = ca.substitute(
+            [hess_x, grad_x, ca.gradient(m.g, x), m.g, self._curvatures(m, x, p, a)],
+            [p, x], [p_a, x_of_y])
+        pinned = ca.vertcat(*(y[i] - held_y[i] if i in held_y else grad[i] for i in range(nx)))
+        kkt = ca.vertcat(pinned, g)
+        prm = dict(zip(PARAMETERS, ca.vertsplit(p)))
+        u = ca.vertcat(2.0 / prm["weft.diameter_m"] - ca.fmax(kappa[0], 0.0),
+                       2.0 / prm["warp.diameter_m"] - ca.fmax(kappa[1], 0.0))
+        k_sum = sum(elastic_constant(prm[f"{t}.poisson_ratio"], prm[f"{t}.transverse_modulus_Pa"])
+                    for t in ("warp", "weft"))  # from p: a variant's E_T, ν need no build
+        force = -lam * FORCE_UNIT_N
+        u_hertz = ca.vertcat(*hertz_relative_curvatures(force, k_sum, a[0], a[1]))
+        hertz = ca.log(u) - ca.log(u_hertz)
+
+        z = ca.vertcat(y, lam, s)
+        residual = ca.vertcat(kkt, hertz)
+        jacobian = ca.jacobian(residual, z)
+        # the LU runs on the AMD order of the symmetrised pattern (little fill; CSparse
+        # pivots within it): ~7x faster than the natural order
+        pattern = jacobian.sparsity()
+        perm = list(np.asarray(pattern.unite(pattern.T).amd()))
+        self.nx, self.nz = nx, z.numel()
+        n_kkt = nx + 1
+        #: z = (η, λ, a/L) and the state ↔ z maps, as every domain's (woven_nlp.solve.joint_system)
+        self.unknowns = JointUnknowns(nx, self.log_limited, ubx[self.log_limited],
+                                      slice(nx + 1, self.nz), lambda: m.length_unit_m,
+                                      slice(0, 1), False)
+
+        # residual norms at z (KKT in the NLP's scaling, Hertz relative), and the 1-norm,
+        # which is NaN if any entry is (CasADi's max norm, fmax, passes over NaN)
+        check = ca.Function("increment_check", [z, p], [ca.vertcat(
+            ca.norm_inf(residual[:n_kkt]), ca.norm_inf(residual[n_kkt:]),
+            ca.norm_1(residual))])
+        # the Newton step −J⁻¹r: sparse LU of the whole Jacobian
+        jac = ca.Function("increment_jacobian", [z, p], [residual, jacobian])
+        zm, pm = ca.MX.sym("z", z.numel()), ca.MX.sym("p", p.numel())
+        r_m, j_m = jac(zm, pm)
+        dz = ca.MX.zeros(z.numel())
+        dz[perm] = -ca.solve(j_m[perm, perm], r_m[perm], "csparse")
+        step = ca.Function("increment_step", [zm, pm], [dz])
+        # ... or by the Schur complement of H = ∇²ₓ𝓛 (see _schur_step)
+        d = ca.vertcat(*(0.0 if i in held_y else ca.exp(-y[i]) if i in self.log_limited
+                         else 1.0 for i in range(nx)))
+        pin = np.zeros(nx)
+        pin[list(held_y)] = 1.0
+        schur = _schur_step(z, p, y, lam, s, d, hess, grad, dg, g, hertz,
+                            pin, pinned * pin)
+
+        # outputs at the root: x, λ, a, f, the model's outputs, ∂𝓛/∂a, one admissibility
+        # number that is < 0 iff N > 0, a > 0 and every bound is strict (a held one: its
+        # multiplier pushes), and λ_x (the held bounds' multipliers, else 0)
+        x_z = x_of_y
+        p_z = p_a
+        values = ca.vertcat(*m.outputs.call([x_z, p_z, lam]))
+        dlda = m.patch_derivative(x_z, p_z, lam) if self.distributed else ca.SX.zeros(2)
+        limits = [lam, -a]
+        lower, upper = np.flatnonzero(np.isfinite(lbx)), np.flatnonzero(np.isfinite(ubx))
+        limits += [lbx[i] - x_z[i] for i in lower]
+        limits += [x_z[i] - ubx[i] for i in upper if i not in held_y]
+        # a held bound must push: μ = −∂𝓛/∂ξ above the active-multiplier threshold
+        lam_x = ca.vertcat(*(-grad[i] if i in held_y else 0.0 for i in range(nx)))
+        limits += [MULTIPLIER_ACTIVE_TOL - lam_x[i] for i in held_y]
+        if not self.distributed:  # θ(a) is interpolated inside the reduced half-wave
+            limits += [a[i] - self._last_midpoint[i] for i in range(2)]
+        f_z = ca.substitute(ca.substitute(m.f, p, p_z), x, x_z)
+        outputs = ca.Function("increment_outputs", [z, p], [ca.vertcat(
+            x_z, lam, a, f_z, values, dlda, ca.mmax(ca.vertcat(*limits)), lam_x)])
+        self.output_names = m.outputs.name_out()
+        k = len(self.output_names)
+        self._layout = {"x": slice(0, nx), "lam": slice(nx, nx + 1), "a": slice(nx + 1, nx + 3),
+                        "f": nx + 3, "values": slice(nx + 4, nx + 4 + k),
+                        "dlda": slice(nx + 4 + k, nx + 6 + k), "limit": nx + 6 + k,
+                        "lam_x": slice(nx + 7 + k, 2 * nx + 7 + k)}
+
+        # H = ∇²ₓ𝓛 at x(y), for hessian_is_positive_definite (own buffers: not in a solve)
+        # and its inertia by a sparse LDLᵀ (the pattern's symbolic factorisation once)
+        hessian = ca.Function("increment_hessian", [z, p], [hess])
+        zh, ph = np.zeros(self.nz), np.zeros(p.numel())
+        pattern = hessian.sparsity_out(0)
+        inertia = ca.Linsol("increment_hessian_inertia", "ldl", pattern)
+        inertia.sfact(ca.DM(pattern, 1.0))
+        self._hessian = (bound(hessian, [zh, ph]), zh, ph, pattern, inertia)
+        self._z, self._p = np.zeros(self.nz), np.zeros(p.numel())
+        self._step = bound(step, [self._z, self._p])
+        self.functions = {"check": check, "jacobian": jac, "step": step, "schur_step": schur,
+                          "outputs": outputs, "hessian": hessian}
+        self._bind()
+        if problem.settings.compiled_code:  # C code where a compiler is found
+            self.use_compiled_code()
+
+    def _bind(self):
+        """The check, Schur step and outputs of ``functions`` bound on (z, p)'s arrays."""
+        f, args = self.functions, [self._z, self._p]
+        self._check = bound(f["check"], args)
+        self._out = bound(f["outputs"], args)
+        self._schur = bound(f["schur_step"], args)
+
+    def use_compiled_code(self) -> None:
+        """From now on the check, the Schur step and the outputs as C code
+        (woven_nlp.numerics.compiled_code; each that does not compile stays in the virtual
+        machine): the same operations, so the same results to the last bit."""
+        for name in COMPILED:
+            f = self.functions[name]
+            if not f.is_a("External"):
+                self.functions[name] = compiled(f) or f
+        self._bind()
+
+    def _curvatures(self, m, x, p, a):
+        """κ(x, p, a) of both yarns: the model's patch curvature (distributed) or
+        θ(a)/a with θ linear between the segment midpoints, θ = 0 on the crossing."""
+        if self.distributed:
+            return m.curvature(x, p)[0]
+        kappa, last = [], []
+        for i, name in enumerate(("angle_warp", "angle_weft")):
+            l0 = m.reference_lengths(p)[i]
+            mids = ca.vertcat(0.0, ca.cumsum(l0) - 0.5 * l0)
+            nodes = ca.vertcat(0.0, x[m.slices[name]])
+            kappa.append(ca.pw_lin(a[i], mids, nodes) / a[i])
+            last.append(mids[-1])
+        self._last_midpoint = last
+        return ca.vertcat(*kappa)
+
+    def hessian_is_positive_definite(self, p: np.ndarray, z: np.ndarray) -> bool:
+        """Whether H = ∇²ₓ𝓛 at z is positive definite: every pivot of its sparse LDLᵀ
+        (fill-reducing order, no pivoting) positive, which holds iff every leading
+        minor of the reordered H is, i.e. iff H is positive definite (Sylvester).
+
+        Sufficient for a strict local minimum of a KKT point (then Zᵀ H Z is positive
+        definite on every subspace Z): a Newton root from a cold start may be a saddle.
+        """
+        (_, evaluate, (values,)), zh, ph, pattern, inertia = self._hessian
+        zh[:], ph[:] = z, p
+        evaluate()
+        if not np.all(np.isfinite(values)):
+            return False
+        h = ca.DM(pattern, values)
+        inertia.nfact(h)
+        return inertia.neig(h) == 0 and inertia.rank(h) == self.nx
+
+    # ----------------------------------------------------------------- points
+    def point(self, state) -> np.ndarray:
+        """z = (η, λ, a/L) of a converged state (woven_nlp.solve.joint_system)."""
+        return self.unknowns.point(state)
+
+    def start(self, x, lam_g, semi_axes) -> np.ndarray:
+        """z = (η, λ, a/L) of a primal-dual point and patch (ξ beyond the limit: at it)."""
+        return self.unknowns.start(x, lam_g, semi_axes)
+
+    def held_guess(self, solution) -> tuple[int, ...]:
+        """The compression unknowns that ``solution``'s bound multiplier pushes: the
+        guess of the ``held`` set of the next increment (JointUnknowns.active_set)."""
+        c = self.unknowns.compressions
+        return tuple(int(i) for i in c[self.unknowns.active_set(solution).at_limit])
+
+    def near_limit(self, z: np.ndarray) -> tuple[int, ...]:
+        """The compressions of z within NEAR_LIMIT of the Kawabata limit 1 − ε."""
+        c = self.unknowns.compressions
+        return tuple(int(i) for i in c[self.unknowns.near_limit(z)])
+
+    def predicted(self, history, load) -> np.ndarray | None:
+        """The extrapolated z at ``load``, or None if a state has no patch (a ≤ 0 or NaN)."""
+        return self.unknowns.predicted(history, load)
+
+    # ----------------------------------------------------------------- solve
+    def solve(self, p: np.ndarray, z0: np.ndarray):
+        """Newton from z0 at p: (Solution, a, values vector, ∂𝓛/∂a, z) or None."""
+        t0 = time.perf_counter()
+        z, tol, patch_tol = self._z, self.tol, self.patch_tol
+        z[:] = z0
+        self._p[:] = p
+        _, check, (norms,) = self._check
+        _, schur_step, (dz_schur,) = self._schur
+        _, lu_step, (dz_lu,) = self._step
+
+        def step():
+            schur_step()
+            if np.isfinite(dz_schur.sum()):
+                return dz_schur
+            lu_step()  # Ĥ singular, or a NaN: the LU of the whole J
+            return dz_lu
+
+        def residual_norms():
+            check()
+            return norms
+
+        steps = newton_iterations(step, residual_norms, z, tol, patch_tol)
+        if steps is None:
+            return None
+        _, evaluate, (out,) = self._out
+        evaluate()
+        lay = self._layout
+        # N ≤ 0, a bound reached, a ≤ 0, a held bound not pushing; or anything not finite
+        # (the limit is a max, which passes over NaN)
+        if not (out[lay["limit"]] < 0.0 and np.isfinite(out.sum())):
+            return None
+        x = out[lay["x"]].copy()
+        lam_g = out[lay["lam"]].copy()
+        sol = Solution(x=x, lam_x=out[lay["lam_x"]].copy(), lam_g=lam_g,
+                       objective=float(out[lay["f"]]), success=True, status=STATUS,
+                       iterations=steps, seconds=time.perf_counter() - t0)
+        return (sol, out[lay["a"]].copy(), out[lay["values"]].tolist(),
+                out[lay["dlda"]].copy(), z.copy())

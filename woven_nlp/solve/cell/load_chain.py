@@ -1,0 +1,221 @@
+"""The unit cell's whole load path as one compiled call, verified afterwards in numpy.
+
+Along a path on which every increment is one joint Newton solve
+(:mod:`woven_nlp.solve.cell.increment`) the Python around the compiled steps costs more than
+the steps. Here the increments k = 1..n are chained in one CasADi Function
+(``Function.mapaccum``): increment k starts from the Lagrange extrapolation of the
+last four converged z (the same weights as :func:`woven_nlp.numerics.predictor.
+extrapolation_weights`, computed here from the loads, so the same start as
+:meth:`IncrementNewton.predicted`; an extrapolated patch a ≤ 0 keeps the last
+one), takes Schur-complement Newton steps z ← z − J⁻¹r until
+
+    ‖(∇ₓ𝓛, g)‖_∞ ≤ tol  and  ‖Hertz‖_∞ ≤ patch_tol
+
+or ``MAX_CHAIN_STEPS`` steps (each further step a short-circuit conditional, so
+an increment costs the steps it takes), and reports z, its residual norms, the
+step count and the outputs of :class:`IncrementNewton` (x, λ, a, f, the model's
+outputs, ∂𝓛/∂a, the admissibility number, λ_x). Once an increment fails, the
+following ones are skipped (a conditional too).
+
+:meth:`LoadChain.run` then verifies every increment at once with the checks of
+:meth:`IncrementNewton.solve` (the two norms, every entry finite, N > 0, a > 0,
+every bound strict, a inside the reduced half-wave when punctual) and the
+folded-yarn test of :func:`woven_nlp.numerics.state.folded`, and returns the states of the
+prefix of increments that pass. The sweep loop (:mod:`woven_nlp.sweep.sweep_loop`)
+solves the rest from the first failing increment as before (its other solvers,
+step cutting, held compressions, the branch end under compression).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import time
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+
+from woven_nlp.solve.cell.increment import IncrementNewton
+from woven_nlp.solve.joint_system import PREDICTOR_POINTS, STATUS
+from woven_nlp.numerics.newton_steps import bound
+from woven_nlp.numerics.nlp import Solution
+from woven_nlp.numerics.predictor import extrapolation_weights
+from woven_nlp.numerics.state import State
+
+log = logging.getLogger(__name__)
+
+#: Newton steps of one increment in the chain (the per-increment loop allows
+#: newton_steps.MAX_STEPS and a LU step; an increment needing them is handed to it).
+MAX_CHAIN_STEPS = 6
+#: Increments per compiled call (a path of n increments takes ⌈n/CHUNK⌉ calls).
+CHUNK = 25
+
+
+@functools.lru_cache(maxsize=8)  # a study's variants share their loads
+def path_weights(loads_N: tuple[float, ...], points: int = PREDICTOR_POINTS) -> np.ndarray:
+    """(points × n) Lagrange weights of increment k = 1..n at loads_N[k] over the states
+    at loads_N[k−1], loads_N[k−2], … (newest first; zero where fewer states exist), by
+    :func:`woven_nlp.numerics.predictor.extrapolation_weights` on the loads alone. The loads of
+    the states must be distinct (the extrapolation passes over repeated loads)."""
+    loads = list(loads_N)
+    if len(set(loads)) != len(loads):
+        raise ValueError("path_weights needs distinct loads")
+    window = []
+    w = np.zeros((points, len(loads) - 1))
+    for k in range(1, len(loads)):
+        window = [SimpleNamespace(load_warp=loads[k - 1])] + window[:points - 1]
+        _, weights = extrapolation_weights(window[::-1], loads[k], points)
+        w[:len(weights), k - 1] = weights
+    return w
+
+
+class LoadChain:
+    """The compiled path of one :class:`IncrementNewton` (module docstring)."""
+
+    def __init__(self, increment: IncrementNewton, points: int = PREDICTOR_POINTS):
+        """The chain calls the increment's functions (its step, check and outputs: C
+        code where the problem asks for it, woven_nlp.numerics.compiled_code)."""
+        self.increment, self.points = increment, points
+        inc = increment
+        nz, lay = inc.nz, inc._layout
+        self.nz, self.layout = nz, lay
+        self.names = inc.output_names
+        self._folded = (self.names.index("min_stretch"), self.names.index("max_angle_rad"))
+        f = inc.functions
+        p = ca.MX.sym("p", f["check"].size1_in(1))
+        # one Newton step and the check of its result on the packed iterate (z, norms,
+        # steps), skipped once converged or not finite; one conditional per step, on one
+        # vector (a conditional per output would evaluate the step once for each)
+        it = ca.MX.sym("iterate", nz + 4)
+        z, norms, steps = it[:nz], it[nz:nz + 3], it[nz + 3]
+        z_next = z + f["schur_step"](z, p)
+        converged = ca.logic_and(norms[0] <= inc.tol, norms[1] <= inc.patch_tol)
+        finite = norms[2] - norms[2] == 0  # False for NaN and ±inf: no more steps
+        done = ca.logic_or(converged, ca.logic_not(finite))
+        stepped = ca.vertcat(z_next, f["check"](z_next, p), steps + 1)
+        step = ca.Function("chain_step", [it, p], [ca.if_else(done, it, stepped, True)])
+
+        history, failed = ca.MX.sym("history", nz, points), ca.MX.sym("failed")
+        weights = ca.MX.sym("weights", points)
+        z0 = ca.mtimes(history, weights)
+        na = inc.nx + 1  # an extrapolated patch a ≤ 0 keeps the last one
+        a_ok = ca.logic_and(z0[na] > 0, z0[na + 1] > 0)
+        z0 = ca.vertcat(z0[:na], ca.if_else(a_ok, z0[na:], history[na:, 0]))
+        it = ca.vertcat(z0, ca.inf, 0.0, 0.0, 0.0)  # not converged before the first step
+        for _ in range(MAX_CHAIN_STEPS):
+            it = step(it, p)
+        zk, nk, sk = it[:nz], it[nz:nz + 3], it[nz + 3]
+        out = f["outputs"](zk, p)
+        values = out[lay["values"]]
+        ok = ca.logic_and(ca.logic_and(nk[0] <= inc.tol, nk[1] <= inc.patch_tol),
+                          out[lay["limit"]] < 0)
+        ok = ca.logic_and(ok, ca.logic_and(values[self._folded[0]] > 0,
+                                           values[self._folded[1]] < 0.5 * np.pi))
+        total = ca.sum1(out) + ca.sum1(nk)
+        ok = ca.logic_and(ok, total - total == 0)
+        column = ca.vertcat(zk, nk, sk, out)
+        packed = ca.vertcat(ca.vec(ca.horzcat(zk, history[:, :points - 1])),
+                            ca.logic_not(ok), column)
+        solved = ca.Function("chain_increment", [history, failed, p, weights], [packed])
+        # once failed, the increments after it are skipped (one conditional again); so
+        # are those past the path's end in its last chunk (``active`` = 0)
+        h2, f2, p2, w2 = (ca.MX.sym(n, s.shape) for n, s in
+                          zip(("history", "failed", "p", "weights"), (history, failed, p, weights)))
+        active = ca.MX.sym("active")
+        skipped = ca.vertcat(ca.vec(h2), f2, ca.MX.nan(column.numel(), 1))
+        body = ca.if_else(ca.logic_or(f2, ca.logic_not(active)), skipped,
+                          solved(h2, f2, p2, w2), True)
+        nh = nz * points
+        self._body = ca.Function("chain_body", [h2, f2, p2, w2, active], [
+            ca.reshape(body[:nh], nz, points), body[nh], body[nh + 1:]])
+        n_out = out.numel()
+        self._rows = {"z": slice(0, nz), "norms": slice(nz, nz + 3), "steps": nz + 3,
+                      "out": slice(nz + 4, nz + 4 + n_out)}
+        self.height = column.numel()
+        # CHUNK increments per call (mapaccum over many more takes long to build)
+        chunk = self._body.mapaccum("load_chain", CHUNK, 2)
+        self._inputs = [np.zeros(chunk.nnz_in(i)) for i in range(chunk.n_in())]
+        self._buffer, self._evaluate, self._outputs = bound(chunk, self._inputs)
+
+    def _chunks(self, history: np.ndarray, parameters, weights):
+        """Evaluate the chunks over the n columns of ``parameters`` and ``weights`` from
+        the z ``history`` (nz × points, newest first): (columns, failed), n columns each;
+        the chunks after a failure are not evaluated (their columns NaN, failed 1)."""
+        n = parameters.shape[1]
+        columns, failed = np.full((self.height, n), np.nan), np.ones(n)
+        h_in, f_in, p_in, w_in, a_in = self._inputs
+        h_out, f_out, c_out = self._outputs
+        h_in[:] = history.ravel(order="F")
+        f_in[:] = 0.0
+        nz = self.nz
+        for start in range(0, n, CHUNK):
+            m = min(CHUNK, n - start)
+            block = np.repeat(parameters[:, start + m - 1:start + m], CHUNK, axis=1)
+            block[:, :m] = parameters[:, start:start + m]
+            p_in[:] = block.ravel(order="F")
+            w_in[:] = 0.0
+            w_in[:m * self.points] = weights[:, start:start + m].ravel(order="F")
+            a_in[:] = 0.0
+            a_in[:m] = 1.0
+            self._evaluate()
+            columns[:, start:start + m] = c_out.reshape((-1, CHUNK), order="F")[:, :m]
+            failed[start:start + m] = f_out[:m]
+            if failed[start + m - 1]:
+                break
+            h_in[:] = h_out[(m - 1) * nz * self.points:m * nz * self.points]
+        return columns, failed
+
+    def run(self, loads_warp_N, loads_weft_N, parameters: np.ndarray,
+            history: list[State]) -> tuple[list[State], dict]:
+        """The verified states of the longest prefix of the increments at ``loads_*_N``
+        (n loads, distinct from each other and from the last states'; ``parameters``
+        their p columns, np × n) after the converged states ``history``, the first
+        state that fails and all after it left out; and the prefix as arrays, one
+        column per state: "values" (the model's outputs in ``self.names`` order),
+        "semi_axes", "dlda", "steps", and "seconds" per increment."""
+        n = len(loads_warp_N)
+        t0 = time.perf_counter()
+        prior = history[-self.points:]
+        if not all(s.semi_axes[0] > 0.0 and s.semi_axes[1] > 0.0 for s in prior):
+            # a state without a patch (a ≤ 0 or NaN) in the predictor's window: the loop
+            # solves such increments by the nested path (IncrementNewton.predicted: None)
+            return [], {}
+        loads = tuple(float(s.load_warp) for s in prior) + tuple(
+            np.asarray(loads_warp_N, float).tolist())
+        try:
+            weights = path_weights(loads, self.points)[:, len(prior) - 1:]
+        except ValueError:  # repeated loads among the last states: the loop's
+            return [], {}
+        inc = self.increment
+        points = [inc.point(s) for s in reversed(prior)]
+        points += [points[-1]] * (self.points - len(points))  # weight 0 there
+        try:
+            columns, failed = self._chunks(np.stack(points, axis=1), parameters, weights)
+        except RuntimeError as exc:  # e.g. a NaN in a factorised matrix
+            log.debug("load chain: %s", exc)
+            return [], {}
+        seconds = (time.perf_counter() - t0) / n
+        rows, lay = self._rows, self.layout
+        out, norms = columns[rows["out"]], columns[rows["norms"]]
+        values = out[lay["values"]]
+        with np.errstate(invalid="ignore"):  # NaN columns of skipped increments fail
+            good = ((norms[0] <= inc.tol) & (norms[1] <= inc.patch_tol)
+                    & (out[lay["limit"]] < 0.0) & np.isfinite(columns).all(axis=0)
+                    & (failed == 0) & (values[self._folded[0]] > 0.0)
+                    & (values[self._folded[1]] < 0.5 * np.pi))
+        count = n if good.all() else int(np.argmin(good))
+        steps = columns[rows["steps"], :count].astype(int).tolist()
+        arrays = {"values": values[:, :count], "semi_axes": out[lay["a"], :count],
+                  "dlda": out[lay["dlda"], :count], "steps": steps, "seconds": seconds}
+        states = []
+        value_rows = values[:, :count].T.tolist()
+        for k in range(count):
+            o = out[:, k]
+            sol = Solution(x=o[lay["x"]], lam_x=o[lay["lam_x"]], lam_g=o[lay["lam"]],
+                           objective=float(o[lay["f"]]), success=True, status=STATUS,
+                           iterations=steps[k], seconds=seconds)
+            states.append(State(float(loads_warp_N[k]), float(loads_weft_N[k]), o[lay["a"]],
+                                sol, dict(zip(self.names, value_rows[k])), o[lay["dlda"]], 1,
+                                steps[k], seconds, newton_point=columns[rows["z"], k]))
+        return states, arrays
