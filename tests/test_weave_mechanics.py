@@ -272,3 +272,21 @@ def test_finite_twill_rest_has_its_spacings_and_no_stretch():
         nodes = np.concatenate([[0], yarn.crossing_nodes, [along.size - 1]])
         expected = np.array([0.5] + [1.0] * 3 + [0.5]) * spacing
         np.testing.assert_allclose(np.diff(along[nodes]), expected, rtol=1e-10, atol=0.0)
+
+
+@pytest.mark.parametrize("pattern, count, equal", [("basket-2/2", 8, True), ("twill-2/1", 3, False),
+                                                   ("satin-5", 5, False)])
+def test_a_finite_weave_is_a_pinned_specimen_not_a_cut_of_the_fabric(pattern, count, equal):
+    """The weaves guide's statement: under uniform load a finite basket equals one repeat,
+    a finite twill or satin does not (its pins hold ends the periodic yarn does not have on
+    the mid-plane); the finite satin reaches its rest spacings, its end pieces to the rest
+    tolerance of the family's spacing (they stalled at half of it before)."""
+    sc = GLASS.with_values({"contact.points": 1, "load.steps": 2,
+                            "discretization.segments_per_half_wave": 12,
+                            "weave.pattern": pattern, "weave.warp_count": count,
+                            "weave.weft_count": count})
+    repeat, finite = sweep(sc), sweep(sc.with_values({"domain.kind": "finite-patch"}))
+    assert repeat.complete and finite.complete
+    for c in ("du_warp_m", "reaction_N", "crimp_warp"):
+        rel = abs(finite[c][-1] - repeat[c][-1]) / abs(repeat[c][-1])
+        assert (rel <= 1e-8) if equal else (rel >= 1e-2), (c, rel)

@@ -188,12 +188,16 @@ def solve_rest(problem) -> tuple[State, np.ndarray]:
     a0 = _axes_guess(problem)
     x0, arcs = initial_guess(m, a0 if problem.distributed else np.zeros(2 * problem.crossings))
     spacing = piece_targets(m)
+    # the tolerance is relative to the family's spacing (state.Settings.rest_tol), also for a
+    # finite yarn's end piece, whose target is half of it
+    n_wa, n_we = m.piece_counts
+    scale = np.repeat([w.weft_spacing_m, w.warp_spacing_m], [n_wa, n_we])
     state = _first_state(problem, arcs, targets, a0, x0)
     jac = prev = None
     for it in range(1, settings.max_rest_iterations + 1):
         p = problem.parameters(0.0, 0.0, state.semi_axes, arcs, targets)
         resid = piece_projections(m, state.solution.x, p) - spacing
-        if np.all(np.abs(resid) <= settings.rest_tol * spacing):
+        if np.all(np.abs(resid) <= settings.rest_tol * scale):
             break
         if jac is None:
             jac = np.diag(arcs / (resid + spacing))
