@@ -216,3 +216,23 @@ def test_shear_path_steps_and_return():
     assert [round(math.degrees(g), 12) for g, _ in path] == [10, 20, 30, 20, 10, 0]
     assert [s for _, s in path] == [1, 1, 1, -1, -1, -1]
     assert [s for _, s in shear_path(-0.2, 2, False)] == [-1, -1]
+
+
+@pytest.mark.parametrize("SEGMENTS", [48])
+def test_friction_torque_converges_in_the_contact_points_as_the_force_and_ellipse_do(SEGMENTS):
+    """V10: the friction torque M_f at NR = 7, 15, 31 converges at the order of the contact
+    force N and the semi-axis a it is made of (paper claim 8, about NR⁻²): the observed
+    order log2(|q₁₅ − q₇| / |q₃₁ − q₁₅|) of each, at 10 N and γ = 10°."""
+    values = {}
+    for nr in (7, 15, 31):
+        scene = _scene(contact__points=nr, load__warp_max_N=10.0, load__shear_angle_max_deg=10.0,
+                       load__shear_steps=2, discretization__segments_per_half_wave=SEGMENTS)
+        last = shear_sweep(scene).rows[-1]
+        assert last["shear_angle_deg"] == pytest.approx(10.0)
+        values[nr] = np.array([last["friction_torque_Nm"], last["reaction_N"],
+                               last["contact_a_m"]])
+    order = np.log2(np.abs(values[15] - values[7]) / np.abs(values[31] - values[15]))
+    print("observed orders (M_f, N, a):", order)
+    torque, force, axis = order
+    assert 1.5 < torque < 3.5, order
+    assert abs(torque - force) < 0.5 and abs(torque - axis) < 0.5, order
