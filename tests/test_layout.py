@@ -143,3 +143,16 @@ def test_the_modules_import_one_another_without_a_cycle():
     for node in sorted(edges):
         if node not in state:
             visit(node)
+
+
+def test_importing_the_package_leaves_the_figures_for_later():
+    """``import woven_nlp`` imports no plotting library: the command line installs its signal
+    handlers and checks its input before anything slow is imported (a Ctrl-C in that time
+    would end Python with a traceback)."""
+    import subprocess
+    import sys
+
+    code = "import sys, woven_nlp; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
