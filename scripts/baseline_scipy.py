@@ -36,7 +36,7 @@ from woven_nlp.scene import presets
 from woven_nlp.model.chain import HalfWaveLayout
 from woven_nlp.physics.contact import crossed_yarn_ellipse
 from woven_nlp.model.energy import XI_MARGIN
-from woven_nlp.sweep.loadpath import build_problem
+from woven_nlp.loading.loadpath import build_problem
 
 #: Relative tolerance of the baseline's patch-size fixed point (SLSQP's multiplier
 #: is accurate to ~1e-7 relative at ftol 1e-12: a tighter test would never pass).

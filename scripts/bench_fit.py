@@ -23,8 +23,8 @@ import scipy.optimize  # noqa: F401  (imported before timing: its import is not 
 
 from woven_nlp import build_problem, fit, sweep
 from woven_nlp.scene import presets
-from woven_nlp.fit.fit_data import parse_curve
-from woven_nlp.fit.fitting import model_curve_text
+from woven_nlp.fitting.fit_data import parse_curve
+from woven_nlp.fitting.fitting import model_curve_text
 
 KEYS = ["warp.bending_stiffness_Nm2", "warp.kawabata_K_m_per_N", "weave.weft_spacing_m"]
 START_FACTORS = np.array([2.0, 0.5, 2.0])

@@ -23,7 +23,7 @@ import numpy as np
 
 from woven_nlp.scene import presets
 from woven_nlp.numerics.newton_steps import bound
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 
 
 def per_call_us(function: ca.Function, inputs: list[np.ndarray], calls: int) -> float:

@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 
 from woven_nlp.scene import presets  # noqa: E402
 from woven_nlp.solve.domains import nlp_size  # noqa: E402
-from woven_nlp.sweep.loadpath import build_problem, sweep  # noqa: E402
+from woven_nlp.loading.loadpath import build_problem, sweep  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_speed_vs_error import machine  # noqa: E402

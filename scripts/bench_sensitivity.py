@@ -5,7 +5,7 @@
 
 For NR = 1 and NR = 15 prints the median over N runs of: the sweep (rest
 state and K increments, model and solver built), the derivatives of all
-differentiable columns (woven_nlp.sensitivity.sensitivities.OUTPUTS) in ten parameters at
+differentiable columns (woven_nlp.derivatives.sensitivities.OUTPUTS) in ten parameters at
 every increment (derivative functions built), their ratio, and for comparison
 the cost of the same Jacobian by central differences (20 extra sweeps).
 With ``--patch K J`` the scene is a K × J periodic patch whose warps are pulled
@@ -15,13 +15,13 @@ then also split into the functions' build (first call) and their evaluation
 (a second call on the same problem). A patch's derivatives share the states among
 threads (``--threads``, default 0: one per core, woven_nlp.numerics.state.Settings.threads);
 their CPU time, summed over the threads, is printed too. A patch's derivative functions
-are kept for the next problem of the same structure (woven_nlp.sensitivity.patch_sensitivity), so
+are kept for the next problem of the same structure (woven_nlp.derivatives.patch_sensitivity), so
 only the first repeat builds them: its ratio, both times measured in a fresh process,
 is printed apart ("first repeat"). ``--weave PATTERN`` (``weave.pattern``, e.g. twill-2/1)
 solves a weave other than plain: under uniform load on one repeat of it standing for a
 scene of four repeats each way, with ``--patch`` on the patch of those yarns (multiples of
 the repeat); its rest arcs are calibrated per interval, and so differentiated
-(woven_nlp.sensitivity.weave_rest_derivative).
+(woven_nlp.derivatives.weave_rest_derivative).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ import statistics
 import time
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
-from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.loading.loadpath import build_problem, sweep
+from woven_nlp.derivatives.sensitivities import sensitivity
 from woven_nlp.numerics.state import Settings
 from woven_nlp.scene.weaves import smallest_repeat
 

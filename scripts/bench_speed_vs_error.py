@@ -60,7 +60,7 @@ import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
 from woven_nlp.scene import presets  # noqa: E402
-from woven_nlp.sweep.loadpath import Problem, build_problem, sweep  # noqa: E402
+from woven_nlp.loading.loadpath import Problem, build_problem, sweep  # noqa: E402
 
 PRESET = "glass-case1"
 STEPS = 100

@@ -44,7 +44,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.state import Settings
 from woven_nlp.study import default_executor, loads_study, run_study
 from woven_nlp.study.outputs import sweep_loads

@@ -31,7 +31,7 @@ import time
 
 from woven_nlp.scene import presets
 from woven_nlp.solve.cell.increment import STATUS
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.state import Settings
 
 

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 
 PRESETS = ("glass-case1", "twill-2-2", "satin-5")
 

@@ -49,19 +49,19 @@ SLIPS = (
          "wp = self.copies * float(np.dot(", "wp = float(np.dot(",
          ("tests/test_weave_spacings.py::test_a_distributed_contact_repeat_counts_its_copies",)),
     Slip("patch-sens-warp-spacing", "the warp spacing's target derivative read from the "
-         "wrong dimension of the patch", "woven_nlp/sensitivity/patch_sensitivity.py",
+         "wrong dimension of the patch", "woven_nlp/derivatives/patch_sensitivity.py",
          "targets[1, c] = k", "targets[1, c] = j",
          ("tests/test_patch_sensitivity.py::test_patch_derivatives_agree_with_central_"
           "differences_of_sweeps[weave.warp_spacing_m]",)),
     Slip("fit-dof", "the fit's t quantile with n - p - 1 degrees of freedom",
-         "woven_nlp/fit/fitting.py", "    dof = n - n_p\n", "    dof = n - n_p - 1\n",
+         "woven_nlp/fitting/fitting.py", "    dof = n - n_p\n", "    dof = n - n_p - 1\n",
          ("tests/test_formulas.py::test_estimated_noise_takes_t_with_n_minus_p_degrees_"
           "of_freedom",)),
     Slip("fit-one-sided", "a one-sided normal quantile for given noise",
-         "woven_nlp/fit/fit_stats.py", "stats.norm.ppf(0.975)", "stats.norm.ppf(0.95)",
+         "woven_nlp/fitting/fit_stats.py", "stats.norm.ppf(0.975)", "stats.norm.ppf(0.95)",
          ("tests/test_formulas.py::test_given_noise_takes_the_two_sided_normal_quantile",)),
     Slip("fit-sigma-ddof", "the estimated sigma with ddof 0 (RSS / n)",
-         "woven_nlp/fit/fitting.py", "dof = len(b.data) * (1.0 - n_p / n)", "dof = len(b.data)",
+         "woven_nlp/fitting/fitting.py", "dof = len(b.data) * (1.0 - n_p / n)", "dof = len(b.data)",
          ("tests/test_formulas.py::test_estimated_noise_takes_t_with_n_minus_p_degrees_"
           "of_freedom",)),
     Slip("lhs", "Latin-hypercube strata not permuted (every key in the same order)",

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from woven_nlp.scene import presets
 from woven_nlp.present.plotting import plot_parameter_ranking
-from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivities import sensitivity
 
 YARN = ("diameter_m", "tensile_modulus_Pa", "bending_stiffness_Nm2", "transverse_modulus_Pa",
         "poisson_ratio", "kawabata_C_m", "kawabata_K_m_per_N")

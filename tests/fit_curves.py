@@ -4,8 +4,8 @@ import numpy as np
 
 from woven_nlp.physics import kawabata
 from woven_nlp.scene import presets
-from woven_nlp.fit.fit_data import Curve
-from woven_nlp.fit.fitting import model_curve_text
+from woven_nlp.fitting.fit_data import Curve
+from woven_nlp.fitting.fitting import model_curve_text
 
 #: PET with punctual contact and 16 segments per half-wave: a sweep of a few loads in ms.
 SEGMENTS = 16

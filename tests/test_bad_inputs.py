@@ -18,7 +18,7 @@ import pytest
 
 import woven_nlp
 import woven_nlp.solve.factory
-import woven_nlp.sweep.loadpath
+import woven_nlp.loading.loadpath
 import woven_nlp.solve.patch.patch_problem
 from woven_nlp.scene import presets
 from woven_nlp.cli.main import main
@@ -269,7 +269,7 @@ def test_a_bug_is_exit_1_with_how_to_report_it(tmp_path, capsys, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("an impossible state\nover two lines")
 
-    monkeypatch.setattr(woven_nlp.sweep.loadpath, "build_problem", broken)
+    monkeypatch.setattr(woven_nlp.loading.loadpath, "build_problem", broken)
     rc = main(["sweep", *GLASS, "--out", str(tmp_path / "o")])
     assert rc == 1
     _one_line_error(capsys.readouterr().err, "this is a bug")

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import sweep
+from woven_nlp.loading.loadpath import sweep
 
 from strict_csv import read_strict
 

@@ -14,7 +14,7 @@ import threadpoolctl
 
 from woven_nlp.numerics import blas_threads
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.state import Settings
 from woven_nlp.study import loads_study, worker
 

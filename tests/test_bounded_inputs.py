@@ -17,7 +17,7 @@ import pytest
 from test_bad_inputs import _one_line_error, digest, earlier_set, no_build  # noqa: F401
 
 from woven_nlp.cli.main import main
-from woven_nlp.fit.fit_data import read_curve
+from woven_nlp.fitting.fit_data import read_curve
 from woven_nlp.scene.schema import load_scene
 from woven_nlp.study import load_study, variants
 from woven_nlp.study.study_file import MAX_VARIANTS

@@ -75,3 +75,16 @@ def test_forced_failure_exit_3_partial_csv(tmp_path):
     rows = list(csv.DictReader(open(out / "sweep.csv")))
     # only the rest state, and its row says that the sweep ends there
     assert len(rows) == 1 and rows[0]["status"] == "converged; sweep stopped after this row"
+
+
+def test_a_closed_pipe_ends_the_presets_listing_quietly():
+    """``woven-nlp presets | head -1``: the reader goes away; exit 0 and nothing on stderr."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "woven_nlp", "presets"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.readline()
+    proc.stdout.close()  # before the listing is through
+    assert proc.wait(timeout=60) == 0
+    assert proc.stderr.read() == b""

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from woven_nlp.cli.main import main
-from woven_nlp.fit.fit_data import read_curve
+from woven_nlp.fitting.fit_data import read_curve
 from woven_nlp.scene.schema import load_scene
 
 from fit_curves import pet_scene, tensile_csv

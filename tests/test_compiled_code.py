@@ -13,7 +13,7 @@ import pytest
 import woven_nlp.numerics.compiled_code
 from woven_nlp.scene import presets
 from woven_nlp.numerics.compiled_code import compiler
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
 from woven_nlp.numerics.state import Settings
 

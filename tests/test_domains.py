@@ -15,7 +15,7 @@ import pytest
 from woven_nlp.scene import presets
 from woven_nlp.cli.main import main
 from woven_nlp.solve.domains import choose_domain, nlp_size
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.nlp import DEFAULT_TOL
 from woven_nlp.results.sweep_result import COLUMNS, ELLIPSES_OVERLAP
 from woven_nlp.scene.schema import SceneError

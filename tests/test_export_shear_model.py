@@ -16,7 +16,7 @@ from test_export_openradioss import read_rad
 from woven_nlp.cli import main as cli
 from woven_nlp.export.shear import ShearCurve
 from woven_nlp.export.shear_model import check_increasing
-from woven_nlp.sweep.shear_sweep import shear_sweep
+from woven_nlp.loading.shear_sweep import shear_sweep
 
 WRITTEN = 1e-12  # 13 significant digits
 THICKNESS_M = 0.5e-3

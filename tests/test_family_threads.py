@@ -16,7 +16,7 @@ import pytest
 
 from woven_nlp.scene import presets
 from woven_nlp.numerics.family_threads import norms_into
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.state import Settings
 
 

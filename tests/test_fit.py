@@ -12,8 +12,8 @@ import pytest
 
 from woven_nlp import fit, sweep
 from woven_nlp.scene import presets
-from woven_nlp.fit.fit_data import read_curve
-from woven_nlp.fit.fitting import FitError
+from woven_nlp.fitting.fit_data import read_curve
+from woven_nlp.fitting.fitting import FitError
 
 from fit_curves import LOADS_N, compression_curve, pet_scene, tensile_csv
 
@@ -155,7 +155,7 @@ def test_sample_force_and_elongation_give_the_per_yarn_fit(tmp_path):
 def test_jacobian_in_log_parameters_matches_central_differences(tmp_path):
     """The fit's ∂r/∂ln p (sensitivities × p) against central differences of whole sweeps,
     for a tensile curve and a compression curve together."""
-    from woven_nlp.fit.fitting import _blocks, _Model
+    from woven_nlp.fitting.fitting import _blocks, _Model
 
     truth = pet_scene()
     keys = ["warp.bending_stiffness_Nm2", "warp.kawabata_K_m_per_N", "weave.weft_spacing_m",

@@ -15,7 +15,7 @@ from glass_scenes import glass
 from woven_nlp.physics.contact import crossed_yarn_ellipse
 from woven_nlp.solve.cell.increment import STATUS, IncrementNewton
 from woven_nlp.numerics.kkt import lagrangian_gradient
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.state import Settings
 
 PATCH_TOL = Settings().patch_tol

@@ -15,8 +15,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "woven_nlp"
 #: The stages, in the order the pipeline runs them (a folder of woven_nlp each).
-STAGES = ("scene", "physics", "numerics", "model", "results", "solve", "sweep", "sensitivity",
-          "fit", "study", "present", "export", "cli")
+STAGES = ("scene", "physics", "numerics", "model", "results", "solve", "loading", "derivatives",
+          "fitting", "study", "present", "export", "cli")
 #: Stages that import no other stage.
 LEAVES = ("scene", "physics", "numerics")
 #: The two solvers, siblings behind the one contract, and the one module that chooses.
@@ -107,7 +107,7 @@ def test_imports_run_one_way_through_the_stages():
 
 @pytest.mark.parametrize("src, dst, said", [
     ("woven_nlp.physics.contact", "woven_nlp.solve.factory", "later stage"),
-    ("woven_nlp.model.energy", "woven_nlp.sweep.sweep_loop", "later stage"),
+    ("woven_nlp.model.energy", "woven_nlp.loading.sweep_loop", "later stage"),
     ("woven_nlp.numerics.kkt", "woven_nlp.scene.errors", "import no other stage"),
     ("woven_nlp.solve.cell.increment", "woven_nlp.solve.patch.patch_rows", "the solver"),
     ("woven_nlp.solve.stability", "woven_nlp.solve.cell.cell_problem", "the solver"),
@@ -156,3 +156,11 @@ def test_importing_the_package_leaves_the_figures_for_later():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_no_stage_folder_is_named_as_a_public_name_of_the_package():
+    """A folder named as a name of woven_nlp.__all__ (the function ``sweep``, say) would be
+    shadowed by it: ``woven_nlp.sweep`` must stay the function."""
+    import woven_nlp
+
+    assert not set(STAGES) & set(woven_nlp.__all__)

@@ -17,7 +17,7 @@ import pytest
 
 from woven_nlp.scene import presets
 from woven_nlp.solve.cell.load_chain import path_weights
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.predictor import extrapolation_weights
 from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
 
@@ -116,13 +116,13 @@ def test_an_interrupt_in_the_compiled_path_keeps_the_blocks_before_it(monkeypatc
     keeps the rest state and the first block's rows, marked as interrupted."""
     import signal
 
-    import woven_nlp.sweep.sweep_loop
+    import woven_nlp.loading.sweep_loop
     from woven_nlp.results.sweep_result import Interrupted
 
     scene = GLASS.with_values({"contact.points": 1, "load.steps": 10,
                                "discretization.segments_per_half_wave": 12})
     problem = build_problem(scene)
-    monkeypatch.setattr(woven_nlp.sweep.sweep_loop, "PATH_BLOCK", 3)
+    monkeypatch.setattr(woven_nlp.loading.sweep_loop, "PATH_BLOCK", 3)
     solve, calls = problem.solve_path, []
 
     def interrupted_second(*args):

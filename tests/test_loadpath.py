@@ -11,7 +11,7 @@ import pytest
 from woven_nlp.scene import presets
 from woven_nlp.physics.kawabata import force_from_compression
 from woven_nlp.numerics.kkt import lagrangian_gradient
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.nlp import DEFAULT_TOL
 
 GLASS = presets.get("glass-case1")

@@ -10,7 +10,7 @@ import pytest
 
 from glass_scenes import glass
 from woven_nlp.physics.kawabata import force_from_compression
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.solve.cell.newton import ActiveSetNewton
 from woven_nlp.numerics.nlp import DEFAULT_TOL, Solver
 

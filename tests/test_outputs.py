@@ -11,12 +11,12 @@ import pytest
 
 from woven_nlp.scene import presets
 from woven_nlp.cli.main import main
-from woven_nlp.sweep.loadpath import sweep
+from woven_nlp.loading.loadpath import sweep
 from woven_nlp.results.outputs import OutputSet
 from woven_nlp.present.plotting import plot_sensitivity
 from woven_nlp.results.sweep_result import COLUMNS, ELLIPSES_OVERLAP, STRAIN_OVER, validity
 from woven_nlp.scene.schema import load_scene, loads_scene
-from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivities import sensitivity
 
 from strict_csv import TEXT_COLUMNS, read_strict
 
@@ -268,7 +268,7 @@ def test_a_stopped_sweep_names_the_last_row_it_kept():
     """Increment 2 (10 → 20 N) converges only up to 12 N in cut steps, then fails: the
     sub-steps are not rows, so the message names the last row (10 N), not the last
     converged sub-step (11.875 N)."""
-    from woven_nlp.sweep.loadpath import build_problem
+    from woven_nlp.loading.loadpath import build_problem
     from woven_nlp.numerics.state import Settings
 
     sc = presets.get("glass-case1").with_values({

@@ -11,7 +11,7 @@ import pytest
 
 from woven_nlp.scene import presets
 from woven_nlp.model.energy import FORCE_UNIT_N, XI_MARGIN
-from woven_nlp.sweep.loadpath import build_problem
+from woven_nlp.loading.loadpath import build_problem
 from woven_nlp.model.patch import MATERIALS
 
 

@@ -1,8 +1,8 @@
-"""Sensitivities on a patch (woven_nlp.sensitivity.patch_sensitivity) against independent computations.
+"""Sensitivities on a patch (woven_nlp.derivatives.patch_sensitivity) against independent computations.
 
 References: central differences of whole sweeps of perturbed scenes (nothing of the
 derivative machinery is shared), the unit cell's own sensitivities (the KKT system of
-another model, woven_nlp.sensitivity.cell_sensitivity) on a patch under uniform load, and the
+another model, woven_nlp.derivatives.cell_sensitivity) on a patch under uniform load, and the
 envelope theorem (dV*/dθ = ∂𝓛/∂p · dp/dθ, without dz/dθ).
 """
 
@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
-from woven_nlp.sensitivity.patch_partials import PatchPartials
-from woven_nlp.sensitivity.patch_sensitivity import PatchSensitivity
+from woven_nlp.loading.loadpath import build_problem, sweep
+from woven_nlp.derivatives.patch_partials import PatchPartials
+from woven_nlp.derivatives.patch_sensitivity import PatchSensitivity
 from woven_nlp.scene.schema import SceneError
-from woven_nlp.sensitivity.sensitivities import sensitivity
-from woven_nlp.sensitivity.sensitivity_result import scene_value
+from woven_nlp.derivatives.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivity_result import scene_value
 from woven_nlp.numerics.state import Settings
 
 #: the differenced sweeps: tight KKT, patch and rest tolerances (their residuals, divided
@@ -209,7 +209,7 @@ def test_problems_of_one_structure_share_the_functions_and_keep_every_bit():
     # patch_sensitivity caches its Functions by the patch's structure; a second problem of
     # that structure but other numbers must get the derivatives a cold build gives it, bit
     # for bit, and one of another length unit (a constant of the yarn Functions) its own
-    from woven_nlp.sensitivity import patch_sensitivity as ps
+    from woven_nlp.derivatives import patch_sensitivity as ps
     base = presets.get("pet").with_values({
         "weave.warp_count": 2, "weave.weft_count": 4, "contact.points": 3, "load.steps": 2,
         "load.warp_factors": [1.0, 1.3], "discretization.segments_per_half_wave": 16,

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from glass_scenes import glass
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.solve.problem_contract import SolveProblem
 from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
 from woven_nlp.scene.schema import SceneError
-from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivities import sensitivity
 from woven_nlp.study import loads_study, run_study
 from woven_nlp.study import variants as study_variants
 from woven_nlp.study.table import StudyTable

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 
 
 @pytest.mark.parametrize("name", ["glass-case1", "carbon-case2", "pet"])

@@ -14,9 +14,9 @@ import pytest
 
 import woven_nlp
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.scene.schema import SceneError
-from woven_nlp.sensitivity.sensitivities import OUTPUTS, sensitivity
+from woven_nlp.derivatives.sensitivities import OUTPUTS, sensitivity
 from woven_nlp.numerics.state import Settings
 
 #: IPOPT tolerance of the differenced sweeps (tight: their noise is divided by the step).

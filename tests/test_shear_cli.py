@@ -13,7 +13,7 @@ from test_docs_columns import RESULTS, _names, _tables
 from woven_nlp.physics import shear_physics as sp
 from woven_nlp.cli.main import main
 from woven_nlp.results.sweep_result import COLUMNS
-from woven_nlp.sweep.shear_sweep import SHEAR_COLUMNS
+from woven_nlp.loading.shear_sweep import SHEAR_COLUMNS
 
 FAST = ["--preset", "glass-case1", "--contact-points", "1", "--steps", "2", "--segments", "12"]
 SHEAR = ["--set", "contact.friction_coefficient=0.3", "--set", "load.shear_angle_max_deg=15",

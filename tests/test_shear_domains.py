@@ -8,7 +8,7 @@ import pytest
 from scipy.special import ellipe
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.shear_sweep import shear_sweep
+from woven_nlp.loading.shear_sweep import shear_sweep
 
 BASE = {"discretization.segments_per_half_wave": 6, "load.steps": 2, "load.warp_max_N": 10.0,
         "contact.points": 1, "contact.friction_coefficient": 0.3,

@@ -8,8 +8,8 @@ import pytest
 from woven_nlp.scene import presets
 from woven_nlp.solve.factory import build_problem
 from woven_nlp.scene.schema import SceneError
-from woven_nlp.fit.shear_fit import fit_friction, friction_derivative
-from woven_nlp.sweep.shear_sweep import shear_sweep
+from woven_nlp.fitting.shear_fit import fit_friction, friction_derivative
+from woven_nlp.loading.shear_sweep import shear_sweep
 
 BASE = {"discretization.segments_per_half_wave": 12, "load.steps": 4, "load.warp_max_N": 10.0,
         "load.shear_angle_max_deg": 20.0, "load.shear_steps": 4}

@@ -1,4 +1,4 @@
-"""Lateral contact past locking with the in-plane Kawabata law (woven_nlp.sweep.shear_lateral):
+"""Lateral contact past locking with the in-plane Kawabata law (woven_nlp.loading.shear_lateral):
 its columns against the law and the kinematics, its ledger, jamming (docs/model.md §14,
 V3, V4, V6)."""
 
@@ -11,7 +11,7 @@ import pytest
 
 from woven_nlp.scene import presets
 from woven_nlp.solve.factory import build_problem
-from woven_nlp.sweep.shear_sweep import build_shear_problem, shear_sweep
+from woven_nlp.loading.shear_sweep import build_shear_problem, shear_sweep
 
 S = 3e-3  # spacing of both families [m]
 W = S * math.cos(math.radians(45.0))  # width: locking at 45° at rest

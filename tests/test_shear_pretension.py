@@ -1,4 +1,4 @@
-"""Shear at several pretensions (woven_nlp.sweep.shear_pretension): the curves equal separate shear
+"""Shear at several pretensions (woven_nlp.loading.shear_pretension): the curves equal separate shear
 sweeps at those tensions, the coupling ratio is [N·a·𝓔](P)/[N·a·𝓔](0), and the CLI writes
 shear-pretensions.csv (read back strictly) and a shear.png of one curve per tension."""
 
@@ -15,8 +15,8 @@ from strict_csv import read_strict
 from woven_nlp.cli import main as cli
 from woven_nlp.scene import presets
 from woven_nlp.scene.schema import SceneError
-from woven_nlp.sweep.shear_pretension import PRETENSION_COLUMNS, check_tensions, pretension_sweeps
-from woven_nlp.sweep.shear_sweep import build_shear_problem, shear_sweep
+from woven_nlp.loading.shear_pretension import PRETENSION_COLUMNS, check_tensions, pretension_sweeps
+from woven_nlp.loading.shear_sweep import build_shear_problem, shear_sweep
 
 SHEAR = {"contact.friction_coefficient": 0.3, "load.shear_angle_max_deg": 12.0,
          "load.shear_steps": 3}

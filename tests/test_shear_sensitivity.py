@@ -1,4 +1,4 @@
-"""Sensitivities of the shear path (woven_nlp.sensitivity.shear_sensitivity) against central differences
+"""Sensitivities of the shear path (woven_nlp.derivatives.shear_sensitivity) against central differences
 of whole shear sweeps, on a cell of unequal warp and weft yarns and spacings; the ranking of
 d ln F_sh / d ln p against the differences' ranking; the sheared ellipse's Jacobian against
 differences of shear_physics.shear_ellipse; the refusals (docs/model.md §14)."""
@@ -15,8 +15,8 @@ from woven_nlp.scene import presets
 from woven_nlp.physics import shear_physics as sp
 from woven_nlp.scene.schema import SceneError
 from woven_nlp.physics.shear_hertz_derivative import sheared_ellipse_jacobian, torque_integral
-from woven_nlp.sensitivity.shear_sensitivity import SHEAR_OUTPUTS, shear_sensitivity
-from woven_nlp.sweep.shear_sweep import build_shear_problem, shear_sweep
+from woven_nlp.derivatives.shear_sensitivity import SHEAR_OUTPUTS, shear_sensitivity
+from woven_nlp.loading.shear_sweep import build_shear_problem, shear_sweep
 from woven_nlp.numerics.state import Settings
 
 #: Relative step of the central differences (truncation O(h²) ~ 1e-8 of the derivative).

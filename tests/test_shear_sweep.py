@@ -1,4 +1,4 @@
-"""Shear sweeps of the unit cell (woven_nlp.sweep.shear_sweep) against closed forms and
+"""Shear sweeps of the unit cell (woven_nlp.loading.shear_sweep) against closed forms and
 independent computations (docs/model.md, In-plane shear, V2, V3, V5, V6, V7, V9, V11, V12)."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from woven_nlp.scene import presets
 from woven_nlp.physics import shear_physics as sp
 from woven_nlp.solve.factory import build_problem
 from woven_nlp.results.sweep_result import COLUMNS
-from woven_nlp.sweep.shear_sweep import SHEAR_COLUMNS, shear_path, shear_sweep
-from woven_nlp.sweep.sweep_loop import sweep
+from woven_nlp.loading.shear_sweep import SHEAR_COLUMNS, shear_path, shear_sweep
+from woven_nlp.loading.sweep_loop import sweep
 
 CHEAP = {"discretization.segments_per_half_wave": 12, "load.steps": 4,
          "contact.friction_coefficient": 0.3, "load.shear_angle_max_deg": 15.0,

@@ -138,7 +138,7 @@ def test_signal_leaves_earlier_set_or_marked_partial_set(tmp_path, earlier_set, 
 def test_api_sweep_interrupted_keeps_the_converged_rows(tmp_path):
     """Ctrl-C in the third increment's solve: the rest state and two increments are kept."""
     from woven_nlp.scene import presets
-    from woven_nlp.sweep.loadpath import build_problem, sweep
+    from woven_nlp.loading.loadpath import build_problem, sweep
     from woven_nlp.results.sweep_result import Interrupted
     from woven_nlp.numerics.state import Settings
 

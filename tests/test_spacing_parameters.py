@@ -12,7 +12,7 @@ import math
 import pytest
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import Problem, build_problem, sweep
+from woven_nlp.loading.loadpath import Problem, build_problem, sweep
 from woven_nlp.study import loads_study, worker
 from woven_nlp.solve.topology import topology_key
 

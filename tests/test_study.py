@@ -10,9 +10,9 @@ import math
 
 import pytest
 
-from woven_nlp.sweep.loadpath import sweep
+from woven_nlp.loading.loadpath import sweep
 from woven_nlp.scene.schema import load_scene
-from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivities import sensitivity
 from woven_nlp.study import StudyError, StudyTable, default_executor, loads_study, run_study, variants
 from woven_nlp.study.run import CURVES, JOURNAL, TABLE
 from woven_nlp.study.table import read_rows

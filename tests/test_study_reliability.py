@@ -21,7 +21,7 @@ import pytest
 from strict_csv import read_strict
 
 from woven_nlp.cli import main as cli
-from woven_nlp.sweep.loadpath import sweep
+from woven_nlp.loading.loadpath import sweep
 from woven_nlp.study import StudyError, StudyTable, loads_study, run_study, variants
 from woven_nlp.study.folder import CURVES, CURVES_JOURNAL, JOURNAL, TABLE, lock
 

@@ -8,7 +8,7 @@ lengths, a cached rest-length midpoint) would give other rows.
 import pytest
 
 from glass_scenes import glass
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.results.sweep_result import COLUMNS, TIMING_COLUMNS
 from woven_nlp.solve.topology import topology_key
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from woven_nlp.cli.main import main
 from woven_nlp.scene.schema import load_scene
-from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivities import sensitivity
 
 from fit_curves import pet_scene, tensile_csv
 from strict_csv import read_strict

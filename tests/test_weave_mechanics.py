@@ -16,7 +16,7 @@ from woven_nlp.present import geometry
 from woven_nlp.scene import presets
 from woven_nlp.cli.main import main
 from woven_nlp.solve.domains import choose_domain, explain
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.results.sweep_result import COLUMNS
 from woven_nlp.scene.schema import SceneError
 from woven_nlp.solve.patch.weave_patch import WeavePatchProblem

@@ -1,4 +1,4 @@
-"""Sensitivities on patches of weaves other than plain (woven_nlp.sensitivity.weave_rest_derivative).
+"""Sensitivities on patches of weaves other than plain (woven_nlp.derivatives.weave_rest_derivative).
 
 Reference: central differences of whole sweeps of perturbed scenes (each sweep
 calibrates its own rest arcs per interval; nothing of the derivative machinery is
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.scene.schema import SceneError
-from woven_nlp.sensitivity.sensitivities import sensitivity
-from woven_nlp.sensitivity.sensitivity_result import scene_value
+from woven_nlp.derivatives.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivity_result import scene_value
 from woven_nlp.numerics.state import Settings
 from woven_nlp.solve.patch.weave_patch import WeavePatchProblem
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from test_weave_mechanics import max_relative, weave
 
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.solve.patch.weave_patch import WeavePatchProblem
 
 #: warp spacing of glass-case1 (1.375 mm) and a weft spacing 1.2 × it

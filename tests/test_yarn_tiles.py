@@ -7,7 +7,7 @@ import pytest
 
 from woven_nlp.scene import presets
 from woven_nlp.model import yarn_newton
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.model.yarn_layout import half_wave_layout, yarn_layout
 from woven_nlp.model.yarn_tiles import (INTERIOR, SEAM, SHORT_CROSSINGS, Entries, _reads_near,
     repeat_spacing, tiled_function)

@@ -9,18 +9,26 @@ throughout the code as docs/model.md §n).
 >>> result = woven_nlp.sweep(scene)          # doctest: +SKIP
 """
 
+import sys as _sys
+
 from woven_nlp.physics import contact, fourier, kawabata
 from woven_nlp.scene import presets
-from woven_nlp.fit.fit_data import Curve, DataError, parse_curve, read_curve
-from woven_nlp.fit.fitting import FitError, fit
-from woven_nlp.fit.fit_stats import FitResult
-from woven_nlp.sweep.loadpath import SweepError, build_problem, sweep
+from woven_nlp.fitting.fit_data import Curve, DataError, parse_curve, read_curve
+from woven_nlp.fitting.fitting import FitError, fit
+from woven_nlp.fitting.fit_stats import FitResult
+from woven_nlp.loading.loadpath import SweepError, build_problem, sweep
 from woven_nlp.results.sweep_result import SweepResult
 from woven_nlp.scene.schema import Scene, SceneError, load_scene, loads_scene
-from woven_nlp.sensitivity.sensitivities import SensitivityResult, sensitivity
-from woven_nlp.sensitivity.shear_sensitivity import shear_sensitivity
+from woven_nlp.derivatives.sensitivities import SensitivityResult, sensitivity
+from woven_nlp.derivatives.shear_sensitivity import shear_sensitivity
 
 __version__ = "0.1.0"
+
+# the public submodules keep their import paths (``import woven_nlp.contact``, ...)
+for _name, _module in (("contact", contact), ("fourier", fourier), ("kawabata", kawabata),
+                       ("presets", presets)):
+    _sys.modules.setdefault(f"{__name__}.{_name}", _module)
+del _name, _module
 
 
 __all__ = ["Curve", "DataError", "FitError", "FitResult", "Scene", "SceneError",

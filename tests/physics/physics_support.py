@@ -1,7 +1,7 @@
 """Helpers shared by the physics verification tests (scenes, runs, IPOPT log inspection)."""
 
 from woven_nlp.scene import presets
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 
 GLASS = presets.get("glass-case1")
 

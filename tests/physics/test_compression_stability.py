@@ -140,7 +140,7 @@ def test_unstable_at_the_euler_load_of_a_straight_half_wave(check):
     saddle above it. μ_min is bisected for its sign change.
     """
     from woven_nlp.numerics.kkt import lagrangian_gradient
-    from woven_nlp.sweep.loadpath import State
+    from woven_nlp.loading.loadpath import State
     from woven_nlp.numerics.nlp import Solution
 
     sc = scene(contact__points=1, contact__compression=False, load__steps=1,

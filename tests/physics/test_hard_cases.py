@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from physics_support import GLASS, EvaluationLog, run, scene
-from woven_nlp.sweep.loadpath import SweepError, build_problem, sweep
+from woven_nlp.loading.loadpath import SweepError, build_problem, sweep
 from woven_nlp.numerics.nlp import ipopt_options
 from woven_nlp.scene.schema import SceneError
 

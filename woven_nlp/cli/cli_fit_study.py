@@ -28,8 +28,8 @@ def _noise_options(items) -> dict[str, float]:
 
 
 def cmd_fit(args) -> int:
-    from woven_nlp.fit.fit_data import read_curve
-    from woven_nlp.fit.fitting import check_parameters, fit
+    from woven_nlp.fitting.fit_data import read_curve
+    from woven_nlp.fitting.fitting import check_parameters, fit
     from woven_nlp.present.plotting import plot_fit
     from woven_nlp.scene.toml_text import dumps_toml
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import logging
+import os
 import signal
 import sys
 import threading
@@ -78,15 +79,15 @@ def cmd_sweep(args) -> int:
     scene = resolve_scene(args)  # every input checked before the solver is imported
     out = check_folder(args.out)
     from woven_nlp.present.plotting import plot_sweep
-    from woven_nlp.sweep.loadpath import build_problem, sweep
+    from woven_nlp.loading.loadpath import build_problem, sweep
     from woven_nlp.scene.shear_scene import shear_asked
 
-    shear = shear_asked(scene)  # a shear sweep (woven_nlp.sweep.shear_sweep): checked before the build
+    shear = shear_asked(scene)  # a shear sweep (woven_nlp.loading.shear_sweep): checked before the build
     if shear:
         from woven_nlp.present.shear_figure import plot_shear
-        from woven_nlp.sweep.shear_sweep import tension_part
-        from woven_nlp.sweep.shear_sweep import build_shear_problem as build_problem
-        from woven_nlp.sweep.shear_sweep import check_shear_scene, shear_sweep as sweep
+        from woven_nlp.loading.shear_sweep import tension_part
+        from woven_nlp.loading.shear_sweep import build_shear_problem as build_problem
+        from woven_nlp.loading.shear_sweep import check_shear_scene, shear_sweep as sweep
 
         check_shear_scene(scene)
     tensions = _pretensions(args, shear)
@@ -98,7 +99,7 @@ def cmd_sweep(args) -> int:
         print(explain(problem), flush=True)
     pre = None
     if tensions is not None:  # first: the scene's own sweep is the problem's last
-        from woven_nlp.sweep.shear_pretension import pretension_sweeps
+        from woven_nlp.loading.shear_pretension import pretension_sweeps
 
         pre = pretension_sweeps(scene, tensions, problem=problem)
         problem.rebind(scene)
@@ -141,7 +142,7 @@ def _pretensions(args, shear: bool):
     except ValueError:
         raise InputError(f"--shear-pretensions: {args.shear_pretensions!r} is not a "
                          "comma-separated list of tensions in N") from None
-    from woven_nlp.sweep.shear_pretension import check_tensions
+    from woven_nlp.loading.shear_pretension import check_tensions
 
     return check_tensions(values)
 
@@ -162,11 +163,11 @@ def cmd_sensitivity(args) -> int:
     scene = resolve_scene(args)
     out = check_folder(args.out)
     from woven_nlp.present.plotting import plot_sensitivity
-    from woven_nlp.sensitivity.sensitivities import sensitivity
+    from woven_nlp.derivatives.sensitivities import sensitivity
     from woven_nlp.scene.shear_scene import shear_asked
 
     if shear_asked(scene):  # the shear path's derivatives (checked before the build)
-        from woven_nlp.sensitivity.shear_sensitivity import shear_sensitivity as sensitivity
+        from woven_nlp.derivatives.shear_sensitivity import shear_sensitivity as sensitivity
     t0 = time.perf_counter()
     # a patch's sensitivities share the states among the cores: BLAS beside them
     with blas_threads.beside(Settings().thread_count()):
@@ -286,9 +287,9 @@ def main(argv: list[str] | None = None) -> int:
     results_level = results_log.level
     if not args.verbose:  # its advisories are printed once, as "warning:" lines
         results_log.setLevel(logging.ERROR)
-    from woven_nlp.fit.fit_data import DataError
-    from woven_nlp.fit.fitting import FitError
-    from woven_nlp.sweep.loadpath import SweepError
+    from woven_nlp.fitting.fit_data import DataError
+    from woven_nlp.fitting.fitting import FitError
+    from woven_nlp.loading.loadpath import SweepError
     from woven_nlp.study import StudyError
 
     # SIGTERM stops a run as Ctrl-C does: a sweep keeps its converged increments, a
@@ -305,6 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     except OutputError as exc:
         print(f"error: {_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader of the standard output went away (``| head``)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
+        return EXIT_OK if args.command == "presets" else EXIT_STOPPED
     except OSError as exc:  # writing the output set: a full disk, a read-only filesystem
         where = f" ({exc.filename})" if exc.filename else ""
         if args.command == "study":  # its folder is appended to: what finished is kept

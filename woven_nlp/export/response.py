@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.scene.schema import Scene, SceneError, scene_from_dict
-from woven_nlp.sensitivity.sensitivities import sensitivity
+from woven_nlp.derivatives.sensitivities import sensitivity
 from woven_nlp.scene.weaves import describe, is_plain
 
 #: relative step of the forward-difference Jacobian used where the exact one is not given

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from woven_nlp.fit.fit_data import DataError
+from woven_nlp.fitting.fit_data import DataError
 
 COLUMNS = ("shear_angle_deg", "shear_stress_Pa")
 

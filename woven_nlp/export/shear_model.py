@@ -2,7 +2,7 @@ r"""The export's shear curve from the model's own in-plane shear (docs/model.md 
 
 When the scene gives the friction coefficient μ (``contact.friction_coefficient``) and no
 measured curve is given (``--shear-data`` wins), the export runs the model's shear sweep
-(:func:`woven_nlp.sweep.shear_sweep.shear_sweep`) at the state it intends:
+(:func:`woven_nlp.loading.shear_sweep.shear_sweep`) at the state it intends:
 
 - the load-free fabric by default: ``load.warp_max_N = 0``, pure shear from rest, the
   curve a macro law's shear input usually is (a picture-frame test without pretension);
@@ -129,7 +129,7 @@ def model_curve(scene: Scene, thickness_m: float, **path) -> tuple[ShearCurve, f
     """(the model's shear curve, the seconds its sweep took with the build) of ``scene`` at
     the export's state (:func:`shear_scene` with ``path``); SceneError if the path stops
     before γ_max."""
-    from woven_nlp.sweep.shear_sweep import shear_sweep
+    from woven_nlp.loading.shear_sweep import shear_sweep
 
     sc = shear_scene(scene, **path)
     t0 = time.perf_counter()

@@ -198,7 +198,7 @@ class YarnSymbols:
 def yarn_symbols(layout: YarnLayout, length_unit_m: float, mean_rows: int) -> YarnSymbols:
     """The SX expressions behind yarn_newton_function (its inputs ``inputs`` = [b, c, S, EA,
     B, P], each output by ``expression(name)``), built once per layout, length unit and
-    mean row: for derivatives of its outputs (woven_nlp.sensitivity.patch_partials)."""
+    mean row: for derivatives of its outputs (woven_nlp.derivatives.patch_partials)."""
     return _yarn_symbols(layout.key, float(length_unit_m), int(mean_rows))
 
 

@@ -29,7 +29,7 @@ class Settings:
     ``threads``: how many threads a patch may use (0: one per core this process may run
     on): with two or more, its sweep's checks evaluate the warps and the wefts at once
     (woven_nlp.numerics.family_threads), and its sensitivities share the states among them
-    (woven_nlp.sensitivity.patch_sensitivity). A study's workers use one each.
+    (woven_nlp.derivatives.patch_sensitivity). A study's workers use one each.
     """
 
     tol: float = DEFAULT_TOL

@@ -1,6 +1,6 @@
 r"""A patch's energies and displacements from its yarns' values, assembled once: for the
 NLP and its outputs (woven_nlp.model.patch.build_patch) and for the sensitivities' columns
-(woven_nlp.sensitivity.patch_partials.outputs_from_yarns). docs/model.md §4, §5:
+(woven_nlp.derivatives.patch_partials.outputs_from_yarns). docs/model.md §4, §5:
 
     d = C ξ,   U_c = Σ_crossings U_Kawabata(ξ_warp) + U_Kawabata(ξ_weft)          (Eq. C.5)
     Δu = X − X⁰,   Δu_flex = X_inext − X⁰,   Δu_ext,

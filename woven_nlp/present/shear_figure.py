@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 
 from woven_nlp.present.plotting import plt
-from woven_nlp.sweep.shear_sweep import tension_part
+from woven_nlp.loading.shear_sweep import tension_part
 
 
 def plot_shear(result, pretensions=None):

@@ -190,7 +190,7 @@ class SweepResult:
     failed_load_N: float | None = None
     #: the signal that interrupted the sweep ("SIGINT", "SIGTERM"), else None
     interrupted: str | None = None
-    #: columns after COLUMNS (a shear sweep's, woven_nlp.sweep.shear_sweep.SHEAR_COLUMNS)
+    #: columns after COLUMNS (a shear sweep's, woven_nlp.loading.shear_sweep.SHEAR_COLUMNS)
     extra_columns: tuple[str, ...] = ()
 
     # ----------------------------------------------------------------- filling

@@ -90,7 +90,7 @@ def checked_key(problem, scene: Scene, key: tuple | None = None) -> tuple:
 def _weft_term_serves(built: tuple, wanted: tuple) -> bool:
     """Whether a problem built with the weft load term (α ≠ 0) serves a scene at α = 0 of
     otherwise the same topology: the term is then P_we = 0 times the weft's stretch (the
-    shear path with a lateral law builds so, woven_nlp.sweep.shear_sweep.build_shear_problem). A
+    shear path with a lateral law builds so, woven_nlp.loading.shear_sweep.build_shear_problem). A
     problem built without it cannot serve α ≠ 0."""
     a, b = dict(built), dict(wanted)
     flag = "load.biaxial_ratio"

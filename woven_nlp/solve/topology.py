@@ -64,7 +64,7 @@ def flat_values(scene: Scene) -> dict:
     data = scene.to_dict()
     flat = {"name": data.pop("name")}
     flat.update({f"{t}.{k}": v for t, values in data.items() for k, v in values.items()})
-    # the shear keys are read by the shear path alone (woven_nlp.sweep.shear_sweep), never built in
+    # the shear keys are read by the shear path alone (woven_nlp.loading.shear_sweep), never built in
     return {k: _frozen(v) for k, v in flat.items() if k not in shear_scene.RUN_TIME_KEYS}
 
 

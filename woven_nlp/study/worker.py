@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 from woven_nlp.numerics.blas_threads import limited
 from woven_nlp.numerics.compiled_code import CompilePolicy
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.nlp import DEFAULT_TOL
 from woven_nlp.results.sweep_result import ELLIPSES_OVERLAP, STRAIN_OVER, Interrupted
 from woven_nlp.scene.schema import Scene

@@ -6,7 +6,7 @@ as a KKT point with a consistent patch; else the nested path
 (:meth:`Problem.solve_consistent`): the NLP at fixed a by the active-set Newton
 (:mod:`woven_nlp.solve.cell.newton`) or IPOPT, and a made consistent with the Hertz ellipse by
 Newton's method on a ← a_Hertz(N(a), κ(a)) (:mod:`woven_nlp.solve.cell.cell_hertz`). The rest
-state is :mod:`woven_nlp.solve.cell.cell_rest`, the sweep loop :mod:`woven_nlp.sweep.sweep_loop`.
+state is :mod:`woven_nlp.solve.cell.cell_rest`, the sweep loop :mod:`woven_nlp.loading.sweep_loop`.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ class Problem(CellHertz, CellRest):
         return self._topology
 
     def reset(self) -> None:
-        """The Hertz map back at γ = 0 (woven_nlp.sweep.shear_sweep sets it along a shear path):
+        """The Hertz map back at γ = 0 (woven_nlp.loading.shear_sweep sets it along a shear path):
         nothing else of a solve outlives it on the unit cell (woven_nlp.solve.problem_contract)."""
         self.shear_rad = 0.0
 

@@ -21,7 +21,7 @@ following ones are skipped (a conditional too).
 :meth:`IncrementNewton.solve` (the two norms, every entry finite, N > 0, a > 0,
 every bound strict, a inside the reduced half-wave when punctual) and the
 folded-yarn test of :func:`woven_nlp.numerics.state.folded`, and returns the states of the
-prefix of increments that pass. The sweep loop (:mod:`woven_nlp.sweep.sweep_loop`)
+prefix of increments that pass. The sweep loop (:mod:`woven_nlp.loading.sweep_loop`)
 solves the rest from the first failing increment as before (its other solvers,
 step cutting, held compressions, the branch end under compression).
 """

@@ -52,7 +52,7 @@ log = logging.getLogger(__name__)
 
 class PatchProblem(PatchNestedPath):
     """A patch's model and solver, built once, plus its rest state (same interface as
-    :class:`woven_nlp.sweep.loadpath.Problem` for :func:`woven_nlp.sweep.loadpath.sweep`)."""
+    :class:`woven_nlp.loading.loadpath.Problem` for :func:`woven_nlp.loading.loadpath.sweep`)."""
 
     #: every increment is the sweep loop's (no compiled path, woven_nlp.solve.problem_contract)
     solves_paths = False
@@ -102,7 +102,7 @@ class PatchProblem(PatchNestedPath):
     def reset(self) -> None:
         """Forget the kept factorisation of the joint Newton (its chord steps), so that
         a sweep depends on its scene alone, not on what the problem solved before; the
-        Hertz map back at γ = 0 (woven_nlp.sweep.shear_sweep sets it along a shear path)."""
+        Hertz map back at γ = 0 (woven_nlp.loading.shear_sweep sets it along a shear path)."""
         self.shear_rad = 0.0
         if self.newton is not None:
             self.newton.lu.clear()

@@ -26,7 +26,7 @@ from scipy import stats
 
 from woven_nlp.scene.errors import SceneError
 from woven_nlp.scene.schema import Scene
-from woven_nlp.sweep.shear_sweep import shear_sweep
+from woven_nlp.loading.shear_sweep import shear_sweep
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 r"""The derivative of a patch's sweep at one state after another, on one thread.
 
-:class:`woven_nlp.sensitivity.patch_sensitivity.PatchSensitivity` builds the functions once;
+:class:`woven_nlp.derivatives.patch_sensitivity.PatchSensitivity` builds the functions once;
 a :class:`StateWork` evaluates them on buffers of its own, with an LU of its own
 (:class:`StateSystem`), so that several threads
 can each take one state after another: CasADi evaluates a Function's buffers
@@ -9,7 +9,7 @@ independently and SuperLU factorises and solves without Python's lock. At a stat
     dz/dθ = −J_z⁻¹ R_p dp/dθ,       dy/dθ = y_z dz/dθ + y_p dp/dθ,
 
 with dp/dθ = (∂p/∂θ)_direct + E_S dS/dθ + E_X⁰ dX⁰/dθ; the rest state fixes dS/dθ
-and dX⁰/dθ (woven_nlp.sensitivity.patch_sensitivity), which every later state reads.
+and dX⁰/dθ (woven_nlp.derivatives.patch_sensitivity), which every later state reads.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from woven_nlp.numerics.kept_lu import KeptLU
-from woven_nlp.sensitivity.patch_partials import Evaluator
+from woven_nlp.derivatives.patch_partials import Evaluator
 
 
 def _padded(directions: np.ndarray, width: int) -> np.ndarray:
@@ -38,7 +38,7 @@ class StateWork:
         self.system = StateSystem(sens.newton)
         self.seeds = self.ds = self.dx0 = None
         #: (rows of p, their dp/dθ) of the next state: a weave's open crossings' held
-        #: semi-axes (woven_nlp.sensitivity.weave_rest_derivative); None: p's semi-axes do not move z
+        #: semi-axes (woven_nlp.derivatives.weave_rest_derivative); None: p's semi-axes do not move z
         self.held_axes = None
 
     def seed(self, direct, targets, coefficients):
@@ -110,7 +110,7 @@ class StateWork:
         dp[ps["load"].start + 1] += c_we * st.load_weft + c_alpha * st.load_warp
         if self.held_axes is not None:
             dp[self.held_axes[0]] = self.held_axes[1]
-        if i == 0:  # the rest calibration of S, then X⁰ (woven_nlp.sensitivity.patch_sensitivity)
+        if i == 0:  # the rest calibration of S, then X⁰ (woven_nlp.derivatives.patch_sensitivity)
             seeds = np.hstack([dp, e_s])
             t = self._tangent(z, p, held, seeds)
             xbar = self._rows_along(z, p, t, seeds)[sens.projected_rows]
@@ -137,7 +137,7 @@ class StateWork:
 
 class StateSystem:
     """The joint Newton system at one state after another, on arrays, a check and an LU
-    of its own: one per thread of a sweep's derivatives (woven_nlp.sensitivity.patch_sensitivity);
+    of its own: one per thread of a sweep's derivatives (woven_nlp.derivatives.patch_sensitivity);
     the solve's own arrays and kept LU are left as they are."""
 
     def __init__(self, newton):

@@ -4,10 +4,10 @@ r"""Exact derivatives of every sweep result with respect to scene parameters.
 per converged increment, d(column)/d(param) for dotted scene keys, on every
 domain: the unit cell by the implicit function theorem on its KKT conditions
 with the patch consistency and the rest state one level up
-(:mod:`woven_nlp.sensitivity.cell_sensitivity`), a periodic or finite patch by the same
-theorem on its joint Newton system (:mod:`woven_nlp.sensitivity.patch_sensitivity`; its
+(:mod:`woven_nlp.derivatives.cell_sensitivity`), a periodic or finite patch by the same
+theorem on its joint Newton system (:mod:`woven_nlp.derivatives.patch_sensitivity`; its
 per-yarn load factors ``load.warp_factors[k]`` are parameters too). The
-result is a :class:`woven_nlp.sensitivity.sensitivity_result.SensitivityResult`.
+result is a :class:`woven_nlp.derivatives.sensitivity_result.SensitivityResult`.
 
 CasADi's own ``nlpsol`` sensitivities are not used (reported to fail for NLPs
 without constraints, casadi/casadi#2891, and in simple bound- or
@@ -22,16 +22,16 @@ from __future__ import annotations
 import logging
 import time
 
-from woven_nlp.sensitivity import cell_sensitivity, weave_rest_derivative
+from woven_nlp.derivatives import cell_sensitivity, weave_rest_derivative
 from woven_nlp.solve.domains import choose_domain
 from woven_nlp.scene.limits import sweep_loads
-from woven_nlp.sweep.loadpath import build_problem, sweep
+from woven_nlp.loading.loadpath import build_problem, sweep
 from woven_nlp.numerics.nlp import DEFAULT_TOL
 from woven_nlp.solve.problem_contract import SolveProblem, bind
-from woven_nlp.sensitivity.patch_sensitivity import patch_columns, patch_parameter_keys
+from woven_nlp.derivatives.patch_sensitivity import patch_columns, patch_parameter_keys
 from woven_nlp.results.sweep_result import SweepResult
 from woven_nlp.scene.schema import Scene, SceneError
-from woven_nlp.sensitivity.sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
+from woven_nlp.derivatives.sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
 from woven_nlp.numerics.state import Settings
 
 __all__ = ["OUTPUTS", "SensitivityResult", "parameter_keys", "sensitivity"]

@@ -15,7 +15,7 @@ built in SX per yarn layout and mapped over the family
 (:meth:`PatchPartials.residual_along`); nothing of the patch is differentiated as a
 whole, and the cost of the Jacobians does not grow with n. The tangent
 dz = −J_z⁻¹ R_p V is then solved with the Newton step's own sparse LU of J_z
-(:class:`woven_nlp.sensitivity.patch_state_derivative.StateSystem`).
+(:class:`woven_nlp.derivatives.patch_state_derivative.StateSystem`).
 
 Likewise ∂𝓛/∂a of every crossing (the yarns' ``dlda``, W_patch of the sweep) moves
 along (dz, dp) as D_b,y db_y + D_c,y dc_y + D_q,y dq_y

@@ -1,7 +1,7 @@
 """Shear sweeps on every domain of the tension sweep: the tension path, then γ in steps at
 fixed tension (docs/model.md §14).
 
-Load path: the scene's tension path to P_wa,max (woven_nlp.sweep.sweep_loop.sweep, unchanged),
+Load path: the scene's tension path to P_wa,max (woven_nlp.loading.sweep_loop.sweep, unchanged),
 then γ_n = n·γ_max/n_γ, n = 1..n_γ, at that tension, and with ``load.shear_return`` back
 to 0 in n_γ more steps. Each shear increment solves
 
@@ -23,7 +23,7 @@ A₀ = s_wa·s_we the reference area per crossing, M_f the mean over the domain'
 Without a lateral law the sections are laterally rigid (δ ≡ 0): when a family's
 neighbours would touch, γ > γ_lock = min_f arccos(w_f/(s_f·λ_other)), the sweep stops at
 the last row below it and says so. With the in-plane Kawabata law (the unit cell) each
-increment makes the lateral contact consistent (woven_nlp.sweep.shear_lateral): the lateral
+increment makes the lateral contact consistent (woven_nlp.loading.shear_lateral): the lateral
 parts of C_s are M_el/A₀ and s·(lateral friction)/A₀, W_γ,el = ∫M_el dγ, and the sweep
 stops before the yarns jam.
 """
@@ -45,10 +45,10 @@ from woven_nlp.numerics.nlp import DEFAULT_TOL
 from woven_nlp.results.sweep_result import SweepResult
 from woven_nlp.scene.schema import Scene
 from woven_nlp.solve.shear_cell import ellipse_at
-from woven_nlp.sweep.shear_lateral import Lateral, jam_angle_rad, solve_lateral
+from woven_nlp.loading.shear_lateral import Lateral, jam_angle_rad, solve_lateral
 from woven_nlp.scene.shear_scene import inputs, shear_asked
 from woven_nlp.numerics.state import Settings, State, SweepError
-from woven_nlp.sweep.sweep_loop import sweep
+from woven_nlp.loading.sweep_loop import sweep
 
 log = logging.getLogger(__name__)
 

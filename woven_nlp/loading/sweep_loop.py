@@ -1,7 +1,7 @@
 """The sweep loop: increments, step cutting, the branch end under compression, works.
 
 Every reported row is a converged equilibrium (the module docstring of
-:mod:`woven_nlp.sweep.loadpath` describes the path). The loop is the same for every
+:mod:`woven_nlp.loading.loadpath` describes the path). The loop is the same for every
 domain: the unit cell's :class:`woven_nlp.solve.cell.cell_problem.Problem`, a patch's
 :class:`woven_nlp.solve.patch.patch_problem.PatchProblem`.
 """

@@ -1,14 +1,14 @@
 r"""Exact derivatives of a shear sweep's columns in scene parameters (docs/model.md §14).
 
 ``shear_sensitivity(scene, params)`` sweeps the scene's tension path and shear path
-(:func:`woven_nlp.sweep.shear_sweep.shear_sweep`) and returns, per row, d(column)/d(param)
+(:func:`woven_nlp.loading.shear_sweep.shear_sweep`) and returns, per row, d(column)/d(param)
 for the tension columns and the shear columns (:data:`SHEAR_OUTPUTS`), in the yarn
 constants, the spacings, the loads, μ (``contact.friction_coefficient``) and the yarn
 widths (``warp.width_m``, ``weft.width_m``, where set).
 
 Scope: the unit cell with laterally rigid sections, below the locking angle (a rigid
 sweep stops there). The tension rows' derivatives, and dp/dθ, dx/dθ of each state, are the
-unit cell's own (:mod:`woven_nlp.sensitivity.cell_sensitivity`: the implicit function theorem on its
+unit cell's own (:mod:`woven_nlp.derivatives.cell_sensitivity`: the implicit function theorem on its
 KKT conditions, the patch consistency and the rest state), with the patch map of a shear
 row sheared, a = H(N, κ(a); γ), H and the semi-axes (a ≥ b) differentiated exactly
 (:mod:`woven_nlp.physics.shear_hertz_derivative`):
@@ -40,19 +40,19 @@ import time
 
 import numpy as np
 
-from woven_nlp.sensitivity import cell_sensitivity as cs
+from woven_nlp.derivatives import cell_sensitivity as cs
 from woven_nlp.physics import shear_physics as sp
 from woven_nlp.solve.domains import choose_domain
 from woven_nlp.model.energy import PARAMETERS
 from woven_nlp.numerics.nlp import DEFAULT_TOL
 from woven_nlp.results.sweep_result import SweepResult
 from woven_nlp.scene.schema import Scene, SceneError
-from woven_nlp.sensitivity.sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
+from woven_nlp.derivatives.sensitivity_result import OUTPUTS, SensitivityResult, parameter_keys
 from woven_nlp.physics.contact import hertz_jacobian
 from woven_nlp.physics.shear_hertz_derivative import (friction_torque_derivative,
     lock_angle_derivative, sheared_ellipse_jacobian)
 from woven_nlp.scene.shear_scene import inputs, shear_asked
-from woven_nlp.sweep.shear_sweep import build_shear_problem, shear_path, shear_sweep, tension_part
+from woven_nlp.loading.shear_sweep import build_shear_problem, shear_path, shear_sweep, tension_part
 
 #: The shear columns with derivatives (below locking the lateral ones are 0).
 SHEAR_OUTPUTS = ("friction_torque_Nm", "shear_torque_area_N_per_m",

@@ -22,7 +22,7 @@ import numpy as np
 from woven_nlp.scene.errors import SceneError
 from woven_nlp.results.sweep_result import SweepResult
 from woven_nlp.scene.schema import Scene
-from woven_nlp.sweep.shear_sweep import (build_shear_problem, check_shear_scene, shear_sweep,
+from woven_nlp.loading.shear_sweep import (build_shear_problem, check_shear_scene, shear_sweep,
     tension_part)
 
 #: The columns of shear-pretensions.csv (docs/guides/results.md), one row per shear row.

@@ -9,7 +9,7 @@ compressions the Kawabata limit holds are pinned there). For a scene constant θ
 
 one sparse LU of J_z in the Newton step's own order at every converged increment,
 R_p V yarn by yarn from Jacobians in the few scalars by which p enters a yarn
-(:mod:`woven_nlp.sensitivity.patch_partials`). The parameter vector moves as
+(:mod:`woven_nlp.derivatives.patch_partials`). The parameter vector moves as
 
     dp/dθ = (∂p/∂θ)_direct + E_S dS/dθ + E_X⁰ dX⁰/dθ,
 
@@ -21,7 +21,7 @@ R_p V yarn by yarn from Jacobians in the few scalars by which p enters a yarn
   wefts, K·s_warp (the unit cell's calibration, tiled):
   (X̄_z T_S + X̄_p E_S) dS/dθ = d(J s_weft, K s_warp)/dθ − X̄_z T_d − X̄_p (∂p/∂θ)_d,
   with T = −J_z⁻¹R_p at the rest state (a weave's patch: one arc per piece between
-  crossings, each fixed by its own projected length, woven_nlp.sensitivity.weave_rest_derivative);
+  crossings, each fixed by its own projected length, woven_nlp.derivatives.weave_rest_derivative);
 * X⁰, every yarn's rest projection, dX⁰ = X_z dz₀ + X_p dp₀ (it moves no state:
   P·X⁰ is a constant of the energy, it moves the displacements).
 
@@ -33,7 +33,7 @@ the works are the trapezoid sums of the sweep, differentiated term by term.
 
 The rest state is differentiated first; the states after it, independent of each
 other, are shared among ``Settings.threads`` threads, one task per state
-(:mod:`woven_nlp.sensitivity.patch_state_derivative`: each thread its own buffers and LU). The
+(:mod:`woven_nlp.derivatives.patch_state_derivative`: each thread its own buffers and LU). The
 Functions are built once per structure of the patch (:func:`structure`) and kept for the
 next problem of that structure, as a fit builds one at every point it tries.
 """
@@ -49,10 +49,10 @@ import numpy as np
 
 from woven_nlp.model.energy import FORCE_UNIT_N
 from woven_nlp.model.patch import MATERIALS
-from woven_nlp.sensitivity.patch_partials import PatchPartials, outputs_from_yarns
-from woven_nlp.sensitivity.patch_state_derivative import StateWork
+from woven_nlp.derivatives.patch_partials import PatchPartials, outputs_from_yarns
+from woven_nlp.derivatives.patch_state_derivative import StateWork
 from woven_nlp.scene.schema import Scene, SceneError
-from woven_nlp.sensitivity.sensitivity_result import check_works, trapezoid
+from woven_nlp.derivatives.sensitivity_result import check_works, trapezoid
 
 #: The columns of y(z, p), then its vectors: every yarn's du, ∂𝓛/∂a and a of every
 #: crossing, every yarn's projected length.
@@ -121,7 +121,7 @@ class PatchSensitivity:
         self._shared = shared
         self.rows, self.lagrangian_dp = shared["rows"], shared["lagrangian_dp"]
         self._partials = None
-        # where the state-by-state derivative (woven_nlp.sensitivity.patch_state_derivative) reads and
+        # where the state-by-state derivative (woven_nlp.derivatives.patch_state_derivative) reads and
         # writes: E_S (p's two rest arcs), X⁰'s rows of p, and of y: the mean projected
         # lengths, every yarn's projected length, the semi-axes
         ps = m.p_slices
@@ -207,7 +207,7 @@ class PatchSensitivity:
     # ----------------------------------------------------------------- numeric
     def along(self, n) -> ca.Function:
         """(z, p, dz, dp) ↦ y_z dz + y_p dp in n directions, built on first use, yarn by yarn
-        (woven_nlp.sensitivity.patch_partials): the yarns' values w and ∂𝓛/∂a by their Jacobians,
+        (woven_nlp.derivatives.patch_partials): the yarns' values w and ∂𝓛/∂a by their Jacobians,
         the columns' assembly from w by forward mode."""
         if n not in self._shared["along"]:
             pt, nt = self.partials, self.newton
@@ -229,7 +229,7 @@ class PatchSensitivity:
         return self._shared["along"][n]
 
     def residual_along(self, n) -> ca.Function:
-        """(z, p, held, V) ↦ R_p V in n directions (woven_nlp.sensitivity.patch_partials), built on first
+        """(z, p, held, V) ↦ R_p V in n directions (woven_nlp.derivatives.patch_partials), built on first
         use."""
         built = self._shared["residual_along"]
         if n not in built:
@@ -313,7 +313,7 @@ def _by_key(rows: list) -> dict:
 
 def patch_columns(problem, result, keys, outputs, functions=None) -> dict:
     """CSV-column values and derivatives of a patch's sweep (the fields of
-    :class:`woven_nlp.sensitivity.sensitivity_result.SensitivityResult`); the functions
+    :class:`woven_nlp.derivatives.sensitivity_result.SensitivityResult`); the functions
     (``functions``, default :class:`PatchSensitivity`, of the problem) are built on the
     problem's first call and kept with it."""
     sens = getattr(problem, "sensitivity_functions", None)

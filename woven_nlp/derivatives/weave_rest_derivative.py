@@ -19,8 +19,8 @@ piece's projection in every piece's arc, the rest equilibrium's own response inc
 (an extra arc in one piece moves the whole yarn), all exact from CasADi. E_S puts dS_r
 in p's "arc_offsets" (the model reads S_family + δ_r only, woven_nlp.model.patch), and
 ds_r/dθ is the piece's share of a spacing. This is the plain patch's calibration of its two
-arcs (:mod:`woven_nlp.sensitivity.patch_sensitivity`) with one arc per piece, so the state-by-state
-derivative (:mod:`woven_nlp.sensitivity.patch_state_derivative`) runs unchanged with E_S of
+arcs (:mod:`woven_nlp.derivatives.patch_sensitivity`) with one arc per piece, so the state-by-state
+derivative (:mod:`woven_nlp.derivatives.patch_state_derivative`) runs unchanged with E_S of
 n_pieces columns and the rows X_r appended to y.
 
 Every column is then the weave patch's (:meth:`woven_nlp.solve.patch.weave_patch.WeavePatchProblem.
@@ -38,8 +38,8 @@ import numpy as np
 
 from woven_nlp.solve.patch import weave_rest
 from woven_nlp.physics.contact import hertz_jacobian
-from woven_nlp.sensitivity.patch_sensitivity import PatchSensitivity, _by_key, patch_columns
-from woven_nlp.sensitivity.patch_state_derivative import StateWork
+from woven_nlp.derivatives.patch_sensitivity import PatchSensitivity, _by_key, patch_columns
+from woven_nlp.derivatives.patch_state_derivative import StateWork
 from woven_nlp.scene.schema import Scene, SceneError
 from woven_nlp.scene.weaves import one_repeat, smallest_repeat
 
@@ -122,7 +122,7 @@ def start_axes_derivative(scene: Scene, keys) -> np.ndarray:
 
 
 class WeaveSensitivity(PatchSensitivity):
-    """:class:`~woven_nlp.sensitivity.patch_sensitivity.PatchSensitivity` of a
+    """:class:`~woven_nlp.derivatives.patch_sensitivity.PatchSensitivity` of a
     :class:`~woven_nlp.solve.patch.weave_patch.WeavePatchProblem` (module docstring)."""
 
     def __init__(self, problem):
@@ -231,5 +231,5 @@ class WeaveSensitivity(PatchSensitivity):
 
 
 def weave_columns(problem, result, keys, outputs) -> dict:
-    """:func:`woven_nlp.sensitivity.patch_sensitivity.patch_columns` of a weave's patch."""
+    """:func:`woven_nlp.derivatives.patch_sensitivity.patch_columns` of a weave's patch."""
     return patch_columns(problem, result, keys, outputs, functions=WeaveSensitivity)

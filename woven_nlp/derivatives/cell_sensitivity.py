@@ -66,10 +66,10 @@ import numpy as np
 from woven_nlp.physics.contact import hertz_jacobian
 from woven_nlp.model.energy import FORCE_UNIT_N, PARAMETERS, YARN_KEYS
 from woven_nlp.numerics.kkt import KKT, MULTIPLIER_ACTIVE_TOL
-from woven_nlp.sweep.loadpath import Problem
+from woven_nlp.loading.loadpath import Problem
 from woven_nlp.results.sweep_result import SweepResult
 from woven_nlp.scene.schema import Scene, SceneError
-from woven_nlp.sensitivity.sensitivity_result import check_works, parameter_keys, trapezoid
+from woven_nlp.derivatives.sensitivity_result import check_works, parameter_keys, trapezoid
 
 #: A barrier share of the reaction above this flags ``kawabata_barrier``.
 BARRIER_SHARE = 1e-6

@@ -49,7 +49,7 @@ from __future__ import annotations
 from woven_nlp.solve.cell.cell_problem import SWEEP_PARAMETERS, Problem
 from woven_nlp.solve.factory import build_problem
 from woven_nlp.numerics.state import Settings, State, SweepError
-from woven_nlp.sweep.sweep_loop import sweep
+from woven_nlp.loading.sweep_loop import sweep
 
 __all__ = ["Problem", "SWEEP_PARAMETERS", "Settings", "State", "SweepError", "build_problem",
            "sweep"]

@@ -19,7 +19,7 @@ with ``scipy.optimize.least_squares`` (trust region reflective, F =
 estimated from the residuals: σ_c² = RSS_c / (n_c − n_params·n_c/n), the
 fit repeated with the new weights until they settle (at most
 ``MAX_REWEIGHTS`` times). Error bars and the identifiability verdict:
-:mod:`woven_nlp.fit.fit_stats`. A trial point where a sweep does not complete
+:mod:`woven_nlp.fitting.fit_stats`. A trial point where a sweep does not complete
 gets a large constant residual, so the solver rejects the step.
 """
 
@@ -34,13 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from woven_nlp.physics import kawabata
-from woven_nlp.fit.fit_data import Curve, DataError, read_curve
-from woven_nlp.fit.fit_stats import FitResult, statistics
-from woven_nlp.sweep.loadpath import SweepError, build_problem, sweep
+from woven_nlp.fitting.fit_data import Curve, DataError, read_curve
+from woven_nlp.fitting.fit_stats import FitResult, statistics
+from woven_nlp.loading.loadpath import SweepError, build_problem, sweep
 from woven_nlp.numerics.nlp import DEFAULT_TOL
 from woven_nlp.scene.schema import Scene, SceneError
-from woven_nlp.sensitivity.sensitivities import parameter_keys, sensitivity
-from woven_nlp.sensitivity.sensitivity_result import scene_value
+from woven_nlp.derivatives.sensitivities import parameter_keys, sensitivity
+from woven_nlp.derivatives.sensitivity_result import scene_value
 
 log = logging.getLogger(__name__)
 
@@ -259,7 +259,7 @@ def fit(scene: Scene, data, params, *, noise: dict[str, float] | None = None,
         tol: float = DEFAULT_TOL, fit_tol: float = 1e-10, bound_factor: float = 1e3,
         max_evaluations: int = 100) -> FitResult:
     """Fit the scene constants ``params`` (dotted keys, start = the scene's values) to
-    ``data`` (curves of :mod:`woven_nlp.fit.fit_data`, or paths of CSV files).
+    ``data`` (curves of :mod:`woven_nlp.fitting.fit_data`, or paths of CSV files).
 
     ``noise``: {column: σ} overriding the data's stated noise; columns without
     one have σ estimated from the residuals. ``fit_tol``: the solver's ftol,
