@@ -95,6 +95,7 @@ def run_tests(folder: Path, tests: tuple[str, ...]) -> tuple[bool, float]:
     """(passed?, seconds) of pytest -x on ``tests`` in ``folder``."""
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+                           "-o", "addopts=",
                            *tests], cwd=folder, env={**os.environ, "PYTHONPATH": str(folder)},
                           capture_output=True, text=True)
     if proc.returncode not in (0, 1):  # 1: tests failed; anything else is no verdict

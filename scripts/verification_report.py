@@ -136,7 +136,10 @@ def render(outcomes: list[Outcome], seconds: float) -> str:
 
 def collect(select: str | None = None) -> tuple[list[Outcome], float, int]:
     collector = Collector()
+    # one process (the project's two pytest-xdist workers would keep the outcomes from this
+    # collector)
     args = [str(PHYSICS), *(str(ROOT / k) for k in EXTERNAL), "-q", "-p", "no:cacheprovider",
+            "-o", "addopts=",
             "--rootdir", str(ROOT), "--ignore", str(PHYSICS / "test_verification_report.py")]
     if select:
         args += ["-k", select]

@@ -53,11 +53,17 @@ def piece_shares(model) -> np.ndarray:
         for layout, count in ((model.layout_warp, k), (model.layout_weft, j))])
 
 
-def piece_targets(model) -> np.ndarray:
-    """The nominal projected length s_r of every piece (order of piece_shares)."""
+def piece_spacings(model) -> np.ndarray:
+    """The spacing each piece spans between crossings along its yarn: the weft spacing along
+    a warp, the warp spacing along a weft (order of piece_shares)."""
     w = model.scene.weave
     n_wa, n_we = model.piece_counts
-    return piece_shares(model) * np.repeat([w.weft_spacing_m, w.warp_spacing_m], [n_wa, n_we])
+    return np.repeat([w.weft_spacing_m, w.warp_spacing_m], [n_wa, n_we])
+
+
+def piece_targets(model) -> np.ndarray:
+    """The nominal projected length s_r of every piece (order of piece_shares)."""
+    return piece_shares(model) * piece_spacings(model)
 
 
 def piece_projections(model, x, p) -> np.ndarray:
@@ -190,8 +196,7 @@ def solve_rest(problem) -> tuple[State, np.ndarray]:
     spacing = piece_targets(m)
     # the tolerance is relative to the family's spacing (state.Settings.rest_tol), also for a
     # finite yarn's end piece, whose target is half of it
-    n_wa, n_we = m.piece_counts
-    scale = np.repeat([w.weft_spacing_m, w.warp_spacing_m], [n_wa, n_we])
+    scale = piece_spacings(m)
     state = _first_state(problem, arcs, targets, a0, x0)
     jac = prev = None
     for it in range(1, settings.max_rest_iterations + 1):
