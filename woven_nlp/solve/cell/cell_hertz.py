@@ -14,8 +14,7 @@ import math
 
 import numpy as np
 
-from woven_nlp.solve import shear_cell
-from woven_nlp.physics.contact import crossed_yarn_ellipse, hertz_jacobian
+from woven_nlp.solve import hertz_map
 from woven_nlp.numerics.nlp import Solution
 from woven_nlp.numerics.state import SweepError
 
@@ -29,31 +28,11 @@ class CellHertz:
     shear_rad = 0.0
 
     def _ellipse(self, force, kappa):
-        if self.shear_rad:
-            return shear_cell.sheared_axes(self, force, kappa)
-        sc = self.scene
-        try:
-            return np.array(crossed_yarn_ellipse(
-                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
-                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
-                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio))
-        except ValueError as exc:
-            raise SweepError(f"at N = {force:.6g} N: {exc}") from None
+        return hertz_map.crossing_axes(self, force, kappa)
 
     def _ellipse_jacobian(self, force, kappa):
-        """a_Hertz(N, κ) and its exact ∂a/∂κ (2 × 2), contact.hertz_jacobian (under shear:
-        shear_cell.sheared_axes_jacobian)."""
-        if self.shear_rad:
-            return shear_cell.sheared_axes_jacobian(self, force, kappa)
-        sc = self.scene
-        try:
-            h, jac = hertz_jacobian(np.array([
-                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
-                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
-                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
-        except ValueError as exc:
-            raise SweepError(f"at N = {force:.6g} N: {exc}") from None
-        return h, jac[:, [2, 4]]
+        """a_Hertz(N, κ) and its exact ∂a/∂κ (2 × 2), woven_nlp.solve.hertz_map."""
+        return hertz_map.crossing_axes_jacobian(self, force, kappa)
 
     def _crimp_curvatures(self, x, p, a):
         """Mean crimp curvature over the patch of each yarn, κ = θ(a)/a (chain.crimp_curvature).

@@ -26,8 +26,7 @@ import logging
 import casadi as ca
 import numpy as np
 
-from woven_nlp.solve import shear_cell
-from woven_nlp.physics.contact import crossed_yarn_ellipse, hertz_jacobian
+from woven_nlp.solve import hertz_map
 from woven_nlp.model.energy import FORCE_UNIT_N
 from woven_nlp.numerics.kkt import BOUND_ACTIVE_TOL, MULTIPLIER_ACTIVE_TOL
 from woven_nlp.numerics.nlp import Solution
@@ -86,18 +85,11 @@ class PatchNestedPath:
     def _ellipses(self, force, kappa):
         """Semi-axes [vec a_wa; vec a_we] of every crossing (SweepError where none exists;
         under shear the half-extents along the yarns, shear_cell.sheared_crossing_axes)."""
-        if self.shear_rad:
-            return shear_cell.sheared_crossing_axes(self, force, kappa)
-        sc, n = self.scene, self.crossings
+        n = self.crossings
         out = np.empty(2 * n)
         for c in range(n):
-            try:
-                out[c], out[n + c] = crossed_yarn_ellipse(
-                    force[c], sc.warp.diameter_m, kappa[c], sc.weft.diameter_m, kappa[n + c],
-                    sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
-                    sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio)
-            except ValueError as exc:
-                raise SweepError(f"at N = {force[c]:.6g} N (crossing {c}): {exc}") from None
+            out[[c, n + c]] = hertz_map.crossing_axes(self, force[c], (kappa[c], kappa[n + c]),
+                                                      f" (crossing {c})")
         return out
 
     def _punctual_curvatures(self, x, p, a):
@@ -191,17 +183,7 @@ class PatchNestedPath:
         """∂(a_wa, a_we)/∂(κ_wa, κ_we) (2 × 2) of crossing ``c``'s Hertz map: exact
         (contact.hertz_jacobian, as the unit cell's); under shear, the half-extents' of the
         sheared ellipse (shear_cell.sheared_axes_jacobian)."""
-        if self.shear_rad:
-            return shear_cell.sheared_axes_jacobian(self, force, kappa)[1]
-        sc = self.scene
-        try:
-            _, jac = hertz_jacobian(np.array([
-                force, sc.warp.diameter_m, kappa[0], sc.weft.diameter_m, kappa[1],
-                sc.warp.transverse_modulus_Pa, sc.warp.poisson_ratio,
-                sc.weft.transverse_modulus_Pa, sc.weft.poisson_ratio]))
-        except ValueError as exc:
-            raise SweepError(f"at N = {force:.6g} N (crossing {c}): {exc}") from None
-        return jac[:, [2, 4]]
+        return hertz_map.crossing_axes_jacobian(self, force, kappa, f" (crossing {c})")[1]
 
     def patch_newton_step(self, sol: Solution, p, values, a, blocks=None):
         """Block-diagonal (quasi-)Newton step on F_c(a) = a_Hertz(N_c, κ_c) − a_c.
