@@ -162,3 +162,34 @@ def test_api_sweep_interrupted_keeps_the_converged_rows(tmp_path):
     assert "on the way to P_warp = 12 N" in r.stopped
     r.to_csv(tmp_path / "sweep.csv")
     assert len(read_strict(tmp_path / "sweep.csv")) == 3
+
+
+def test_a_signal_taken_by_another_thread_inside_a_held_block_acts_after_the_block():
+    """A SIGTERM that another thread of the process takes (a BLAS or pool thread: the main
+    thread's mask does not stop it) while the output set is committed, or the folder probed,
+    is deferred by the command line's handler until the block is through, then acts."""
+    import threading
+
+    from woven_nlp.cli.main import _raise_interrupted
+    from woven_nlp.results.outputs import signals_held
+
+    done, go = [], threading.Event()
+
+    def other_thread():  # started before the block, so its own signal mask is open
+        go.wait(timeout=10)
+        signal.raise_signal(signal.SIGTERM)  # taken by this thread
+
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+    thread = threading.Thread(target=other_thread)
+    thread.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with signals_held():
+                go.set()
+                thread.join()
+                for _ in range(1000):  # bytecodes at which Python runs the handler
+                    pass
+                done.append("the block finished")
+        assert done == ["the block finished"]
+    finally:
+        signal.signal(signal.SIGTERM, previous)

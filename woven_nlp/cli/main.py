@@ -42,7 +42,7 @@ from pathlib import Path
 
 from woven_nlp.numerics import blas_threads
 from woven_nlp.scene import presets
-from woven_nlp.results.outputs import OutputError, OutputSet, check_folder
+from woven_nlp.results.outputs import OutputError, OutputSet, check_folder, deferred
 from woven_nlp.results.sweep_result import Interrupted, signal_name
 from woven_nlp.scene.schema import SceneError
 from woven_nlp.numerics.state import Settings
@@ -272,6 +272,8 @@ def _line(exc: BaseException) -> str:
 
 
 def _raise_interrupted(signum, frame):
+    if deferred(signum):  # inside a block that must finish first (results.outputs)
+        return
     raise Interrupted(signum)
 
 

@@ -28,6 +28,7 @@ was killed outright are removed by the next run's commit.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
 import signal
@@ -43,6 +44,40 @@ _TMP_MARK = ".tmp-"
 
 class OutputError(OSError):
     """The output folder cannot be written (the message names the folder and why)."""
+
+
+#: SIGINT / SIGTERM that arrived inside signals_held (the innermost depth and the signal)
+_HELD = {"depth": 0, "pending": None}
+_HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def signals_held():
+    """SIGINT and SIGTERM wait until the block is through, then act as they would have:
+    masked for this thread, and, since another thread of the process (a BLAS or pool
+    thread) may take the signal and Python runs its handler in the main thread all the
+    same, deferred by the handlers that ask :func:`deferred` (the command line's)."""
+    masking = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS) if masking else None
+    _HELD["depth"] += 1
+    try:
+        yield
+    finally:
+        _HELD["depth"] -= 1
+        if masking:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        pending, _HELD["pending"] = _HELD["pending"], None
+        if pending is not None and _HELD["depth"] == 0:
+            signal.raise_signal(pending)
+
+
+def deferred(signum: int) -> bool:
+    """For a signal handler: True, and the signal kept until the block is through, while a
+    :func:`signals_held` block runs."""
+    if _HELD["depth"] and signum in _HELD_SIGNALS:
+        _HELD["pending"] = signum
+        return True
+    return False
 
 
 def check_folder(folder: str | Path) -> Path:
@@ -61,18 +96,15 @@ def check_folder(folder: str | Path) -> Path:
         raise OutputError(f"--out {str(folder)!r}: {str(probe_in)!r} is a file, not a folder")
     probe = probe_in / f".woven-probe{_TMP_MARK}{secrets.token_hex(4)}"
     # SIGINT / SIGTERM held while the probe exists, so that a signal never leaves it behind
-    masking = hasattr(signal, "pthread_sigmask")
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM}) \
-        if masking else None
     try:
-        os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
-        probe.unlink()
+        with signals_held():
+            try:
+                os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+            finally:
+                probe.unlink(missing_ok=True)
     except OSError as exc:
         raise OutputError(f"--out {str(folder)!r} cannot be written: "
                           f"{exc.strerror} ({str(probe_in)!r})") from None
-    finally:
-        if masking:
-            signal.pthread_sigmask(signal.SIG_SETMASK, held)
     return folder
 
 
@@ -127,11 +159,7 @@ class OutputSet:
                 pass
 
     def _commit(self) -> None:
-        blocked = {signal.SIGINT, signal.SIGTERM}
-        masking = hasattr(signal, "pthread_sigmask")
-        if masking:
-            old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
-        try:
+        with signals_held():
             for n in SET_FILES:
                 if n not in self.names:
                     (self.folder / n).unlink(missing_ok=True)
@@ -144,9 +172,6 @@ class OutputSet:
                 for stale in self.folder.glob(f".{p.stem}{_TMP_MARK}*{p.suffix}"):
                     if stale not in self._temp.values():
                         stale.unlink(missing_ok=True)
-        finally:
-            if masking:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _sync(path: Path) -> None:
