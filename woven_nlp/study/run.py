@@ -20,7 +20,7 @@ import math
 import multiprocessing
 import os
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import BrokenExecutor, Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -112,6 +112,15 @@ def default_executor(workers: int | None = None, scheduler: str | None = None):
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
                                initializer=start_worker, initargs=(level,))
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _end_orphaned_workers() -> None:
+    """A pool whose worker died: end the workers left, which would otherwise wait for work
+    that never comes, and the interpreter's exit would wait for them (what they finished is
+    journalled already)."""
+    for child in multiprocessing.active_children():
+        child.kill()
+        child.join(timeout=10)
 
 
 def _worker_count(executor) -> int:
@@ -207,9 +216,11 @@ def _run(study, out, executor, workers, scheduler, progress, t0) -> StudyRun:
             if progress is not None:
                 progress(Progress(kept + computed, failed, len(todo), computed,
                                   time.perf_counter() - t0))
-    except BaseException:
+    except BaseException as exc:
         for f in futures:
             f.cancel()
+        if isinstance(exc, BrokenExecutor):
+            _end_orphaned_workers()
         raise
     finally:
         journal.close()
