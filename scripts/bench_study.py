@@ -65,6 +65,7 @@ seed = 1
 
 [vary]
 "warp.bending_stiffness_Nm2" = {{ distribution = "uniform", low = 2.5e-7, high = 3.7e-7 }}
+{second}
 
 [outputs]
 columns = ["du_warp_m", "reaction_N"]
@@ -73,27 +74,6 @@ curves = false
 """
 
 
-COLD = """
-[study]
-scene = "glass-case1"
-method = "lhs"
-samples = {samples}
-seed = 1
-
-[set]
-"contact.points" = 1
-"load.steps" = 100
-"discretization.segments_per_half_wave" = 24
-
-[vary]
-"warp.bending_stiffness_Nm2" = {{ distribution = "uniform", low = 2.5e-7, high = 3.7e-7 }}
-{second}
-
-[outputs]
-columns = ["du_warp_m", "reaction_N"]
-at_load_N = [20.0]
-curves = false
-"""
 #: the second varied key of each cold study
 SECOND = {
     "spacing": '"weave.weft_spacing_m" = { distribution = "uniform", low = 1.2e-3, high = 1.6e-3 }',
@@ -107,7 +87,9 @@ def cold_studies(samples: int, repeat: int) -> dict:
     import os
     import statistics
 
-    studies = {k: loads_study(COLD.format(samples=samples, second=v)) for k, v in SECOND.items()}
+    # each a study of STUDY at 100 increments and 24 segments with its second varied key
+    studies = {k: loads_study(STUDY.format(samples=samples, steps=100, segments=24, top=20.0,
+                                           second=v)) for k, v in SECOND.items()}
     walls = {k: [] for k in studies}
     runs = {}
     for _ in range(repeat):
@@ -176,7 +158,7 @@ def compile_cost(segments: int, repeat: int) -> dict:
 
 def make_study(samples: int, smoke: bool):
     return loads_study(STUDY.format(samples=samples, steps=4 if smoke else 100,
-                                    segments=12 if smoke else 96, top=20.0))
+                                    segments=12 if smoke else 96, top=20.0, second=""))
 
 
 def throughput(study, repeat: int) -> dict:

@@ -17,18 +17,10 @@ from woven_nlp.study import StudyError, StudyTable, default_executor, loads_stud
 from woven_nlp.study.run import CURVES, JOURNAL, TABLE
 from woven_nlp.study.table import read_rows
 from woven_nlp.study.worker import clear_cache
+from glass_scenes import study_head
 
-STUDY = """
-[study]
-scene = "glass-case1"
-method = "grid"
-chunk = 1
 
-[set]
-"contact.points" = 1
-"load.steps" = 4
-"discretization.segments_per_half_wave" = 12
-
+STUDY = study_head() + """
 [vary]
 "warp.bending_stiffness_Nm2" = { values = [2.5e-7, 3.1e-7, 3.7e-7] }
 "weave.warp_spacing_m" = { values = [1.375e-3, 0.5e-3, 1.45e-3] }

@@ -17,22 +17,14 @@ from woven_nlp.cli import main as cli
 from woven_nlp.study import dask_executor, loads_study, run_study
 from woven_nlp.study.folder import JOURNAL
 from woven_nlp.study.table import read_rows
+from glass_scenes import study_head
+
 
 distributed = pytest.importorskip("distributed")
 #: a dashboard on the loopback address (dashboard_address=None binds every interface)
 LOOPBACK = "127.0.0.1:0"
 
-STUDY = """
-[study]
-scene = "glass-case1"
-method = "grid"
-chunk = 1
-
-[set]
-"contact.points" = 1
-"load.steps" = 4
-"discretization.segments_per_half_wave" = 12
-
+STUDY = study_head() + """
 [vary]
 "warp.bending_stiffness_Nm2" = { values = [2.5e-7, 2.8e-7, 3.1e-7, 3.4e-7] }
 

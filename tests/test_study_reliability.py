@@ -24,18 +24,10 @@ from woven_nlp.cli import main as cli
 from woven_nlp.loading.loadpath import sweep
 from woven_nlp.study import StudyError, StudyTable, loads_study, run_study, variants
 from woven_nlp.study.folder import CURVES, CURVES_JOURNAL, JOURNAL, TABLE, lock
+from glass_scenes import study_head
 
-STUDY = """
-[study]
-scene = "glass-case1"
-method = "grid"
-chunk = 1
 
-[set]
-"contact.points" = 1
-"load.steps" = 4
-"discretization.segments_per_half_wave" = 12
-
+STUDY = study_head() + """
 [vary]
 "warp.bending_stiffness_Nm2" = { values = [2.5e-7, 3.1e-7] }
 "warp.tensile_modulus_Pa" = { values = [7.2e10, 1e6] }

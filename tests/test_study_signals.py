@@ -25,19 +25,11 @@ from woven_nlp.study import StudyTable, loads_study, run_study
 from woven_nlp.study import worker
 from woven_nlp.study.folder import JOURNAL, TABLE
 from woven_nlp.study.table import read_rows
+from glass_scenes import study_head
+
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDY = """
-[study]
-scene = "glass-case1"
-method = "grid"
-chunk = 1
-
-[set]
-"contact.points" = 1
-"load.steps" = {steps}
-"discretization.segments_per_half_wave" = 12
-
+STUDY = study_head("{steps}") + """
 [vary]
 "warp.bending_stiffness_Nm2" = {{ values = {values} }}
 
