@@ -274,9 +274,17 @@ def test_finite_twill_rest_has_its_spacings_and_no_stretch():
         np.testing.assert_allclose(np.diff(along[nodes]), expected, rtol=1e-10, atol=0.0)
 
 
-@pytest.mark.parametrize("pattern, count, equal", [("basket-2/2", 8, True), ("twill-2/1", 3, False),
-                                                   ("satin-5", 5, False)])
-def test_a_finite_weave_is_a_pinned_specimen_not_a_cut_of_the_fabric(pattern, count, equal):
+#: unequal spacings and yarns, so that a swapped family cannot hide
+UNLIKE = {"weave.warp_spacing_m": 1.3e-3, "weft.bending_stiffness_Nm2": 2.6e-7,
+          "weft.diameter_m": 0.55e-3}
+
+
+@pytest.mark.parametrize("pattern, count, equal, values", [
+    ("basket-2/2", 8, True, UNLIKE), ("twill-2/1", 3, False, UNLIKE), ("satin-5", 5, False, UNLIKE),
+    ("satin-5", 5, False, {}),  # glass-case1's own yarns: the satin whose end pieces stalled
+])
+def test_a_finite_weave_is_a_pinned_specimen_not_a_cut_of_the_fabric(pattern, count, equal,
+                                                                      values):
     """The weaves guide's statement: under uniform load a finite basket equals one repeat,
     a finite twill or satin does not (its pins hold ends the periodic yarn does not have on
     the mid-plane); the finite satin reaches its rest spacings, its end pieces to the rest
@@ -284,7 +292,7 @@ def test_a_finite_weave_is_a_pinned_specimen_not_a_cut_of_the_fabric(pattern, co
     sc = GLASS.with_values({"contact.points": 1, "load.steps": 2,
                             "discretization.segments_per_half_wave": 12,
                             "weave.pattern": pattern, "weave.warp_count": count,
-                            "weave.weft_count": count})
+                            "weave.weft_count": count, **values})
     repeat, finite = sweep(sc), sweep(sc.with_values({"domain.kind": "finite-patch"}))
     assert repeat.complete and finite.complete
     for c in ("du_warp_m", "reaction_N", "crimp_warp"):
