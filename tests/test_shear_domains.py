@@ -13,7 +13,10 @@ from woven_nlp.loading.shear_sweep import shear_sweep
 BASE = {"discretization.segments_per_half_wave": 6, "load.steps": 2, "load.warp_max_N": 10.0,
         "contact.points": 1, "contact.friction_coefficient": 0.3,
         "load.shear_angle_max_deg": 10.0, "load.shear_steps": 2,
-        "weave.warp_count": 4, "weave.weft_count": 4}
+        "weave.warp_count": 4, "weave.weft_count": 4,
+        # unequal warp and weft spacings and yarns: a swapped family cannot hide
+        "weave.warp_spacing_m": 1.3e-3, "weft.bending_stiffness_Nm2": 2.6e-7,
+        "weft.diameter_m": 0.55e-3}
 #: the shear columns a patch reports as means over its crossings, like the unit cell's
 COMPARED = ("shear_force_N_per_m", "shear_torque_friction_N_per_m", "friction_torque_Nm",
             "contact_major_m", "contact_minor_m", "contact_a_m", "contact_b_m",
